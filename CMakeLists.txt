@@ -1,0 +1,46 @@
+cmake_minimum_required(VERSION 3.20)
+project(musclerig LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(MUSCLERIG_BUILD_PYTHON "Build the musclerig_native Python module" OFF)
+option(MUSCLERIG_BUILD_TESTS "Build the C++ unit tests" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+
+# ---- core library: no Python, no Blender ---------------------------------
+file(GLOB_RECURSE MUSCLERIG_CORE_SOURCES CONFIGURE_DEPENDS native/src/*.cpp)
+add_library(musclerig_core STATIC ${MUSCLERIG_CORE_SOURCES})
+target_include_directories(musclerig_core PUBLIC native/include)
+target_link_libraries(musclerig_core PUBLIC Eigen3::Eigen)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(musclerig_core PRIVATE -Wall -Wextra -Wpedantic)
+endif()
+
+# ---- Python module --------------------------------------------------------
+if(MUSCLERIG_BUILD_PYTHON)
+  find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  file(GLOB MUSCLERIG_BINDING_SOURCES CONFIGURE_DEPENDS native/python/*.cpp)
+  pybind11_add_module(musclerig_native ${MUSCLERIG_BINDING_SOURCES})
+  target_link_libraries(musclerig_native PRIVATE musclerig_core)
+  install(TARGETS musclerig_native LIBRARY DESTINATION .)
+endif()
+
+# ---- C++ unit tests ---------------------------------------------------------
+if(MUSCLERIG_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  file(GLOB_RECURSE MUSCLERIG_TEST_SOURCES CONFIGURE_DEPENDS native/tests/*.cpp)
+  add_executable(musclerig_tests ${MUSCLERIG_TEST_SOURCES})
+  target_link_libraries(musclerig_tests PRIVATE musclerig_core GTest::gtest GTest::gtest_main)
+  target_compile_definitions(musclerig_tests PRIVATE
+    MUSCLERIG_SAMPLES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/samples")
+  include(GoogleTest)
+  gtest_discover_tests(musclerig_tests)
+endif()

@@ -1,0 +1,65 @@
+# MuscleRig developer commands. `make demo` and `make test` do all set-up themselves.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+BIN := $(VENV)/bin
+PYTHON_BASE ?= python3.11
+
+# Eigen/OpenMesh/GoogleTest for the native core, and the X/GL runtime libraries `import bpy` needs.
+APT_PACKAGES := build-essential libeigen3-dev libopenmesh-dev libgtest-dev \
+  libx11-6 libxext6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 \
+  libgl1 libegl1 libglu1-mesa libgomp1
+
+NATIVE_SOURCES := $(shell find native python -type f \( -name '*.cpp' -o -name '*.h' -o -name '*.py' \) 2>/dev/null) \
+  CMakeLists.txt pyproject.toml
+
+.PHONY: setup apt venv native test test-cpp test-py demo bench package clean
+
+setup: apt $(VENV)/.native.stamp
+
+apt:
+	@missing=""; for p in $(APT_PACKAGES); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:$$missing"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -q && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q $$missing; \
+	fi
+
+$(VENV)/bin/python:
+	$(PYTHON_BASE) -m venv $(VENV)
+
+$(VENV)/.requirements.stamp: requirements.txt | $(VENV)/bin/python
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q -r requirements.txt
+	touch $@
+
+$(VENV)/.native.stamp: $(VENV)/.requirements.stamp $(NATIVE_SOURCES)
+	PATH="$(abspath $(BIN)):$$PATH" $(PIP) install -q --no-build-isolation --no-deps .
+	touch $@
+
+native: setup
+
+test-cpp: setup
+	PATH="$(abspath $(BIN)):$$PATH" cmake -S . -B build/cpp -G Ninja -DMUSCLERIG_BUILD_TESTS=ON -DCMAKE_BUILD_TYPE=Release >/dev/null
+	PATH="$(abspath $(BIN)):$$PATH" cmake --build build/cpp -j2
+	PATH="$(abspath $(BIN)):$$PATH" ctest --test-dir build/cpp --output-on-failure -j2
+
+test-py: setup
+	$(PY) -m pytest tests -q
+
+test: test-cpp test-py
+
+demo: setup
+	$(PY) tools/demo.py --out out/demo
+
+bench: setup
+	$(PY) tools/bench.py
+
+package: setup
+	$(PY) tools/package.py --out dist
+
+clean:
+	rm -rf build dist out

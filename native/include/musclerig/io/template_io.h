@@ -1,0 +1,24 @@
+// Reading and writing `.tpl` templates and `.jts` joint limits (Appendix A).
+// Errors: musclerig::ParseError with the file, line and column of the offending item.
+#pragma once
+
+#include <string>
+
+#include "musclerig/skeleton/template.h"
+
+namespace musclerig::io {
+
+skeleton::Template parse_template(const std::string& text, const std::string& file);
+skeleton::Template read_template(const std::string& path);
+std::string write_template(const skeleton::Template& tpl);
+
+// `known_dofs`: the DOF names a limit may name (see skeleton::body_dof_names()); an unknown or
+// repeated name, a vector that is not [min, default, max] with min <= default <= max, is an error.
+skeleton::JointLimits parse_joint_limits(const std::string& text, const std::string& file);
+skeleton::JointLimits read_joint_limits(const std::string& path);
+std::string write_joint_limits(const skeleton::JointLimits& limits);
+
+// Writes text to a file; throws musclerig::Error naming the path on failure.
+void write_text_file(const std::string& path, const std::string& text);
+
+}  // namespace musclerig::io

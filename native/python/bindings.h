@@ -1,0 +1,10 @@
+// Shared declarations of the musclerig_native binding units (one file per native unit).
+#pragma once
+
+#include <pybind11/pybind11.h>
+
+namespace musclerig::python {
+void bind_errors(pybind11::module_& m);
+void bind_io(pybind11::module_& m);
+void bind_skeleton(pybind11::module_& m);
+}  // namespace musclerig::python

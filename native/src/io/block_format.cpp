@@ -1,0 +1,300 @@
+#include "musclerig/io/block_format.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "musclerig/errors.h"
+
+namespace musclerig::io {
+namespace {
+
+enum class Tok { LBrace, RBrace, LBracket, RBracket, Comma, Comment, Word, End };
+
+struct Token {
+  Tok type;
+  std::string text;
+  TextPos pos;
+};
+
+const char* describe(Tok t) {
+  switch (t) {
+    case Tok::LBrace: return "'{'";
+    case Tok::RBrace: return "'}'";
+    case Tok::LBracket: return "'['";
+    case Tok::RBracket: return "']'";
+    case Tok::Comma: return "','";
+    case Tok::Comment: return "a comment";
+    case Tok::Word: return "a word";
+    case Tok::End: return "end of file";
+  }
+  return "?";
+}
+
+std::string trim(const std::string& s) {
+  size_t a = s.find_first_not_of(" \t\r\n");
+  if (a == std::string::npos) return "";
+  size_t b = s.find_last_not_of(" \t\r\n");
+  return s.substr(a, b - a + 1);
+}
+
+class Lexer {
+ public:
+  Lexer(const std::string& text, const std::string& file) : s_(text), file_(file) {}
+
+  Token next() {
+    skip_space();
+    TextPos p{line_, col_};
+    if (i_ >= s_.size()) return {Tok::End, "", p};
+    char c = s_[i_];
+    switch (c) {
+      case '{': advance(); return {Tok::LBrace, "{", p};
+      case '}': advance(); return {Tok::RBrace, "}", p};
+      case '[': advance(); return {Tok::LBracket, "[", p};
+      case ']': advance(); return {Tok::RBracket, "]", p};
+      case ',': advance(); return {Tok::Comma, ",", p};
+      default: break;
+    }
+    if (c == '/') {
+      if (i_ + 1 < s_.size() && s_[i_ + 1] == '*') {
+        advance();
+        advance();
+        size_t start = i_;
+        while (i_ + 1 < s_.size() && !(s_[i_] == '*' && s_[i_ + 1] == '/')) advance();
+        if (i_ + 1 >= s_.size())
+          throw ParseError(file_, p.line, p.column, "comment opened here is never closed with '*/'");
+        std::string body = s_.substr(start, i_ - start);
+        advance();
+        advance();
+        return {Tok::Comment, trim(body), p};
+      }
+      throw ParseError(file_, p.line, p.column, "unexpected '/' (comments are written /* ... */)");
+    }
+    if (static_cast<unsigned char>(c) < 32 && c != '\t')
+      throw ParseError(file_, p.line, p.column, "unexpected control character");
+    size_t start = i_;
+    while (i_ < s_.size() && !is_delim(s_[i_])) advance();
+    return {Tok::Word, s_.substr(start, i_ - start), p};
+  }
+
+ private:
+  static bool is_delim(char c) {
+    return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '{' || c == '}' || c == '[' ||
+           c == ']' || c == ',' || c == '/';
+  }
+  void advance() {
+    if (s_[i_] == '\n') {
+      ++line_;
+      col_ = 1;
+    } else {
+      ++col_;
+    }
+    ++i_;
+  }
+  void skip_space() {
+    while (i_ < s_.size() && (s_[i_] == ' ' || s_[i_] == '\t' || s_[i_] == '\r' || s_[i_] == '\n'))
+      advance();
+  }
+
+  const std::string& s_;
+  const std::string& file_;
+  size_t i_ = 0;
+  int line_ = 1;
+  int col_ = 1;
+};
+
+class Parser {
+ public:
+  Parser(const std::string& text, const std::string& file) : lex_(text, file), file_(file) {
+    cur_ = lex_.next();
+  }
+
+  Document parse() {
+    Document doc;
+    doc.file = file_;
+    while (cur_.type != Tok::End) {
+      if (cur_.type == Tok::RBrace) fail(cur_.pos, "unbalanced '}': no block is open here");
+      if (cur_.type != Tok::Word) fail(cur_.pos, std::string("expected a block name, found ") + describe(cur_.type));
+      std::vector<Token> words = header_words();
+      if (cur_.type != Tok::LBrace)
+        fail(words.front().pos, "a value outside any block (expected NAME{ ... })");
+      doc.blocks.push_back(block(words));
+    }
+    if (doc.blocks.empty()) fail(cur_.pos, "the file is empty: expected at least one NAME{ ... } block");
+    return doc;
+  }
+
+ private:
+  [[noreturn]] void fail(TextPos p, const std::string& msg) { throw ParseError(file_, p.line, p.column, msg); }
+  void shift() { cur_ = lex_.next(); }
+
+  std::vector<Token> header_words() {
+    std::vector<Token> words;
+    while (cur_.type == Tok::Word) {
+      words.push_back(cur_);
+      shift();
+    }
+    return words;
+  }
+
+  // Called with cur_ at '{' after the header words.
+  Block block(const std::vector<Token>& words) {
+    Block b;
+    b.pos = words.front().pos;
+    for (size_t k = 0; k < words.size(); ++k) b.header += (k ? " " : "") + words[k].text;
+    shift();  // '{'
+    for (;;) {
+      if (cur_.type == Tok::End)
+        fail(cur_.pos, "unexpected end of file: block '" + b.header + "' opened at line " +
+                           std::to_string(b.pos.line) + " is not closed");
+      if (cur_.type == Tok::RBrace) {
+        shift();
+        return b;
+      }
+      if (cur_.type == Tok::LBracket) {
+        b.entries.push_back(vector_entry());
+        continue;
+      }
+      if (cur_.type == Tok::Word) {
+        std::vector<Token> ws = header_words();
+        if (cur_.type == Tok::LBrace) {
+          b.blocks.push_back(block(ws));
+          continue;
+        }
+        if (ws.size() > 1)
+          fail(ws[1].pos, "unexpected '" + ws[1].text + "' after the value '" + ws[0].text +
+                              "' (expected a /* name */ comment, or '{' to open a block)");
+        b.entries.push_back(word_entry(ws[0]));
+        continue;
+      }
+      fail(cur_.pos, std::string("expected a value or a block in '") + b.header + "', found " + describe(cur_.type));
+    }
+  }
+
+  double number(const Token& t) {
+    const char* s = t.text.c_str();
+    char* end = nullptr;
+    errno = 0;
+    double v = std::strtod(s, &end);
+    if (end == s || *end != '\0') fail(t.pos, "bad number '" + t.text + "'");
+    if (errno == ERANGE || !std::isfinite(v)) fail(t.pos, "number '" + t.text + "' is not finite");
+    return v;
+  }
+
+  static bool looks_numeric(const std::string& w) {
+    char c = w[0];
+    return (c >= '0' && c <= '9') || c == '-' || c == '+' || c == '.';
+  }
+
+  void finish_entry(Entry& e) {
+    if (cur_.type == Tok::Comma) shift();
+    if (cur_.type != Tok::Comment)
+      fail(cur_.pos, std::string("expected a /* name */ comment after the value, found ") + describe(cur_.type));
+    e.comment = cur_.text;
+    shift();
+  }
+
+  Entry word_entry(const Token& w) {
+    Entry e;
+    e.pos = w.pos;
+    if (looks_numeric(w.text)) {
+      e.kind = Entry::Kind::Number;
+      e.numbers.push_back(number(w));
+    } else {
+      e.kind = Entry::Kind::Word;
+      e.word = w.text;
+    }
+    finish_entry(e);
+    return e;
+  }
+
+  Entry vector_entry() {
+    Entry e;
+    e.kind = Entry::Kind::Vector;
+    e.pos = cur_.pos;
+    shift();  // '['
+    for (;;) {
+      if (cur_.type != Tok::Word)
+        fail(cur_.pos, std::string("expected a number in the vector opened at line ") +
+                           std::to_string(e.pos.line) + ", found " + describe(cur_.type));
+      e.numbers.push_back(number(cur_));
+      shift();
+      if (cur_.type == Tok::Comma) {
+        shift();
+        continue;
+      }
+      if (cur_.type == Tok::RBracket) {
+        shift();
+        break;
+      }
+      fail(cur_.pos, std::string("expected ',' or ']' in the vector opened at line ") +
+                         std::to_string(e.pos.line) + ", found " + describe(cur_.type));
+    }
+    finish_entry(e);
+    return e;
+  }
+
+  Lexer lex_;
+  const std::string& file_;
+  Token cur_;
+};
+
+void write_block(std::ostringstream& out, const Block& b, int depth) {
+  std::string ind(2 * depth, ' ');
+  out << ind << b.header << "{\n";
+  std::string ind2(2 * (depth + 1), ' ');
+  for (const Entry& e : b.entries) {
+    out << ind2;
+    switch (e.kind) {
+      case Entry::Kind::Word: out << e.word << " "; break;
+      case Entry::Kind::Number: out << format_number(e.numbers.at(0)) << ", "; break;
+      case Entry::Kind::Vector:
+        out << "[";
+        for (size_t k = 0; k < e.numbers.size(); ++k) out << (k ? ", " : "") << format_number(e.numbers[k]);
+        out << "], ";
+        break;
+    }
+    out << "/* " << e.comment << " */\n";
+  }
+  for (const Block& c : b.blocks) write_block(out, c, depth + 1);
+  out << ind << "}\n";
+}
+
+}  // namespace
+
+const Block* Block::find(const std::string& child_header) const {
+  for (const Block& b : blocks)
+    if (b.header == child_header) return &b;
+  return nullptr;
+}
+
+Document parse_blocks(const std::string& text, const std::string& file) {
+  return Parser(text, file).parse();
+}
+
+Document read_blocks(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ParseError(path, 0, 0, "cannot open the file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return parse_blocks(ss.str(), path);
+}
+
+std::string format_number(double value) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.6f", value);
+  std::string s(buf);
+  if (s == "-0.000000") s = "0.000000";
+  return s;
+}
+
+std::string write_blocks(const Document& doc) {
+  std::ostringstream out;
+  for (const Block& b : doc.blocks) write_block(out, b, 0);
+  return out.str();
+}
+
+}  // namespace musclerig::io
