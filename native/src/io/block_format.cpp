@@ -63,7 +63,11 @@ class Lexer {
         advance();
         advance();
         size_t start = i_;
-        while (i_ + 1 < s_.size() && !(s_[i_] == '*' && s_[i_ + 1] == '/')) advance();
+        while (i_ + 1 < s_.size() && !(s_[i_] == '*' && s_[i_ + 1] == '/')) {
+          if (s_[i_] == '/' && s_[i_ + 1] == '*')
+            throw ParseError(file_, p.line, p.column, "comment opened here is never closed: another '/*' follows first");
+          advance();
+        }
         if (i_ + 1 >= s_.size())
           throw ParseError(file_, p.line, p.column, "comment opened here is never closed with '*/'");
         std::string body = s_.substr(start, i_ - start);
@@ -191,6 +195,7 @@ class Parser {
 
   void finish_entry(Entry& e) {
     if (cur_.type == Tok::Comma) shift();
+    if (cur_.type == Tok::End) fail(cur_.pos, "unexpected end of file: expected a /* name */ comment");
     if (cur_.type != Tok::Comment)
       fail(cur_.pos, std::string("expected a /* name */ comment after the value, found ") + describe(cur_.type));
     e.comment = cur_.text;
@@ -217,6 +222,9 @@ class Parser {
     e.pos = cur_.pos;
     shift();  // '['
     for (;;) {
+      if (cur_.type == Tok::End)
+        fail(cur_.pos, "unexpected end of file: the vector opened at line " + std::to_string(e.pos.line) +
+                           " is not closed");
       if (cur_.type != Tok::Word)
         fail(cur_.pos, std::string("expected a number in the vector opened at line ") +
                            std::to_string(e.pos.line) + ", found " + describe(cur_.type));

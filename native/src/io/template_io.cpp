@@ -1,6 +1,7 @@
 #include "musclerig/io/template_io.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -67,11 +68,38 @@ void check_known_blocks(const std::string& file, const Block& b, std::initialize
         fail(file, b.blocks[i].pos, "block '" + b.blocks[i].header + "' appears twice in '" + b.header + "'");
 }
 
+// A label compared loosely: letters and digits only, lower case ("/*rightmiddle_fl2 ..." stays itself).
+std::string normalized(const std::string& label) {
+  std::string out;
+  for (char c : label)
+    if (std::isalnum(static_cast<unsigned char>(c))) out += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return out;
+}
+
+// Appendix A's own labels carry typos ("mmiddle to ...", "rightmiddle_fl2 to ..."): a label
+// matches when one normalized form ends with the other.
+bool labels_match(const std::string& a, const std::string& b) {
+  const std::string x = normalized(a), y = normalized(b);
+  const auto ends_with = [](const std::string& s, const std::string& t) {
+    return s.size() >= t.size() && s.compare(s.size() - t.size(), t.size(), t) == 0;
+  };
+  return ends_with(x, y) || ends_with(y, x);
+}
+
 Section read_section(const std::string& file, const Block& b, const std::vector<Field>& schema,
                      const std::string& where) {
   if (!b.blocks.empty()) fail(file, b.blocks.front().pos, "block '" + where + "' holds values, not blocks");
   Section s;
   s.schema = &schema;
+  if (b.entries.size() != schema.size()) {
+    // Entries carry meaning by position; their labels tell where one went missing or was added.
+    for (size_t i = 0; i < std::min(b.entries.size(), schema.size()); ++i)
+      if (!labels_match(b.entries[i].comment, schema[i].comment))
+        fail(file, b.entries[i].pos,
+             "'" + where + "' has " + std::to_string(b.entries.size()) + " values instead of " +
+                 std::to_string(schema.size()) + ": value " + std::to_string(i + 1) + " is labelled '" +
+                 b.entries[i].comment + "' where '" + schema[i].comment + "' belongs (missing or extra value?)");
+  }
   if (b.entries.size() > schema.size())
     fail(file, b.entries[schema.size()].pos,
          "too many values in '" + where + "': it has " + std::to_string(schema.size()) + " fields");
