@@ -1,0 +1,29 @@
+"""Guarded import of the compiled core: the add-on registers even when it cannot load, and says why."""
+
+from __future__ import annotations
+
+import sys
+
+try:
+    import musclerig_native as native  # noqa: F401
+    from musclerig import skeleton as skeleton_loader  # noqa: F401
+    IMPORT_ERROR = None
+except Exception as exc:  # any failure: missing wheel, wrong Python, missing shared library
+    native = None
+    skeleton_loader = None
+    IMPORT_ERROR = f"{type(exc).__name__}: {exc}"
+
+REMEDY = (
+    f"MuscleRig's native module could not be loaded into Python {sys.version_info.major}."
+    f"{sys.version_info.minor}. Install the MuscleRig extension zip built for this Blender "
+    "(Blender 4.2-5.0 use Python 3.11), or from a source checkout run `make setup`."
+)
+
+
+def available() -> bool:
+    return native is not None
+
+
+def problem() -> str:
+    """One line for the UI: what failed and how to fix it ("" when the module loaded)."""
+    return "" if native is not None else f"{IMPORT_ERROR}. {REMEDY}"
