@@ -1,0 +1,67 @@
+"""`make package` output: a Blender extension zip that installs and enables in the real bpy."""
+
+import os
+import subprocess
+import sys
+import textwrap
+import tomllib
+import zipfile
+
+import pytest
+
+from conftest import ROOT
+
+pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
+
+
+@pytest.fixture(scope="module")
+def package(tmp_path_factory):
+    sys.path.insert(0, str(ROOT))
+    from tools.package import build_package
+    return build_package(str(tmp_path_factory.mktemp("dist")))
+
+
+def test_zip_layout_and_manifest(package):
+    with zipfile.ZipFile(package) as zf:
+        names = zf.namelist()
+        manifest = tomllib.loads(zf.read("blender_manifest.toml").decode())
+        init = zf.read("__init__.py").decode()
+    assert "__init__.py" in names and "data/newton.tpl" in names and "data/newton.jts" in names
+    for key in ("schema_version", "id", "name", "tagline", "version", "type", "maintainer", "license",
+                "blender_version_min"):
+        assert key in manifest, key
+    assert manifest["type"] == "add-on" and len(manifest["tagline"]) <= 64
+    assert not manifest["tagline"].endswith(".")
+    (wheel,) = manifest["wheels"]
+    assert wheel.startswith("./wheels/musclerig-") and "cp311" in wheel and wheel[2:] in names
+    assert "bl_info" in init  # the legacy install path too
+    assert not any("__pycache__" in n for n in names)
+
+
+def test_zip_installs_and_enables_in_blender(package, tmp_path):
+    script = textwrap.dedent(f"""
+        import glob, importlib.util, os, sys
+        import bpy
+        res = bpy.ops.extensions.package_install_files(filepath={package!r}, repo="user_default",
+                                                       enable_on_install=True)
+        ok = res == {{"FINISHED"}} and "bl_ext.user_default.musclerig" in bpy.context.preferences.addons
+        # The wheel was unpacked into the extension's own site-packages and its module works there.
+        (so,) = glob.glob(os.path.join({str(tmp_path)!r}, "**", "musclerig_native*.so"), recursive=True,
+                         include_hidden=True)
+        spec = importlib.util.spec_from_file_location("musclerig_native", so)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        data = os.path.join({str(tmp_path)!r}, "extensions", "user_default", "musclerig", "data")
+        tpl = mod.read_template(os.path.join(data, "newton.tpl"))
+        sk = mod.build_skeleton(tpl, mod.read_joint_limits(os.path.join(data, "newton.jts")))
+        ok = ok and sk.counted_joints == 31
+        # The installed add-on's operator builds the bundled skeleton.
+        ok = ok and bpy.ops.musclerig.add_body_skeleton() == {{"FINISHED"}}
+        ok = ok and len(bpy.context.active_object.data.bones) == 34
+        print("RESULT", ok)
+        sys.stdout.flush()
+        os._exit(0 if ok else 1)
+    """)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path))
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0 and "RESULT True" in proc.stdout, proc.stdout[-3000:] + proc.stderr[-3000:]
