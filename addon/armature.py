@@ -44,7 +44,6 @@ def create_body_armature(context, loaded, name: str = "BODY") -> bpy.types.Objec
                     m[r][c] = float(spec.matrix[r, c])
                 m[r][3] = float(spec.head[r])
             eb.matrix = m
-            eb.use_deform = False
         for spec in specs:
             if spec.parent:
                 arm.edit_bones[spec.joint].parent = arm.edit_bones[spec.parent]

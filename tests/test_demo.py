@@ -1,0 +1,25 @@
+"""`make demo` end to end: a picture and the pose JSON, in a separate background-Blender process."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT, SAMPLES
+
+pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
+
+
+def test_demo_writes_picture_and_pose(tmp_path):
+    proc = subprocess.run([sys.executable, str(ROOT / "tools" / "demo.py"), "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    png = tmp_path / "newton.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    data = json.loads((tmp_path / "newton_pose.json").read_text())
+    assert data["counts"] == {"joints": 31, "dofs": 62, "all_joints": 35, "all_dofs": 75}
+    assert data["blender_max_difference_mm"] < 0.01
+    joints = {j["name"]: j for j in data["joints"]}
+    # The posed right knee is forward of the left one (r_hip_flexion > 0 > l_hip_flexion).
+    assert joints["r_knee"]["position"][1] > joints["l_knee"]["position"][1] + 100

@@ -1,0 +1,157 @@
+"""`make demo`: the main job on the bundled samples, in background Blender (bpy).
+
+Builds the newton BODY skeleton through the add-on, poses it, renders a small Cycles (CPU) picture
+and writes the pose's joint positions (native FK and Blender's evaluated armature) as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+DEMO_POSE = {
+    "r_hip_flexion": 0.45, "r_knee_flexion": -0.6, "r_ankle_flexion": 0.15,
+    "l_hip_flexion": -0.25, "l_knee_flexion": -0.2,
+    "r_shoulder_flexion": -0.35, "r_elbow_flexion": 0.5,
+    "l_shoulder_flexion": 0.6, "l_elbow_flexion": 1.2, "l_shoulder_abduct": 0.2,
+    "vt5_torsion": -0.15, "vc8_tilt": 0.15, "pelvic_torsion": 0.1,
+}
+
+
+def stick_mesh(obj, radius=0.018):
+    """A renderable stick figure: a tapered octahedron per bone and a small diamond per joint,
+    skinned rigidly to the armature."""
+    import bpy
+    from mathutils import Vector
+    verts, faces, groups = [], [], []
+    for bone in obj.data.bones:
+        head, tail = bone.head_local, bone.tail_local
+        axis = tail - head
+        length = axis.length
+        if length < 1e-6:
+            continue
+        y = axis.normalized()
+        x = bone.matrix_local.to_3x3() @ Vector((1, 0, 0))
+        z = y.cross(x)
+        r = min(radius, 0.25 * length)
+        base = len(verts)
+        mid = head + y * (0.2 * length)
+        verts += [head, mid + x * r, mid + z * r, mid - x * r, mid - z * r, tail]
+        faces += [(base, base + 1 + i, base + 1 + (i + 1) % 4) for i in range(4)]
+        faces += [(base + 5, base + 1 + (i + 1) % 4, base + 1 + i) for i in range(4)]
+        groups.append((bone.name, range(base, base + 6)))
+    mesh = bpy.data.meshes.new("BODY sticks")
+    mesh.from_pydata([tuple(v) for v in verts], [], faces)
+    mesh.update()
+    sticks = bpy.data.objects.new("BODY sticks", mesh)
+    bpy.context.collection.objects.link(sticks)
+    sticks.parent = obj
+    for name, idx in groups:
+        vg = sticks.vertex_groups.new(name=name)
+        vg.add(list(idx), 1.0, "REPLACE")
+    mod = sticks.modifiers.new("Armature", "ARMATURE")
+    mod.object = obj
+    mat = bpy.data.materials.new("bone")
+    mat.diffuse_color = (0.9, 0.85, 0.75, 1.0)
+    mat.use_nodes = True
+    mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.9, 0.85, 0.75, 1.0)
+    mesh.materials.append(mat)
+    return sticks
+
+
+def stage(scene, resolution=(320, 480), samples=16):
+    import bpy
+    bpy.ops.mesh.primitive_plane_add(size=4.0, location=(0, 0, 0))
+    cam_data = bpy.data.cameras.new("Camera")
+    cam = bpy.data.objects.new("Camera", cam_data)
+    scene.collection.objects.link(cam)
+    cam.location = (1.9, -3.3, 1.05)
+    cam.rotation_euler = (math.radians(88), 0, math.radians(30))
+    cam_data.lens = 55
+    scene.camera = cam
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy = 3.0
+    sun.rotation_euler = (math.radians(40), math.radians(10), math.radians(30))
+    scene.collection.objects.link(sun)
+    world = bpy.data.worlds.new("World")
+    world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.35, 0.38, 0.42, 1)
+    scene.world = world
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.render.resolution_x, scene.render.resolution_y = resolution
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = "PNG"
+
+
+def run(out_dir: str, template: str, render: bool = True) -> dict:
+    import bpy
+    import addon
+    from addon.armature import joint_positions_mm, set_dofs
+    from musclerig.skeleton import describe, load_skeleton, pose_state
+
+    os.makedirs(out_dir, exist_ok=True)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    addon.register()
+    try:
+        t0 = time.perf_counter()
+        assert bpy.ops.musclerig.add_body_skeleton(template_path=template) == {"FINISHED"}
+        obj = bpy.context.active_object
+        set_dofs(obj, DEMO_POSE)
+        bpy.context.view_layer.update()
+        loaded = load_skeleton(template)
+        state, clamped = pose_state(loaded.skeleton, DEMO_POSE)
+        data = describe(loaded.skeleton, state)
+        data["pose"] = DEMO_POSE
+        data["clamped"] = clamped
+        blender = joint_positions_mm(obj)
+        diffs = [math.dist(blender[j["name"]], j["position"]) for j in data["joints"] if j["name"] in blender]
+        data["blender_max_difference_mm"] = max(diffs)
+        build_s = time.perf_counter() - t0
+        picture = os.path.join(out_dir, "newton.png")
+        if render:
+            stick_mesh(obj)
+            scene = bpy.context.scene
+            stage(scene)
+            scene.render.filepath = picture
+            t1 = time.perf_counter()
+            bpy.ops.render.render(write_still=True)
+            data["render_seconds"] = round(time.perf_counter() - t1, 2)
+        with open(os.path.join(out_dir, "newton_pose.json"), "w", encoding="utf-8") as f:
+            json.dump(data, f, indent=1)
+        print(f"MuscleRig demo: {data['counts']['joints']} joints / {data['counts']['dofs']} DOFs, "
+              f"built in {build_s:.2f}s; Blender vs native FK max difference "
+              f"{data['blender_max_difference_mm']:.5f} mm")
+        print(f"  wrote {os.path.join(out_dir, 'newton_pose.json')}" + (f" and {picture}" if render else ""))
+        return data
+    finally:
+        addon.unregister()
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--out", default=os.path.join(ROOT, "out", "demo"))
+    p.add_argument("--template", default=os.path.join(ROOT, "samples", "newton.tpl"))
+    p.add_argument("--no-render", action="store_true")
+    args = p.parse_args()
+    code = 1
+    try:
+        run(args.out, args.template, render=not args.no_render)
+        code = 0
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)  # bpy may crash while freeing memory at exit
+
+
+if __name__ == "__main__":
+    main()
