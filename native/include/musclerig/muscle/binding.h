@@ -1,0 +1,24 @@
+// The artist's high-resolution mesh follows the simulated grid: each vertex is bound to its
+// closest grid triangle (barycentric coordinates of the closest point plus an offset in that
+// triangle's frame), so at rest the binding reproduces the vertex exactly.
+#pragma once
+
+#include <vector>
+
+#include "musclerig/mesh/trimesh.h"
+
+namespace musclerig::muscle {
+
+struct SurfaceBinding {
+  int vertex_count = 0;
+  std::vector<int> triangle;   // [nv] grid triangle index
+  std::vector<double> bary;    // [nv*3] barycentric coordinates of the closest point
+  std::vector<double> offset;  // [nv*3] offset along (edge, normal x edge, normal) of that triangle
+};
+
+SurfaceBinding bind_surface(const mesh::Vertices& grid_nodes, const mesh::Faces& grid_faces, const mesh::Vertices& hires);
+
+// Writes the deformed vertices, out [nv*3] float32, from grid node positions nodes [n*3].
+void deform_surface(const SurfaceBinding& b, const mesh::Faces& grid_faces, const double* nodes, float* out);
+
+}  // namespace musclerig::muscle

@@ -1,0 +1,73 @@
+// Time integration of m x'' + gamma x' = f(x) (thesis section 4.6) for one muscle, with some
+// nodes moved kinematically (the attachment constraints). Scratch buffers are sized once in init;
+// steps allocate nothing.
+//
+//   RK4Stepper: the thesis's fourth-order Runge-Kutta on positions and velocities.
+//   ImplicitStepper (beyond the thesis): backward Euler solved by local/global iterations
+//     (projective dynamics / "fast mass-spring"): springs are projected to their rest lengths
+//     (local), then one linear solve with a matrix that depends only on the topology, stiffness,
+//     mass and time step, factored once in init (global). Stable at frame-rate time steps with
+//     stiff springs, where explicit RK4 blows up. Damping is applied implicitly to velocities.
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/SparseCholesky>
+
+#include "musclerig/muscle/springs.h"
+
+namespace musclerig::muscle {
+
+struct Dynamics {
+  int n = 0;                   // nodes
+  double mass = 1.0;           // per node
+  double damping = 0.0;        // gamma
+  const SpringSet* elastic = nullptr;
+  const AngularSpringSet* angular = nullptr;
+  const std::vector<unsigned char>* kinematic = nullptr;  // [n] 1: position prescribed
+};
+
+// Prescribed positions of the kinematic nodes: linear from `from` to `to` [n*3] as the step's
+// fraction goes from f0 to f1 (only kinematic entries are read).
+struct KinematicPath {
+  const double* from = nullptr;
+  const double* to = nullptr;
+  double f0 = 0.0, f1 = 1.0;
+};
+
+class RK4Stepper {
+ public:
+  void init(int n);
+  // One step of length h; x, v [n*3] updated in place.
+  void step(const Dynamics& d, const KinematicPath& path, double h, double* x, double* v);
+  // Accelerations at (x, v): used by tests and diagnostics. a [n*3].
+  void acceleration(const Dynamics& d, const double* x, const double* v, double* a) const;
+
+ private:
+  std::vector<double> x0_, v0_, xt_, vt_, kx_[4], kv_[4];
+};
+
+class ImplicitStepper {
+ public:
+  // Factors the system for this time step; call again when h, stiffness, masses or the kinematic
+  // set change. Throws ValidationError if the system is not positive definite.
+  void init(const Dynamics& d, double h, int iterations = 10);
+  bool ready_for(double h) const { return ready_ && h == h_; }
+  void invalidate() { ready_ = false; }
+  void step(const Dynamics& d, const KinematicPath& path, double h, double* x, double* v);
+
+ private:
+  using Sparse = Eigen::SparseMatrix<double>;
+  Eigen::SimplicialLDLT<Sparse, Eigen::Lower, Eigen::NaturalOrdering<int>> solver_;
+  Sparse coupling_;                 // L restricted to [free, kinematic]: moves known positions to the rhs
+  std::vector<int> free_index_;     // node -> row among free nodes, or -1
+  std::vector<int> kin_index_;      // node -> column among kinematic nodes, or -1
+  Eigen::Matrix<double, Eigen::Dynamic, 3> rhs_, sol_, xk_;
+  std::vector<double> y_, xprev_, jd_;
+  double h_ = 0.0;
+  int iterations_ = 10;
+  bool ready_ = false;
+};
+
+}  // namespace musclerig::muscle
