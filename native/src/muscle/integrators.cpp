@@ -17,6 +17,24 @@ void set_kinematic(const Dynamics& d, const KinematicPath& p, double frac, doubl
 
 }  // namespace
 
+void add_fiber_forces(const Dynamics& d, const double* x, double* f) {
+  if (d.fiber_k <= 0) return;
+  const double* a = x + 3 * d.axis_from;
+  const double* b = x + 3 * d.axis_to;
+  const double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+  const double len = std::sqrt(ux * ux + uy * uy + uz * uz);
+  if (len < 1e-12) return;
+  const double u[3] = {ux / len, uy / len, uz / len};
+  const auto& kin = *d.kinematic;
+  for (int i = 0; i < d.n; ++i) {
+    if (kin[i]) continue;
+    const double* p = x + 3 * i;
+    const double along = (p[0] - a[0]) * u[0] + (p[1] - a[1]) * u[1] + (p[2] - a[2]) * u[2];
+    const double c = -d.fiber_k * (along - d.fiber_fraction[i] * len);
+    for (int k = 0; k < 3; ++k) f[3 * i + k] += c * u[k];
+  }
+}
+
 void RK4Stepper::init(int n) {
   for (auto* b : {&x0_, &v0_, &xt_, &vt_}) b->assign(3 * n, 0.0);
   for (int s = 0; s < 4; ++s) {
@@ -30,6 +48,7 @@ void RK4Stepper::acceleration(const Dynamics& d, const double* x, const double* 
   std::fill(a, a + m, 0.0);
   add_forces(*d.elastic, x, a);
   add_forces(*d.angular, x, a);
+  add_fiber_forces(d, x, a);
   const double inv = 1.0 / d.mass;
   for (int i = 0; i < m; ++i) a[i] = (a[i] - d.damping * v[i]) * inv;
   const auto& kin = *d.kinematic;
@@ -102,7 +121,7 @@ void ImplicitStepper::init(const Dynamics& d, double h, int iterations) {
       for (int c = 0; c < 3; ++c) add(idx[r], idx[c], a.k[s] * coef[r] * coef[c]);
   }
   const double mh = d.mass / (h * h);
-  for (int i = 0; i < nf; ++i) qf.emplace_back(i, i, mh);
+  for (int i = 0; i < nf; ++i) qf.emplace_back(i, i, mh + std::max(d.fiber_k, 0.0));
   Sparse Q(nf, nf);
   Q.setFromTriplets(qf.begin(), qf.end());
   coupling_.resize(nf, nk);
@@ -162,6 +181,22 @@ void ImplicitStepper::step(const Dynamics& d, const KinematicPath& p, double h, 
         jd_[3 * c + k] += sc * dv[k];
         jd_[3 * l + k] -= 0.5 * sc * dv[k];
         jd_[3 * r + k] -= 0.5 * sc * dv[k];
+      }
+    }
+    // Fibres: each free node's projection onto its target plane across the (known) belly axis.
+    if (d.fiber_k > 0) {
+      const double* pa = x + 3 * d.axis_from;
+      const double* pb = x + 3 * d.axis_to;
+      double u[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
+      const double len = std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+      if (len > 1e-12)
+        for (double& c : u) c /= len;
+      for (int i = 0; i < d.n; ++i) {
+        if (free_index_[i] < 0) continue;
+        const double* p = x + 3 * i;
+        const double along = (p[0] - pa[0]) * u[0] + (p[1] - pa[1]) * u[1] + (p[2] - pa[2]) * u[2];
+        const double off = len > 1e-12 ? along - d.fiber_fraction[i] * len : 0.0;
+        for (int k = 0; k < 3; ++k) jd_[3 * i + k] += d.fiber_k * (p[k] - off * u[k]);
       }
     }
     // Global: Q_ff x_f = m/h^2 y_f + (J d)_f - L_fk x_k.

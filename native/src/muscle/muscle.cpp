@@ -37,6 +37,7 @@ void MuscleParams::validate(const std::string& who) const {
   check(activation >= 0 && activation <= 1, who, "ACTIVATION", activation, "0 to 1");
   check(max_contraction >= 0 && max_contraction <= 0.9, who, "MAX CONTRACTION", max_contraction, "0 to 0.9");
   check(substeps >= 0 && substeps <= 100000, who, "SUBSTEPS", substeps, "0 to 100000");
+  check(fiber_stiffness >= 0 && fiber_stiffness <= 1e9, who, "FIBER STIFFNESS", fiber_stiffness, "0 to 1e9");
 }
 
 Muscle::Muscle(const MuscleGrid& rest, const MuscleParams& params, std::string name)
@@ -62,6 +63,11 @@ Muscle::Muscle(const MuscleGrid& rest, const MuscleParams& params, std::string n
   rest_mid_area_ = slice_area(rest_x_.data(), grid_.slices / 2);
   rest_max_radius_ = radius_max(rest_x_.data());
   rest_belly_length_ = (grid_.insertion - grid_.origin).norm();
+  fiber_fraction_.resize(n_);
+  {
+    const Eigen::Vector3d u = (grid_.insertion - grid_.origin) / rest_belly_length_;
+    for (int i = 0; i < n_; ++i) fiber_fraction_[i] = (node(rest_x_.data(), i) - grid_.origin).dot(u) / rest_belly_length_;
+  }
   rest_extent_ = std::max(rest_belly_length_, 2 * rest_max_radius_);
   x_ = rest_x_;
   active_rest_x_ = rest_x_;
@@ -69,6 +75,7 @@ Muscle::Muscle(const MuscleGrid& rest, const MuscleParams& params, std::string n
   goal_from_.assign(3 * n_, 0.0);
   goal_to_.assign(3 * n_, 0.0);
   scratch_.assign(3 * n_, 0.0);
+  before_projection_.assign(3 * n_, 0.0);
   belly_a_ = grid_.origin;
   belly_b_ = grid_.insertion;
   build_springs();
@@ -179,6 +186,10 @@ Dynamics Muscle::dynamics() const {
   d.elastic = &elastic_;
   d.angular = &angular_;
   d.kinematic = &kinematic_;
+  d.fiber_k = params_.fiber_stiffness;
+  d.fiber_fraction = fiber_fraction_.data();
+  d.axis_from = 0;
+  d.axis_to = grid_.last();
   return d;
 }
 
@@ -212,13 +223,18 @@ void Muscle::set_state(const double* x, const double* v) {
   at_rest_ = false;
 }
 
-void Muscle::step(double dt) {
-  if (!(dt > 0) || !std::isfinite(dt)) return;
+int Muscle::iterations_for(double dt) const {
+  if (params_.substeps > 0) return params_.substeps;
+  return std::max(1, static_cast<int>(std::ceil(dt / params_.time_step - 1e-9)));
+}
+
+void Muscle::step(double dt) { integrate(dt, iterations_for(dt)); }
+
+void Muscle::integrate(double dt, int nsub) {
+  if (!(dt > 0) || !std::isfinite(dt) || nsub < 1) return;
   if (params_.activation != applied_activation_) apply_activation();
   if (at_rest_ && !moved_) return;
   extremity_goals(belly_a_, belly_b_, goal_to_.data());
-  const int nsub = params_.substeps > 0 ? params_.substeps
-                                        : std::max(1, static_cast<int>(std::ceil(dt / params_.time_step - 1e-9)));
   const double h = dt / nsub;
   const Dynamics d = dynamics();
   if (params_.integrator == Integrator::Implicit && !implicit_.ready_for(h)) implicit_.init(d, h);
@@ -230,8 +246,12 @@ void Muscle::step(double dt) {
     } else {
       rk4_.step(d, path, h, x_.data(), v_.data());
     }
-    if (params_.volume == VolumeMode::Exact)
+    if (params_.volume == VolumeMode::Exact) {
+      // Position-based: the correction also enters the velocity, so the dynamics do not fight it.
+      std::copy(x_.begin(), x_.end(), before_projection_.begin());
       project_volume(faces_, free_, rest_volume_, 1e-5, 6, x_.data(), scratch_);
+      for (int i = 0; i < 3 * n_; ++i) v_[i] += (x_[i] - before_projection_[i]) / h;
+    }
     ++steps_;
     if (!healthy()) {
       ++instabilities_;
@@ -286,6 +306,7 @@ void Muscle::forces(int kind, double* out) const {
   std::fill(out, out + 3 * n_, 0.0);
   if (kind == 0 || kind == 2) add_forces(elastic_, x_.data(), out);
   if (kind == 1 || kind == 2) add_forces(angular_, x_.data(), out);
+  if (kind == 2) add_fiber_forces(dynamics(), x_.data(), out);
   if (kind == 2)
     for (int i = 0; i < 3 * n_; ++i) out[i] -= params_.damping * v_[i];
 }

@@ -1,6 +1,8 @@
 #include "musclerig/muscle/resample.h"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 #include <string>
 
 #include <Eigen/Eigenvalues>
@@ -112,19 +114,26 @@ MuscleGrid resample(const mesh::TriMesh& m, int slices, int points, const Eigen:
   g.nodes.row(g.last()) = insertion.transpose();
   Eigen::Vector3d e1, e2;
   slice_basis(axis, rotation, e1, e2);
+  const double scale = std::max((m.V.colwise().maxCoeff() - m.V.colwise().minCoeff()).norm(), 1e-12);
+  std::vector<double> hit_t;
   for (int s = 0; s < slices; ++s) {
     const Eigen::Vector3d c = origin + axis * (static_cast<double>(s + 1) / (slices + 1));
     for (int k = 0; k < points; ++k) {
       const double th = 2 * kPi * k / points;
       const Eigen::Vector3d d = std::cos(th) * e1 + std::sin(th) * e2;
-      double best = -1.0;
-      int hits = 0;
+      // Hits through a shared edge or vertex are found once per triangle: merge coincident ones.
+      hit_t.clear();
       for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
         const double t = ray_triangle(c, d, m.V.row(m.F(f, 0)), m.V.row(m.F(f, 1)), m.V.row(m.F(f, 2)));
-        if (t > 1e-9) {
-          ++hits;
-          best = std::max(best, t);
-        }
+        if (t > 1e-9 * scale) hit_t.push_back(t);
+      }
+      std::sort(hit_t.begin(), hit_t.end());
+      int hits = 0;
+      double best = -1.0, last = -1e300;
+      for (double t : hit_t) {
+        if (t - last > 1e-7 * scale) ++hits;
+        last = t;
+        best = t;
       }
       if (hits == 0)
         throw ValidationError(who + ": slice " + std::to_string(s) + ", ray " + std::to_string(k) +

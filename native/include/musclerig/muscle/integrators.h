@@ -26,7 +26,16 @@ struct Dynamics {
   const SpringSet* elastic = nullptr;
   const AngularSpringSet* angular = nullptr;
   const std::vector<unsigned char>* kinematic = nullptr;  // [n] 1: position prescribed
+  // Fibre force (beyond the thesis): pulls each node along the belly axis (from node `axis_from`
+  // to node `axis_to`) toward its rest fraction of the belly length, as uniformly contracting
+  // fibres would: f_i = -fiber_k ((x_i - x_from) . u - s_i L) u. 0 disables it.
+  double fiber_k = 0.0;
+  const double* fiber_fraction = nullptr;  // [n] s_i
+  int axis_from = 0, axis_to = 0;
 };
+
+// f += the fibre forces of d at x.
+void add_fiber_forces(const Dynamics& d, const double* x, double* f);
 
 // Prescribed positions of the kinematic nodes: linear from `from` to `to` [n*3] as the step's
 // fraction goes from f0 to f1 (only kinematic entries are read).

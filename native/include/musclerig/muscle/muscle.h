@@ -42,6 +42,7 @@ struct MuscleParams {
   double activation = 0.0;        // 0..1
   double max_contraction = 0.3;   // belly shortening at activation 1
   int substeps = 0;               // per step(dt) call; 0 = ceil(dt / time_step)
+  double fiber_stiffness = 0.0;   // fibre force along the line (see integrators.h); 0 = the thesis's model
 
   // Throws ValidationError naming `who` and the parameter for absurd values.
   void validate(const std::string& who) const;
@@ -70,6 +71,10 @@ class Muscle {
   // Advances by dt seconds, in substeps no longer than time_step; the extremities move linearly
   // from their last goals to the new ones. A muscle at rest with unchanged goals does nothing.
   void step(double dt);
+  // Advances dt seconds in exactly `iterations` equal substeps (step() picks the count itself).
+  void integrate(double dt, int iterations);
+  // Substeps step(dt) takes: `substeps` if set, else ceil(dt / time_step).
+  int iterations_for(double dt) const;
   // The rest shape placed on the current belly ends, velocities zero.
   void reset();
 
@@ -116,9 +121,10 @@ class Muscle {
   AngularSpringSet angular_;
   std::vector<unsigned char> kinematic_, free_;
   std::vector<double> rest_x_, active_rest_x_;  // [n*3]
+  std::vector<double> fiber_fraction_;          // [n] rest fraction of the belly length
   double rest_volume_ = 0, rest_mid_area_ = 0, rest_max_radius_ = 0, rest_belly_length_ = 0, rest_extent_ = 0;
 
-  std::vector<double> x_, v_, goal_from_, goal_to_, scratch_;
+  std::vector<double> x_, v_, goal_from_, goal_to_, scratch_, before_projection_;
   Eigen::Vector3d belly_a_, belly_b_;
   double applied_activation_ = -1.0;
   bool at_rest_ = true;

@@ -1,0 +1,232 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "musclerig/errors.h"
+#include "musclerig/mesh/trimesh.h"
+#include "musclerig/muscle/integrators.h"
+#include "musclerig/muscle/muscle.h"
+#include "musclerig/muscle/resample.h"
+#include "musclerig/muscle/simulator.h"
+#include "musclerig/muscle/volume.h"
+
+using namespace musclerig;
+using namespace musclerig::muscle;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// One free node on a spring to a fixed node: x(t) along x.
+struct Oscillator {
+  SpringSet springs;
+  AngularSpringSet none;
+  std::vector<unsigned char> kin{1, 0};
+  std::vector<double> fixed{0, 0, 0, 0, 0, 0};
+  Dynamics d;
+  Oscillator(double k, double m, double rest) {
+    springs.add(0, 1, k);
+    springs.rest[0] = rest;
+    d.n = 2;
+    d.mass = m;
+    d.damping = 0.0;
+    d.elastic = &springs;
+    d.angular = &none;
+    d.kinematic = &kin;
+  }
+  // Position error at time T after starting at rest+amp.
+  double run(double amp, double h, double T, std::vector<double>* trace = nullptr) {
+    RK4Stepper rk;
+    rk.init(2);
+    std::vector<double> x{0, 0, 0, springs.rest[0] + amp, 0, 0}, v(6, 0.0);
+    const int n = static_cast<int>(std::round(T / h));
+    for (int i = 0; i < n; ++i) {
+      rk.step(d, KinematicPath{fixed.data(), fixed.data(), 0, 1}, h, x.data(), v.data());
+      if (trace) trace->push_back(x[3] - springs.rest[0]);
+    }
+    return x[3];
+  }
+};
+
+Muscle make_muscle(MuscleParams p, double length = 120.0, double radius = 20.0) {
+  mesh::TriMesh e = mesh::ellipsoid(radius, radius, 0.5 * length, 24, 32);
+  mesh::validate_closed(e);
+  MuscleGrid g = resample(e, p.slices, p.points, Eigen::Vector3d(0, 0, -0.5 * length), Eigen::Vector3d(0, 0, 0.5 * length));
+  return Muscle(g, p, "test");
+}
+
+MuscleParams thesis_params() {  // Figure 4.19's constants on the thesis's 82-point grid
+  MuscleParams p;
+  p.points = 8;
+  p.slices = 10;
+  p.elasticity_h = 0.0;
+  p.elasticity_v = 5.0;
+  p.curvature_h = 0.0;
+  p.curvature_v = 5.0;
+  p.total_mass = 16.0;
+  p.damping = 0.5;
+  p.time_step = 0.05;
+  return p;
+}
+
+SimulatorFrame compress(Muscle& m, double strain, int frames = 400, double dt = 0.1) {
+  const MuscleGrid& g = m.rest_grid();
+  LengthDrivenSimulator sim(m, g.origin, g.insertion);
+  sim.set_target_strain(strain);
+  SimulatorFrame f;
+  for (int i = 0; i < frames; ++i) f = sim.advance(dt);
+  return f;
+}
+
+}  // namespace
+
+TEST(Integrators, SingleSpringOscillatesWithTheAnalyticPeriod) {
+  const double k = 5.0, m = 0.25;
+  Oscillator osc(k, m, 10.0);
+  const double period = 2 * kPi * std::sqrt(m / k);
+  std::vector<double> trace;
+  const double h = period / 400;
+  osc.run(1.0, h, 5 * period, &trace);
+  // Upward zero crossings, interpolated.
+  std::vector<double> crossings;
+  for (size_t i = 1; i < trace.size(); ++i)
+    if (trace[i - 1] < 0 && trace[i] >= 0) crossings.push_back(h * (i - trace[i] / (trace[i] - trace[i - 1])));
+  ASSERT_GE(crossings.size(), 4u);
+  const double measured = (crossings.back() - crossings.front()) / (crossings.size() - 1);
+  EXPECT_NEAR(measured, period, 1e-6 * period);
+}
+
+TEST(Integrators, RK4ConvergesAtFourthOrder) {
+  const double k = 5.0, m = 0.25, amp = 1.0;
+  Oscillator osc(k, m, 10.0);
+  const double w = std::sqrt(k / m), T = 1.0;
+  const double exact = 10.0 + amp * std::cos(w * T);
+  const double e1 = std::abs(osc.run(amp, T / 50, T) - exact);
+  const double e2 = std::abs(osc.run(amp, T / 100, T) - exact);
+  const double order = std::log2(e1 / e2);
+  EXPECT_NEAR(order, 4.0, 0.15) << e1 << " " << e2;
+}
+
+TEST(Muscle, ZeroForceAtRestAndStaysAtRest) {
+  Muscle m = make_muscle(thesis_params());
+  std::vector<double> f(3 * m.node_count());
+  m.forces(2, f.data());
+  double worst = 0.0;
+  for (double v : f) worst = std::max(worst, std::abs(v));
+  EXPECT_LT(worst, 1e-9);
+  const std::vector<double> before(m.positions(), m.positions() + 3 * m.node_count());
+  for (int i = 0; i < 50; ++i) m.step(0.1);
+  for (int i = 0; i < 3 * m.node_count(); ++i) EXPECT_EQ(m.positions()[i], before[i]);
+  EXPECT_TRUE(m.at_rest());
+  EXPECT_EQ(m.instability_count(), 0);
+}
+
+TEST(Muscle, ParticleCountAndMass) {
+  MuscleParams p = thesis_params();
+  Muscle m = make_muscle(p);
+  EXPECT_EQ(m.node_count(), 82);  // the thesis's 82-point muscle: 8 x 10 + 2 extremities
+  EXPECT_DOUBLE_EQ(m.particle_mass(), 16.0 / 82);
+  EXPECT_GT(surface_volume(m.faces(), m.positions()), 0.0);  // outward triangulation
+}
+
+TEST(Muscle, CompressionBulgesTheBelly) {
+  Muscle m = make_muscle(thesis_params());
+  SimulatorFrame f = compress(m, -0.3);
+  EXPECT_NEAR(f.length_ratio, 0.7, 1e-9);
+  EXPECT_GT(f.mid_area_ratio, 1.05);
+  EXPECT_GT(f.max_radius_ratio, 1.02);
+  EXPECT_LT(f.kinetic_energy, 1e-3);
+  EXPECT_EQ(m.instability_count(), 0);
+}
+
+TEST(Muscle, MoreCurvatureKeepsTheVolumeCloserToRest) {
+  // Figure 4.24: 20% compression, the same elasticity, curvature 1, 5 and 10. With weak curvature
+  // the free rings balloon; raising it holds the shape and the volume nearer its rest value.
+  double previous_change = 1e9;
+  for (double c : {1.0, 5.0, 10.0}) {
+    MuscleParams p = thesis_params();
+    p.curvature_h = p.curvature_v = c;
+    Muscle m = make_muscle(p);
+    SimulatorFrame f = compress(m, -0.2);
+    const double change = std::abs(f.volume_ratio - 1.0);
+    EXPECT_LT(change, previous_change) << "curvature " << c << ": volume ratio " << f.volume_ratio;
+    previous_change = change;
+  }
+  EXPECT_LT(previous_change, 0.05);
+}
+
+TEST(Muscle, ExactVolumeStaysWithinOnePercent) {
+  for (Integrator integ : {Integrator::RK4, Integrator::Implicit}) {
+    MuscleParams p = thesis_params();
+    p.elasticity_h = p.curvature_h = 2.0;  // rings that hold together
+    p.fiber_stiffness = 2.0;               // fibres share the compression along the belly
+    p.volume = VolumeMode::Exact;
+    p.integrator = integ;
+    Muscle m = make_muscle(p);
+    const MuscleGrid& g = m.rest_grid();
+    LengthDrivenSimulator sim(m, g.origin, g.insertion);
+    sim.set_target_strain(-0.3);
+    for (int i = 0; i < 300; ++i) {
+      SimulatorFrame f = sim.advance(0.1);
+      ASSERT_NEAR(f.volume_ratio, 1.0, 0.01) << "frame " << i;
+    }
+    EXPECT_GT(m.mid_slice_area() / m.rest_mid_slice_area(), 1.05);
+  }
+}
+
+TEST(Muscle, ActivationBulgesAtConstantLineLength) {
+  MuscleParams p = thesis_params();
+  Muscle m = make_muscle(p);
+  const MuscleGrid& g = m.rest_grid();
+  LengthDrivenSimulator sim(m, g.origin, g.insertion);
+  m.set_activation(1.0);
+  SimulatorFrame f;
+  for (int i = 0; i < 400; ++i) f = sim.advance(0.1);
+  EXPECT_DOUBLE_EQ(f.length_ratio, 1.0);
+  EXPECT_NEAR(m.belly_length() / m.rest_belly_length(), 0.7, 1e-9);
+  EXPECT_GT(f.mid_area_ratio, 1.2);
+}
+
+TEST(Muscle, ImplicitIsStableWhereRK4BlowsUp) {
+  MuscleParams p = thesis_params();
+  p.elasticity_h = p.elasticity_v = 5000.0;
+  p.curvature_h = p.curvature_v = 5000.0;
+  p.time_step = 1.0 / 24;  // one step per frame, the line moving 0.5 mm per step
+  p.integrator = Integrator::RK4;
+  Muscle explicit_m = make_muscle(p);
+  compress(explicit_m, -0.3, 120, 1.0 / 24);
+  EXPECT_GT(explicit_m.instability_count(), 0);  // detected and reset, never NaN
+  for (int i = 0; i < 3 * explicit_m.node_count(); ++i) ASSERT_TRUE(std::isfinite(explicit_m.positions()[i]));
+
+  p.integrator = Integrator::Implicit;
+  Muscle implicit_m = make_muscle(p);
+  SimulatorFrame f = compress(implicit_m, -0.3, 120, 1.0 / 24);
+  EXPECT_EQ(implicit_m.instability_count(), 0);
+  EXPECT_NEAR(f.length_ratio, 0.7, 1e-9);
+  EXPECT_GT(f.volume_ratio, 0.3);  // a stiff shell compressed this far buckles, but stays whole
+  EXPECT_LT(f.volume_ratio, 2.0);
+  for (int i = 0; i < 3 * implicit_m.node_count(); ++i) ASSERT_TRUE(std::isfinite(implicit_m.positions()[i]));
+}
+
+TEST(Muscle, LengthStepsizeLimitsTheLineSpeed) {
+  MuscleParams p = thesis_params();
+  p.length_stepsize = 0.5;
+  p.time_step = 0.1;
+  Muscle m = make_muscle(p);
+  const MuscleGrid& g = m.rest_grid();
+  LengthDrivenSimulator sim(m, g.origin, g.insertion);
+  sim.set_target_strain(-0.3);  // 36 mm at 0.5 mm per iteration: 72 iterations
+  SimulatorFrame f = sim.advance(1.0);  // 10 iterations
+  EXPECT_NEAR(sim.length(), sim.rest_length() - 5.0, 1e-9);
+  EXPECT_THROW(sim.set_target_strain(-0.31), ValidationError);
+  (void)f;
+}
+
+TEST(Muscle, AbsurdParametersAreRejected) {
+  MuscleParams p = thesis_params();
+  p.total_mass = 0.0;
+  EXPECT_THROW(make_muscle(p), ValidationError);
+  p = thesis_params();
+  p.damping = std::nan("");
+  EXPECT_THROW(make_muscle(p), ValidationError);
+}
