@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <functional>
@@ -144,27 +145,41 @@ muscle::MuscleParams read_mms(const std::string& path) {
   return parse_mms(ss.str(), path);
 }
 
+namespace {
+
+// Numbers as Figure 4.19 prints them: "5.0", "0.4", "16.0".
+std::string num(double v) {
+  char buf[64];
+  if (v == std::floor(v) && std::abs(v) < 1e15) {
+    std::snprintf(buf, sizeof buf, "%.1f", v);
+  } else {
+    std::snprintf(buf, sizeof buf, "%.10g", v);
+  }
+  return buf;
+}
+
+}  // namespace
+
 std::string write_mms(const muscle::MuscleParams& p) {
   std::ostringstream o;
-  o.precision(10);
   o << ".IV FILE NAME = " << p.mesh_file << "\n"
-    << "TIME STEP FOR THE SIMULATION = " << p.time_step << "\n"
+    << "TIME STEP FOR THE SIMULATION = " << num(p.time_step) << "\n"
     << "DEGREE OF SUBDIVISION IN X = " << p.points << "\n"
     << "DEGREE OF SUBDIVISION IN Y = " << p.slices << "\n"
-    << "ELASTICITY CONSTANT (H) = " << p.elasticity_h << "\n"
-    << "ELASTICITY CONSTANT (V) = " << p.elasticity_v << "\n"
-    << "CURVATURE CONSTANT (H) = " << p.curvature_h << "\n"
-    << "CURVATURE CONSTANT (V) = " << p.curvature_v << "\n"
-    << "TOTAL MASS = " << p.total_mass << "\n"
-    << "DAMPING = " << p.damping << "\n"
-    << "LENGTH STEPSIZE = " << p.length_stepsize << "\n";
+    << "ELASTICITY CONSTANT (H) = " << num(p.elasticity_h) << "\n"
+    << "ELASTICITY CONSTANT (V) = " << num(p.elasticity_v) << "\n"
+    << "CURVATURE CONSTANT (H) = " << num(p.curvature_h) << "\n"
+    << "CURVATURE CONSTANT (V) = " << num(p.curvature_v) << "\n"
+    << "TOTAL MASS = " << num(p.total_mass) << "\n"
+    << "DAMPING = " << num(p.damping) << "\n"
+    << "LENGTH STEPSIZE = " << num(p.length_stepsize) << "\n";
   const muscle::MuscleParams d;
   if (p.integrator != d.integrator) o << "INTEGRATOR = " << (p.integrator == muscle::Integrator::RK4 ? "rk4" : "implicit") << "\n";
   if (p.volume != d.volume) o << "VOLUME = " << (p.volume == muscle::VolumeMode::Approx ? "approx" : "exact") << "\n";
-  if (p.activation != d.activation) o << "ACTIVATION = " << p.activation << "\n";
-  if (p.max_contraction != d.max_contraction) o << "MAX CONTRACTION = " << p.max_contraction << "\n";
+  if (p.activation != d.activation) o << "ACTIVATION = " << num(p.activation) << "\n";
+  if (p.max_contraction != d.max_contraction) o << "MAX CONTRACTION = " << num(p.max_contraction) << "\n";
   if (p.substeps != d.substeps) o << "SUBSTEPS = " << p.substeps << "\n";
-  if (p.fiber_stiffness != d.fiber_stiffness) o << "FIBER STIFFNESS = " << p.fiber_stiffness << "\n";
+  if (p.fiber_stiffness != d.fiber_stiffness) o << "FIBER STIFFNESS = " << num(p.fiber_stiffness) << "\n";
   return o.str();
 }
 

@@ -1,5 +1,7 @@
 #include "musclerig/muscle/action_line.h"
 
+#include <Eigen/LU>
+
 #include <algorithm>
 #include <cmath>
 
