@@ -7,4 +7,7 @@ namespace musclerig::python {
 void bind_errors(pybind11::module_& m);
 void bind_io(pybind11::module_& m);
 void bind_skeleton(pybind11::module_& m);
+void bind_mesh(pybind11::module_& m);
+void bind_action_line(pybind11::module_& m);
+void bind_muscle(pybind11::module_& m);
 }  // namespace musclerig::python

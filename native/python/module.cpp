@@ -3,9 +3,12 @@
 #include "bindings.h"
 
 PYBIND11_MODULE(musclerig_native, m) {
-  m.doc() = "MuscleRig native core: BODY skeleton, template files and (later) muscles and skin";
+  m.doc() = "MuscleRig native core: BODY skeleton, template files, action lines and muscles";
   m.attr("__version__") = "0.1.0";
   musclerig::python::bind_errors(m);
   musclerig::python::bind_io(m);
   musclerig::python::bind_skeleton(m);
+  musclerig::python::bind_mesh(m);
+  musclerig::python::bind_action_line(m);
+  musclerig::python::bind_muscle(m);
 }

@@ -9,6 +9,7 @@ import sys
 import musclerig_native as native
 
 from . import __version__
+from .muscles import INTEGRATORS, VOLUME_MODES, line_ends, load_mesh, load_mms_muscle, parse_point, simulate
 from .skeleton import describe, load_skeleton, pose_state
 
 
@@ -48,10 +49,12 @@ def _cmd_skeleton(args) -> int:
 
 
 def _cmd_convert(args) -> int:
-    """Reads a .tpl or .jts and writes it back in canonical form (a format check and round trip)."""
+    """Reads a .tpl, .jts or .mms and writes it back in canonical form (a format check and round trip)."""
     path = args.input
     if path.endswith(".jts"):
         text = native.read_joint_limits(path).to_text()
+    elif path.endswith(".mms"):
+        text = native.read_mms(path).to_text()
     else:
         text = native.read_template(path).to_text()
     if args.output and args.output != "-":
@@ -59,6 +62,45 @@ def _cmd_convert(args) -> int:
             f.write(text)
     else:
         sys.stdout.write(text)
+    return 0
+
+
+def _point_arg(text: str):
+    try:
+        return parse_point(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _cmd_resample(args) -> int:
+    vertices, faces = load_mesh(args.mesh)
+    origin, insertion = line_ends(vertices, faces, args.origin, args.insertion)
+    grid = native.resample(vertices, faces, args.slices, args.points, origin, insertion, args.rotation, args.mesh)
+    native.write_obj(args.output, grid.nodes, grid.faces)
+    if args.json:
+        json.dump({"nodes": grid.node_count, "slices": grid.slices, "points": grid.points,
+                   "origin": grid.origin.reshape(3).tolist(), "insertion": grid.insertion.reshape(3).tolist(),
+                   "output": args.output}, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(f"{args.output}: {grid.node_count} nodes ({grid.slices} slices x {grid.points} points + 2)")
+    return 0
+
+
+def _cmd_simulate(args) -> int:
+    loaded = load_mms_muscle(args.mms, args.origin, args.insertion,
+                             integrator=INTEGRATORS.get(args.integrator), volume=VOLUME_MODES.get(args.volume),
+                             activation=args.activation)
+    result = simulate(loaded, strain=args.strain, frames=args.frames, fps=args.fps, out_dir=args.out)
+    if args.json:
+        json.dump(result, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        last = result["frames"][-1]
+        print(f"{args.mms}: {result['particles']} particles, {len(result['frames'])} frames, "
+              f"{'stable' if result['stable'] else 'UNSTABLE (' + str(result['instabilities']) + ' resets)'}")
+        print(f"  last frame: length {last['length_ratio']:.3f}, volume {last['volume_ratio']:.3f}, "
+              f"mid area {last['mid_area_ratio']:.3f}, max radius {last['max_radius_ratio']:.3f}")
     return 0
 
 
@@ -80,7 +122,32 @@ def build_parser() -> argparse.ArgumentParser:
     sk.add_argument("--json", action="store_true", help="print JSON")
     sk.set_defaults(func=_cmd_skeleton)
 
-    cv = sub.add_parser("convert", help="read a .tpl or .jts and write it in canonical form")
+    rs = sub.add_parser("resample", help="resample a closed muscle mesh into slices around its action line")
+    rs.add_argument("mesh", help=".obj .ply .off .stl or .iv")
+    rs.add_argument("--slices", type=int, required=True, help="slices along the line (Y)")
+    rs.add_argument("--points", type=int, required=True, help="points per slice (X)")
+    rs.add_argument("--origin", type=_point_arg, help="x,y,z (default: the mesh's principal axis)")
+    rs.add_argument("--insertion", type=_point_arg, help="x,y,z")
+    rs.add_argument("--rotation", type=float, default=0.0, help="radians about the line")
+    rs.add_argument("-o", "--output", required=True, help="the grid as OBJ")
+    rs.add_argument("--json", action="store_true")
+    rs.set_defaults(func=_cmd_resample)
+
+    sm = sub.add_parser("simulate", help="the muscle model simulator: compress or extend a .mms muscle")
+    sm.add_argument("mms", help="the .mms parameter file")
+    sm.add_argument("--strain", type=float, default=-0.3, help="target length change, -0.3 to 0.3")
+    sm.add_argument("--frames", type=int, default=48)
+    sm.add_argument("--fps", type=float, default=24.0)
+    sm.add_argument("--integrator", choices=sorted(INTEGRATORS), help="override the .mms")
+    sm.add_argument("--volume", choices=sorted(VOLUME_MODES), help="override the .mms")
+    sm.add_argument("--activation", type=float, help="0..1, override the .mms")
+    sm.add_argument("--origin", type=_point_arg, help="x,y,z (default: the mesh's principal axis)")
+    sm.add_argument("--insertion", type=_point_arg, help="x,y,z")
+    sm.add_argument("--out", help="write the deformed mesh of every frame as OBJ into this folder")
+    sm.add_argument("--json", action="store_true")
+    sm.set_defaults(func=_cmd_simulate)
+
+    cv = sub.add_parser("convert", help="read a .tpl, .jts or .mms and write it in canonical form")
     cv.add_argument("input")
     cv.add_argument("-o", "--output", help="output file (default: standard output)")
     cv.set_defaults(func=_cmd_convert)

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <exception>
 
+#include "musclerig/errors.h"
+
 namespace musclerig::muscle {
 
 ThreadPool::ThreadPool(int threads) {
@@ -77,7 +79,8 @@ void ThreadPool::parallel_for(int n, const std::function<void(int)>& fn) {
 
 MuscleSystem::MuscleSystem(int threads) : pool_(std::make_unique<ThreadPool>(threads)) {}
 
-int MuscleSystem::add(std::unique_ptr<Muscle> m) {
+int MuscleSystem::add(std::shared_ptr<Muscle> m) {
+  if (!m) throw ValidationError("muscle system: cannot add an empty muscle");
   muscles_.push_back(std::move(m));
   return size() - 1;
 }

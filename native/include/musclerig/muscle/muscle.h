@@ -127,8 +127,8 @@ class Muscle {
   std::vector<double> x_, v_, goal_from_, goal_to_, scratch_, before_projection_;
   Eigen::Vector3d belly_a_, belly_b_;
   double applied_activation_ = -1.0;
-  bool at_rest_ = true;
-  bool moved_ = false;
+  bool at_rest_ = false;  // a new muscle takes its first step, then rest is detected from its motion
+  bool moved_ = true;
   int instabilities_ = 0;
   long long steps_ = 0;
   RK4Stepper rk4_;

@@ -40,7 +40,7 @@ class ThreadPool {
 class MuscleSystem {
  public:
   explicit MuscleSystem(int threads = 0);
-  int add(std::unique_ptr<Muscle> m);  // returns its index
+  int add(std::shared_ptr<Muscle> m);  // returns its index
   int size() const { return static_cast<int>(muscles_.size()); }
   Muscle& muscle(int i) { return *muscles_.at(i); }
   const Muscle& muscle(int i) const { return *muscles_.at(i); }
@@ -50,7 +50,7 @@ class MuscleSystem {
   int total_particles() const;
 
  private:
-  std::vector<std::unique_ptr<Muscle>> muscles_;
+  std::vector<std::shared_ptr<Muscle>> muscles_;
   std::unique_ptr<ThreadPool> pool_;
 };
 

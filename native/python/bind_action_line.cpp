@@ -1,0 +1,114 @@
+// Action lines: points on frames (skeleton joints or bones), tendons, rotation, wrap surfaces.
+// Frames cross as origin float64 [n, 3] and rot float64 [n, 3, 3] (local to world, row-major).
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "arrays.h"
+#include "bindings.h"
+#include "musclerig/muscle/action_line.h"
+#include "musclerig/skeleton/kinematics.h"
+
+namespace musclerig::python {
+namespace {
+
+using muscle::ActionLine;
+using muscle::Attachment;
+using muscle::LinePose;
+using muscle::WrapShape;
+using muscle::WrapSurface;
+
+muscle::Frames frames_of(const ArrayD& origin, const ArrayD& rot) {
+  check_shape(origin, 3, "frame origins");
+  if (rot.ndim() != 3 || rot.shape(0) != origin.shape(0) || rot.shape(1) != 3 || rot.shape(2) != 3)
+    throw ValidationError("frame rotations: expected an array of shape (n, 3, 3) matching the origins");
+  return {origin.data(), rot.data(), static_cast<int>(origin.shape(0))};
+}
+
+LinePose evaluate_frames(const ActionLine& line, const ArrayD& origin, const ArrayD& rot) {
+  const muscle::Frames f = frames_of(origin, rot);
+  line.validate(f.n);
+  LinePose p;
+  muscle::evaluate(line, f, p);
+  return p;
+}
+
+LinePose evaluate_state(const ActionLine& line, const skeleton::SkeletonState& st) {
+  const muscle::Frames f = muscle::skeleton_frames(st);
+  line.validate(f.n);
+  LinePose p;
+  muscle::evaluate(line, f, p);
+  return p;
+}
+
+void add_point(ActionLine& line, int frame, const ArrayD& local) {
+  line.points.push_back({frame, to_vec3(local, "action line point")});
+}
+
+WrapSurface make_wrap(const std::string& kind, int frame, const ArrayD& center, double radius, const ArrayD& axis) {
+  WrapSurface w;
+  if (kind == "cylinder") {
+    w.shape.kind = WrapShape::Kind::Cylinder;
+  } else if (kind == "sphere") {
+    w.shape.kind = WrapShape::Kind::Sphere;
+  } else {
+    throw ValidationError("wrap surface kind must be 'cylinder' or 'sphere', not '" + kind + "'");
+  }
+  w.frame = frame;
+  w.shape.center = to_vec3(center, "wrap centre");
+  w.shape.axis = to_vec3(axis, "wrap axis");
+  w.shape.radius = radius;
+  return w;
+}
+
+py::list points_of(const ActionLine& line) {
+  py::list out;
+  for (const Attachment& a : line.points) out.append(py::make_tuple(a.frame, xyz_f32(a.local.data(), 1)));
+  return out;
+}
+
+py::tuple belly_of(const LinePose& p, const ActionLine& line) {
+  Eigen::Vector3d a, b;
+  p.belly(line, a, b);
+  return py::make_tuple(xyz_f32(a.data(), 1), xyz_f32(b.data(), 1));
+}
+
+std::vector<double> seg_lengths(const LinePose& p) { return p.segment_length; }
+
+}  // namespace
+
+void bind_action_line(py::module_& m) {
+  py::class_<WrapSurface>(m, "WrapSurface", "A cylinder or sphere fixed to a frame that lines wrap around")
+      .def(py::init(&make_wrap), py::arg("kind"), py::arg("frame"), py::arg("center"), py::arg("radius"),
+           py::arg("axis") = std::vector<double>{0, 0, 1})
+      .def_readonly("frame", &WrapSurface::frame)
+      .def_property_readonly("radius", [](const WrapSurface& w) { return w.shape.radius; });
+
+  py::class_<ActionLine>(m, "ActionLine", "Origin, control points and insertion, each fixed to a frame")
+      .def(py::init<>())
+      .def_readwrite("name", &ActionLine::name)
+      .def_readwrite("tendon_origin", &ActionLine::tendon_origin, "mm")
+      .def_readwrite("tendon_insertion", &ActionLine::tendon_insertion, "mm")
+      .def_readwrite("rotation", &ActionLine::rotation, "radians about the line")
+      .def_readwrite("wraps", &ActionLine::wraps)
+      .def("add_point", &add_point, py::arg("frame"), py::arg("local"), "append a point (mm in the frame)")
+      .def_property_readonly("points", &points_of, "[(frame, float32 [1, 3])]")
+      .def("validate", &ActionLine::validate, py::arg("frame_count"));
+
+  py::class_<LinePose>(m, "LinePose", "An evaluated action line")
+      .def_readonly("length", &LinePose::length, "mm")
+      .def_property_readonly("segment_lengths", &seg_lengths)
+      .def_property_readonly("points", [](const LinePose& p) { return xyz_f32(p.points[0].data(), p.points.size()); },
+                             "float32 [points, 3] mm")
+      .def_property_readonly("path", [](const LinePose& p) { return xyz_f32(p.path[0].data(), p.path.size()); },
+                             "float32 [k, 3] mm: the line with wrapped arcs sampled")
+      .def("belly", &belly_of, py::arg("line"), "(start, end) of the muscle belly, float32 [1, 3] each");
+
+  m.def("evaluate_line", &evaluate_frames, py::arg("line"), py::arg("frame_origin"), py::arg("frame_rot"));
+  m.def("evaluate_line_on_skeleton", &evaluate_state, py::arg("line"), py::arg("state"));
+  m.def("moment_arm", &muscle::moment_arm, py::arg("line"), py::arg("skeleton"), py::arg("state"), py::arg("dof"),
+        "-dL/dq for DOF index `dof` (mm per radian)");
+  m.def("line_to_normalized", &muscle::to_normalized, py::arg("line"), py::arg("skeleton"));
+  m.def("line_from_normalized", &muscle::from_normalized, py::arg("line"), py::arg("skeleton"));
+}
+
+}  // namespace musclerig::python

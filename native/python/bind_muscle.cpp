@@ -1,0 +1,204 @@
+// Muscles: parameters (.mms), resampled grids, the deformable muscle, surface binding, the
+// multi-muscle system and the length-driven simulator. Positions cross as float32 [n, 3] (mm);
+// stepping releases the GIL.
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "arrays.h"
+#include "bindings.h"
+#include "musclerig/io/mms_io.h"
+#include "musclerig/muscle/binding.h"
+#include "musclerig/muscle/muscle.h"
+#include "musclerig/muscle/resample.h"
+#include "musclerig/muscle/simulator.h"
+#include "musclerig/muscle/system.h"
+
+namespace musclerig::python {
+namespace {
+
+using namespace musclerig::muscle;
+
+MuscleGrid resample_arrays(const ArrayD& V, const ArrayI& F, int slices, int points, const ArrayD& origin,
+                           const ArrayD& insertion, double rotation, const std::string& name) {
+  mesh::TriMesh m{to_vertices(V), to_faces(F), name};
+  const Eigen::Vector3d o = to_vec3(origin, "origin"), i = to_vec3(insertion, "insertion");
+  py::gil_scoped_release release;
+  return resample(m, slices, points, o, i, rotation);
+}
+
+py::tuple principal_axis_arrays(const ArrayD& V, const ArrayI& F) {
+  mesh::TriMesh m{to_vertices(V), to_faces(F), "mesh"};
+  Eigen::Vector3d a, b;
+  principal_axis(m, a, b);
+  return py::make_tuple(xyz_f32(a.data(), 1), xyz_f32(b.data(), 1));
+}
+
+py::array_t<float> grid_nodes(const MuscleGrid& g) { return xyz_f32(g.nodes.data(), g.nodes.rows()); }
+py::array_t<int> grid_face_array(const MuscleGrid& g) { return faces_i32(grid_faces(g.slices, g.points)); }
+
+std::shared_ptr<Muscle> make_muscle(const MuscleGrid& g, const MuscleParams& p, const std::string& name) {
+  return std::make_shared<Muscle>(g, p, name);
+}
+
+void set_belly_arrays(Muscle& m, const ArrayD& a, const ArrayD& b) {
+  m.set_belly(to_vec3(a, "belly start"), to_vec3(b, "belly end"));
+}
+
+py::array_t<float> positions(const Muscle& m) { return xyz_f32(m.positions(), m.node_count()); }
+py::array_t<float> velocities(const Muscle& m) { return xyz_f32(m.velocities(), m.node_count()); }
+
+// Writes the node positions into a caller's float32 [n, 3] buffer (no allocation).
+void positions_into(const Muscle& m, py::array_t<float, py::array::c_style> out) {
+  if (out.ndim() != 2 || out.shape(0) != m.node_count() || out.shape(1) != 3)
+    throw ValidationError("positions_into: expected a float32 array of shape (" + std::to_string(m.node_count()) + ", 3)");
+  float* o = out.mutable_data();
+  const double* x = m.positions();
+  for (int i = 0; i < 3 * m.node_count(); ++i) o[i] = static_cast<float>(x[i]);
+}
+
+void set_state_arrays(Muscle& m, const ArrayD& x, const ArrayD& v) {
+  check_shape(x, 3, "positions");
+  check_shape(v, 3, "velocities");
+  if (x.shape(0) != m.node_count() || v.shape(0) != m.node_count())
+    throw ValidationError("muscle '" + m.name() + "': state arrays must have " + std::to_string(m.node_count()) + " rows");
+  m.set_state(x.data(), v.data());
+}
+
+py::array_t<float> forces_of(const Muscle& m, int kind) {
+  if (kind < 0 || kind > 2) throw ValidationError("forces: kind must be 0 (elastic), 1 (curvature) or 2 (resultant)");
+  std::vector<double> f(3 * m.node_count());
+  m.forces(kind, f.data());
+  return xyz_f32(f.data(), m.node_count());
+}
+
+SurfaceBinding bind_arrays(const MuscleGrid& g, const ArrayD& hires) {
+  const mesh::Vertices H = to_vertices(hires, "high-resolution vertices");
+  py::gil_scoped_release release;
+  return bind_surface(g.nodes, grid_faces(g.slices, g.points), H);
+}
+
+void deform_into(const SurfaceBinding& b, const Muscle& m, py::array_t<float, py::array::c_style> out) {
+  if (out.ndim() != 2 || out.shape(0) != b.vertex_count || out.shape(1) != 3)
+    throw ValidationError("deform_into: expected a float32 array of shape (" + std::to_string(b.vertex_count) + ", 3)");
+  float* o = out.mutable_data();
+  py::gil_scoped_release release;
+  deform_surface(b, m.faces(), m.positions(), o);
+}
+
+py::array_t<float> deformed(const SurfaceBinding& b, const Muscle& m) {
+  py::array_t<float> out({static_cast<py::ssize_t>(b.vertex_count), py::ssize_t(3)});
+  deform_surface(b, m.faces(), m.positions(), out.mutable_data());
+  return out;
+}
+
+LengthDrivenSimulator make_sim(Muscle& m, const ArrayD& o, const ArrayD& i, double to, double ti) {
+  return LengthDrivenSimulator(m, to_vec3(o, "origin"), to_vec3(i, "insertion"), to, ti);
+}
+
+}  // namespace
+
+void bind_muscle(py::module_& m) {
+  py::enum_<Integrator>(m, "Integrator").value("RK4", Integrator::RK4).value("IMPLICIT", Integrator::Implicit);
+  py::enum_<VolumeMode>(m, "VolumeMode").value("APPROX", VolumeMode::Approx).value("EXACT", VolumeMode::Exact);
+
+  py::class_<MuscleParams>(m, "MuscleParams", "The .mms parameters (thesis Figure 4.19) and MuscleRig's extensions")
+      .def(py::init<>())
+      .def_readwrite("mesh_file", &MuscleParams::mesh_file)
+      .def_readwrite("time_step", &MuscleParams::time_step)
+      .def_readwrite("points", &MuscleParams::points, "DEGREE OF SUBDIVISION IN X")
+      .def_readwrite("slices", &MuscleParams::slices, "DEGREE OF SUBDIVISION IN Y")
+      .def_readwrite("elasticity_h", &MuscleParams::elasticity_h)
+      .def_readwrite("elasticity_v", &MuscleParams::elasticity_v)
+      .def_readwrite("curvature_h", &MuscleParams::curvature_h)
+      .def_readwrite("curvature_v", &MuscleParams::curvature_v)
+      .def_readwrite("total_mass", &MuscleParams::total_mass)
+      .def_readwrite("damping", &MuscleParams::damping)
+      .def_readwrite("length_stepsize", &MuscleParams::length_stepsize)
+      .def_readwrite("integrator", &MuscleParams::integrator)
+      .def_readwrite("volume", &MuscleParams::volume)
+      .def_readwrite("activation", &MuscleParams::activation)
+      .def_readwrite("max_contraction", &MuscleParams::max_contraction)
+      .def_readwrite("substeps", &MuscleParams::substeps)
+      .def_readwrite("fiber_stiffness", &MuscleParams::fiber_stiffness)
+      .def("validate", &MuscleParams::validate, py::arg("who") = "muscle")
+      .def("to_text", &io::write_mms, "the parameters as .mms text");
+  m.def("read_mms", &io::read_mms, py::arg("path"));
+  m.def("parse_mms", &io::parse_mms, py::arg("text"), py::arg("file") = "<string>");
+  m.def("mms_mesh_path", &io::mms_mesh_path, py::arg("mms_path"), py::arg("params"));
+
+  py::class_<MuscleGrid>(m, "MuscleGrid", "A resampled muscle shape: slices x points nodes plus two extremities")
+      .def_readonly("slices", &MuscleGrid::slices)
+      .def_readonly("points", &MuscleGrid::points)
+      .def_property_readonly("node_count", &MuscleGrid::node_count)
+      .def_property_readonly("nodes", &grid_nodes, "float32 [node_count, 3] mm")
+      .def_property_readonly("faces", &grid_face_array, "int32 [m, 3], outward")
+      .def_property_readonly("origin", [](const MuscleGrid& g) { return xyz_f32(g.origin.data(), 1); })
+      .def_property_readonly("insertion", [](const MuscleGrid& g) { return xyz_f32(g.insertion.data(), 1); });
+  m.def("resample", &resample_arrays, py::arg("vertices"), py::arg("faces"), py::arg("slices"), py::arg("points"),
+        py::arg("origin"), py::arg("insertion"), py::arg("rotation") = 0.0, py::arg("name") = "mesh");
+  m.def("principal_axis", &principal_axis_arrays, py::arg("vertices"), py::arg("faces"));
+
+  py::class_<Muscle, std::shared_ptr<Muscle>>(m, "Muscle", "A deformable muscle on a resampled grid")
+      .def(py::init(&make_muscle), py::arg("grid"), py::arg("params"), py::arg("name") = "muscle")
+      .def_property_readonly("name", &Muscle::name)
+      .def_property_readonly("params", &Muscle::params)
+      .def("set_params", &Muscle::set_params, py::arg("params"))
+      .def_property_readonly("node_count", &Muscle::node_count)
+      .def_property_readonly("particle_mass", &Muscle::particle_mass)
+      .def_property_readonly("faces", [](const Muscle& mu) { return faces_i32(mu.faces()); })
+      .def("set_belly", &set_belly_arrays, py::arg("start"), py::arg("end"))
+      .def("set_activation", &Muscle::set_activation, py::arg("activation"))
+      .def("step", &Muscle::step, py::arg("dt"), py::call_guard<py::gil_scoped_release>())
+      .def("integrate", &Muscle::integrate, py::arg("dt"), py::arg("iterations"),
+           py::call_guard<py::gil_scoped_release>())
+      .def("reset", &Muscle::reset)
+      .def("positions", &positions, "float32 [n, 3] copy")
+      .def("positions_into", &positions_into, py::arg("out"))
+      .def("velocities", &velocities)
+      .def("set_state", &set_state_arrays, py::arg("positions"), py::arg("velocities"))
+      .def("forces", &forces_of, py::arg("kind"), "float32 [n, 3]: 0 elastic, 1 curvature, 2 resultant")
+      .def_property_readonly("at_rest", &Muscle::at_rest)
+      .def_property_readonly("instability_count", &Muscle::instability_count)
+      .def_property_readonly("steps_taken", &Muscle::steps_taken)
+      .def_property_readonly("volume", &Muscle::volume)
+      .def_property_readonly("rest_volume", &Muscle::rest_volume)
+      .def_property_readonly("kinetic_energy", &Muscle::kinetic_energy)
+      .def_property_readonly("mid_slice_area", &Muscle::mid_slice_area)
+      .def_property_readonly("rest_mid_slice_area", &Muscle::rest_mid_slice_area)
+      .def_property_readonly("max_radius", &Muscle::max_radius)
+      .def_property_readonly("rest_max_radius", &Muscle::rest_max_radius)
+      .def_property_readonly("belly_length", &Muscle::belly_length)
+      .def_property_readonly("rest_belly_length", &Muscle::rest_belly_length);
+
+  py::class_<SurfaceBinding>(m, "SurfaceBinding", "A high-resolution mesh bound to a muscle grid")
+      .def_readonly("vertex_count", &SurfaceBinding::vertex_count)
+      .def("deform_into", &deform_into, py::arg("muscle"), py::arg("out"), "float32 [vertex_count, 3]")
+      .def("deformed", &deformed, py::arg("muscle"));
+  m.def("bind_surface", &bind_arrays, py::arg("grid"), py::arg("vertices"));
+
+  py::class_<MuscleSystem>(m, "MuscleSystem", "Muscles stepped together, in parallel across muscles")
+      .def(py::init<int>(), py::arg("threads") = 0)
+      .def("add", &MuscleSystem::add, py::arg("muscle"))
+      .def("__len__", &MuscleSystem::size)
+      .def("set_threads", &MuscleSystem::set_threads, py::arg("threads"))
+      .def_property_readonly("threads", &MuscleSystem::threads)
+      .def_property_readonly("total_particles", &MuscleSystem::total_particles)
+      .def("step", &MuscleSystem::step, py::arg("dt"), py::call_guard<py::gil_scoped_release>());
+
+  py::class_<SimulatorFrame>(m, "SimulatorFrame")
+      .def_readonly("length_ratio", &SimulatorFrame::length_ratio)
+      .def_readonly("volume_ratio", &SimulatorFrame::volume_ratio)
+      .def_readonly("mid_area_ratio", &SimulatorFrame::mid_area_ratio)
+      .def_readonly("max_radius_ratio", &SimulatorFrame::max_radius_ratio)
+      .def_readonly("kinetic_energy", &SimulatorFrame::kinetic_energy);
+  py::class_<LengthDrivenSimulator>(m, "LengthDrivenSimulator", "The thesis's mms simulator without a window")
+      .def(py::init(&make_sim), py::arg("muscle"), py::arg("origin"), py::arg("insertion"),
+           py::arg("tendon_origin") = 0.0, py::arg("tendon_insertion") = 0.0, py::keep_alive<1, 2>())
+      .def("set_target_strain", &LengthDrivenSimulator::set_target_strain, py::arg("strain"))
+      .def("advance", &LengthDrivenSimulator::advance, py::arg("dt"), py::call_guard<py::gil_scoped_release>())
+      .def("measure", &LengthDrivenSimulator::measure)
+      .def_property_readonly("length", &LengthDrivenSimulator::length)
+      .def_property_readonly("rest_length", &LengthDrivenSimulator::rest_length);
+}
+
+}  // namespace musclerig::python
