@@ -22,7 +22,7 @@ target_include_directories(musclerig_core PUBLIC native/include)
 target_link_libraries(musclerig_core PUBLIC Eigen3::Eigen OpenMeshCore Threads::Threads)
 target_compile_definitions(musclerig_core PUBLIC _USE_MATH_DEFINES)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  target_compile_options(musclerig_core PRIVATE -Wall -Wextra -Wpedantic)
+  target_compile_options(musclerig_core PRIVATE -Wall -Wextra -Wpedantic -fno-math-errno)
 endif()
 
 # ---- Python module --------------------------------------------------------

@@ -1,29 +1,89 @@
-"""`make bench`: speed measurements, compared as ratios within one run."""
+"""`make bench`: speed of the native core, measured in one run and compared with the targets.
+
+Particle-steps per second = particles x integration steps / wall time. The full-body load is 105
+muscles of about 200 particles, stepped together on all cores, 10 substeps per frame.
+"""
 
 from __future__ import annotations
 
+import json
 import os
+import statistics
 import sys
 import time
 
+import numpy as np
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
+import musclerig_native as native  # noqa: E402
 
-def bench_forward_kinematics(repeats: int = 20000) -> float:
-    import musclerig_native as native
-    t = native.read_template(os.path.join(ROOT, "samples", "newton.tpl"))
-    sk = native.build_skeleton(t, native.read_joint_limits(os.path.join(ROOT, "samples", "newton.jts")))
-    st = sk.state()
-    st.q[:] = 0.1
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        sk.forward(st)
-    return (time.perf_counter() - t0) / repeats
+RK4_PER_CORE_TARGET = 30e6        # particle-steps per second per core
+FULL_BODY_FRAME_TARGET_MS = 8.0   # 10 RK4 substeps of the whole body
+
+
+def _muscle(slices: int, points: int, integrator, time_step: float, substeps: int = 0) -> native.Muscle:
+    V, F = native.ellipsoid(20, 18, 60, 24, 32)
+    grid = native.resample(V, F, slices, points, [0, 0, -60], [0, 0, 60])
+    p = native.MuscleParams()
+    p.slices, p.points = slices, points
+    p.elasticity_h, p.curvature_h = 1.0, 1.0
+    p.time_step, p.substeps, p.integrator = time_step, substeps, integrator
+    return native.Muscle(grid, p, "bench")
+
+
+def single_muscle(integrator, steps: int) -> float:
+    """One 82-particle muscle (8 points x 10 slices + 2), moving: particle-steps per second."""
+    m = _muscle(10, 8, integrator, 0.004)
+    m.set_belly([0, 0, -55], [0, 0, 55])
+    t = time.perf_counter()
+    m.integrate(steps * 0.004, steps)
+    return steps * m.node_count / (time.perf_counter() - t)
+
+
+def full_body(integrator, frames: int = 30) -> dict:
+    system = native.MuscleSystem(0)
+    muscles = [_muscle(16, 12, integrator, 1 / 240, substeps=10) for _ in range(105)]
+    for m in muscles:
+        system.add(m)
+    times = []
+    for f in range(frames):
+        d = 3.0 * np.sin(0.4 * f)
+        for m in muscles:
+            m.set_belly([0, 0, -60 + d], [0, 0, 60 - d])
+        t = time.perf_counter()
+        system.step(1 / 24)
+        times.append(time.perf_counter() - t)
+    median = statistics.median(times[3:])
+    return {"muscles": len(muscles), "particles": system.total_particles, "threads": system.threads,
+            "frame_ms": 1000 * median, "particle_steps_per_s": system.total_particles * 10 / median}
 
 
 def main() -> int:
-    fk = bench_forward_kinematics()
-    print(f"skeleton forward kinematics (35 joints, 75 DOFs): {fk * 1e6:.2f} us per pose (incl. Python call)")
+    cores = os.cpu_count() or 1
+    results = {}
+    print("MuscleRig native benchmark (one run; compare numbers within it)")
+    for name, integ, steps in (("rk4", native.Integrator.RK4, 20000), ("implicit", native.Integrator.IMPLICIT, 2000)):
+        rate = single_muscle(integ, steps)
+        results[f"single_{name}"] = rate
+        print(f"  82-particle muscle, {name:8s}: {rate / 1e6:7.2f} M particle-steps/s")
+    for name, integ, frames in (("rk4", native.Integrator.RK4, 30), ("implicit", native.Integrator.IMPLICIT, 6)):
+        r = full_body(integ, frames)
+        results[f"full_body_{name}"] = r
+        print(f"  full body ({r['muscles']} muscles, {r['particles']} particles, {r['threads']} threads), {name:8s}: "
+              f"{r['frame_ms']:8.2f} ms per frame of 10 substeps, {r['particle_steps_per_s'] / 1e6:6.2f} M particle-steps/s")
+    ratio = results["single_rk4"] / results["single_implicit"]
+    print(f"  RK4 / implicit (82 particles): {ratio:.1f}x")
+    per_core = results["single_rk4"]
+    print(f"  target: RK4 >= {RK4_PER_CORE_TARGET / 1e6:.0f} M particle-steps/s per core: "
+          f"{'met' if per_core >= RK4_PER_CORE_TARGET else 'NOT met'} ({per_core / 1e6:.2f} M)")
+    fb = results["full_body_rk4"]["frame_ms"]
+    print(f"  target: full-body RK4 frame <= {FULL_BODY_FRAME_TARGET_MS:.0f} ms on {cores} cores: "
+          f"{'met' if fb <= FULL_BODY_FRAME_TARGET_MS else 'NOT met'} ({fb:.2f} ms)")
+    thesis = 82 * 16  # 82 points at 16 frames per second, at least one step per frame (SGI Impact, 1998)
+    print(f"  the thesis's simulator: >= {thesis} particle-steps/s; RK4 here: {per_core / thesis:,.0f}x that")
+    if "--json" in sys.argv:
+        print(json.dumps(results))
     return 0
 
 

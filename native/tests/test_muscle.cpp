@@ -4,6 +4,7 @@
 
 #include "musclerig/errors.h"
 #include "musclerig/mesh/trimesh.h"
+#include "musclerig/muscle/grid_rk4.h"
 #include "musclerig/muscle/integrators.h"
 #include "musclerig/muscle/muscle.h"
 #include "musclerig/muscle/resample.h"
@@ -229,4 +230,57 @@ TEST(Muscle, AbsurdParametersAreRejected) {
   p = thesis_params();
   p.damping = std::nan("");
   EXPECT_THROW(make_muscle(p), ValidationError);
+}
+
+TEST(GridRK4, MatchesTheGenericSpringKernels) {
+  // A perturbed, moving state: the grid-specialized kernel and springs.h + RK4Stepper agree.
+  MuscleParams p = thesis_params();
+  p.elasticity_h = 1.5;
+  p.curvature_h = 0.7;
+  p.fiber_stiffness = 0.8;
+  Muscle m = make_muscle(p);
+  const int n = m.node_count();
+  std::vector<double> x(m.positions(), m.positions() + 3 * n), v(3 * n);
+  for (int i = 0; i < 3 * n; ++i) {
+    x[i] += 0.7 * std::sin(1.3 * i);
+    v[i] = 0.4 * std::cos(0.7 * i);
+  }
+  std::vector<unsigned char> kin(n, 0);
+  kin[0] = kin[n - 1] = 1;
+  std::vector<double> frac(n);
+  const MuscleGrid& g = m.rest_grid();
+  const Eigen::Vector3d u = (g.insertion - g.origin).normalized();
+  for (int i = 0; i < n; ++i)
+    frac[i] = (Eigen::Vector3d(g.nodes.row(i)) - g.origin).dot(u) / (g.insertion - g.origin).norm();
+  Dynamics d;
+  d.n = n;
+  d.mass = m.particle_mass();
+  d.damping = p.damping;
+  d.elastic = &m.elastic();
+  d.angular = &m.angular();
+  d.kinematic = &kin;
+  d.fiber_k = p.fiber_stiffness;
+  d.fiber_fraction = frac.data();
+  d.axis_from = 0;
+  d.axis_to = n - 1;
+  RK4Stepper ref;
+  ref.init(n);
+  std::vector<double> a_ref(3 * n), a_grid(3 * n);
+  ref.acceleration(d, x.data(), v.data(), a_ref.data());
+  GridRK4 grid;
+  GridSpringConstants k{p.elasticity_h, p.elasticity_v, p.curvature_h, p.curvature_v, p.fiber_stiffness,
+                        m.particle_mass(), p.damping};
+  std::vector<double> rest(m.positions(), m.positions() + 3 * n);
+  grid.init(p.slices, p.points, k, rest.data());
+  grid.load(x.data(), v.data());
+  grid.acceleration_nodes(a_grid.data());
+  for (int i = 0; i < 3 * n; ++i) EXPECT_NEAR(a_grid[i], a_ref[i], 1e-9 * (1 + std::abs(a_ref[i]))) << i;
+  // And a step.
+  std::vector<double> xr = x, vr = v, xg(3 * n), vg(3 * n);
+  const double* A = x.data();
+  const double* B = x.data() + 3 * (n - 1);
+  ref.step(d, KinematicPath{x.data(), x.data(), 0, 1}, 0.01, xr.data(), vr.data());
+  grid.step(0.01, A, B, A, B, 0, 1);
+  grid.store(xg.data(), vg.data());
+  for (int i = 0; i < 3 * n; ++i) EXPECT_NEAR(xg[i], xr[i], 1e-10) << i;
 }

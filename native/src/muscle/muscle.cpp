@@ -81,7 +81,7 @@ Muscle::Muscle(const MuscleGrid& rest, const MuscleParams& params, std::string n
   build_springs();
   apply_activation();
   extremity_goals(belly_a_, belly_b_, goal_from_.data());
-  rk4_.init(n_);
+  grid_rk4_.init(grid_.slices, grid_.points, grid_constants(), active_rest_x_.data());
 }
 
 void Muscle::build_springs() {
@@ -115,6 +115,7 @@ void Muscle::apply_activation() {
   }
   set_rest_lengths(elastic_, active_rest_x_.data());
   set_rest_lengths(angular_, active_rest_x_.data());
+  if (applied_activation_ >= 0) grid_rk4_.set_rest(active_rest_x_.data());
   applied_activation_ = params_.activation;
 }
 
@@ -173,9 +174,22 @@ void Muscle::set_params(const MuscleParams& p) {
   params_ = p;
   build_springs();
   apply_activation();
+  grid_rk4_.set_constants(grid_constants());
   implicit_.invalidate();
   moved_ = true;
   at_rest_ = false;
+}
+
+GridSpringConstants Muscle::grid_constants() const {
+  GridSpringConstants k;
+  k.elastic_h = params_.elasticity_h;
+  k.elastic_v = params_.elasticity_v;
+  k.curvature_h = params_.curvature_h;
+  k.curvature_v = params_.curvature_v;
+  k.fiber = params_.fiber_stiffness;
+  k.mass = mass_;
+  k.damping = params_.damping;
+  return k;
 }
 
 Dynamics Muscle::dynamics() const {
@@ -237,28 +251,40 @@ void Muscle::integrate(double dt, int nsub) {
   extremity_goals(belly_a_, belly_b_, goal_to_.data());
   const double h = dt / nsub;
   const Dynamics d = dynamics();
-  if (params_.integrator == Integrator::Implicit && !implicit_.ready_for(h)) implicit_.init(d, h);
-  for (int s = 0; s < nsub; ++s) {
-    KinematicPath path{goal_from_.data(), goal_to_.data(), static_cast<double>(s) / nsub,
-                       static_cast<double>(s + 1) / nsub};
-    if (params_.integrator == Integrator::Implicit) {
-      implicit_.step(d, path, h, x_.data(), v_.data());
+  const bool rk4 = params_.integrator == Integrator::RK4;
+  const bool exact = params_.volume == VolumeMode::Exact;
+  if (!rk4 && !implicit_.ready_for(h)) implicit_.init(d, h);
+  if (rk4) grid_rk4_.load(x_.data(), v_.data());
+  const Eigen::Vector3d centre = 0.5 * (belly_a_ + belly_b_);
+  const double reach = 20.0 * rest_extent_ + (belly_b_ - belly_a_).norm();
+  const double* a0 = goal_from_.data();
+  const double* b0 = goal_from_.data() + 3 * grid_.last();
+  const double* a1 = goal_to_.data();
+  const double* b1 = goal_to_.data() + 3 * grid_.last();
+  bool ok = true;
+  for (int s = 0; s < nsub && ok; ++s) {
+    const double f0 = static_cast<double>(s) / nsub, f1 = static_cast<double>(s + 1) / nsub;
+    if (rk4) {
+      grid_rk4_.step(h, a0, b0, a1, b1, f0, f1);
+      if (exact) grid_rk4_.store(x_.data(), v_.data());
     } else {
-      rk4_.step(d, path, h, x_.data(), v_.data());
+      implicit_.step(d, KinematicPath{goal_from_.data(), goal_to_.data(), f0, f1}, h, x_.data(), v_.data());
     }
-    if (params_.volume == VolumeMode::Exact) {
+    if (exact) {
       // Position-based: the correction also enters the velocity, so the dynamics do not fight it.
       std::copy(x_.begin(), x_.end(), before_projection_.begin());
       project_volume(faces_, free_, rest_volume_, 1e-5, 6, x_.data(), scratch_);
       for (int i = 0; i < 3 * n_; ++i) v_[i] += (x_[i] - before_projection_[i]) / h;
+      if (rk4) grid_rk4_.load(x_.data(), v_.data());
     }
     ++steps_;
-    if (!healthy()) {
-      ++instabilities_;
-      place_rest_on_belly(belly_a_, belly_b_, x_.data());
-      std::fill(v_.begin(), v_.end(), 0.0);
-      break;
-    }
+    ok = rk4 ? grid_rk4_.healthy(centre.data(), reach) : healthy();
+  }
+  if (rk4) grid_rk4_.store(x_.data(), v_.data());
+  if (!ok || !healthy()) {
+    ++instabilities_;
+    place_rest_on_belly(belly_a_, belly_b_, x_.data());
+    std::fill(v_.begin(), v_.end(), 0.0);
   }
   std::copy(goal_to_.begin(), goal_to_.end(), goal_from_.begin());
   moved_ = false;

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "musclerig/mesh/trimesh.h"
+#include "musclerig/muscle/grid_rk4.h"
 #include "musclerig/muscle/integrators.h"
 #include "musclerig/muscle/resample.h"
 #include "musclerig/muscle/springs.h"
@@ -110,6 +111,7 @@ class Muscle {
   double slice_area(const double* x, int slice) const;
   double radius_max(const double* x) const;
   Dynamics dynamics() const;
+  GridSpringConstants grid_constants() const;
 
   std::string name_;
   MuscleParams params_;
@@ -131,7 +133,7 @@ class Muscle {
   bool moved_ = true;
   int instabilities_ = 0;
   long long steps_ = 0;
-  RK4Stepper rk4_;
+  GridRK4 grid_rk4_;
   ImplicitStepper implicit_;
 };
 
