@@ -177,3 +177,36 @@ def test_action_line_api_on_the_skeleton():
         bad.add_point(0, [0, 0, 0])
         bad.add_point(99, [0, 0, 0])
         native.evaluate_line_on_skeleton(bad, st)
+
+
+def test_line_tool_reports_length_segments_and_moment_arms():
+    common = ["line", str(SAMPLES / "newton.tpl"), "--point", "r_shoulder:0,0,30", "--point", "r_scap:0,0,0",
+              "--point", "r_elbow:0,30,-20", "--dof", "r_elbow_flexion", "--json"]
+    a = json.loads(run(*common, "--pose", "r_elbow_flexion=0.5").stdout)
+    b = json.loads(run(*common, "--pose", "r_elbow_flexion=0.5001").stdout)
+    assert len(a["segment_lengths"]) == 2 and a["length"] == pytest.approx(sum(a["segment_lengths"]))
+    arm = a["moment_arms"]["r_elbow_flexion"]
+    assert arm == pytest.approx(-(b["length"] - a["length"]) / 1e-4, rel=1e-3)
+    proc = run("line", str(SAMPLES / "newton.tpl"), "--point", "r_shoulderr:0,0,0", "--point", "r_elbow:0,0,0",
+               check=False)
+    assert proc.returncode == 2 and "'r_shoulderr' is not a joint" in proc.stderr
+
+
+def test_zonal_constraint_from_python():
+    V, F = native.ellipsoid(10, 10, 40, 16, 20)
+    grid = native.resample(V, F, 7, 8, [0, 0, -40], [0, 0, 40])
+    p = native.MuscleParams()
+    p.elasticity_h = p.curvature_h = 1.0
+    p.time_step = 0.02
+    m = native.Muscle(grid, p, "held")
+    origin = np.zeros((1, 3))
+    rot = np.eye(3).reshape(1, 3, 3)
+    region = [1 + 3 * 8 + k for k in range(8)]  # slice 3
+    zc = native.bind_zonal(m, origin, rot, 0, region, 40.0)
+    before = m.positions()
+    origin[0, 1] = 4.0
+    for _ in range(150):
+        native.apply_zonal(m, [zc], origin, rot)
+        m.step(0.05)
+    moved = m.positions() - before
+    assert np.allclose(moved[region, 1], 4.0, atol=0.4)

@@ -8,6 +8,7 @@
 #include "bindings.h"
 #include "musclerig/io/mms_io.h"
 #include "musclerig/muscle/binding.h"
+#include "musclerig/muscle/constraints.h"
 #include "musclerig/muscle/muscle.h"
 #include "musclerig/muscle/resample.h"
 #include "musclerig/muscle/simulator.h"
@@ -91,6 +92,35 @@ py::array_t<float> deformed(const SurfaceBinding& b, const Muscle& m) {
   return out;
 }
 
+void set_goal_stiffness_array(Muscle& m, const ArrayD& k) {
+  if (k.ndim() != 1 || k.shape(0) != m.node_count())
+    throw ValidationError("set_goal_stiffness: expected " + std::to_string(m.node_count()) + " values");
+  m.set_goal_stiffness(std::vector<double>(k.data(), k.data() + k.shape(0)));
+}
+
+void set_goal_positions_array(Muscle& m, const ArrayD& g) {
+  check_shape(g, 3, "goal positions");
+  if (g.shape(0) != m.node_count())
+    throw ValidationError("set_goal_positions: expected " + std::to_string(m.node_count()) + " rows");
+  m.set_goal_positions(g.data());
+}
+
+muscle::Frames frames_arrays(const ArrayD& origin, const ArrayD& rot) {
+  check_shape(origin, 3, "frame origins");
+  if (rot.ndim() != 3 || rot.shape(0) != origin.shape(0) || rot.shape(1) != 3 || rot.shape(2) != 3)
+    throw ValidationError("frame rotations: expected an array of shape (n, 3, 3) matching the origins");
+  return {origin.data(), rot.data(), static_cast<int>(origin.shape(0))};
+}
+
+ZonalConstraint bind_zonal_arrays(const Muscle& m, const ArrayD& origin, const ArrayD& rot, int frame,
+                                  const std::vector<int>& nodes, double stiffness) {
+  return bind_zonal(m, frames_arrays(origin, rot), frame, nodes, stiffness);
+}
+
+void apply_zonal_arrays(Muscle& m, const std::vector<ZonalConstraint>& zc, const ArrayD& origin, const ArrayD& rot) {
+  apply_zonal(m, zc, frames_arrays(origin, rot));
+}
+
 LengthDrivenSimulator make_sim(Muscle& m, const ArrayD& o, const ArrayD& i, double to, double ti) {
   return LengthDrivenSimulator(m, to_vec3(o, "origin"), to_vec3(i, "insertion"), to, ti);
 }
@@ -152,6 +182,8 @@ void bind_muscle(py::module_& m) {
       .def("integrate", &Muscle::integrate, py::arg("dt"), py::arg("iterations"),
            py::call_guard<py::gil_scoped_release>())
       .def("reset", &Muscle::reset)
+      .def("set_goal_stiffness", &set_goal_stiffness_array, py::arg("stiffness"), "float64 [n], 0 = free")
+      .def("set_goal_positions", &set_goal_positions_array, py::arg("goals"), "float64 [n, 3] mm")
       .def("positions", &positions, "float32 [n, 3] copy")
       .def("positions_into", &positions_into, py::arg("out"))
       .def("velocities", &velocities)
@@ -184,6 +216,15 @@ void bind_muscle(py::module_& m) {
       .def_property_readonly("threads", &MuscleSystem::threads)
       .def_property_readonly("total_particles", &MuscleSystem::total_particles)
       .def("step", &MuscleSystem::step, py::arg("dt"), py::call_guard<py::gil_scoped_release>());
+
+  py::class_<ZonalConstraint>(m, "ZonalConstraint", "A muscle region held to a frame")
+      .def_readonly("frame", &ZonalConstraint::frame)
+      .def_readonly("nodes", &ZonalConstraint::nodes)
+      .def_readonly("stiffness", &ZonalConstraint::stiffness);
+  m.def("bind_zonal", &bind_zonal_arrays, py::arg("muscle"), py::arg("frame_origin"), py::arg("frame_rot"),
+        py::arg("frame"), py::arg("nodes"), py::arg("stiffness"));
+  m.def("apply_zonal", &apply_zonal_arrays, py::arg("muscle"), py::arg("constraints"), py::arg("frame_origin"),
+        py::arg("frame_rot"));
 
   py::class_<SimulatorFrame>(m, "SimulatorFrame")
       .def_readonly("length_ratio", &SimulatorFrame::length_ratio)

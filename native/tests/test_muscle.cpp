@@ -284,3 +284,34 @@ TEST(GridRK4, MatchesTheGenericSpringKernels) {
   grid.store(xg.data(), vg.data());
   for (int i = 0; i < 3 * n; ++i) EXPECT_NEAR(xg[i], xr[i], 1e-10) << i;
 }
+
+#include "musclerig/muscle/constraints.h"
+
+TEST(Constraints, ZonalRegionFollowsItsFrameAndGoalsAttract) {
+  for (Integrator integ : {Integrator::RK4, Integrator::Implicit}) {
+    MuscleParams p = thesis_params();
+    p.elasticity_h = p.curvature_h = 1.0;
+    p.integrator = integ;
+    Muscle m = make_muscle(p);
+    // One frame, the identity at the origin; the region: slice 2.
+    std::vector<double> origin{0, 0, 0}, rot{1, 0, 0, 0, 1, 0, 0, 0, 1};
+    Frames frames{origin.data(), rot.data(), 1};
+    std::vector<int> region;
+    for (int k = 0; k < p.points; ++k) region.push_back(m.rest_grid().node(2, k));
+    std::vector<ZonalConstraint> zc{bind_zonal(m, frames, 0, region, 50.0)};
+    const std::vector<double> before(m.positions(), m.positions() + 3 * m.node_count());
+    origin[0] = 6.0;  // the structure moves 6 mm sideways
+    for (int f = 0; f < 200; ++f) {
+      apply_zonal(m, zc, frames);
+      m.step(0.05);
+    }
+    for (int i : region) {
+      EXPECT_NEAR(m.positions()[3 * i] - before[3 * i], 6.0, 0.5) << "node " << i;
+      EXPECT_NEAR(m.positions()[3 * i + 2], before[3 * i + 2], 0.5);
+    }
+    // A node far from the region moves less: the rest of the muscle only follows through its springs.
+    const int far = m.rest_grid().node(8, 0);
+    EXPECT_LT(m.positions()[3 * far] - before[3 * far], 6.0);
+    EXPECT_EQ(m.instability_count(), 0);
+  }
+}

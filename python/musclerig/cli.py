@@ -9,7 +9,8 @@ import sys
 import musclerig_native as native
 
 from . import __version__
-from .muscles import INTEGRATORS, VOLUME_MODES, line_ends, load_mesh, load_mms_muscle, parse_point, simulate
+from .muscles import (INTEGRATORS, VOLUME_MODES, describe_line, line_ends, load_mesh, load_mms_muscle,
+                      parse_attachment, parse_point, simulate)
 from .skeleton import describe, load_skeleton, pose_state
 
 
@@ -104,6 +105,49 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_line(args) -> int:
+    loaded = load_skeleton(args.template, args.jts)
+    sk = loaded.skeleton
+    state, clamped = pose_state(sk, dict(args.pose or []), clamp=not args.no_clamp)
+    line = native.ActionLine()
+    line.name = args.name
+    try:
+        for text in args.point:
+            frame, local = parse_attachment(text, sk)
+            line.add_point(frame, local)
+        wraps = []
+        for text in args.wrap or []:
+            kind, joint, centre, radius, *axis = text.split(":")
+            frame = sk.joint_index(joint)
+            if frame < 0:
+                raise ValueError(f"wrap surface: '{joint}' is not a joint of this skeleton")
+            wraps.append(native.WrapSurface(kind, frame, parse_point(centre), float(radius),
+                                            parse_point(axis[0]) if axis else [0, 0, 1]))
+        line.wraps = wraps
+    except ValueError as e:
+        raise native.ValidationError(str(e)) from None
+    line.tendon_origin, line.tendon_insertion = args.tendons
+    data = describe_line(line, sk, state, args.dof or [])
+    data["clamped"] = clamped
+    if args.json:
+        json.dump(data, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        segs = ", ".join(f"{s:.2f}" for s in data["segment_lengths"])
+        print(f"{line.name}: length {data['length']:.3f} mm (segments {segs})")
+        for name, arm in data["moment_arms"].items():
+            print(f"  moment arm about {name}: {arm:.3f} mm/rad")
+    return 0
+
+
+def _tendons(text: str):
+    try:
+        a, b = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not ORIGIN,INSERTION (mm)") from None
+    return a, b
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="musclerig", description="MuscleRig native core tools")
     p.add_argument("--version", action="version", version=f"musclerig {__version__}")
@@ -121,6 +165,21 @@ def build_parser() -> argparse.ArgumentParser:
     sk.add_argument("--spine-ratio", type=float)
     sk.add_argument("--json", action="store_true", help="print JSON")
     sk.set_defaults(func=_cmd_skeleton)
+
+    ln = sub.add_parser("line", help="an action line on a BODY skeleton: length, segments, moment arms")
+    ln.add_argument("template", help="the .tpl template")
+    ln.add_argument("--jts", help="joint limits (default: the template's jointfile beside it)")
+    ln.add_argument("--point", action="append", required=True, metavar="JOINT:x,y,z",
+                    help="origin, control points, insertion in order (mm in the joint's frame)")
+    ln.add_argument("--wrap", action="append", metavar="KIND:JOINT:cx,cy,cz:RADIUS[:ax,ay,az]",
+                    help="a cylinder or sphere the line wraps around")
+    ln.add_argument("--tendons", type=_tendons, default=(0.0, 0.0), metavar="ORIGIN,INSERTION")
+    ln.add_argument("--pose", nargs="+", type=_pose_item, metavar="DOF=RADIANS")
+    ln.add_argument("--no-clamp", action="store_true")
+    ln.add_argument("--dof", action="append", help="report the moment arm about this DOF")
+    ln.add_argument("--name", default="line")
+    ln.add_argument("--json", action="store_true")
+    ln.set_defaults(func=_cmd_line)
 
     rs = sub.add_parser("resample", help="resample a closed muscle mesh into slices around its action line")
     rs.add_argument("mesh", help=".obj .ply .off .stl or .iv")

@@ -96,3 +96,29 @@ def simulate(loaded: LoadedMuscle, strain: float = -0.3, frames: int = 48, fps: 
         "reached_target": abs(records[-1]["length_ratio"] - target) < 1e-9,
         "frames": records,
     }
+
+
+def parse_attachment(text: str, skeleton) -> tuple[int, np.ndarray]:
+    """'JOINT:x,y,z' -> (joint index, float32 [3]); raises ValueError naming the joint."""
+    joint, sep, xyz = text.partition(":")
+    if not sep:
+        raise ValueError(f"'{text}' is not JOINT:x,y,z")
+    index = skeleton.joint_index(joint)
+    if index < 0:
+        raise ValueError(f"'{joint}' is not a joint of this skeleton")
+    return index, parse_point(xyz)
+
+
+def describe_line(line, sk, state, dofs: list[str]) -> dict:
+    """Length, segment lengths, belly and moment arms (mm per radian) of a line at a pose."""
+    pose = native.evaluate_line_on_skeleton(line, state)
+    arms = {}
+    for name in dofs:
+        d = sk.dof_index(name)
+        if d < 0:
+            raise native.ValidationError(f"unknown DOF '{name}'")
+        arms[name] = native.moment_arm(line, sk, state, d)
+    start, end = pose.belly(line)
+    return {"name": line.name, "length": pose.length, "segment_lengths": list(pose.segment_lengths),
+            "belly": [start.reshape(3).tolist(), end.reshape(3).tolist()],
+            "points": pose.points.tolist(), "moment_arms": arms}

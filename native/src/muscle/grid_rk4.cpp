@@ -90,6 +90,17 @@ MUSCLERIG_KERNEL void fiber_forces(const double* __restrict px, const double* __
   }
 }
 
+MUSCLERIG_KERNEL void goal_forces(const double* __restrict px, const double* __restrict py, const double* __restrict pz,
+                                   const double* __restrict k, const double* __restrict gx, const double* __restrict gy,
+                                   const double* __restrict gz, int n, double* __restrict ax, double* __restrict ay,
+                                   double* __restrict az) {
+  for (int i = 0; i < n; ++i) {
+    ax[i] += k[i] * (gx[i] - px[i]);
+    ay[i] += k[i] * (gy[i] - py[i]);
+    az[i] += k[i] * (gz[i] - pz[i]);
+  }
+}
+
 MUSCLERIG_KERNEL void damp(double* __restrict a, const double* __restrict v, double inv_mass, double gamma, int n) {
   for (int i = 0; i < n; ++i) a[i] = (a[i] - gamma * v[i]) * inv_mass;
 }
@@ -132,6 +143,25 @@ void GridRK4::init(int slices, int points, const GridSpringConstants& k, const d
 }
 
 void GridRK4::set_constants(const GridSpringConstants& k) { k_ = k; }
+
+void GridRK4::set_goals(const double* stiffness, const double* goals) {
+  goal_k_.assign(N_, 0.0);
+  goal_.assign(3 * N_, 0.0);
+  const int last = 1 + X_ * Y_;
+  const auto entry = [&](int node) {
+    if (node == 0) return E0_;
+    if (node == last) return E1_;
+    return ent((node - 1) / X_, (node - 1) % X_);
+  };
+  bool any = false;
+  for (int node = 0; node <= last; ++node) {
+    const int e = entry(node);
+    goal_k_[e] = stiffness[node];
+    any = any || stiffness[node] > 0;
+    for (int c = 0; c < 3; ++c) goal_[c * N_ + e] = goals[3 * node + c];
+  }
+  has_goals_ = any;
+}
 
 void GridRK4::ghosts(double* p) const {
   for (int c = 0; c < 3; ++c) {
@@ -288,6 +318,8 @@ void GridRK4::accel(const double* p_in, const double* v, double* a) {
     accumulate_mids(fx, fy, fz, S, lo, hi, ax, ay, az);
   }
   if (k_.fiber > 0) fiber_forces(px, py, pz, E0_, E1_, frac_.data(), k_.fiber, lo, hi, ax, ay, az);
+  if (has_goals_)
+    goal_forces(px, py, pz, goal_k_.data(), goal_.data(), goal_.data() + N, goal_.data() + 2 * N, N, ax, ay, az);
   damp(a, v, 1.0 / k_.mass, k_.damping, 3 * N);
   for (int c = 0; c < 3; ++c) {
     double* q = a + c * N;

@@ -35,6 +35,15 @@ void add_fiber_forces(const Dynamics& d, const double* x, double* f) {
   }
 }
 
+void add_goal_forces(const Dynamics& d, const double* x, double* f) {
+  if (!d.goal_k || !d.goal) return;
+  const auto& kin = *d.kinematic;
+  for (int i = 0; i < d.n; ++i) {
+    if (kin[i] || d.goal_k[i] <= 0) continue;
+    for (int k = 0; k < 3; ++k) f[3 * i + k] += d.goal_k[i] * (d.goal[3 * i + k] - x[3 * i + k]);
+  }
+}
+
 void RK4Stepper::init(int n) {
   for (auto* b : {&x0_, &v0_, &xt_, &vt_}) b->assign(3 * n, 0.0);
   for (int s = 0; s < 4; ++s) {
@@ -49,6 +58,7 @@ void RK4Stepper::acceleration(const Dynamics& d, const double* x, const double* 
   add_forces(*d.elastic, x, a);
   add_forces(*d.angular, x, a);
   add_fiber_forces(d, x, a);
+  add_goal_forces(d, x, a);
   const double inv = 1.0 / d.mass;
   for (int i = 0; i < m; ++i) a[i] = (a[i] - d.damping * v[i]) * inv;
   const auto& kin = *d.kinematic;
@@ -121,7 +131,12 @@ void ImplicitStepper::init(const Dynamics& d, double h, int iterations) {
       for (int c = 0; c < 3; ++c) add(idx[r], idx[c], a.k[s] * coef[r] * coef[c]);
   }
   const double mh = d.mass / (h * h);
-  for (int i = 0; i < nf; ++i) qf.emplace_back(i, i, mh + std::max(d.fiber_k, 0.0));
+  for (int i = 0; i < d.n; ++i) {
+    const int f = free_index_[i];
+    if (f < 0) continue;
+    const double goal = d.goal_k ? std::max(d.goal_k[i], 0.0) : 0.0;
+    qf.emplace_back(f, f, mh + std::max(d.fiber_k, 0.0) + goal);
+  }
   Sparse Q(nf, nf);
   Q.setFromTriplets(qf.begin(), qf.end());
   coupling_.resize(nf, nk);
@@ -199,6 +214,11 @@ void ImplicitStepper::step(const Dynamics& d, const KinematicPath& p, double h, 
         for (int k = 0; k < 3; ++k) jd_[3 * i + k] += d.fiber_k * (p[k] - off * u[k]);
       }
     }
+    // Goals: zero-length springs to the goal positions.
+    if (d.goal_k && d.goal)
+      for (int i = 0; i < d.n; ++i)
+        if (free_index_[i] >= 0 && d.goal_k[i] > 0)
+          for (int k = 0; k < 3; ++k) jd_[3 * i + k] += d.goal_k[i] * d.goal[3 * i + k];
     // Global: Q_ff x_f = m/h^2 y_f + (J d)_f - L_fk x_k.
     for (int i = 0; i < d.n; ++i) {
       const int f = free_index_[i];

@@ -167,6 +167,33 @@ void Muscle::set_activation(double a) {
   }
 }
 
+void Muscle::set_goal_stiffness(const std::vector<double>& k) {
+  if (static_cast<int>(k.size()) != n_)
+    throw ValidationError("muscle '" + name_ + "': goal stiffness needs " + std::to_string(n_) + " values");
+  for (double v : k)
+    if (!(v >= 0) || !std::isfinite(v) || v > 1e9)
+      throw ValidationError("muscle '" + name_ + "': goal stiffness must be finite and non-negative");
+  goal_k_ = k;
+  if (goal_pos_.size() != 3 * static_cast<size_t>(n_)) goal_pos_ = x_;
+  grid_rk4_.set_goals(goal_k_.data(), goal_pos_.data());
+  implicit_.invalidate();
+  moved_ = true;
+  at_rest_ = false;
+}
+
+void Muscle::set_goal_positions(const double* goals) {
+  if (goal_k_.empty()) throw ValidationError("muscle '" + name_ + "': set the goal stiffness before the goals");
+  for (int i = 0; i < 3 * n_; ++i)
+    if (!std::isfinite(goals[i])) throw ValidationError("muscle '" + name_ + "': goal positions are not finite");
+  bool changed = false;
+  for (int i = 0; i < 3 * n_; ++i) changed = changed || goal_pos_[i] != goals[i];
+  if (!changed) return;
+  std::copy(goals, goals + 3 * n_, goal_pos_.begin());
+  grid_rk4_.set_goals(goal_k_.data(), goal_pos_.data());
+  moved_ = true;
+  at_rest_ = false;
+}
+
 void Muscle::set_params(const MuscleParams& p) {
   p.validate("muscle '" + name_ + "'");
   if (p.slices != params_.slices || p.points != params_.points)
@@ -204,6 +231,10 @@ Dynamics Muscle::dynamics() const {
   d.fiber_fraction = fiber_fraction_.data();
   d.axis_from = 0;
   d.axis_to = grid_.last();
+  if (!goal_k_.empty()) {
+    d.goal_k = goal_k_.data();
+    d.goal = goal_pos_.data();
+  }
   return d;
 }
 

@@ -26,6 +26,9 @@ class GridRK4 {
   void init(int slices, int points, const GridSpringConstants& k, const double* rest);
   void set_rest(const double* rest);            // new rest lengths (activation), same topology
   void set_constants(const GridSpringConstants& k);
+  // Goal-following forces: per-node stiffness [n] (0 = none) and goal positions [n*3], node-ordered.
+  void set_goals(const double* stiffness, const double* goals);
+  void clear_goals() { has_goals_ = false; }
 
   // Node-ordered [n*3] <-> the padded layout.
   void load(const double* x, const double* v);
@@ -48,6 +51,8 @@ class GridRK4 {
   GridSpringConstants k_;
   // Rest lengths, per entry (the spring leaving that entry, or the angular spring centred on it).
   std::vector<double> rh_, rv_, rah_, rav_, re0_, re1_, frac_;
+  std::vector<double> goal_k_, goal_;  // [N], [3*N] padded
+  bool has_goals_ = false;
   // State [3*N] (x block, y block, z block) and RK4 scratch.
   std::vector<double> p_, v_, p0_, v0_, pt_, vt_, kp_[4], kv_[4];
   // Per-spring force scratch for each family: [3][N + 2S], entries offset by S, zero-padded.

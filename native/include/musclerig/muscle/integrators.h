@@ -32,10 +32,15 @@ struct Dynamics {
   double fiber_k = 0.0;
   const double* fiber_fraction = nullptr;  // [n] s_i
   int axis_from = 0, axis_to = 0;
+  // Goal-following forces (thesis section 4.5.3): f_i = goal_k[i] (goal_i - x_i); null = none.
+  const double* goal_k = nullptr;     // [n]
+  const double* goal = nullptr;       // [n*3]
 };
 
 // f += the fibre forces of d at x.
 void add_fiber_forces(const Dynamics& d, const double* x, double* f);
+// f += the goal forces of d at x.
+void add_goal_forces(const Dynamics& d, const double* x, double* f);
 
 // Prescribed positions of the kinematic nodes: linear from `from` to `to` [n*3] as the step's
 // fraction goes from f0 to f1 (only kinematic entries are read).

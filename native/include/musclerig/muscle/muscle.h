@@ -67,6 +67,12 @@ class Muscle {
   // Where the belly's ends should be at the end of the next step (mm).
   void set_belly(const Eigen::Vector3d& start, const Eigen::Vector3d& end);
   void set_activation(double a);        // clamped to [0, 1]
+  // Goal-following forces (thesis section 4.5.3): node i is pulled toward goal i with stiffness
+  // k[i] (0: free). Goals hold until changed; stiffness [n], goals [n*3] node-ordered, mm.
+  // Changing the stiffness pattern refactors the implicit integrator; moving goals does not.
+  void set_goal_stiffness(const std::vector<double>& k);
+  void set_goal_positions(const double* goals);
+  const std::vector<double>& goal_stiffness() const { return goal_k_; }
   // Changes stiffness, mass, damping, integrator or volume mode (not the grid dimensions).
   void set_params(const MuscleParams& p);
   // Advances by dt seconds, in substeps no longer than time_step; the extremities move linearly
@@ -124,6 +130,7 @@ class Muscle {
   std::vector<unsigned char> kinematic_, free_;
   std::vector<double> rest_x_, active_rest_x_;  // [n*3]
   std::vector<double> fiber_fraction_;          // [n] rest fraction of the belly length
+  std::vector<double> goal_k_, goal_pos_;       // [n], [n*3]
   double rest_volume_ = 0, rest_mid_area_ = 0, rest_max_radius_ = 0, rest_belly_length_ = 0, rest_extent_ = 0;
 
   std::vector<double> x_, v_, goal_from_, goal_to_, scratch_, before_projection_;
