@@ -12,24 +12,28 @@ bl_info = {
 
 if "bpy" in locals():  # Reload Scripts: pick up edited modules
     import importlib
-    for _name in ("native", "properties", "armature", "operators", "panels"):
+    for _name in ("native", "properties", "armature", "timeline", "simulation", "handlers", "operators", "panels"):
         if _name in locals():
             importlib.reload(locals()[_name])
 
 import bpy  # noqa: E402
 
-from . import native, operators, panels, properties  # noqa: E402
+from . import handlers, native, operators, overlay, panels, properties  # noqa: E402
 
 
 def register():
     properties.register()
     operators.register()
     panels.register()
+    handlers.register()
+    overlay.register()
     if not native.available():
         print(f"MuscleRig: {native.problem()}")
 
 
 def unregister():
+    overlay.unregister()
+    handlers.unregister()
     panels.unregister()
     operators.unregister()
     properties.unregister()

@@ -61,6 +61,76 @@ class MUSCLERIG_PT_mapping(bpy.types.Panel):
                     col.label(text=line)
 
 
+class MUSCLERIG_PT_muscle(bpy.types.Panel):
+    bl_label = "Muscle"
+    bl_idname = "MUSCLERIG_PT_muscle"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "MuscleRig"
+    bl_parent_id = "MUSCLERIG_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "MESH"
+
+    def draw(self, context):
+        from . import simulation
+        layout = self.layout
+        obj = context.active_object
+        s = obj.musclerig_muscle
+        if not s.bound_vertices:
+            layout.operator("musclerig.make_muscle", icon="MOD_SOFT")
+            layout.operator("musclerig.add_ellipsoid_muscle", icon="MESH_UVSPHERE")
+            return
+        row = layout.row()
+        row.prop(s, "enabled")
+        row.prop(s, "display", text="")
+        message = s.error or simulation.ERRORS.get(obj.name, "")
+        if message:
+            box = layout.box()
+            box.alert = True
+            for line in _wrap(message, 44):
+                box.label(text=line, icon="ERROR" if line is message[:44] else "BLANK1")
+            box.operator("musclerig.retry", icon="FILE_REFRESH")
+        rt = simulation.RUNTIME.get(obj.name)
+        if rt is not None:
+            layout.label(text=f"Solver: {rt.last_ms:.2f} ms per frame ({rt.last_decision})", icon="TIME")
+            if rt.status:
+                layout.label(text=rt.status, icon="INFO")
+        col = layout.column(align=True)
+        col.label(text="Action lines")
+        for i, line in enumerate(s.lines):
+            box = col.box()
+            for j, p in enumerate(line.points):
+                box.prop(p, "target", text="Origin" if j == 0 else ("Insertion" if j == len(line.points) - 1 else f"Control {j}"))
+            box.prop(line, "tendon_origin")
+            box.prop(line, "tendon_insertion")
+            box.prop(line, "rotation")
+        col = layout.column(align=True)
+        col.label(text="Parameters")
+        col.operator_menu_enum("musclerig.apply_preset", "preset", text="Preset")
+        for key in ("time_step", "substeps", "elasticity_h", "elasticity_v", "curvature_h", "curvature_v",
+                    "total_mass", "damping", "length_stepsize", "integrator", "volume", "activation",
+                    "max_contraction", "fiber_stiffness"):
+            col.prop(s, key)
+        row = layout.row(align=True)
+        row.operator("musclerig.load_mms", icon="FILEBROWSER")
+        row.operator("musclerig.save_mms", icon="FILE_TICK")
+        row = layout.row(align=True)
+        row.prop(s, "show_action_lines")
+        row.prop(s, "show_forces", text="")
+        box = layout.box()
+        box.prop(s, "bake_directory")
+        if s.baked:
+            stale = rt is not None and rt.bake_stale
+            box.label(text=f"Baked {s.bake_start}-{s.bake_end}" + (" (stale: rig or parameters changed)" if stale else ""),
+                      icon="ERROR" if stale else "CHECKMARK")
+            box.operator("musclerig.free_bake", icon="TRASH")
+        box.operator("musclerig.bake", icon="RENDER_ANIMATION")
+        layout.operator("musclerig.restore_rest", icon="LOOP_BACK")
+
+
 def _wrap(text: str, width: int) -> list[str]:
     words, lines, line = text.split(), [], ""
     for w in words:
@@ -72,7 +142,7 @@ def _wrap(text: str, width: int) -> list[str]:
     return lines + ([line] if line else [])
 
 
-CLASSES = (MUSCLERIG_UL_joint_map, MUSCLERIG_PT_main, MUSCLERIG_PT_mapping)
+CLASSES = (MUSCLERIG_UL_joint_map, MUSCLERIG_PT_main, MUSCLERIG_PT_mapping, MUSCLERIG_PT_muscle)
 
 
 def register():

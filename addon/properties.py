@@ -1,8 +1,8 @@
 """Everything MuscleRig saves in the .blend, on the Armature datablock."""
 
 import bpy
-from bpy.props import (BoolProperty, CollectionProperty, FloatProperty, IntProperty, PointerProperty,
-                       StringProperty)
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
+                       IntProperty, PointerProperty, StringProperty)
 
 
 class MuscleRigDof(bpy.types.PropertyGroup):
@@ -39,16 +39,94 @@ class MuscleRigArmature(bpy.types.PropertyGroup):
         return [item.name for item in self.joint_map if not item.bone]
 
 
-CLASSES = (MuscleRigDof, MuscleRigJointMap, MuscleRigArmature)
+def _display_changed(self, context):
+    obj = self.id_data
+    obj.display_type = "WIRE" if self.display in ("WIRE", "PARTICLES") else "SOLID"
+    obj.hide_viewport = self.display == "HIDDEN"
+
+
+def _mark_params_changed(self, context):
+    # Parameters are part of what a cached frame was made with: drop the live cache.
+    from . import simulation
+    simulation.params_changed(self.id_data)
+
+
+class MuscleRigLinePoint(bpy.types.PropertyGroup):
+    """An action-line point: an object (normally an empty parented to a bone) whose location it follows."""
+    target: PointerProperty(name="Point", type=bpy.types.Object)
+
+
+class MuscleRigActionLine(bpy.types.PropertyGroup):
+    points: CollectionProperty(type=MuscleRigLinePoint)
+    tendon_origin: FloatProperty(name="Tendon at Origin (mm)", min=0.0, max=10000.0, update=_mark_params_changed)
+    tendon_insertion: FloatProperty(name="Tendon at Insertion (mm)", min=0.0, max=10000.0,
+                                    update=_mark_params_changed)
+    rotation: FloatProperty(name="Rotation", subtype="ANGLE", description="Turns the muscle shape about its line")
+
+
+class MuscleRigMuscle(bpy.types.PropertyGroup):
+    """A simulated muscle on this mesh (thesis chapter 4). Lengths in mm, as in .mms files."""
+    enabled: BoolProperty(name="Simulate", default=False, update=_mark_params_changed)
+    error: StringProperty(name="Error", description="Why the simulation stopped (empty: running)")
+    armature: PointerProperty(name="Armature", type=bpy.types.Object)
+    lines: CollectionProperty(type=MuscleRigActionLine)
+    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3)
+    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3)
+    bound_vertices: IntProperty(name="Bound Vertices")
+    # .mms parameters (Figure 4.19)
+    time_step: FloatProperty(name="Time Step (s)", default=0.01, min=1e-5, max=10.0, precision=4,
+                             update=_mark_params_changed)
+    points: IntProperty(name="Points per Slice (X)", default=12, min=3, max=1000)
+    slices: IntProperty(name="Slices (Y)", default=12, min=1, max=1000)
+    elasticity_h: FloatProperty(name="Elasticity (H)", default=2.0, min=0.0, max=1e9, update=_mark_params_changed)
+    elasticity_v: FloatProperty(name="Elasticity (V)", default=5.0, min=0.0, max=1e9, update=_mark_params_changed)
+    curvature_h: FloatProperty(name="Curvature (H)", default=2.0, min=0.0, max=1e9, update=_mark_params_changed)
+    curvature_v: FloatProperty(name="Curvature (V)", default=5.0, min=0.0, max=1e9, update=_mark_params_changed)
+    total_mass: FloatProperty(name="Total Mass", default=20.0, min=1e-6, max=1e9, update=_mark_params_changed)
+    damping: FloatProperty(name="Damping", default=0.5, min=0.0, max=1e9, update=_mark_params_changed)
+    length_stepsize: FloatProperty(name="Length Stepsize (mm)", default=5.0, min=1e-6, max=1e6,
+                                   update=_mark_params_changed)
+    # MuscleRig extensions
+    integrator: EnumProperty(name="Integrator", items=[("RK4", "RK4", "The thesis's fourth-order Runge-Kutta"),
+                                                       ("IMPLICIT", "Implicit", "Stable at large steps")],
+                             default="RK4", update=_mark_params_changed)
+    volume: EnumProperty(name="Volume", items=[("APPROX", "Approximate", "Angular springs only (the thesis)"),
+                                               ("EXACT", "Exact", "Keep the rest volume")],
+                         default="EXACT", update=_mark_params_changed)
+    activation: FloatProperty(name="Activation", default=0.0, min=0.0, max=1.0,
+                              description="Isometric contraction, animatable")
+    max_contraction: FloatProperty(name="Max Contraction", default=0.3, min=0.0, max=0.9, update=_mark_params_changed)
+    substeps: IntProperty(name="Substeps", default=0, min=0, max=100000,
+                          description="Per frame; 0 = from the time step", update=_mark_params_changed)
+    fiber_stiffness: FloatProperty(name="Fiber Stiffness", default=2.0, min=0.0, max=1e9,
+                                   update=_mark_params_changed)
+    display: EnumProperty(name="Display", items=[("SHADED", "Shaded", ""), ("WIRE", "Wireframe", ""),
+                                                 ("PARTICLES", "Particles", "Only the simulated particles"),
+                                                 ("HIDDEN", "Hidden", "")], default="SHADED",
+                          update=_display_changed)
+    show_action_lines: BoolProperty(name="Action Lines", default=True)
+    show_forces: EnumProperty(name="Forces", items=[("NONE", "None", ""), ("ELASTIC", "Elastic", ""),
+                                                    ("CURVATURE", "Curvature", ""), ("RESULTANT", "Resultant", "")],
+                              default="NONE")
+    bake_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//musclerig_cache")
+    baked: BoolProperty(name="Baked")
+    bake_start: IntProperty(name="Bake Start")
+    bake_end: IntProperty(name="Bake End")
+
+
+CLASSES = (MuscleRigDof, MuscleRigJointMap, MuscleRigArmature, MuscleRigLinePoint, MuscleRigActionLine,
+           MuscleRigMuscle)
 
 
 def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Armature.musclerig = PointerProperty(type=MuscleRigArmature)
+    bpy.types.Object.musclerig_muscle = PointerProperty(type=MuscleRigMuscle)
 
 
 def unregister():
+    del bpy.types.Object.musclerig_muscle
     del bpy.types.Armature.musclerig
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

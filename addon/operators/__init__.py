@@ -1,8 +1,8 @@
 """Operators, one module per workflow."""
 
-from . import mapping, skeleton
+from . import mapping, muscles, skeleton
 
-MODULES = (skeleton, mapping)
+MODULES = (skeleton, mapping, muscles)
 
 
 def register():

@@ -48,6 +48,29 @@ void set_belly_arrays(Muscle& m, const ArrayD& a, const ArrayD& b) {
 py::array_t<float> positions(const Muscle& m) { return xyz_f32(m.positions(), m.node_count()); }
 py::array_t<float> velocities(const Muscle& m) { return xyz_f32(m.velocities(), m.node_count()); }
 
+// float64 copies of the exact state, for caches that must replay bit for bit.
+py::array_t<double> xyz_f64(const double* data, int rows) {
+  py::array_t<double> out({static_cast<py::ssize_t>(rows), py::ssize_t(3)});
+  std::copy(data, data + 3 * rows, out.mutable_data());
+  return out;
+}
+py::tuple state_of(const Muscle& m) {
+  return py::make_tuple(xyz_f64(m.positions(), m.node_count()), xyz_f64(m.velocities(), m.node_count()));
+}
+
+void deform_nodes_into(const SurfaceBinding& b, const MuscleGrid& g, const ArrayD& nodes,
+                       py::array_t<float, py::array::c_style> out) {
+  check_shape(nodes, 3, "grid nodes");
+  if (nodes.shape(0) != g.node_count()) throw ValidationError("deform_nodes_into: wrong number of grid nodes");
+  if (out.ndim() != 2 || out.shape(0) != b.vertex_count || out.shape(1) != 3)
+    throw ValidationError("deform_nodes_into: expected a float32 array of shape (" + std::to_string(b.vertex_count) + ", 3)");
+  const mesh::Faces F = grid_faces(g.slices, g.points);
+  float* o = out.mutable_data();
+  const double* x = nodes.data();
+  py::gil_scoped_release release;
+  deform_surface(b, F, x, o);
+}
+
 // Writes the node positions into a caller's float32 [n, 3] buffer (no allocation).
 void positions_into(const Muscle& m, py::array_t<float, py::array::c_style> out) {
   if (out.ndim() != 2 || out.shape(0) != m.node_count() || out.shape(1) != 3)
@@ -187,6 +210,7 @@ void bind_muscle(py::module_& m) {
       .def("positions", &positions, "float32 [n, 3] copy")
       .def("positions_into", &positions_into, py::arg("out"))
       .def("velocities", &velocities)
+      .def("state", &state_of, "(positions, velocities) float64 [n, 3] copies")
       .def("set_state", &set_state_arrays, py::arg("positions"), py::arg("velocities"))
       .def("forces", &forces_of, py::arg("kind"), "float32 [n, 3]: 0 elastic, 1 curvature, 2 resultant")
       .def_property_readonly("at_rest", &Muscle::at_rest)
@@ -205,7 +229,9 @@ void bind_muscle(py::module_& m) {
   py::class_<SurfaceBinding>(m, "SurfaceBinding", "A high-resolution mesh bound to a muscle grid")
       .def_readonly("vertex_count", &SurfaceBinding::vertex_count)
       .def("deform_into", &deform_into, py::arg("muscle"), py::arg("out"), "float32 [vertex_count, 3]")
-      .def("deformed", &deformed, py::arg("muscle"));
+      .def("deformed", &deformed, py::arg("muscle"))
+      .def("deform_nodes_into", &deform_nodes_into, py::arg("grid"), py::arg("nodes"), py::arg("out"),
+           "deform from grid node positions float64 [n, 3] into float32 [vertex_count, 3]");
   m.def("bind_surface", &bind_arrays, py::arg("grid"), py::arg("vertices"));
 
   py::class_<MuscleSystem>(m, "MuscleSystem", "Muscles stepped together, in parallel across muscles")

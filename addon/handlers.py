@@ -1,0 +1,103 @@
+"""Application handlers: persistent, registered and removed symmetrically, re-entrancy guarded.
+
+`frame_change_post` brings every simulated muscle to the new frame (see timeline.py for the time
+rules); `load_post` and undo/redo drop the runtime state, which is rebuilt from saved data.
+Errors stop the one muscle concerned, with its message in the panel; they never escape into Blender.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import traceback
+
+import bpy
+from bpy.app.handlers import persistent
+
+from . import simulation
+
+_state = {"busy": False, "suspended": 0}
+
+
+@contextlib.contextmanager
+def suspended():
+    """Live evaluation off (e.g. while a bake drives the frames itself)."""
+    _state["suspended"] += 1
+    try:
+        yield
+    finally:
+        _state["suspended"] -= 1
+
+
+def evaluate_scene(scene, depsgraph) -> None:
+    for obj in simulation.muscle_objects(scene):
+        settings = obj.musclerig_muscle
+        if settings.error:
+            continue
+        try:
+            simulation.evaluate(obj, scene, depsgraph)
+        except simulation.MuscleError as exc:
+            _stop(obj, str(exc))
+        except Exception as exc:  # a bug must not take Blender down: stop this muscle, say why
+            traceback.print_exc()
+            _stop(obj, f"internal error: {exc}")
+
+
+def _stop(obj, message: str) -> None:
+    simulation.RUNTIME.pop(obj.name, None)
+    simulation.ERRORS[obj.name] = message
+    try:
+        obj.musclerig_muscle.error = message
+    except Exception:  # writing ID data is refused in some contexts (e.g. a render's locked interface)
+        pass
+    print(f"MuscleRig: {message}")
+
+
+@persistent
+def musclerig_frame_change_post(scene, depsgraph=None):
+    if _state["busy"] or _state["suspended"]:
+        return
+    _state["busy"] = True
+    try:
+        evaluate_scene(scene, depsgraph)
+    finally:
+        _state["busy"] = False
+
+
+@persistent
+def musclerig_load_post(*_args):
+    simulation.clear_runtime()
+    for obj in bpy.data.objects:  # errors are re-checked in the file as loaded
+        if obj.type == "MESH" and obj.musclerig_muscle.error:
+            obj.musclerig_muscle.error = ""
+
+
+@persistent
+def musclerig_undo_post(*_args):
+    simulation.clear_runtime()
+
+
+HANDLERS = (
+    (bpy.app.handlers.frame_change_post, musclerig_frame_change_post),
+    (bpy.app.handlers.load_post, musclerig_load_post),
+    (bpy.app.handlers.undo_post, musclerig_undo_post),
+    (bpy.app.handlers.redo_post, musclerig_undo_post),
+)
+
+
+def _remove_by_name(handler_list, name: str) -> None:
+    # After Reload Scripts the function objects are new: match by module and name, not identity.
+    for h in list(handler_list):
+        if getattr(h, "__name__", "") == name and getattr(h, "__module__", "").endswith("handlers"):
+            handler_list.remove(h)
+
+
+def register():
+    for handler_list, fn in HANDLERS:
+        _remove_by_name(handler_list, fn.__name__)
+        handler_list.append(fn)
+
+
+def unregister():
+    for handler_list, fn in HANDLERS:
+        _remove_by_name(handler_list, fn.__name__)
+    simulation.clear_runtime()

@@ -1,0 +1,56 @@
+"""Viewport drawing: action lines, particles and force vectors (never in renders or background)."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from . import simulation
+
+_handle = {"draw": None}
+
+
+def _draw():
+    import gpu
+    from gpu_extras.batch import batch_for_shader
+    context = bpy.context
+    scene = context.scene
+    shader = gpu.shader.from_builtin("UNIFORM_COLOR")
+    lines, points, forces = [], [], []
+    for obj in simulation.muscle_objects(scene):
+        s = obj.musclerig_muscle
+        rt = simulation.RUNTIME.get(obj.name)
+        if s.show_action_lines:
+            for line in s.lines:
+                pts = [p.target.matrix_world.translation.copy() for p in line.points if p.target is not None]
+                lines += [v for a, b in zip(pts, pts[1:]) for v in (a, b)]
+        if rt is None or rt.shown_nodes is None:
+            continue
+        nodes = rt.shown_nodes / simulation.MM
+        if s.display == "PARTICLES":
+            points += [tuple(p) for p in nodes]
+        if s.show_forces != "NONE":
+            kind = {"ELASTIC": 0, "CURVATURE": 1, "RESULTANT": 2}[s.show_forces]
+            f = rt.muscle.forces(kind).astype(np.float64)
+            scale = 0.02 / max(float(np.abs(f).max()), 1e-12)
+            for p, v in zip(nodes, f):
+                forces += [tuple(p), tuple(p + scale * v)]
+    gpu.state.line_width_set(2.0)
+    for coords, kind, color in ((lines, "LINES", (1.0, 0.85, 0.1, 1.0)), (forces, "LINES", (0.2, 0.8, 1.0, 1.0)),
+                                (points, "POINTS", (1.0, 0.3, 0.3, 1.0))):
+        if coords:
+            batch = batch_for_shader(shader, kind, {"pos": coords})
+            shader.uniform_float("color", color)
+            batch.draw(shader)
+
+
+def register():
+    if bpy.app.background:  # no GPU context in background Blender
+        return
+    _handle["draw"] = bpy.types.SpaceView3D.draw_handler_add(_draw, (), "WINDOW", "POST_VIEW")
+
+
+def unregister():
+    if _handle["draw"] is not None:
+        bpy.types.SpaceView3D.draw_handler_remove(_handle["draw"], "WINDOW")
+        _handle["draw"] = None

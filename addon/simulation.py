@@ -1,0 +1,366 @@
+"""Muscles on Blender objects: the native runtime per muscle, evaluated per frame (bpy side).
+
+Data flow per frame: the action-line points (objects, normally empties parented to bones) are
+read from the evaluated depsgraph in one pass -> native line and muscle step -> the bound
+high-resolution vertices -> `foreach_set("co")` on the muscle's mesh. Lengths cross in mm (the
+native core's unit) and are converted from and to Blender metres at this boundary only.
+
+Runtime state (the native muscle, its cache) is not saved: it is rebuilt from the saved settings,
+the rest shape stored on the mesh (attribute "musclerig_rest") and the bake on disk.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+from dataclasses import dataclass, field
+
+import bpy
+import numpy as np
+
+from . import native, timeline
+
+REST_ATTRIBUTE = "musclerig_rest"
+MM = 1000.0  # mm per metre
+
+
+class MuscleError(Exception):
+    """A problem with a muscle's set-up, worded for the artist (names the object, bone, ...)."""
+
+
+@dataclass
+class Bake:
+    frames: np.ndarray      # int [F]
+    nodes: np.ndarray       # float32 [F, n, 3]
+    drives: np.ndarray      # float64 [F, k, 3]
+    signature: str
+
+    def index(self, frame: int) -> int | None:
+        i = int(frame - self.frames[0])
+        return i if 0 <= i < len(self.frames) and self.frames[i] == frame else None
+
+
+@dataclass
+class Runtime:
+    key: str
+    signature: str
+    muscle: object
+    grid: object
+    binding: object
+    matrix: np.ndarray          # the object's world matrix when bound (4x4)
+    cache: timeline.LiveCache
+    bake: Bake | None = None
+    bake_stale: bool = False
+    status: str = ""
+    last_ms: float = 0.0
+    last_decision: str = ""
+    scratch: np.ndarray | None = None
+    shown_nodes: np.ndarray | None = None
+
+
+RUNTIME: dict[str, Runtime] = {}
+ERRORS: dict[str, str] = {}   # object name -> the message that stopped it
+
+
+def clear_runtime() -> None:
+    RUNTIME.clear()
+    ERRORS.clear()
+
+
+def params_changed(obj) -> None:
+    """Called when a muscle's parameters change: the live cache no longer applies."""
+    rt = RUNTIME.pop(obj.name, None) if obj is not None else None
+    ERRORS.pop(getattr(obj, "name", ""), None)
+    del rt
+
+
+def muscle_objects(scene) -> list:
+    return [o for o in scene.objects if o.type == "MESH" and o.musclerig_muscle.enabled]
+
+
+# ---- set-up checks and drive --------------------------------------------------------------------
+
+def _point_object(obj, line_index: int, point_index: int, point) -> bpy.types.Object:
+    target = point.target
+    where = f"muscle '{obj.name}', action line {line_index + 1}, point {point_index + 1}"
+    if target is None:
+        raise MuscleError(f"{where}: its object was deleted")
+    if target.name not in bpy.data.objects:
+        raise MuscleError(f"{where}: object '{target.name}' is not in this file")
+    parent = target.parent
+    if target.parent_type == "BONE":
+        if parent is None or parent.type != "ARMATURE":
+            raise MuscleError(f"{where}: '{target.name}' lost its armature (was it removed?)")
+        if target.parent_bone not in parent.data.bones:
+            raise MuscleError(f"{where}: bone '{target.parent_bone}' of armature '{parent.name}' is missing "
+                              f"(renamed or deleted); re-parent '{target.name}' to a bone")
+    return target
+
+
+def drive_points(obj, depsgraph) -> np.ndarray:
+    """The first action line's points, world mm, float64 [k, 3], from the evaluated depsgraph."""
+    settings = obj.musclerig_muscle
+    if settings.armature is None or settings.armature.name not in bpy.data.objects:
+        raise MuscleError(f"muscle '{obj.name}': its armature was removed; choose one and re-attach the points")
+    if not len(settings.lines) or len(settings.lines[0].points) < 2:
+        raise MuscleError(f"muscle '{obj.name}': needs an action line with an origin and an insertion")
+    pts = []
+    for li, line in enumerate(settings.lines[:1]):
+        for pi, p in enumerate(line.points):
+            target = _point_object(obj, li, pi, p)
+            ev = target.evaluated_get(depsgraph) if depsgraph is not None else target
+            pts.append(tuple(ev.matrix_world.translation))
+    drive = np.asarray(pts, dtype=np.float64) * MM
+    if not np.all(np.isfinite(drive)):
+        raise MuscleError(f"muscle '{obj.name}': an action-line point is not at a finite position")
+    # The activation (animatable) is part of what a frame is made with: a last row.
+    return np.vstack([drive, [[settings.activation, 0.0, 0.0]]])
+
+
+def native_line(obj, drive: np.ndarray):
+    """A native ActionLine whose points are `drive` (each point its own identity frame)."""
+    drive = drive[:-1]  # the last row is the activation
+    line = native.native.ActionLine()
+    line.name = obj.name
+    for k in range(len(drive)):
+        line.add_point(k, [0.0, 0.0, 0.0])
+    first = obj.musclerig_muscle.lines[0]
+    line.tendon_origin = first.tendon_origin
+    line.tendon_insertion = first.tendon_insertion
+    line.rotation = first.rotation
+    origin = np.ascontiguousarray(drive, dtype=np.float64)
+    rot = np.tile(np.eye(3), (len(drive), 1, 1))
+    return line, origin, rot
+
+
+def belly(obj, drive: np.ndarray):
+    line, origin, rot = native_line(obj, drive)
+    pose = native.native.evaluate_line(line, origin, rot)
+    start, end = pose.belly(line)
+    return start.reshape(3).astype(np.float64), end.reshape(3).astype(np.float64), pose
+
+
+def native_params(settings):
+    p = native.native.MuscleParams()
+    for key in ("time_step", "points", "slices", "elasticity_h", "elasticity_v", "curvature_h", "curvature_v",
+                "total_mass", "damping", "length_stepsize", "activation", "max_contraction", "substeps",
+                "fiber_stiffness"):
+        setattr(p, key, getattr(settings, key))
+    p.integrator = native.native.Integrator.RK4 if settings.integrator == "RK4" else native.native.Integrator.IMPLICIT
+    p.volume = native.native.VolumeMode.EXACT if settings.volume == "EXACT" else native.native.VolumeMode.APPROX
+    return p
+
+
+def signature(obj) -> str:
+    """What a simulated frame depends on besides the drive: parameters, rest shape, line set-up."""
+    s = obj.musclerig_muscle
+    p = native_params(s)
+    p.activation = 0.0  # animatable: part of each frame's drive instead
+    parts = [p.to_text(), s.integrator, s.volume, str(s.bound_vertices),
+             repr(tuple(s.rest_origin)), repr(tuple(s.rest_insertion))]
+    for line in s.lines:
+        parts.append(f"{line.tendon_origin:.6f}/{line.tendon_insertion:.6f}/{line.rotation:.6f}/{len(line.points)}")
+    return hashlib.sha1("|".join(parts).encode()).hexdigest()
+
+
+def rest_local(obj) -> np.ndarray:
+    """The bound rest shape: float32 [n, 3] object-local metres."""
+    attr = obj.data.attributes.get(REST_ATTRIBUTE)
+    if attr is None:
+        raise MuscleError(f"muscle '{obj.name}': its rest shape is missing; use Make Muscle again")
+    n = len(obj.data.vertices)
+    if len(attr.data) != n or n != obj.musclerig_muscle.bound_vertices:
+        raise MuscleError(f"muscle '{obj.name}': the mesh was edited after binding ({n} vertices, "
+                          f"{obj.musclerig_muscle.bound_vertices} bound); restore it or rebind")
+    buf = np.empty(3 * n, dtype=np.float32)
+    attr.data.foreach_get("vector", buf)
+    return buf.reshape(n, 3)
+
+
+def _world(matrix: np.ndarray, local: np.ndarray) -> np.ndarray:
+    return local @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+def build_runtime(obj, scene) -> Runtime:
+    settings = obj.musclerig_muscle
+    if obj.data.shape_keys is not None:
+        raise MuscleError(f"muscle '{obj.name}': the mesh has shape keys, which would hide the simulated shape")
+    rest = rest_local(obj)
+    matrix = np.array(obj.matrix_world, dtype=np.float64)
+    rest_world_mm = _world(matrix, rest.astype(np.float64)) * MM
+    faces = np.empty(0, dtype=np.int32)
+    if len(obj.data.polygons):
+        obj.data.calc_loop_triangles()
+        tris = np.empty(3 * len(obj.data.loop_triangles), dtype=np.int32)
+        obj.data.loop_triangles.foreach_get("vertices", tris)
+        faces = tris.reshape(-1, 3)
+    try:
+        faces = native.native.validate_closed_mesh(rest_world_mm, faces, f"mesh of '{obj.name}'")
+        params = native_params(settings)
+        params.validate(f"muscle '{obj.name}'")
+        grid = native.native.resample(rest_world_mm, faces, params.slices, params.points,
+                                      np.array(settings.rest_origin), np.array(settings.rest_insertion),
+                                      settings.lines[0].rotation if len(settings.lines) else 0.0, obj.name)
+        muscle = native.native.Muscle(grid, params, obj.name)
+        binding = native.native.bind_surface(grid, rest_world_mm)
+    except native.native.MuscleRigError as exc:
+        raise MuscleError(str(exc)) from None
+    rt = Runtime(obj.name, signature(obj), muscle, grid, binding, matrix, timeline.LiveCache(scene.frame_start))
+    rt.scratch = np.empty((len(rest), 3), dtype=np.float32)
+    rt.bake = load_bake(obj, rt.signature)
+    return rt
+
+
+def runtime_for(obj, scene) -> Runtime:
+    rt = RUNTIME.get(obj.name)
+    if rt is not None and rt.signature == signature(obj) and rt.cache.start == scene.frame_start:
+        n = len(obj.data.vertices)
+        if n != len(rt.scratch) or obj.data.shape_keys is not None:
+            RUNTIME.pop(obj.name, None)
+            rest_local(obj)  # raises the artist-facing message
+            raise MuscleError(f"muscle '{obj.name}': the mesh changed after binding; rebind it")
+        return rt
+    rt = build_runtime(obj, scene)
+    RUNTIME[obj.name] = rt
+    return rt
+
+
+# ---- writing the mesh -----------------------------------------------------------------------------
+
+def write_nodes(obj, rt: Runtime, nodes: np.ndarray) -> None:
+    """Deforms the bound mesh from grid nodes (world mm) and writes it to the object's mesh."""
+    rt.binding.deform_nodes_into(rt.grid, np.ascontiguousarray(nodes, dtype=np.float64), rt.scratch)
+    inv = np.linalg.inv(rt.matrix)
+    local = (rt.scratch.astype(np.float64) / MM) @ inv[:3, :3].T + inv[:3, 3]
+    obj.data.vertices.foreach_set("co", local.astype(np.float32).ravel())
+    obj.data.update()
+    rt.shown_nodes = np.asarray(nodes, dtype=np.float64)
+
+
+def restore_rest(obj) -> None:
+    """Writes the bound rest shape back into the mesh (the artist's sculpt)."""
+    rest = rest_local(obj)
+    obj.data.vertices.foreach_set("co", rest.ravel())
+    obj.data.update()
+
+
+# ---- one frame --------------------------------------------------------------------------------------
+
+def evaluate(obj, scene, depsgraph, frame_float: float | None = None) -> str:
+    """Brings the muscle to the scene's current frame; returns the decision taken."""
+    t0 = time.perf_counter()
+    rt = runtime_for(obj, scene)
+    frame_float = scene.frame_current + scene.frame_subframe if frame_float is None else frame_float
+    frame, frac = timeline.split_frame(frame_float)
+    drive = drive_points(obj, depsgraph)
+    baked = set(int(f) for f in rt.bake.frames) if rt.bake is not None else None
+    decision = timeline.decide(rt.cache, frame, drive, baked)
+    m = rt.muscle
+    settings = obj.musclerig_muscle
+    if decision == timeline.SHOW_BAKED:
+        i = rt.bake.index(frame)
+        nodes = rt.bake.nodes[i].astype(np.float64)
+        j = rt.bake.index(frame + 1)
+        if frac > 0 and j is not None:  # motion-blur subframes: between the two baked frames
+            nodes = (1 - frac) * nodes + frac * rt.bake.nodes[j].astype(np.float64)
+        rt.bake_stale = (rt.bake.signature != rt.signature or not timeline.same_drive(rt.bake.drives[i], drive))
+        write_nodes(obj, rt, nodes)
+    elif decision == timeline.SHOW_CACHED:
+        write_nodes(obj, rt, rt.cache.frames[frame].positions)
+    else:
+        start, end = belly(obj, drive)[:2]
+        m.set_activation(settings.activation)
+        if decision == timeline.STEP:
+            prev = rt.cache.frames[frame - 1]
+            m.set_state(prev.positions, prev.velocities)
+            m.set_belly(start, end)
+            m.step(1.0 / (scene.render.fps / scene.render.fps_base))
+        else:  # SEED or REST: the rest shape on the current line
+            m.set_belly(start, end)
+            m.reset()
+        x, v = m.state()
+        if decision in (timeline.SEED, timeline.STEP):
+            rt.cache.frames[frame] = timeline.FrameState(x, v, drive)
+        write_nodes(obj, rt, x)
+    rt.last_decision = decision
+    rt.last_ms = 1000.0 * (time.perf_counter() - t0)
+    rt.status = ("instabilities recovered: %d" % m.instability_count) if m.instability_count else ""
+    return decision
+
+
+# ---- bakes ---------------------------------------------------------------------------------------------
+
+def bake_path(obj) -> str:
+    folder = bpy.path.abspath(obj.musclerig_muscle.bake_directory)
+    if obj.musclerig_muscle.bake_directory.startswith("//") and not bpy.data.filepath:
+        raise MuscleError("save the .blend first: the bake is stored next to it")
+    return os.path.join(folder, bpy.path.clean_name(obj.name) + ".npz")
+
+
+def load_bake(obj, sig: str) -> Bake | None:
+    if not obj.musclerig_muscle.baked:
+        return None
+    try:
+        path = bake_path(obj)
+    except MuscleError:
+        return None
+    if not os.path.exists(path):
+        return None
+    with np.load(path) as data:
+        return Bake(data["frames"].astype(int), data["nodes"], data["drives"], str(data["signature"]))
+
+
+def bake(obj, scene, frame_start: int, frame_end: int, progress=None) -> str:
+    """Simulates frames start..end outside any handler and stores them next to the .blend."""
+    from . import handlers
+    if frame_end < frame_start:
+        raise MuscleError(f"bake range {frame_start}..{frame_end} is empty")
+    path = bake_path(obj)
+    RUNTIME.pop(obj.name, None)
+    settings = obj.musclerig_muscle
+    settings.baked = False
+    rt = build_runtime(obj, scene)
+    rt.cache = timeline.LiveCache(frame_start)
+    m = rt.muscle
+    fps = scene.render.fps / scene.render.fps_base
+    nodes, drives, frames = [], [], []
+    with handlers.suspended():
+        for i, f in enumerate(range(frame_start, frame_end + 1)):
+            scene.frame_set(f)
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            drive = drive_points(obj, depsgraph)
+            start, end = belly(obj, drive)[:2]
+            m.set_activation(settings.activation)
+            m.set_belly(start, end)
+            if i == 0:
+                m.reset()
+            else:
+                m.step(1.0 / fps)
+            x, v = m.state()
+            rt.cache.frames[f] = timeline.FrameState(x, v, drive)
+            nodes.append(x.astype(np.float32))
+            drives.append(drive)
+            frames.append(f)
+            if progress:
+                progress(i + 1, frame_end - frame_start + 1)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    np.savez(path, frames=np.array(frames), nodes=np.stack(nodes), drives=np.stack(drives),
+             signature=np.array(rt.signature))
+    settings.baked = True
+    settings.bake_start, settings.bake_end = frame_start, frame_end
+    rt.bake = load_bake(obj, rt.signature)
+    RUNTIME[obj.name] = rt
+    return path
+
+
+def free_bake(obj) -> None:
+    settings = obj.musclerig_muscle
+    try:
+        path = bake_path(obj)
+        if os.path.exists(path):
+            os.remove(path)
+    except MuscleError:
+        pass
+    settings.baked = False
+    RUNTIME.pop(obj.name, None)

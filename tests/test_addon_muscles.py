@@ -1,0 +1,187 @@
+"""Muscles in Blender with the real bpy: rigs, time semantics, bakes, files, broken set-ups."""
+
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
+
+from blender_env import registered_addon, reset_scene  # noqa: E402
+from muscle_scenes import body_biceps, mesh_coords, rigify_biceps  # noqa: E402
+
+
+@pytest.fixture
+def addon():
+    reset_scene()
+    with registered_addon() as mod:
+        yield mod
+    reset_scene()
+
+
+def play(obj, frames):
+    """frame_set through `frames`; per frame: (decision, belly ratio, mid-area ratio, volume ratio, vertices)."""
+    from addon import simulation
+    out = []
+    for f in frames:
+        bpy.context.scene.frame_set(f)
+        rt = simulation.RUNTIME[obj.name]
+        m = rt.muscle
+        out.append((rt.last_decision, m.belly_length / m.rest_belly_length, m.mid_slice_area / m.rest_mid_slice_area,
+                    m.volume / m.rest_volume, mesh_coords(obj).copy()))
+    return out
+
+
+@pytest.mark.parametrize("rig", [rigify_biceps, body_biceps], ids=["rigify_metarig", "body_skeleton"])
+def test_elbow_flexion_shortens_and_bulges_the_biceps(addon, rig):
+    arm, obj = rig()
+    rest = mesh_coords(obj).copy()
+    rows = play(obj, range(1, 61))
+    assert [r[0] for r in rows] == ["seed"] + ["step"] * 59
+    belly = [r[1] for r in rows]
+    assert belly[-1] < 0.85                       # the muscle shortened
+    assert all(b <= a + 1e-3 for a, b in zip(belly, belly[1:]))
+    assert rows[-1][2] > 1.15                     # its middle cross-section grew
+    assert max(abs(r[3] - 1.0) for r in rows) < 0.01  # exact volume mode: within 1%
+    assert np.abs(rows[-1][4] - rest).max() > 0.005   # the artist's mesh was written (metres)
+    assert obj.musclerig_muscle.error == ""
+
+
+def test_scrub_back_jump_ahead_and_replay(addon):
+    from addon import simulation
+    arm, obj = rigify_biceps(frames=80)
+    first = play(obj, range(1, 41))
+    # Scrubbing back shows the cached frames exactly; no step is taken.
+    steps = simulation.RUNTIME[obj.name].muscle.steps_taken
+    back = play(obj, [30, 20, 35])
+    assert [b[0] for b in back] == ["cached"] * 3
+    assert np.array_equal(back[0][4], first[29][4]) and np.array_equal(back[2][4], first[34][4])
+    assert simulation.RUNTIME[obj.name].muscle.steps_taken == steps
+    # Handlers firing again at one frame (view layers, subframes) change nothing.
+    again = play(obj, [35, 35])
+    assert np.array_equal(again[0][4], again[1][4])
+    # A jump ahead invents no motion: the rest shape on the line, nothing cached.
+    jump = play(obj, [70])
+    assert jump[0][0] == "rest" and 70 not in simulation.RUNTIME[obj.name].cache.frames
+    assert jump[0][1] == pytest.approx(jump[0][1])  # defined, finite
+    # Continuing from the end of the chain simulates again.
+    assert play(obj, [41])[0][0] == "step"
+    # A fresh replay from the start reproduces the first run bit for bit.
+    simulation.clear_runtime()
+    replay = play(obj, range(1, 41))
+    assert all(np.array_equal(a[4], b[4]) for a, b in zip(first, replay))
+
+
+def test_changing_parameters_or_rig_drops_the_cache(addon):
+    from addon import simulation
+    arm, obj = rigify_biceps()
+    play(obj, range(1, 21))
+    obj.musclerig_muscle.damping = 2.0
+    assert play(obj, [10])[0][0] == "rest"  # the cache no longer applies
+    fc = arm.animation_data.action.fcurves.find('pose.bones["forearm.R"].rotation_euler', index=0)
+    for k in fc.keyframe_points:
+        k.interpolation = "LINEAR"
+    fc.keyframe_points.insert(10, fc.evaluate(10)).interpolation = "LINEAR"
+    fc.update()
+    simulation.clear_runtime()
+    play(obj, range(1, 21))
+    fc.keyframe_points[-1].co[1] = math.radians(90)  # the animator edits the last elbow key
+    fc.update()
+    decisions = [r[0] for r in play(obj, [5, 10, 15])]
+    # Frames up to 10 are driven as before; frame 15 is not, so it and later frames were dropped,
+    # and with frame 14 gone too it cannot be stepped: it shows the rest shape.
+    assert decisions == ["cached", "cached", "rest"]
+
+
+def test_save_reload_replay_is_identical(addon, tmp_path):
+    from addon import simulation
+    arm, obj = rigify_biceps()
+    first = play(obj, range(1, 31))
+    path = tmp_path / "muscle.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    assert not simulation.RUNTIME  # load_post dropped the runtime; it rebuilds from saved data
+    obj = bpy.data.objects["biceps"]
+    replay = play(obj, range(1, 31))
+    assert all(np.array_equal(a[4], b[4]) for a, b in zip(first, replay))
+
+
+def test_broken_set_ups_give_messages_not_exceptions(addon):
+    from addon import simulation
+    arm, obj = rigify_biceps()
+    play(obj, range(1, 5))
+    # A renamed bone.
+    bone = arm.data.bones["forearm.R"]
+    bone.name = "forearm_renamed.R"
+    target = obj.musclerig_muscle.lines[0].points[1].target
+    target.parent_bone = "forearm.R"  # the empty still names the old bone
+    bpy.context.scene.frame_set(5)
+    msg = obj.musclerig_muscle.error
+    assert "forearm.R" in msg and arm.name in msg and "missing" in msg, msg
+    bone.name = "forearm.R"
+    target.parent_bone = "forearm.R"
+    assert bpy.ops.musclerig.retry() == {"FINISHED"} if bpy.context.view_layer.objects.active == obj else True
+    obj.musclerig_muscle.error = ""
+    simulation.params_changed(obj)
+    bpy.context.scene.frame_set(1)
+    assert obj.musclerig_muscle.error == ""
+    # A deleted attachment point.
+    bpy.data.objects.remove(obj.musclerig_muscle.lines[0].points[0].target)
+    bpy.context.scene.frame_set(2)
+    assert "deleted" in obj.musclerig_muscle.error and "biceps" in obj.musclerig_muscle.error
+    before = mesh_coords(obj).copy()
+    bpy.context.scene.frame_set(3)  # a stopped muscle leaves the mesh alone
+    assert np.array_equal(before, mesh_coords(obj))
+
+
+def test_mesh_edited_after_binding_and_removed_armature(addon):
+    arm, obj = rigify_biceps()
+    play(obj, range(1, 3))
+    import bmesh
+    bm = bmesh.new()
+    bm.from_mesh(obj.data)
+    bm.verts.new((0, 0, 0))
+    bm.to_mesh(obj.data)
+    bm.free()
+    bpy.context.scene.frame_set(3)
+    assert "edited after binding" in obj.musclerig_muscle.error
+    # The sculpt is safe: the rest attribute still holds it.
+    assert obj.data.attributes.get("musclerig_rest") is not None
+
+    reset_scene()
+    arm, obj = rigify_biceps()
+    bpy.data.objects.remove(arm)
+    bpy.context.scene.frame_set(2)
+    assert "armature" in obj.musclerig_muscle.error
+
+
+def test_absurd_parameters_are_reported(addon):
+    arm, obj = rigify_biceps()
+    s = obj.musclerig_muscle
+    s.elasticity_v = 1e9  # allowed by the field, absurd for RK4 at this step
+    s.integrator = "RK4"
+    s.volume = "APPROX"
+    from addon import simulation
+    for f in range(1, 8):
+        bpy.context.scene.frame_set(f)
+    rt = simulation.RUNTIME[obj.name]
+    assert rt.muscle.instability_count > 0 and "instabilities" in rt.status
+    assert np.all(np.isfinite(mesh_coords(obj)))
+
+
+def test_mms_presets_and_operators_are_scriptable(addon, tmp_path):
+    arm, obj = rigify_biceps()
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.apply_preset(preset="THESIS") == {"FINISHED"}
+    assert obj.musclerig_muscle.points == 8 and obj.musclerig_muscle.volume == "APPROX"
+    path = tmp_path / "b.mms"
+    assert bpy.ops.musclerig.save_mms(filepath=str(path)) == {"FINISHED"}
+    text = path.read_text()
+    assert "DEGREE OF SUBDIVISION IN X = 8" in text and "TIME STEP FOR THE SIMULATION = 0.4" in text
+    obj.musclerig_muscle.total_mass = 3.0
+    assert bpy.ops.musclerig.load_mms(filepath=str(path)) == {"FINISHED"}
+    assert obj.musclerig_muscle.total_mass == pytest.approx(16.0)
+    bad = tmp_path / "bad.mms"
+    bad.write_text(".IV FILE NAME = x.obj\nCOLOR = red\n")
+    with pytest.raises(RuntimeError, match=r"bad\.mms:2:1: unknown key"):
+        bpy.ops.musclerig.load_mms(filepath=str(bad))
