@@ -107,6 +107,7 @@ class MUSCLERIG_PT_muscle(bpy.types.Panel):
             box.prop(line, "tendon_origin")
             box.prop(line, "tendon_insertion")
             box.prop(line, "rotation")
+        col.operator("musclerig.add_control_point", icon="ADD")
         col = layout.column(align=True)
         col.label(text="Parameters")
         col.operator_menu_enum("musclerig.apply_preset", "preset", text="Preset")

@@ -185,3 +185,91 @@ def test_mms_presets_and_operators_are_scriptable(addon, tmp_path):
     bad.write_text(".IV FILE NAME = x.obj\nCOLOR = red\n")
     with pytest.raises(RuntimeError, match=r"bad\.mms:2:1: unknown key"):
         bpy.ops.musclerig.load_mms(filepath=str(bad))
+
+
+def _render(blend, start, end, out):
+    import subprocess
+    import sys
+    from conftest import ROOT
+    proc = subprocess.run([sys.executable, str(ROOT / "tests" / "render_frames.py"), str(blend), str(start), str(end),
+                           str(out)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    data = np.load(out)
+    assert str(data["error"]) == ""
+    return {int(f): c for f, c in zip(data["frames"], data["coords"])}
+
+
+def test_bake_then_render_sequentially_and_in_reversed_chunks(addon, tmp_path):
+    arm, obj = rigify_biceps(frames=16, flex_end=12)
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 1
+    scene.cycles.device = "CPU"
+    scene.render.resolution_x = scene.render.resolution_y = 16
+    scene.render.filepath = str(tmp_path / "frames" / "f_")
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    cam.location = (0, -6, 1.2)
+    cam.rotation_euler = (math.radians(88), 0, 0)
+    scene.camera = cam
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    assert bpy.ops.musclerig.bake() == {"FINISHED"}
+    assert obj.musclerig_muscle.baked and (tmp_path / "musclerig_cache" / "biceps.npz").exists()
+    # What the bake shows, frame by frame, in this process.
+    expected = {}
+    for f in range(1, 17):
+        scene.frame_set(f)
+        expected[f] = mesh_coords(obj).copy()
+    assert np.abs(expected[16] - expected[1]).max() > 0.005  # it moves
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+
+    sequential = _render(blend, 1, 16, tmp_path / "all.npz")
+    late = _render(blend, 9, 16, tmp_path / "late.npz")   # a farm renders the later chunk first
+    early = _render(blend, 1, 8, tmp_path / "early.npz")
+    assert sorted(sequential) == list(range(1, 17))
+    for f in range(1, 17):
+        assert np.array_equal(sequential[f], expected[f]), f"frame {f}: render differs from the bake"
+        chunk = late if f >= 9 else early
+        assert np.array_equal(chunk[f], sequential[f]), f"frame {f}: chunked render differs"
+    assert (tmp_path / "frames" / "f_0016.png").exists()
+
+
+def test_free_bake_goes_back_to_live(addon, tmp_path):
+    arm, obj = rigify_biceps(frames=10)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "b.blend"))
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.bake() == {"FINISHED"}
+    assert play(obj, [5])[0][0] == "baked"
+    assert bpy.ops.musclerig.free_bake() == {"FINISHED"}
+    assert not (tmp_path / "musclerig_cache" / "biceps.npz").exists()
+    assert play(obj, [5])[0][0] == "rest"   # no live chain yet
+    assert play(obj, [1])[0][0] == "seed"
+
+
+def test_bake_of_an_unsaved_file_is_refused(addon):
+    arm, obj = rigify_biceps(frames=10)
+    bpy.context.view_layer.objects.active = obj
+    with pytest.raises(RuntimeError, match="save the .blend first"):
+        bpy.ops.musclerig.bake()
+
+
+def test_control_point_bends_the_action_line(addon):
+    from addon import simulation
+    arm, obj = rigify_biceps(frames=10)
+    bpy.context.view_layer.objects.active = obj
+    play(obj, [1])
+    straight = simulation.RUNTIME[obj.name]
+    ends = [p.target.matrix_world.translation.copy() for p in obj.musclerig_muscle.lines[0].points]
+    mid = (ends[0] + ends[1]) / 2
+    from mathutils import Vector
+    assert bpy.ops.musclerig.add_control_point(bone="upper_arm.R", use_location=True,
+                                               location=mid + Vector((0, 0, 0.05))) == {"FINISHED"}
+    names = [p.target.name for p in obj.musclerig_muscle.lines[0].points]
+    assert names[0].endswith(".origin") and names[-1].endswith(".insertion") and len(names) == 3
+    play(obj, [1])
+    drive = simulation.drive_points(obj, bpy.context.evaluated_depsgraph_get())
+    start, end, pose = simulation.belly(obj, drive)
+    assert len(pose.segment_lengths) == 2 and pose.length > (ends[1] - ends[0]).length * 1000

@@ -23,3 +23,10 @@ def test_demo_writes_picture_and_pose(tmp_path):
     joints = {j["name"]: j for j in data["joints"]}
     # The posed right knee is forward of the left one (r_hip_flexion > 0 > l_hip_flexion).
     assert joints["r_knee"]["position"][1] > joints["l_knee"]["position"][1] + 100
+    # The muscle job: a baked biceps that shortens and bulges at constant volume, and its pictures.
+    biceps = json.loads((tmp_path / "biceps.json").read_text())
+    last = biceps["frames"][-1]
+    assert last["belly_length_ratio"] < 0.85 and last["mid_area_ratio"] > 1.2
+    assert abs(last["volume_ratio"] - 1) < 0.01
+    for name in ("biceps_01.png", "biceps_40.png", "biceps.blend"):
+        assert (tmp_path / name).stat().st_size > 1000

@@ -137,6 +137,78 @@ def run(out_dir: str, template: str, render: bool = True) -> dict:
         addon.unregister()
 
 
+def run_muscle(out_dir: str) -> dict:
+    """The BODY skeleton's right elbow flexes 0 -> 120 degrees; a biceps is baked and rendered."""
+    import bpy
+    import numpy as np
+    import addon
+    from addon import simulation
+    from addon.armature import set_dofs
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    addon.register()
+    try:
+        scene = bpy.context.scene
+        scene.frame_start, scene.frame_end = 1, 48
+        assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+        arm = bpy.context.active_object
+        item = arm.data.musclerig.dofs["r_elbow_flexion"]
+        pb = arm.pose.bones[item.bone]
+        for frame, angle in ((1, 0.0), (30, 120.0)):
+            set_dofs(arm, {"r_elbow_flexion": math.radians(angle)})
+            pb.keyframe_insert("rotation_euler", index=item.channel, frame=frame)
+        scene.frame_set(1)
+        assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder",
+                                                      insertion_bone="r_elbow", radius=0.022, name="biceps",
+                                                      origin_along=0.2, insertion_along=0.25) == {"FINISHED"}
+        muscle = bpy.data.objects["biceps"]
+        mat = bpy.data.materials.new("muscle")
+        mat.use_nodes = True
+        mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.75, 0.12, 0.1, 1.0)
+        muscle.data.materials.append(mat)
+        stick_mesh(arm)
+        stage(scene, resolution=(320, 320))
+        cam = scene.camera
+        cam.location = (-0.75, -1.5, 1.15)
+        cam.rotation_euler = (math.radians(90), 0, math.radians(-25))
+        cam.data.lens = 60
+        blend = os.path.join(os.path.abspath(out_dir), "biceps.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=blend)
+        bpy.context.view_layer.objects.active = muscle
+        muscle.select_set(True)
+        t0 = time.perf_counter()
+        assert bpy.ops.musclerig.bake() == {"FINISHED"}
+        bake_s = time.perf_counter() - t0
+        frames = []
+        for f in range(scene.frame_start, scene.frame_end + 1):
+            scene.frame_set(f)
+            rt = simulation.RUNTIME["biceps"]
+            m = rt.muscle
+            m.set_state(rt.bake.nodes[rt.bake.index(f)].astype(np.float64), np.zeros((m.node_count, 3)))
+            frames.append({"frame": f, "belly_length_ratio": m.belly_length / m.rest_belly_length,
+                           "mid_area_ratio": m.mid_slice_area / m.rest_mid_slice_area,
+                           "volume_ratio": m.volume / m.rest_volume})
+        pictures = []
+        for f in (1, 40):
+            scene.frame_set(f)
+            scene.render.filepath = os.path.join(out_dir, f"biceps_{f:02d}.png")
+            bpy.ops.render.render(write_still=True)
+            pictures.append(scene.render.filepath)
+        bpy.ops.wm.save_as_mainfile(filepath=blend)
+        data = {"muscle": "biceps", "particles": m.node_count, "bake_seconds": round(bake_s, 3),
+                "frames": frames, "pictures": pictures, "blend": blend}
+        with open(os.path.join(out_dir, "biceps.json"), "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=1)
+        last = frames[-1]
+        print(f"MuscleRig demo: biceps ({m.node_count} particles) baked over {len(frames)} frames in {bake_s:.2f}s; "
+              f"at 120 degrees: length x{last['belly_length_ratio']:.2f}, mid cross-section "
+              f"x{last['mid_area_ratio']:.2f}, volume x{last['volume_ratio']:.3f}")
+        print(f"  wrote {os.path.join(out_dir, 'biceps.json')}, {', '.join(pictures)} and {blend}")
+        return data
+    finally:
+        addon.unregister()
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--out", default=os.path.join(ROOT, "out", "demo"))
@@ -146,6 +218,8 @@ def main() -> int:
     code = 1
     try:
         run(args.out, args.template, render=not args.no_render)
+        if not args.no_render:
+            run_muscle(args.out)
         code = 0
     finally:
         sys.stdout.flush()

@@ -97,6 +97,8 @@ def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin
     settings.rest_insertion = tuple(np.asarray(insertion) * MM)
     settings.error = ""
     settings.enabled = True
+    # UI renders (F12) run in a job thread: keep the interface locked so handlers may write meshes.
+    context.scene.render.use_lock_interface = True
     simulation.params_changed(obj)
     return ""
 
@@ -194,6 +196,40 @@ class MUSCLERIG_OT_add_ellipsoid_muscle(bpy.types.Operator):
             o.select_set(False)
         obj.select_set(True)
         context.view_layer.objects.active = obj
+        return {"FINISHED"}
+
+
+class MUSCLERIG_OT_add_control_point(bpy.types.Operator):
+    """Add a control point to the active muscle's first action line, fixed to a bone, before the insertion"""
+
+    bl_idname = "musclerig.add_control_point"
+    bl_label = "Add Control Point"
+    bl_options = {"REGISTER", "UNDO"}
+
+    bone: StringProperty(name="Bone")
+    location: bpy.props.FloatVectorProperty(name="Location", size=3, subtype="TRANSLATION",
+                                            description="World position (default: midway along the line)")
+    use_location: bpy.props.BoolProperty(name="Use Location", default=False)
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "MESH" and obj.musclerig_muscle.bound_vertices > 0
+
+    def execute(self, context):
+        obj = context.active_object
+        s = obj.musclerig_muscle
+        err = _bone_error(s.armature, self.bone)
+        if err:
+            self.report({"ERROR"}, err)
+            return {"CANCELLED"}
+        line = s.lines[0]
+        pts = [p.target.matrix_world.translation for p in line.points if p.target is not None]
+        where = Vector(self.location) if self.use_location else (pts[-2] + pts[-1]) / 2
+        p = line.points.add()
+        p.target = _point_empty(context, f"{obj.name}.control{len(line.points) - 2}", s.armature, self.bone, where)
+        line.points.move(len(line.points) - 1, len(line.points) - 2)  # keep the insertion last
+        simulation.params_changed(obj)
         return {"FINISHED"}
 
 
@@ -359,7 +395,7 @@ class MUSCLERIG_OT_apply_preset(_MuscleOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
-CLASSES = (MUSCLERIG_OT_make_muscle, MUSCLERIG_OT_add_ellipsoid_muscle, MUSCLERIG_OT_bake, MUSCLERIG_OT_free_bake,
+CLASSES = (MUSCLERIG_OT_make_muscle, MUSCLERIG_OT_add_ellipsoid_muscle, MUSCLERIG_OT_add_control_point, MUSCLERIG_OT_bake, MUSCLERIG_OT_free_bake,
            MUSCLERIG_OT_retry, MUSCLERIG_OT_restore_rest, MUSCLERIG_OT_load_mms, MUSCLERIG_OT_save_mms,
            MUSCLERIG_OT_apply_preset)
 

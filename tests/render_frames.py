@@ -1,0 +1,45 @@
+"""Renders a frame range of a .blend the way `blender -b file.blend -s S -e E -a` does, with the
+add-on registered before the file loads, and records the muscle's mesh vertices at every frame.
+
+    python render_frames.py FILE.blend START END OUT.npz
+"""
+
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+
+def main():
+    blend, start, end, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+    import bpy
+    import numpy as np
+    import addon
+    addon.register()
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = start, end
+    recorded = {}
+
+    def record(scene, depsgraph=None):
+        obj = bpy.data.objects["biceps"]
+        co = np.empty(3 * len(obj.data.vertices), dtype=np.float32)
+        obj.data.vertices.foreach_get("co", co)
+        recorded[scene.frame_current] = co.reshape(-1, 3).copy()
+
+    bpy.app.handlers.render_post.append(record)  # after the frame is evaluated and rendered
+    bpy.ops.render.render(animation=True)
+    frames = sorted(recorded)
+    np.savez(out, frames=np.array(frames), coords=np.stack([recorded[f] for f in frames]),
+             error=np.array(bpy.data.objects["biceps"].musclerig_muscle.error))
+
+
+if __name__ == "__main__":
+    code = 1
+    try:
+        main()
+        code = 0
+    finally:
+        sys.stdout.flush()
+        os._exit(code)
