@@ -57,6 +57,7 @@ demo: setup
 
 bench: setup
 	$(PY) tools/bench.py
+	$(PY) tools/bench_blender.py
 
 package: setup
 	$(PY) tools/package.py --out dist

@@ -29,16 +29,14 @@ def suspended():
 
 
 def evaluate_scene(scene, depsgraph) -> None:
-    for obj in simulation.muscle_objects(scene):
-        settings = obj.musclerig_muscle
-        if settings.error:
-            continue
-        try:
-            simulation.evaluate(obj, scene, depsgraph)
-        except simulation.MuscleError as exc:
-            _stop(obj, str(exc))
-        except Exception as exc:  # a bug must not take Blender down: stop this muscle, say why
-            traceback.print_exc()
+    objects = [o for o in simulation.muscle_objects(scene) if not o.musclerig_muscle.error]
+    if not objects:
+        return
+    try:
+        simulation.evaluate_all(objects, scene, depsgraph, _stop)
+    except Exception as exc:  # a bug must not take Blender down: stop these muscles, say why
+        traceback.print_exc()
+        for obj in objects:
             _stop(obj, f"internal error: {exc}")
 
 

@@ -57,6 +57,9 @@ class Runtime:
     last_decision: str = ""
     scratch: np.ndarray | None = None
     shown_nodes: np.ndarray | None = None
+    to_local: np.ndarray | None = None   # 4x4: world mm -> object-local metres
+    line: object = None                  # the native action line, points = drive rows
+    line_rot: np.ndarray | None = None
 
 
 RUNTIME: dict[str, Runtime] = {}
@@ -66,6 +69,7 @@ ERRORS: dict[str, str] = {}   # object name -> the message that stopped it
 def clear_runtime() -> None:
     RUNTIME.clear()
     ERRORS.clear()
+    _SYSTEM["system"], _SYSTEM["members"] = None, ()
 
 
 def params_changed(obj) -> None:
@@ -134,8 +138,13 @@ def native_line(obj, drive: np.ndarray):
     return line, origin, rot
 
 
-def belly(obj, drive: np.ndarray):
-    line, origin, rot = native_line(obj, drive)
+def belly(obj, drive: np.ndarray, rt: "Runtime | None" = None):
+    if rt is not None and rt.line is not None and rt.line_rot.shape[0] == len(drive) - 1:
+        line, origin, rot = rt.line, np.ascontiguousarray(drive[:-1]), rt.line_rot
+    else:
+        line, origin, rot = native_line(obj, drive)
+        if rt is not None:
+            rt.line, rt.line_rot = line, rot
     pose = native.native.evaluate_line(line, origin, rot)
     start, end = pose.belly(line)
     return start.reshape(3).astype(np.float64), end.reshape(3).astype(np.float64), pose
@@ -208,13 +217,18 @@ def build_runtime(obj, scene) -> Runtime:
         raise MuscleError(str(exc)) from None
     rt = Runtime(obj.name, signature(obj), muscle, grid, binding, matrix, timeline.LiveCache(scene.frame_start))
     rt.scratch = np.empty((len(rest), 3), dtype=np.float32)
+    to_local = np.linalg.inv(matrix)
+    to_local[:3, :3] /= MM
+    rt.to_local = np.ascontiguousarray(to_local)
     rt.bake = load_bake(obj, rt.signature)
     return rt
 
 
 def runtime_for(obj, scene) -> Runtime:
+    # Parameter edits drop the runtime through their update callbacks (properties.py), so the
+    # signature is not recomputed here, on the per-frame path.
     rt = RUNTIME.get(obj.name)
-    if rt is not None and rt.signature == signature(obj) and rt.cache.start == scene.frame_start:
+    if rt is not None and rt.cache.start == scene.frame_start:
         n = len(obj.data.vertices)
         if n != len(rt.scratch) or obj.data.shape_keys is not None:
             RUNTIME.pop(obj.name, None)
@@ -229,13 +243,13 @@ def runtime_for(obj, scene) -> Runtime:
 # ---- writing the mesh -----------------------------------------------------------------------------
 
 def write_nodes(obj, rt: Runtime, nodes: np.ndarray) -> None:
-    """Deforms the bound mesh from grid nodes (world mm) and writes it to the object's mesh."""
-    rt.binding.deform_nodes_into(rt.grid, np.ascontiguousarray(nodes, dtype=np.float64), rt.scratch)
-    inv = np.linalg.inv(rt.matrix)
-    local = (rt.scratch.astype(np.float64) / MM) @ inv[:3, :3].T + inv[:3, 3]
-    obj.data.vertices.foreach_set("co", local.astype(np.float32).ravel())
+    """Deforms the bound mesh from grid nodes (world mm) into object-local metres, and writes it to
+    the mesh's position attribute in one float32 copy."""
+    nodes = np.ascontiguousarray(nodes, dtype=np.float64)
+    rt.binding.deform_nodes_into(rt.grid, nodes, rt.scratch, rt.to_local)
+    obj.data.attributes["position"].data.foreach_set("vector", rt.scratch.ravel())
     obj.data.update()
-    rt.shown_nodes = np.asarray(nodes, dtype=np.float64)
+    rt.shown_nodes = nodes
 
 
 def restore_rest(obj) -> None:
@@ -245,48 +259,115 @@ def restore_rest(obj) -> None:
     obj.data.update()
 
 
-# ---- one frame --------------------------------------------------------------------------------------
+# ---- one frame ----------------------------------------------------------------------------------------
 
-def evaluate(obj, scene, depsgraph, frame_float: float | None = None) -> str:
-    """Brings the muscle to the scene's current frame; returns the decision taken."""
+@dataclass
+class Timing:
+    """Where a frame's handler time went (ms): reading the rig, solving, writing meshes."""
+    read: float = 0.0
+    solve: float = 0.0
+    write: float = 0.0
+    muscles: int = 0
+
+    @property
+    def total(self) -> float:
+        return self.read + self.solve + self.write
+
+
+LAST_TIMING = Timing()
+_SYSTEM = {"system": None, "members": ()}
+
+
+def _system_for(runtimes):
+    """A native MuscleSystem over these runtimes' muscles, rebuilt when the set changes."""
+    members = tuple(id(rt.muscle) for rt in runtimes)
+    if _SYSTEM["members"] != members:
+        system = native.native.MuscleSystem(0)
+        for rt in runtimes:
+            system.add(rt.muscle)
+        _SYSTEM["system"], _SYSTEM["members"] = system, members
+    return _SYSTEM["system"]
+
+
+def evaluate_all(objects, scene, depsgraph, on_error) -> Timing:
+    """Brings the muscles to the scene's current frame: decisions and drives first, then every muscle
+    that steps in one parallel native call, then the meshes. `on_error(obj, message)` stops one."""
+    timing = Timing()
     t0 = time.perf_counter()
-    rt = runtime_for(obj, scene)
-    frame_float = scene.frame_current + scene.frame_subframe if frame_float is None else frame_float
+    frame_float = scene.frame_current + scene.frame_subframe
     frame, frac = timeline.split_frame(frame_float)
-    drive = drive_points(obj, depsgraph)
-    baked = set(int(f) for f in rt.bake.frames) if rt.bake is not None else None
-    decision = timeline.decide(rt.cache, frame, drive, baked)
-    m = rt.muscle
-    settings = obj.musclerig_muscle
-    if decision == timeline.SHOW_BAKED:
-        i = rt.bake.index(frame)
-        nodes = rt.bake.nodes[i].astype(np.float64)
-        j = rt.bake.index(frame + 1)
-        if frac > 0 and j is not None:  # motion-blur subframes: between the two baked frames
-            nodes = (1 - frac) * nodes + frac * rt.bake.nodes[j].astype(np.float64)
-        rt.bake_stale = (rt.bake.signature != rt.signature or not timeline.same_drive(rt.bake.drives[i], drive))
-        write_nodes(obj, rt, nodes)
-    elif decision == timeline.SHOW_CACHED:
-        write_nodes(obj, rt, rt.cache.frames[frame].positions)
-    else:
-        start, end = belly(obj, drive)[:2]
-        m.set_activation(settings.activation)
-        if decision == timeline.STEP:
-            prev = rt.cache.frames[frame - 1]
-            m.set_state(prev.positions, prev.velocities)
-            m.set_belly(start, end)
-            m.step(1.0 / (scene.render.fps / scene.render.fps_base))
-        else:  # SEED or REST: the rest shape on the current line
-            m.set_belly(start, end)
-            m.reset()
-        x, v = m.state()
-        if decision in (timeline.SEED, timeline.STEP):
-            rt.cache.frames[frame] = timeline.FrameState(x, v, drive)
-        write_nodes(obj, rt, x)
-    rt.last_decision = decision
-    rt.last_ms = 1000.0 * (time.perf_counter() - t0)
-    rt.status = ("instabilities recovered: %d" % m.instability_count) if m.instability_count else ""
-    return decision
+    dt = 1.0 / (scene.render.fps / scene.render.fps_base)
+    plans = []
+    for obj in objects:
+        try:
+            rt = runtime_for(obj, scene)
+            drive = drive_points(obj, depsgraph)
+            baked = set(int(f) for f in rt.bake.frames) if rt.bake is not None else None
+            decision = timeline.decide(rt.cache, frame, drive, baked)
+            m = rt.muscle
+            nodes = None
+            if decision == timeline.SHOW_BAKED:
+                i = rt.bake.index(frame)
+                nodes = rt.bake.nodes[i].astype(np.float64)
+                j = rt.bake.index(frame + 1)
+                if frac > 0 and j is not None:  # motion-blur subframes: between the two baked frames
+                    nodes = (1 - frac) * nodes + frac * rt.bake.nodes[j].astype(np.float64)
+                rt.bake_stale = (rt.bake.signature != rt.signature or not timeline.same_drive(rt.bake.drives[i], drive))
+            elif decision == timeline.SHOW_CACHED:
+                nodes = rt.cache.frames[frame].positions
+            else:
+                start, end = belly(obj, drive, rt)[:2]
+                m.set_activation(obj.musclerig_muscle.activation)
+                if decision == timeline.STEP:
+                    prev = rt.cache.frames[frame - 1]
+                    m.set_state(prev.positions, prev.velocities)
+                    m.set_belly(start, end)
+                else:  # SEED or REST: the rest shape on the current line
+                    m.set_belly(start, end)
+                    m.reset()
+            plans.append((obj, rt, decision, drive, nodes))
+        except MuscleError as exc:
+            on_error(obj, str(exc))
+        except native.native.MuscleRigError as exc:
+            on_error(obj, str(exc))
+    t1 = time.perf_counter()
+    stepping = [p for p in plans if p[2] == timeline.STEP]
+    if stepping:
+        runtimes = [p[1] for p in plans]
+        system = _system_for(runtimes)
+        system.step_some(dt, [k for k, p in enumerate(plans) if p[2] == timeline.STEP])
+    t2 = time.perf_counter()
+    for obj, rt, decision, drive, nodes in plans:
+        try:
+            if nodes is None:
+                x, v = rt.muscle.state()
+                if decision in (timeline.SEED, timeline.STEP):
+                    rt.cache.frames[frame] = timeline.FrameState(x, v, drive)
+                nodes = x
+            write_nodes(obj, rt, nodes)
+            rt.last_decision = decision
+            m = rt.muscle
+            rt.status = ("instabilities recovered: %d" % m.instability_count) if m.instability_count else ""
+        except (MuscleError, native.native.MuscleRigError, RuntimeError) as exc:
+            on_error(obj, str(exc))
+    t3 = time.perf_counter()
+    timing.read, timing.solve, timing.write = 1000 * (t1 - t0), 1000 * (t2 - t1), 1000 * (t3 - t2)
+    timing.muscles = len(plans)
+    share = timing.total / max(1, len(plans))
+    for p in plans:
+        p[1].last_ms = share
+    global LAST_TIMING
+    LAST_TIMING = timing
+    return timing
+
+
+def evaluate(obj, scene, depsgraph) -> str:
+    """One muscle at the scene's current frame; returns the decision taken (raises MuscleError)."""
+    errors = []
+    evaluate_all([obj], scene, depsgraph, lambda o, msg: errors.append(msg))
+    if errors:
+        raise MuscleError(errors[0])
+    return RUNTIME[obj.name].last_decision
 
 
 # ---- bakes ---------------------------------------------------------------------------------------------

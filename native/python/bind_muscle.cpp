@@ -59,16 +59,23 @@ py::tuple state_of(const Muscle& m) {
 }
 
 void deform_nodes_into(const SurfaceBinding& b, const MuscleGrid& g, const ArrayD& nodes,
-                       py::array_t<float, py::array::c_style> out) {
+                       py::array_t<float, py::array::c_style> out, py::object affine) {
   check_shape(nodes, 3, "grid nodes");
   if (nodes.shape(0) != g.node_count()) throw ValidationError("deform_nodes_into: wrong number of grid nodes");
   if (out.ndim() != 2 || out.shape(0) != b.vertex_count || out.shape(1) != 3)
     throw ValidationError("deform_nodes_into: expected a float32 array of shape (" + std::to_string(b.vertex_count) + ", 3)");
+  ArrayD a;
+  const double* aff = nullptr;
+  if (!affine.is_none()) {
+    a = affine.cast<ArrayD>();
+    if (a.size() != 12 && a.size() != 16) throw ValidationError("deform_nodes_into: affine must be 3x4 or 4x4");
+    aff = a.data();
+  }
   const mesh::Faces F = grid_faces(g.slices, g.points);
   float* o = out.mutable_data();
   const double* x = nodes.data();
   py::gil_scoped_release release;
-  deform_surface(b, F, x, o);
+  deform_surface(b, F, x, o, aff);
 }
 
 // Writes the node positions into a caller's float32 [n, 3] buffer (no allocation).
@@ -231,7 +238,9 @@ void bind_muscle(py::module_& m) {
       .def("deform_into", &deform_into, py::arg("muscle"), py::arg("out"), "float32 [vertex_count, 3]")
       .def("deformed", &deformed, py::arg("muscle"))
       .def("deform_nodes_into", &deform_nodes_into, py::arg("grid"), py::arg("nodes"), py::arg("out"),
-           "deform from grid node positions float64 [n, 3] into float32 [vertex_count, 3]");
+           py::arg("affine") = py::none(),
+           "deform from grid node positions float64 [n, 3] into float32 [vertex_count, 3], optionally "
+           "mapped by a 3x4 (or 4x4, last row ignored) row-major affine transform");
   m.def("bind_surface", &bind_arrays, py::arg("grid"), py::arg("vertices"));
 
   py::class_<MuscleSystem>(m, "MuscleSystem", "Muscles stepped together, in parallel across muscles")
@@ -241,7 +250,9 @@ void bind_muscle(py::module_& m) {
       .def("set_threads", &MuscleSystem::set_threads, py::arg("threads"))
       .def_property_readonly("threads", &MuscleSystem::threads)
       .def_property_readonly("total_particles", &MuscleSystem::total_particles)
-      .def("step", &MuscleSystem::step, py::arg("dt"), py::call_guard<py::gil_scoped_release>());
+      .def("step", &MuscleSystem::step, py::arg("dt"), py::call_guard<py::gil_scoped_release>())
+      .def("step_some", &MuscleSystem::step_some, py::arg("dt"), py::arg("which"),
+           py::call_guard<py::gil_scoped_release>(), "step only the muscles with these indices");
 
   py::class_<ZonalConstraint>(m, "ZonalConstraint", "A muscle region held to a frame")
       .def_readonly("frame", &ZonalConstraint::frame)

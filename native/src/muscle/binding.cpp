@@ -93,7 +93,8 @@ SurfaceBinding bind_surface(const mesh::Vertices& G, const mesh::Faces& F, const
   return b;
 }
 
-void deform_surface(const SurfaceBinding& b, const mesh::Faces& F, const double* nodes, float* out) {
+void deform_surface(const SurfaceBinding& b, const mesh::Faces& F, const double* nodes, float* out,
+                    const double* affine) {
   for (int v = 0; v < b.vertex_count; ++v) {
     const int f = b.triangle[v];
     const Eigen::Vector3d a = corner(nodes, F(f, 0)), bb = corner(nodes, F(f, 1)), c = corner(nodes, F(f, 2));
@@ -102,7 +103,11 @@ void deform_surface(const SurfaceBinding& b, const mesh::Faces& F, const double*
     const double* w = &b.bary[3 * v];
     const double* o = &b.offset[3 * v];
     const Eigen::Vector3d p = w[0] * a + w[1] * bb + w[2] * c + o[0] * t + o[1] * s + o[2] * n;
-    for (int k = 0; k < 3; ++k) out[3 * v + k] = static_cast<float>(p[k]);
+    for (int k = 0; k < 3; ++k) {
+      const double q = affine ? affine[4 * k] * p[0] + affine[4 * k + 1] * p[1] + affine[4 * k + 2] * p[2] + affine[4 * k + 3]
+                              : p[k];
+      out[3 * v + k] = static_cast<float>(q);
+    }
   }
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <exception>
+#include <string>
 
 #include "musclerig/errors.h"
 
@@ -101,6 +102,23 @@ void MuscleSystem::step(double dt) {
     }
   };
   pool_->parallel_for(size(), fn);
+  if (error) std::rethrow_exception(error);
+}
+
+void MuscleSystem::step_some(double dt, const std::vector<int>& which) {
+  for (int i : which)
+    if (i < 0 || i >= size()) throw ValidationError("muscle system: no muscle " + std::to_string(i));
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  const std::function<void(int)> fn = [&](int k) {
+    try {
+      muscles_[which[k]]->step(dt);
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+    }
+  };
+  pool_->parallel_for(static_cast<int>(which.size()), fn);
   if (error) std::rethrow_exception(error);
 }
 

@@ -19,6 +19,9 @@ struct SurfaceBinding {
 SurfaceBinding bind_surface(const mesh::Vertices& grid_nodes, const mesh::Faces& grid_faces, const mesh::Vertices& hires);
 
 // Writes the deformed vertices, out [nv*3] float32, from grid node positions nodes [n*3].
-void deform_surface(const SurfaceBinding& b, const mesh::Faces& grid_faces, const double* nodes, float* out);
+// With `affine` (3x4 row-major [R | t]), each vertex p is written as R p + t: e.g. world mm to an
+// object's local metres in the same pass.
+void deform_surface(const SurfaceBinding& b, const mesh::Faces& grid_faces, const double* nodes, float* out,
+                    const double* affine = nullptr);
 
 }  // namespace musclerig::muscle

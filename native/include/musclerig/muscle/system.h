@@ -47,6 +47,8 @@ class MuscleSystem {
   void set_threads(int threads);
   int threads() const { return pool_->size(); }
   void step(double dt);
+  // Steps only the muscles with these indices (in parallel); the others are left untouched.
+  void step_some(double dt, const std::vector<int>& which);
   int total_particles() const;
 
  private:

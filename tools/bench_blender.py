@@ -1,0 +1,134 @@
+"""`make bench`, Blender part: the frame handler on a full-body scene, and Blender's Soft Body on
+the same meshes, measured in one run (run in background Blender through bpy).
+
+105 ellipsoid muscles of 194 particles (16 slices x 12 points + 2) on bone pairs of the BODY
+skeleton, whose limbs and spine are animated; every frame is a simulation step.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import statistics
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+HANDLER_TARGET_MS = 16.0
+ANIMATED = ("r_elbow_flexion", "l_elbow_flexion", "r_knee_flexion", "l_knee_flexion", "r_hip_flexion",
+            "l_hip_flexion", "r_shoulder_flexion", "l_shoulder_flexion", "vt5_torsion", "vl2_tilt")
+
+
+def build_scene(muscle_count: int = 105, frames: int = 40):
+    import bpy
+    from addon.armature import set_dofs
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, frames
+    assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+    arm = bpy.context.active_object
+    dofs = arm.data.musclerig.dofs
+    limits = {d.name: d for d in dofs}
+    for f in (1, frames // 2, frames):
+        values = {}
+        for k, name in enumerate(ANIMATED):
+            phase = 0.0 if f == 1 else (1.0 if f == frames // 2 else 0.3)
+            values[name] = (-0.8 if "knee" in name else 0.6) * phase * (1 if k % 2 else 0.8)
+        set_dofs(arm, values)
+        for name in ANIMATED:
+            item = limits[name]
+            arm.pose.bones[item.bone].keyframe_insert("rotation_euler", index=item.channel, frame=f)
+    scene.frame_set(1)
+    bones = [b for b in arm.data.bones if b.parent is not None and b.name not in ("skeleton_root",)]
+    pairs = [(b.parent.name, b.name) for b in bones if (b.head_local - b.parent.head_local).length > 0.05]
+    muscles = []
+    for k in range(muscle_count):
+        origin, insertion = pairs[k % len(pairs)]
+        ring = k // len(pairs)
+        name = f"m{k:03d}"
+        result = bpy.ops.musclerig.add_ellipsoid_muscle(
+            armature=arm.name, origin_bone=origin, insertion_bone=insertion, radius=0.012,
+            origin_along=0.2 + 0.05 * ring, insertion_along=0.1 + 0.02 * ring, offset=0.01 * (ring - 1), name=name)
+        assert result == {"FINISHED"}, name
+        obj = bpy.data.objects[name]
+        s = obj.musclerig_muscle
+        s.slices, s.points = 16, 12
+        s.time_step = 1.0 / 240
+        s.substeps = 10
+        s.volume = "APPROX"
+        muscles.append(obj)
+    return arm, muscles
+
+
+def time_handler(frames: int):
+    import bpy
+    from addon import simulation
+    scene = bpy.context.scene
+    simulation.clear_runtime()
+    scene.frame_set(1)  # builds the runtimes and seeds
+    rows = []
+    for f in range(2, frames + 1):
+        t = time.perf_counter()
+        scene.frame_set(f)
+        wall = 1000 * (time.perf_counter() - t)
+        tm = simulation.LAST_TIMING
+        rows.append((tm.read, tm.solve, tm.write, tm.total, wall, tm.muscles))
+    med = [statistics.median(r[i] for r in rows) for i in range(5)]
+    return med, rows[-1][5], sum(rt.muscle.node_count for rt in simulation.RUNTIME.values())
+
+
+def time_soft_body(muscles, arm, frames: int):
+    """The same meshes (their rest shapes) parented to the same bones, deformed by Soft Body."""
+    import bpy
+    scene = bpy.context.scene
+    for obj in muscles:
+        obj.musclerig_muscle.enabled = False
+        target = obj.musclerig_muscle.lines[0].points[0].target
+        bone = target.parent_bone
+        copy = obj.copy()
+        copy.data = obj.data.copy()
+        copy.name = obj.name + ".soft"
+        scene.collection.objects.link(copy)
+        mw = copy.matrix_world.copy()
+        copy.parent, copy.parent_type, copy.parent_bone = arm, "BONE", bone
+        copy.matrix_world = mw
+        mod = copy.modifiers.new("Softbody", "SOFT_BODY")
+        mod.settings.use_goal = True
+        mod.settings.goal_default = 0.6
+        mod.point_cache.frame_start, mod.point_cache.frame_end = 1, frames
+    scene.frame_set(1)
+    times = []
+    for f in range(2, frames + 1):
+        t = time.perf_counter()
+        scene.frame_set(f)
+        times.append(1000 * (time.perf_counter() - t))
+    return statistics.median(times)
+
+
+def main() -> int:
+    import bpy
+    import addon
+    frames = 30
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    addon.register()
+    try:
+        t = time.perf_counter()
+        arm, muscles = build_scene(105, frames)
+        setup = time.perf_counter() - t
+        (read, solve, write, total, wall), count, particles = time_handler(frames)
+        print(f"Blender frame handler, {count} muscles, {particles} particles, 10 substeps (set-up {setup:.1f}s):")
+        print(f"  per frame: pose read {read:.2f} ms + solve {solve:.2f} ms + mesh write {write:.2f} ms "
+              f"= {total:.2f} ms (frame_set wall time {wall:.2f} ms)")
+        print(f"  target: handler <= {HANDLER_TARGET_MS:.0f} ms per frame: "
+              f"{'met' if total <= HANDLER_TARGET_MS else 'NOT met'} ({total:.2f} ms)")
+        soft = time_soft_body(muscles, arm, 6)  # Soft Body is slow: a few frames suffice
+        print(f"  Blender Soft Body on the same {count} meshes: {soft:.2f} ms per frame (frame_set wall time); "
+              f"MuscleRig / Soft Body: {wall / soft:.2f}x")
+    finally:
+        sys.stdout.flush()
+        os._exit(0)
+
+
+if __name__ == "__main__":
+    main()
