@@ -122,6 +122,10 @@ void bind_skeleton(py::module_& m) {
         auto& st = self.cast<SkeletonState&>();
         return view(self, st.joint_frame, {static_cast<py::ssize_t>(st.joint_frame.size() / 9), 3, 3});
       })
+      .def_property_readonly("dof_frame", [](py::object self) {
+        auto& st = self.cast<SkeletonState&>();
+        return view(self, st.dof_frame, {static_cast<py::ssize_t>(st.dof_frame.size() / 9), 3, 3});
+      })
       .def_property_readonly("site_pos", [](py::object self) {
         auto& st = self.cast<SkeletonState&>();
         return view(self, st.site_pos, {static_cast<py::ssize_t>(st.site_pos.size() / 3), 3});

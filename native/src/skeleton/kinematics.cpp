@@ -15,6 +15,7 @@ SkeletonState make_state(const Skeleton& sk) {
   st.joint_basis.assign(9 * sk.njoint, 0.0);
   st.joint_family.assign(9 * sk.njoint, 0.0);
   st.joint_frame.assign(9 * sk.njoint, 0.0);
+  st.dof_frame.assign(9 * sk.ndof, 0.0);
   st.site_pos.assign(3 * sk.nsite, 0.0);
   st.site_frame.assign(9 * sk.nsite, 0.0);
   forward_kinematics(sk, st);
@@ -41,6 +42,7 @@ void forward_kinematics(const Skeleton& sk, SkeletonState& st) {
       } else {
         f = f * axis_rotation(sk.dof_power[d], st.q[d]);
       }
+      store(f * p_power(sk.dof_power[d]), st.dof_frame.data() + 9 * d);
     }
     const Eigen::Matrix3d last = f * p_power(sk.dof_power[a + n - 1]);
     for (int k = 0; k < 3; ++k) st.joint_origin[3 * j + k] = o[k];

@@ -23,6 +23,8 @@ struct SkeletonState {
   std::vector<double> joint_basis;   // [njoint*9] B_J, the frame the joint's DOFs turn in
   std::vector<double> joint_family;  // [njoint*9] F_J
   std::vector<double> joint_frame;   // [njoint*9] L_J, the frame children and sites hang from
+  std::vector<double> dof_frame;     // [ndof*9] each DOF node's own frame (its z is the DOF's axis,
+                                     // after its rotation); the last DOF's equals L_J
   std::vector<double> site_pos;      // [nsite*3] mm
   std::vector<double> site_frame;    // [nsite*9]
 };
