@@ -208,9 +208,18 @@ def build_runtime(obj, scene) -> Runtime:
         faces = native.native.validate_closed_mesh(rest_world_mm, faces, f"mesh of '{obj.name}'")
         params = native_params(settings)
         params.validate(f"muscle '{obj.name}'")
-        grid = native.native.resample(rest_world_mm, faces, params.slices, params.points,
-                                      np.array(settings.rest_origin), np.array(settings.rest_insertion),
-                                      settings.lines[0].rotation if len(settings.lines) else 0.0, obj.name)
+        # The rest belly: the rest line less its tendons (what the extremities will follow).
+        o, i = np.array(settings.rest_origin), np.array(settings.rest_insertion)
+        length = float(np.linalg.norm(i - o))
+        line0 = settings.lines[0] if len(settings.lines) else None
+        t_o = line0.tendon_origin if line0 else 0.0
+        t_i = line0.tendon_insertion if line0 else 0.0
+        if length <= 0 or t_o + t_i >= length:
+            raise MuscleError(f"muscle '{obj.name}': its tendons ({t_o:g} + {t_i:g} mm) leave no belly on a "
+                              f"{length:.1f} mm action line")
+        u = (i - o) / length
+        grid = native.native.resample(rest_world_mm, faces, params.slices, params.points, o + t_o * u, i - t_i * u,
+                                      line0.rotation if line0 else 0.0, obj.name)
         muscle = native.native.Muscle(grid, params, obj.name)
         binding = native.native.bind_surface(grid, rest_world_mm)
     except native.native.MuscleRigError as exc:

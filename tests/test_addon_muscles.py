@@ -273,3 +273,57 @@ def test_control_point_bends_the_action_line(addon):
     drive = simulation.drive_points(obj, bpy.context.evaluated_depsgraph_get())
     start, end, pose = simulation.belly(obj, drive)
     assert len(pose.segment_lengths) == 2 and pose.length > (ends[1] - ends[0]).length * 1000
+
+
+def test_model_file_export_then_import_round_trips(addon, tmp_path):
+    from addon import simulation
+    assert bpy.ops.musclerig.add_body_skeleton(total_height=1800.0, high_lateral_scale=0.95) == {"FINISHED"}
+    arm = bpy.context.active_object
+    assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder", insertion_bone="r_elbow",
+                                                  radius=0.02, name="biceps") == {"FINISHED"}
+    obj = bpy.data.objects["biceps"]
+    s = obj.musclerig_muscle
+    s.lines[0].tendon_origin, s.lines[0].tendon_insertion = 12.0, 20.0
+    s.total_mass, s.damping = 14.0, 0.8
+    ends = [p.target.matrix_world.translation.copy() for p in s.lines[0].points]
+    rest = simulation.rest_local(obj) @ np.array(obj.matrix_world)[:3, :3].T + np.array(obj.matrix_world)[:3, 3]
+    path = tmp_path / "arm.M"
+    assert bpy.ops.musclerig.export_model(filepath=str(path)) == {"FINISHED"}
+    text = path.read_text()
+    assert "inst skeleton 1" in text and "high 1800" in text and "origin joint r_shoulder_twisting position" in text
+    assert (tmp_path / "biceps.obj").exists()
+
+    reset_scene()
+    assert bpy.ops.musclerig.import_model(filepath=str(path)) == {"FINISHED"}
+    arm2 = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    assert arm2.data.musclerig.total_height == pytest.approx(1800.0)
+    assert arm2.data.musclerig.high_lateral_scale == pytest.approx(0.95)
+    obj2 = bpy.data.objects["biceps"]
+    s2 = obj2.musclerig_muscle
+    assert s2.total_mass == pytest.approx(14.0) and s2.damping == pytest.approx(0.8)
+    assert s2.lines[0].tendon_insertion == pytest.approx(20.0)
+    ends2 = [p.target.matrix_world.translation for p in s2.lines[0].points]
+    assert max((a - b).length for a, b in zip(ends, ends2)) < 1e-5  # metres: 0.01 mm
+    rest2 = simulation.rest_local(obj2) @ np.array(obj2.matrix_world)[:3, :3].T + np.array(obj2.matrix_world)[:3, 3]
+    assert np.abs(rest2 - rest).max() < 1e-5
+    assert [p.target.parent_bone for p in s2.lines[0].points] == ["r_shoulder", "r_elbow"]
+    bpy.context.scene.frame_set(1)
+    assert s2.error == "" and simulation.RUNTIME["biceps"].last_decision == "seed"
+
+
+def test_importing_the_thesis_figures(addon, tmp_path):
+    from test_model_file import thesis_extracts
+    path = tmp_path / "fig.M"
+    path.write_text(thesis_extracts())
+    assert bpy.ops.musclerig.import_model(filepath=str(path)) == {"FINISHED"}
+    arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    assert arm.data.musclerig.high_lateral_scale == pytest.approx(0.95)
+    # The shape file is not here: an ellipsoid stands in, on the first head's action line.
+    tri = bpy.data.objects["right_triceps"]
+    assert len(tri.musclerig_muscle.lines) == 3
+    assert tri.musclerig_muscle.lines[0].tendon_insertion == pytest.approx(36.0)
+    assert [p.target.parent_bone for p in tri.musclerig_muscle.lines[0].points] == ["r_clav", "r_shoulder"]
+    bad = tmp_path / "bad.M"
+    bad.write_text("inst bone 1 { name \"b\" , parent joint r_hip_flex , file \"b.iv\" , } ;")
+    with pytest.raises(RuntimeError, match=r"bad\.M:1: unknown DOF 'r_hip_flex'"):
+        bpy.ops.musclerig.import_model(filepath=str(bad))

@@ -1,8 +1,8 @@
 """Operators, one module per workflow."""
 
-from . import mapping, muscles, skeleton
+from . import mapping, model_file, muscles, skeleton
 
-MODULES = (skeleton, mapping, muscles)
+MODULES = (skeleton, mapping, muscles, model_file)
 
 
 def register():

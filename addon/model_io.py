@@ -1,0 +1,295 @@
+"""Importing a `.M` model file into a scene and exporting a scene back (thesis 5.3-5.4). bpy side.
+
+Conventions (the printed extracts leave them open): bone meshes are in their DOF node's frame (mm),
+as the thesis defines bones "locally in relation to their parent joint"; muscle shape files (the
+mms `file`) are in the BODY frame of the skeleton at its zero pose (mm, z = 0 at the floor).
+Files are relative to the .M file. Exported meshes are written as OBJ beside it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from . import native, simulation
+from .model_schema import ModelFileError, interpret
+from .paths import bundled
+
+MM = simulation.MM
+
+
+class ModelImportError(Exception):
+    pass
+
+
+def _resolve(base: str, name: str) -> str:
+    return name if os.path.isabs(name) else os.path.join(base, name)
+
+
+def _skeleton_state(arm):
+    from musclerig.skeleton import load_skeleton
+    s = arm.data.musclerig
+    loaded = load_skeleton(s.template_path, s.joint_limits_path or None, total_height=s.total_height,
+                           frontal_ratio=s.frontal_ratio, high_lateral_scale=s.high_lateral_scale,
+                           low_lateral_scale=s.low_lateral_scale, spine_ratio=s.spine_ratio)
+    sk = loaded.skeleton
+    state = sk.state()
+    for item in s.dofs:  # the armature's current pose, read back through the DOF channels
+        pb = arm.pose.bones.get(item.bone)
+        if pb is None:
+            continue
+        if item.translation:  # bone location (metres) -> DOF value (mm)
+            value = pb.location[item.channel] * MM / item.sign
+        else:
+            value = pb.rotation_euler[item.channel] / item.sign
+        sk.set_dof(state, item.name, value)
+    sk.forward(state)
+    return sk, state
+
+
+def _attach_world(arm, sk, state, attach) -> Vector:
+    d = sk.dof_index(attach.dof)
+    j = sk.dof_joint[d]
+    p = state.joint_origin[j] + state.dof_frame[d] @ np.asarray(attach.position, dtype=np.float64)
+    return arm.matrix_world @ Vector(p / MM)
+
+
+def _mesh_object(name, world_vertices, faces, collection):
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([tuple(v) for v in world_vertices], [], [tuple(int(i) for i in f) for f in faces])
+    mesh.update()
+    obj = bpy.data.objects.new(name, mesh)
+    collection.objects.link(obj)
+    return obj
+
+
+def import_model(context, path: str) -> list[str]:
+    """Builds the model in the scene; returns warnings. Raises ModelImportError with the reason."""
+    from .operators.muscles import make_muscle
+    base = os.path.dirname(os.path.abspath(path))
+    try:
+        mf = native.native.read_model_file(path)
+        from musclerig.skeleton import load_skeleton
+        dof_names = load_skeleton(bundled("newton.tpl")).skeleton.dof_names
+        spec = interpret(mf, dof_names)
+    except (native.native.MuscleRigError, ModelFileError) as exc:
+        raise ModelImportError(str(exc)) from None
+    warnings = list(spec.warnings) + [f"{path}: instance {i} is not imported" for i in spec.ignored]
+    sk_spec = spec.skeleton or {}
+    template = sk_spec.get("template") or ""
+    tpl = _resolve(base, template) if template else bundled("newton.tpl")
+    if not os.path.exists(tpl):
+        warnings.append(f"{path}: template '{template}' not found beside it; using the bundled newton.tpl")
+        tpl = bundled("newton.tpl")
+    kwargs = {k: sk_spec[k] for k in ("total_height", "frontal_ratio", "high_lateral_scale", "low_lateral_scale",
+                                      "spine_ratio") if k in sk_spec}
+    name = os.path.splitext(os.path.basename(path))[0]
+    try:
+        result = bpy.ops.musclerig.add_body_skeleton(template_path=tpl, name=name, **kwargs)
+    except RuntimeError as exc:
+        raise ModelImportError(f"{path}: the skeleton instance could not be built: {exc}") from None
+    if result != {"FINISHED"}:
+        raise ModelImportError(f"{path}: the skeleton instance could not be built")
+    arm = context.active_object
+    sk, state = _skeleton_state(arm)
+    collection = context.collection
+    mw = np.array(arm.matrix_world)
+
+    def body_to_world(points_mm):
+        p = np.asarray(points_mm, dtype=np.float64) / MM
+        return p @ mw[:3, :3].T + mw[:3, 3]
+
+    def joint_bone(dof):
+        return sk.joint_names[sk.dof_joint[sk.dof_index(dof)]]
+
+    for b in spec.bones:
+        file = _resolve(base, b.file)
+        try:
+            V, F = native.native.read_mesh(file)
+        except native.native.MuscleRigError as exc:
+            warnings.append(f"bone '{b.name}': {exc}")
+            continue
+        d = sk.dof_index(b.dof)
+        body = state.joint_origin[sk.dof_joint[d]] + V.astype(np.float64) @ state.dof_frame[d].T
+        obj = _mesh_object(b.name, body_to_world(body), F, collection)
+        mwo = obj.matrix_world.copy()
+        obj.parent, obj.parent_type, obj.parent_bone = arm, "BONE", joint_bone(b.dof)
+        obj.matrix_world = mwo
+        obj["musclerig_groups"] = b.groups
+
+    for m in spec.muscles:
+        shaped = [line for line in m.lines if line.mms >= 0]
+        first_obj = None
+        for k, line in enumerate(m.lines):
+            if line.mms < 0:
+                continue
+            mms = spec.mms[line.mms]
+            obj_name = m.name if len(shaped) == 1 else f"{m.name}.{k + 1}"
+            o_world = _attach_world(arm, sk, state, line.origin)
+            i_world = _attach_world(arm, sk, state, line.insertion)
+            file = _resolve(base, mms.file) if mms.file else ""
+            try:
+                V, F = native.native.read_mesh(file)
+                world = body_to_world(V.astype(np.float64))
+            except native.native.MuscleRigError as exc:
+                warnings.append(f"muscle '{m.name}': {exc}; an ellipsoid stands in for its shape")
+                length = (i_world - o_world).length * MM
+                V, F = native.native.ellipsoid(0.12 * length, 0.12 * length, 0.5 * length, 16, 24)
+                axis = (i_world - o_world).normalized()
+                rot = np.array(Vector((0, 0, 1)).rotation_difference(axis).to_matrix())
+                world = (V.astype(np.float64) / MM) @ rot.T + np.array((o_world + i_world) / 2)
+            obj = _mesh_object(obj_name, world, F, collection)
+            s = obj.musclerig_muscle
+            s.lines.clear()
+            err = make_muscle(context, obj, arm, joint_bone(line.origin.dof), joint_bone(line.insertion.dof),
+                              o_world, i_world)
+            if err:
+                warnings.append(f"muscle '{m.name}': {err}")
+                bpy.data.objects.remove(obj)
+                continue
+            for key, value in mms.params.items():
+                setattr(s, key, int(value) if key in ("points", "slices") else value)
+            s.lines[0].tendon_origin = line.tendon_origin
+            s.lines[0].tendon_insertion = line.tendon_insertion
+            s.lines[0].rotation = line.rotation
+            for c in line.controls:
+                from .operators.muscles import _point_empty
+                p = s.lines[0].points.add()
+                p.target = _point_empty(context, f"{obj.name}.control{len(s.lines[0].points) - 2}", arm,
+                                        joint_bone(c.dof), _attach_world(arm, sk, state, c))
+                s.lines[0].points.move(len(s.lines[0].points) - 1, len(s.lines[0].points) - 2)
+            obj["musclerig_groups"] = m.groups
+            obj["musclerig_model_id"] = m.id
+            first_obj = first_obj or obj
+        for k, line in enumerate(m.lines):  # action lines without a shape: mechanical only
+            if line.mms >= 0:
+                continue
+            if first_obj is None:
+                warnings.append(f"muscle '{m.name}': action line {k + 1} has no shape and no shaped line to join")
+                continue
+            from .operators.muscles import _point_empty
+            extra = first_obj.musclerig_muscle.lines.add()
+            extra.tendon_origin, extra.tendon_insertion, extra.rotation = (line.tendon_origin, line.tendon_insertion,
+                                                                           line.rotation)
+            for label, a in (("origin", line.origin), ("insertion", line.insertion)):
+                p = extra.points.add()
+                p.target = _point_empty(context, f"{first_obj.name}.line{k + 1}.{label}", arm, joint_bone(a.dof),
+                                        _attach_world(arm, sk, state, a))
+    return warnings
+
+
+def export_model(context, path: str) -> list[str]:
+    """Writes the scene's BODY skeleton, its bones and muscles as a .M file (meshes as OBJ beside it)."""
+    warnings = []
+    base = os.path.dirname(os.path.abspath(path))
+    arms = [o for o in context.scene.objects if o.type == "ARMATURE" and o.data.musclerig.is_body_skeleton]
+    if not arms:
+        raise ModelImportError("no BODY skeleton in the scene: a .M file is built on one")
+    arm = arms[0]
+    sk, state = _skeleton_state(arm)
+    inv = np.linalg.inv(np.array(arm.matrix_world))
+    N = native.native
+
+    def val(x):
+        v = N.ModelValue()
+        if isinstance(x, str) and x.startswith('"'):
+            v.kind, v.text = N.ModelValue.Kind.STRING, x.strip('"')
+        elif isinstance(x, (int, float)):
+            v.kind, v.number, v.text = N.ModelValue.Kind.NUMBER, float(x), repr(x)
+        else:
+            v.kind, v.text = N.ModelValue.Kind.WORD, str(x)
+        return v
+
+    def field(key, *values):
+        f = N.ModelField()
+        f.key = key
+        f.values = [val(x) for x in values]
+        return f
+
+    def inst(kind, ident, fields):
+        i = N.ModelInstance()
+        i.type, i.id, i.fields = kind, ident, fields
+        return i
+
+    def attach(obj_point):
+        bone = obj_point.parent_bone
+        j = sk.joint_names.index(bone)
+        d = sk.joint_dof_adr[j] + sk.joint_dof_num[j] - 1  # the joint's last DOF node
+        p = (inv @ np.append(np.array(obj_point.matrix_world.translation), 1.0))[:3] * MM
+        local = state.dof_frame[d].T @ (p - state.joint_origin[j])
+        return ("joint", sk.dof_names[d], "position", *[round(float(c), 6) for c in local])
+
+    def world_mm_to_body(points):
+        h = np.c_[points / MM, np.ones(len(points))]
+        return (h @ inv.T)[:, :3] * MM
+
+    s = arm.data.musclerig
+    instances = [inst("skeleton", 1, [field("high", s.total_height), field("spine_ratio", s.spine_ratio),
+                                       field("high_lateral_scale", s.high_lateral_scale),
+                                       field("low_lateral_scale", s.low_lateral_scale),
+                                       field("frontal_ratio", s.frontal_ratio),
+                                       field("template", f'"{bpy.path.basename(s.template_path)}"')])]
+    muscles = [o for o in context.scene.objects if o.type == "MESH" and o.musclerig_muscle.bound_vertices
+               and o.musclerig_muscle.armature == arm]
+    bones = [o for o in context.scene.objects if o.type == "MESH" and o.parent == arm and o.parent_type == "BONE"
+             and not o.musclerig_muscle.bound_vertices]
+    for k, b in enumerate(bones):
+        j = sk.joint_names.index(b.parent_bone) if b.parent_bone in sk.joint_names else -1
+        if j < 0:
+            warnings.append(f"bone mesh '{b.name}': its parent bone '{b.parent_bone}' is not a BODY joint; skipped")
+            continue
+        d = sk.joint_dof_adr[j] + sk.joint_dof_num[j] - 1
+        n = len(b.data.vertices)
+        co = np.empty(3 * n, dtype=np.float32)
+        b.data.vertices.foreach_get("co", co)
+        mwb = np.array(b.matrix_world)
+        world = (co.reshape(n, 3) @ mwb[:3, :3].T + mwb[:3, 3]) * MM
+        local = (world_mm_to_body(world) - state.joint_origin[j]) @ state.dof_frame[d]
+        b.data.calc_loop_triangles()
+        tris = np.empty(3 * len(b.data.loop_triangles), dtype=np.int32)
+        b.data.loop_triangles.foreach_get("vertices", tris)
+        file = bpy.path.clean_name(b.name) + ".obj"
+        N.write_obj(os.path.join(base, file), local, tris.reshape(-1, 3))
+        instances.append(inst("bone", 100 + k, [field("name", f'"{b.name}"'), field("parent", "joint", sk.dof_names[d]),
+                                                field("file", f'"{file}"')]))
+    for k, m in enumerate(muscles):
+        ms = m.musclerig_muscle
+        rest = simulation.rest_local(m).astype(np.float64)
+        mwm = np.array(m.matrix_world)
+        world = (rest @ mwm[:3, :3].T + mwm[:3, 3]) * MM
+        m.data.calc_loop_triangles()
+        tris = np.empty(3 * len(m.data.loop_triangles), dtype=np.int32)
+        m.data.loop_triangles.foreach_get("vertices", tris)
+        file = bpy.path.clean_name(m.name) + ".obj"
+        N.write_obj(os.path.join(base, file), world_mm_to_body(world), tris.reshape(-1, 3))
+        mms_id = k + 1
+        fields = [field("name", f'"{m.name}"'), field("type", "muscle")]
+        for li, line in enumerate(ms.lines):
+            pts = [p.target for p in line.points]
+            if any(p is None or p.parent_type != "BONE" for p in pts):
+                warnings.append(f"muscle '{m.name}': action line {li + 1} has a point not on a bone; skipped")
+                continue
+            fields.append(field("origin", *attach(pts[0])))
+            for c in pts[1:-1]:
+                fields.append(field("control", *attach(c)))
+            fields.append(field("insertion", *attach(pts[-1])))
+            fields += [field("tendon_origin", line.tendon_origin), field("tendon_insertion", line.tendon_insertion),
+                       field("mms", mms_id if li == 0 else -1), field("rotation", math.degrees(line.rotation))]
+        instances.append(inst("model", 200 + k, fields))
+        p = simulation.native_params(ms)
+        instances.append(inst("mms", mms_id, [
+            field("file", f'"{file}"'), field("degree_of_subdivision_on_x", p.points),
+            field("degree_of_subdivision_on_y", p.slices), field("elasticity_horizontal", p.elasticity_h),
+            field("elasticity_vertical", p.elasticity_v), field("curvature_horizontal", p.curvature_h),
+            field("curvature_vertical", p.curvature_v), field("total_mass", p.total_mass),
+            field("damping", p.damping), field("time_step", p.time_step), field("length_stepsize", p.length_stepsize)]))
+    mf = N.ModelFile()
+    mf.file = path
+    mf.instances = instances
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(mf.to_text())
+    return warnings
