@@ -56,8 +56,17 @@ class MuscleRigLinePoint(bpy.types.PropertyGroup):
     target: PointerProperty(name="Point", type=bpy.types.Object)
 
 
+class MuscleRigWrap(bpy.types.PropertyGroup):
+    """A wrap surface: an object (normally an empty on a bone); a cylinder along its local Z, or a sphere."""
+    target: PointerProperty(name="Surface", type=bpy.types.Object)
+    kind: EnumProperty(name="Kind", items=[("CYLINDER", "Cylinder", ""), ("SPHERE", "Sphere", "")],
+                       default="CYLINDER", update=_mark_params_changed)
+    radius: FloatProperty(name="Radius (mm)", default=15.0, min=0.01, max=10000.0, update=_mark_params_changed)
+
+
 class MuscleRigActionLine(bpy.types.PropertyGroup):
     points: CollectionProperty(type=MuscleRigLinePoint)
+    wraps: CollectionProperty(type=MuscleRigWrap)
     tendon_origin: FloatProperty(name="Tendon at Origin (mm)", min=0.0, max=10000.0, update=_mark_params_changed)
     tendon_insertion: FloatProperty(name="Tendon at Insertion (mm)", min=0.0, max=10000.0,
                                     update=_mark_params_changed)
@@ -114,7 +123,7 @@ class MuscleRigMuscle(bpy.types.PropertyGroup):
     bake_end: IntProperty(name="Bake End")
 
 
-CLASSES = (MuscleRigDof, MuscleRigJointMap, MuscleRigArmature, MuscleRigLinePoint, MuscleRigActionLine,
+CLASSES = (MuscleRigDof, MuscleRigJointMap, MuscleRigArmature, MuscleRigLinePoint, MuscleRigWrap, MuscleRigActionLine,
            MuscleRigMuscle)
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
+from mathutils import Vector
 
 from . import native, timeline
 
@@ -110,11 +111,18 @@ def drive_points(obj, depsgraph) -> np.ndarray:
     if not len(settings.lines) or len(settings.lines[0].points) < 2:
         raise MuscleError(f"muscle '{obj.name}': needs an action line with an origin and an insertion")
     pts = []
-    for li, line in enumerate(settings.lines[:1]):
-        for pi, p in enumerate(line.points):
-            target = _point_object(obj, li, pi, p)
-            ev = target.evaluated_get(depsgraph) if depsgraph is not None else target
-            pts.append(tuple(ev.matrix_world.translation))
+    line = settings.lines[0]
+    for pi, p in enumerate(line.points):
+        target = _point_object(obj, 0, pi, p)
+        ev = target.evaluated_get(depsgraph) if depsgraph is not None else target
+        pts.append(tuple(ev.matrix_world.translation))
+    for wi, w in enumerate(line.wraps):  # each wrap surface: its centre, then its axis (unit)
+        if w.target is None:
+            raise MuscleError(f"muscle '{obj.name}', action line 1, wrap surface {wi + 1}: its object was deleted")
+        ev = w.target.evaluated_get(depsgraph) if depsgraph is not None else w.target
+        pts.append(tuple(ev.matrix_world.translation))
+        axis = ev.matrix_world.to_3x3().normalized() @ Vector((0.0, 0.0, 1.0))
+        pts.append(tuple(axis / MM))  # scaled back by the * MM below
     drive = np.asarray(pts, dtype=np.float64) * MM
     if not np.all(np.isfinite(drive)):
         raise MuscleError(f"muscle '{obj.name}': an action-line point is not at a finite position")
@@ -122,24 +130,39 @@ def drive_points(obj, depsgraph) -> np.ndarray:
     return np.vstack([drive, [[settings.activation, 0.0, 0.0]]])
 
 
+def drive_frames(obj, drive: np.ndarray) -> np.ndarray:
+    """Frame origins for the native line: the points, then each wrap's centre (axis rows skipped)."""
+    first = obj.musclerig_muscle.lines[0]
+    k = len(first.points)
+    rows = [drive[:k]] + [drive[k + 2 * w:k + 2 * w + 1] for w in range(len(first.wraps))]
+    return np.ascontiguousarray(np.vstack(rows), dtype=np.float64)
+
+
 def native_line(obj, drive: np.ndarray):
-    """A native ActionLine whose points are `drive` (each point its own identity frame)."""
-    drive = drive[:-1]  # the last row is the activation
+    """A native ActionLine on identity frames: one per point (local origin), one per wrap surface."""
+    first = obj.musclerig_muscle.lines[0]
+    k = len(first.points)
     line = native.native.ActionLine()
     line.name = obj.name
-    for k in range(len(drive)):
-        line.add_point(k, [0.0, 0.0, 0.0])
-    first = obj.musclerig_muscle.lines[0]
+    for i in range(k):
+        line.add_point(i, [0.0, 0.0, 0.0])
+    wraps = []
+    for w, wrap in enumerate(first.wraps):
+        axis = drive[k + 2 * w + 1]
+        wraps.append(native.native.WrapSurface("cylinder" if wrap.kind == "CYLINDER" else "sphere", k + w,
+                                                [0.0, 0.0, 0.0], wrap.radius, axis))
+    line.wraps = wraps
     line.tendon_origin = first.tendon_origin
     line.tendon_insertion = first.tendon_insertion
     line.rotation = first.rotation
-    origin = np.ascontiguousarray(drive, dtype=np.float64)
-    rot = np.tile(np.eye(3), (len(drive), 1, 1))
+    origin = drive_frames(obj, drive)
+    rot = np.tile(np.eye(3), (len(origin), 1, 1))
     return line, origin, rot
 
 
 def belly(obj, drive: np.ndarray, rt: "Runtime | None" = None):
-    if rt is not None and rt.line is not None and rt.line_rot.shape[0] == len(drive) - 1:
+    if rt is not None and rt.line is not None and not len(obj.musclerig_muscle.lines[0].wraps) \
+            and rt.line_rot.shape[0] == len(drive) - 1:
         line, origin, rot = rt.line, np.ascontiguousarray(drive[:-1]), rt.line_rot
     else:
         line, origin, rot = native_line(obj, drive)

@@ -327,3 +327,29 @@ def test_importing_the_thesis_figures(addon, tmp_path):
     bad.write_text("inst bone 1 { name \"b\" , parent joint r_hip_flex , file \"b.iv\" , } ;")
     with pytest.raises(RuntimeError, match=r"bad\.M:1: unknown DOF 'r_hip_flex'"):
         bpy.ops.musclerig.import_model(filepath=str(bad))
+
+
+def test_wrap_surface_on_a_bone_lengthens_the_line(addon):
+    from addon import simulation
+    from mathutils import Vector
+    arm, obj = rigify_biceps(frames=10)
+    bpy.context.view_layer.objects.active = obj
+    play(obj, [1])
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    straight = simulation.belly(obj, simulation.drive_points(obj, depsgraph))[2].length
+    ends = [p.target.matrix_world.translation.copy() for p in obj.musclerig_muscle.lines[0].points]
+    mid = (ends[0] + ends[1]) / 2
+    across = (ends[1] - ends[0]).cross(Vector((0, 0, 1))).normalized()
+    # A 30 mm cylinder centred on the line, its axis across it: the line goes round it. Analytically
+    # the detour is 2 sqrt(h^2 - r^2) + r (pi - 2 acos(r / h)) - 2 h for half-length h: about 6 mm.
+    assert bpy.ops.musclerig.add_wrap_surface(bone="upper_arm.R", kind="CYLINDER", radius=30.0,
+                                              location=mid, axis=across) == {"FINISHED"}
+    play(obj, [1])
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    wrapped = simulation.belly(obj, simulation.drive_points(obj, depsgraph))[2].length
+    h, r = straight / 2, 30.0
+    detour = 2 * math.sqrt(h * h - r * r) + r * (math.pi - 2 * math.acos(r / h)) - 2 * h
+    assert wrapped - straight == pytest.approx(detour, rel=0.02)
+    bpy.data.objects.remove(obj.musclerig_muscle.lines[0].wraps[0].target)
+    bpy.context.scene.frame_set(2)
+    assert "wrap surface 1" in obj.musclerig_muscle.error

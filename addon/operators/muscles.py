@@ -233,6 +233,46 @@ class MUSCLERIG_OT_add_control_point(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class MUSCLERIG_OT_add_wrap_surface(bpy.types.Operator):
+    """Add a wrap surface (an empty on a bone) that the active muscle's first action line wraps around"""
+
+    bl_idname = "musclerig.add_wrap_surface"
+    bl_label = "Add Wrap Surface"
+    bl_options = {"REGISTER", "UNDO"}
+
+    bone: StringProperty(name="Bone")
+    kind: EnumProperty(name="Kind", items=[("CYLINDER", "Cylinder", ""), ("SPHERE", "Sphere", "")])
+    radius: FloatProperty(name="Radius (mm)", default=15.0, min=0.01, max=10000.0)
+    location: bpy.props.FloatVectorProperty(name="Location", size=3, subtype="TRANSLATION")
+    axis: bpy.props.FloatVectorProperty(name="Axis", size=3, default=(1.0, 0.0, 0.0))
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "MESH" and obj.musclerig_muscle.bound_vertices > 0
+
+    def execute(self, context):
+        obj = context.active_object
+        s = obj.musclerig_muscle
+        err = _bone_error(s.armature, self.bone)
+        if err:
+            self.report({"ERROR"}, err)
+            return {"CANCELLED"}
+        if Vector(self.axis).length < 1e-9:
+            self.report({"ERROR"}, "the wrap axis must not be zero")
+            return {"CANCELLED"}
+        empty = _point_empty(context, f"{obj.name}.wrap{len(s.lines[0].wraps) + 1}", s.armature, self.bone,
+                             Vector(self.location))
+        empty.empty_display_type = "CIRCLE" if self.kind == "CYLINDER" else "SPHERE"
+        empty.empty_display_size = self.radius / MM
+        rot = Vector((0, 0, 1)).rotation_difference(Vector(self.axis).normalized()).to_matrix().to_4x4()
+        empty.matrix_world = Matrix.Translation(Vector(self.location)) @ rot
+        w = s.lines[0].wraps.add()
+        w.target, w.kind, w.radius = empty, self.kind, self.radius
+        simulation.params_changed(obj)
+        return {"FINISHED"}
+
+
 def _active_muscle(context):
     obj = context.active_object
     return obj if obj is not None and obj.type == "MESH" and obj.musclerig_muscle.bound_vertices else None
@@ -395,7 +435,8 @@ class MUSCLERIG_OT_apply_preset(_MuscleOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
-CLASSES = (MUSCLERIG_OT_make_muscle, MUSCLERIG_OT_add_ellipsoid_muscle, MUSCLERIG_OT_add_control_point, MUSCLERIG_OT_bake, MUSCLERIG_OT_free_bake,
+CLASSES = (MUSCLERIG_OT_make_muscle, MUSCLERIG_OT_add_ellipsoid_muscle, MUSCLERIG_OT_add_control_point,
+           MUSCLERIG_OT_add_wrap_surface, MUSCLERIG_OT_bake, MUSCLERIG_OT_free_bake,
            MUSCLERIG_OT_retry, MUSCLERIG_OT_restore_rest, MUSCLERIG_OT_load_mms, MUSCLERIG_OT_save_mms,
            MUSCLERIG_OT_apply_preset)
 
