@@ -353,3 +353,19 @@ def test_wrap_surface_on_a_bone_lengthens_the_line(addon):
     bpy.data.objects.remove(obj.musclerig_muscle.lines[0].wraps[0].target)
     bpy.context.scene.frame_set(2)
     assert "wrap surface 1" in obj.musclerig_muscle.error
+
+
+def test_undo_does_not_corrupt_the_simulation(addon):
+    from addon import simulation
+    arm, obj = rigify_biceps()
+    first = play(obj, range(1, 16))
+    bpy.ops.ed.undo_push(message="simulated")
+    bpy.data.objects.remove(obj.musclerig_muscle.lines[0].points[1].target)  # a destructive edit
+    bpy.ops.ed.undo_push(message="deleted the insertion")
+    bpy.ops.ed.undo()
+    assert not simulation.RUNTIME  # undo dropped the runtime state; it rebuilds from the restored data
+    obj = bpy.data.objects["biceps"]
+    assert obj.musclerig_muscle.lines[0].points[1].target is not None
+    replay = play(obj, range(1, 16))
+    assert obj.musclerig_muscle.error == ""
+    assert all(np.array_equal(a[4], b[4]) for a, b in zip(first, replay))
