@@ -199,6 +199,14 @@ class MUSCLERIG_OT_add_ellipsoid_muscle(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _bone_ok(op, settings) -> bool:
+    """True if op.bone is a bone of the muscle's armature; else reports why."""
+    err = _bone_error(settings.armature, op.bone)
+    if err:
+        op.report({"ERROR"}, err)
+    return not err
+
+
 class MUSCLERIG_OT_add_control_point(bpy.types.Operator):
     """Add a control point to the active muscle's first action line, fixed to a bone, before the insertion"""
 
@@ -213,15 +221,12 @@ class MUSCLERIG_OT_add_control_point(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        obj = context.active_object
-        return obj is not None and obj.type == "MESH" and obj.musclerig_muscle.bound_vertices > 0
+        return _active_muscle(context) is not None
 
     def execute(self, context):
         obj = context.active_object
         s = obj.musclerig_muscle
-        err = _bone_error(s.armature, self.bone)
-        if err:
-            self.report({"ERROR"}, err)
+        if not _bone_ok(self, s):
             return {"CANCELLED"}
         line = s.lines[0]
         pts = [p.target.matrix_world.translation for p in line.points if p.target is not None]
@@ -248,15 +253,12 @@ class MUSCLERIG_OT_add_wrap_surface(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        obj = context.active_object
-        return obj is not None and obj.type == "MESH" and obj.musclerig_muscle.bound_vertices > 0
+        return _active_muscle(context) is not None
 
     def execute(self, context):
         obj = context.active_object
         s = obj.musclerig_muscle
-        err = _bone_error(s.armature, self.bone)
-        if err:
-            self.report({"ERROR"}, err)
+        if not _bone_ok(self, s):
             return {"CANCELLED"}
         if Vector(self.axis).length < 1e-9:
             self.report({"ERROR"}, "the wrap axis must not be zero")

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "musclerig/errors.h"
+#include "musclerig/io/text_file.h"
 
 namespace musclerig::io {
 namespace {
@@ -43,45 +44,45 @@ std::string trim(const std::string& s) {
 
 class Lexer {
  public:
-  Lexer(const std::string& text, const std::string& file) : s_(text), file_(file) {}
+  Lexer(const std::string& text, const std::string& file) : c_(text), file_(file) {}
 
   Token next() {
     skip_space();
-    TextPos p{line_, col_};
-    if (i_ >= s_.size()) return {Tok::End, "", p};
-    char c = s_[i_];
+    TextPos p{c_.line, c_.column};
+    if (c_.done()) return {Tok::End, "", p};
+    char c = c_.peek();
     switch (c) {
-      case '{': advance(); return {Tok::LBrace, "{", p};
-      case '}': advance(); return {Tok::RBrace, "}", p};
-      case '[': advance(); return {Tok::LBracket, "[", p};
-      case ']': advance(); return {Tok::RBracket, "]", p};
-      case ',': advance(); return {Tok::Comma, ",", p};
+      case '{': c_.advance(); return {Tok::LBrace, "{", p};
+      case '}': c_.advance(); return {Tok::RBrace, "}", p};
+      case '[': c_.advance(); return {Tok::LBracket, "[", p};
+      case ']': c_.advance(); return {Tok::RBracket, "]", p};
+      case ',': c_.advance(); return {Tok::Comma, ",", p};
       default: break;
     }
     if (c == '/') {
-      if (i_ + 1 < s_.size() && s_[i_ + 1] == '*') {
-        advance();
-        advance();
-        size_t start = i_;
-        while (i_ + 1 < s_.size() && !(s_[i_] == '*' && s_[i_ + 1] == '/')) {
-          if (s_[i_] == '/' && s_[i_ + 1] == '*')
+      if (c_.i + 1 < c_.text.size() && c_.text[c_.i + 1] == '*') {
+        c_.advance();
+        c_.advance();
+        size_t start = c_.i;
+        while (c_.i + 1 < c_.text.size() && !(c_.peek() == '*' && c_.text[c_.i + 1] == '/')) {
+          if (c_.peek() == '/' && c_.text[c_.i + 1] == '*')
             throw ParseError(file_, p.line, p.column, "comment opened here is never closed: another '/*' follows first");
-          advance();
+          c_.advance();
         }
-        if (i_ + 1 >= s_.size())
+        if (c_.i + 1 >= c_.text.size())
           throw ParseError(file_, p.line, p.column, "comment opened here is never closed with '*/'");
-        std::string body = s_.substr(start, i_ - start);
-        advance();
-        advance();
+        std::string body = c_.text.substr(start, c_.i - start);
+        c_.advance();
+        c_.advance();
         return {Tok::Comment, trim(body), p};
       }
       throw ParseError(file_, p.line, p.column, "unexpected '/' (comments are written /* ... */)");
     }
     if (static_cast<unsigned char>(c) < 32 && c != '\t')
       throw ParseError(file_, p.line, p.column, "unexpected control character");
-    size_t start = i_;
-    while (i_ < s_.size() && !is_delim(s_[i_])) advance();
-    return {Tok::Word, s_.substr(start, i_ - start), p};
+    size_t start = c_.i;
+    while (!c_.done() && !is_delim(c_.peek())) c_.advance();
+    return {Tok::Word, c_.text.substr(start, c_.i - start), p};
   }
 
  private:
@@ -89,25 +90,13 @@ class Lexer {
     return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '{' || c == '}' || c == '[' ||
            c == ']' || c == ',' || c == '/';
   }
-  void advance() {
-    if (s_[i_] == '\n') {
-      ++line_;
-      col_ = 1;
-    } else {
-      ++col_;
-    }
-    ++i_;
-  }
   void skip_space() {
-    while (i_ < s_.size() && (s_[i_] == ' ' || s_[i_] == '\t' || s_[i_] == '\r' || s_[i_] == '\n'))
-      advance();
+    while (!c_.done() && (c_.peek() == ' ' || c_.peek() == '\t' || c_.peek() == '\r' || c_.peek() == '\n'))
+      c_.advance();
   }
 
-  const std::string& s_;
+  TextCursor c_;
   const std::string& file_;
-  size_t i_ = 0;
-  int line_ = 1;
-  int col_ = 1;
 };
 
 class Parser {
@@ -284,11 +273,7 @@ Document parse_blocks(const std::string& text, const std::string& file) {
 }
 
 Document read_blocks(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ParseError(path, 0, 0, "cannot open the file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_blocks(ss.str(), path);
+  return parse_blocks(read_text_file(path), path);
 }
 
 std::string format_number(double value) {

@@ -12,6 +12,7 @@
 #include <OpenMesh/Core/System/omstream.hh>
 
 #include "musclerig/errors.h"
+#include "musclerig/io/text_file.h"
 
 namespace musclerig::io {
 namespace {
@@ -43,10 +44,10 @@ mesh::TriMesh to_mesh(const std::vector<double>& xyz, const std::vector<int>& tr
 // --- Open Inventor: the Coordinate3 `point [...]` and IndexedFaceSet `coordIndex [...]` fields ----
 class IvReader {
  public:
-  IvReader(const std::string& text, const std::string& file) : s_(text), file_(file) {}
+  IvReader(const std::string& text, const std::string& file) : c_(text), file_(file) {}
 
   mesh::TriMesh read() {
-    if (s_.rfind("#Inventor", 0) != 0) fail(1, 1, "not an Open Inventor file (expected a '#Inventor' header)");
+    if (c_.text.rfind("#Inventor", 0) != 0) fail(1, 1, "not an Open Inventor file (expected a '#Inventor' header)");
     std::vector<double> xyz;
     std::vector<int> tris;
     int base = 0;
@@ -82,21 +83,12 @@ class IvReader {
 
  private:
   [[noreturn]] void fail(int line, int col, const std::string& msg) { throw ParseError(file_, line, col, msg); }
-  void adv() {
-    if (s_[i_] == '\n') {
-      ++line_;
-      col_ = 1;
-    } else {
-      ++col_;
-    }
-    ++i_;
-  }
   void skip() {
-    while (i_ < s_.size()) {
-      if (s_[i_] == '#') {
-        while (i_ < s_.size() && s_[i_] != '\n') adv();
-      } else if (std::isspace(static_cast<unsigned char>(s_[i_])) || s_[i_] == ',') {
-        adv();
+    while (!c_.done()) {
+      if (c_.peek() == '#') {
+        while (!c_.done() && c_.peek() != '\n') c_.advance();
+      } else if (std::isspace(static_cast<unsigned char>(c_.peek())) || c_.peek() == ',') {
+        c_.advance();
       } else {
         break;
       }
@@ -105,47 +97,46 @@ class IvReader {
   bool next_word() {
     for (;;) {
       skip();
-      if (i_ >= s_.size()) return false;
-      if (std::isalpha(static_cast<unsigned char>(s_[i_]))) {
-        wl_ = line_;
-        wc_ = col_;
-        size_t a = i_;
-        while (i_ < s_.size() && (std::isalnum(static_cast<unsigned char>(s_[i_])) || s_[i_] == '_')) adv();
-        word_ = s_.substr(a, i_ - a);
+      if (c_.done()) return false;
+      if (std::isalpha(static_cast<unsigned char>(c_.peek()))) {
+        wl_ = c_.line;
+        wc_ = c_.column;
+        size_t a = c_.i;
+        while (!c_.done() && (std::isalnum(static_cast<unsigned char>(c_.peek())) || c_.peek() == '_')) c_.advance();
+        word_ = c_.text.substr(a, c_.i - a);
         return true;
       }
-      adv();
+      c_.advance();
     }
   }
   void expect(char c) {
     skip();
-    if (i_ >= s_.size() || s_[i_] != c) fail(line_, col_, std::string("expected '") + c + "' after '" + word_ + "'");
-    adv();
+    if (c_.done() || c_.peek() != c) fail(c_.line, c_.column, std::string("expected '") + c + "' after '" + word_ + "'");
+    c_.advance();
   }
   void read_numbers(std::vector<double>& out, bool allow_float) {
     for (;;) {
       skip();
-      if (i_ >= s_.size()) fail(wl_, wc_, "'" + word_ + "' list opened here is not closed with ']'");
-      if (s_[i_] == ']') {
-        adv();
+      if (c_.done()) fail(wl_, wc_, "'" + word_ + "' list opened here is not closed with ']'");
+      if (c_.peek() == ']') {
+        c_.advance();
         return;
       }
-      const int l = line_, c = col_;
-      const char* start = s_.c_str() + i_;
+      const int l = c_.line, c = c_.column;
+      const char* start = c_.text.c_str() + c_.i;
       char* end = nullptr;
       double v = std::strtod(start, &end);
       if (end == start) fail(l, c, "bad number in '" + word_ + "'");
       if (!std::isfinite(v)) fail(l, c, "number is not finite");
       if (!allow_float && v != static_cast<int>(v)) fail(l, c, "coordIndex must be whole numbers");
-      while (s_.c_str() + i_ < end) adv();
+      while (c_.text.c_str() + c_.i < end) c_.advance();
       out.push_back(v);
     }
   }
 
-  const std::string& s_;
+  TextCursor c_;
   const std::string& file_;
-  size_t i_ = 0;
-  int line_ = 1, col_ = 1, wl_ = 1, wc_ = 1;
+  int wl_ = 1, wc_ = 1;
   std::string word_;
 };
 
@@ -173,10 +164,7 @@ mesh::TriMesh read_mesh(const std::string& path) {
     if (!probe) throw ParseError(path, 0, 0, "cannot open the file");
   }
   if (ext == "iv") {
-    std::ifstream in(path, std::ios::binary);
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    return IvReader(ss.str(), path).read();
+    return IvReader(read_text_file(path), path).read();
   }
   if (ext != "obj" && ext != "ply" && ext != "off" && ext != "stl")
     throw ParseError(path, 0, 0, "unsupported mesh format '." + ext + "' (use .obj, .ply, .off, .stl or .iv)");

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "musclerig/errors.h"
+#include "musclerig/io/text_file.h"
 
 namespace musclerig::io {
 namespace {
@@ -138,11 +139,7 @@ muscle::MuscleParams parse_mms(const std::string& text, const std::string& file)
 }
 
 muscle::MuscleParams read_mms(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ParseError(path, 0, 0, "cannot open the file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_mms(ss.str(), path);
+  return parse_mms(read_text_file(path), path);
 }
 
 namespace {

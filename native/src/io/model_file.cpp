@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "musclerig/errors.h"
+#include "musclerig/io/text_file.h"
 
 namespace musclerig::io {
 namespace {
@@ -22,70 +23,58 @@ struct Tok {
 
 class Lexer {
  public:
-  Lexer(const std::string& s, const std::string& file) : s_(s), file_(file) {}
+  Lexer(const std::string& s, const std::string& file) : c_(s), file_(file) {}
 
   Tok next() {
     skip();
-    TextPos p{line_, col_};
-    if (i_ >= s_.size()) return {T::End, "", p};
-    const char c = s_[i_];
-    if (c == '{') return adv(), Tok{T::LBrace, "{", p};
-    if (c == '}') return adv(), Tok{T::RBrace, "}", p};
-    if (c == ',') return adv(), Tok{T::Comma, ",", p};
-    if (c == ';') return adv(), Tok{T::Semicolon, ";", p};
-    if (c == '"' || starts_with("\xE2\x80\x9C") || starts_with("\xE2\x80\x9D")) {  // " or curly quotes
+    TextPos p{c_.line, c_.column};
+    if (c_.done()) return {T::End, "", p};
+    const char c = c_.peek();
+    if (c == '{') return c_.advance(), Tok{T::LBrace, "{", p};
+    if (c == '}') return c_.advance(), Tok{T::RBrace, "}", p};
+    if (c == ',') return c_.advance(), Tok{T::Comma, ",", p};
+    if (c == ';') return c_.advance(), Tok{T::Semicolon, ";", p};
+    if (c == '"' || c_.starts_with("\xE2\x80\x9C") || c_.starts_with("\xE2\x80\x9D")) {  // " or curly quotes
       skip_quote();
-      const size_t a = i_;
-      while (i_ < s_.size() && s_[i_] != '"' && !starts_with("\xE2\x80\x9C") && !starts_with("\xE2\x80\x9D")) {
-        if (s_[i_] == '\n') throw ParseError(file_, p.line, p.column, "string opened here is not closed on its line");
-        adv();
+      const size_t a = c_.i;
+      while (!c_.done() && c_.peek() != '"' && !c_.starts_with("\xE2\x80\x9C") && !c_.starts_with("\xE2\x80\x9D")) {
+        if (c_.peek() == '\n') throw ParseError(file_, p.line, p.column, "string opened here is not closed on its line");
+        c_.advance();
       }
-      if (i_ >= s_.size()) throw ParseError(file_, p.line, p.column, "string opened here is never closed");
-      std::string text = s_.substr(a, i_ - a);
+      if (c_.done()) throw ParseError(file_, p.line, p.column, "string opened here is never closed");
+      std::string text = c_.text.substr(a, c_.i - a);
       skip_quote();
       return {T::String, text, p};
     }
-    const size_t a = i_;
-    while (i_ < s_.size() && !std::isspace(static_cast<unsigned char>(s_[i_])) && s_[i_] != '{' && s_[i_] != '}' &&
-           s_[i_] != ',' && s_[i_] != ';' && s_[i_] != '"')
-      adv();
-    if (a == i_) throw ParseError(file_, p.line, p.column, std::string("unexpected character '") + c + "'");
-    return {T::Word, s_.substr(a, i_ - a), p};
+    const size_t a = c_.i;
+    while (!c_.done() && !std::isspace(static_cast<unsigned char>(c_.peek())) && c_.peek() != '{' && c_.peek() != '}' &&
+           c_.peek() != ',' && c_.peek() != ';' && c_.peek() != '"')
+      c_.advance();
+    if (a == c_.i) throw ParseError(file_, p.line, p.column, std::string("unexpected character '") + c + "'");
+    return {T::Word, c_.text.substr(a, c_.i - a), p};
   }
 
  private:
-  bool starts_with(const char* t) const { return s_.compare(i_, std::char_traits<char>::length(t), t) == 0; }
   void skip_quote() {
-    if (s_[i_] == '"') {
-      adv();
+    if (c_.peek() == '"') {
+      c_.advance();
     } else {
-      i_ += 3;
-      ++col_;
+      c_.i += 3;
+      ++c_.column;
     }
-  }
-  void adv() {
-    if (s_[i_] == '\n') {
-      ++line_;
-      col_ = 1;
-    } else {
-      ++col_;
-    }
-    ++i_;
   }
   void skip() {
     for (;;) {
-      while (i_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[i_]))) adv();
-      if (i_ < s_.size() && s_[i_] == '#') {
-        while (i_ < s_.size() && s_[i_] != '\n') adv();
+      while (!c_.done() && std::isspace(static_cast<unsigned char>(c_.peek()))) c_.advance();
+      if (!c_.done() && c_.peek() == '#') {
+        while (!c_.done() && c_.peek() != '\n') c_.advance();
         continue;
       }
       break;
     }
   }
-  const std::string& s_;
+  TextCursor c_;
   const std::string& file_;
-  size_t i_ = 0;
-  int line_ = 1, col_ = 1;
 };
 
 bool as_number(const std::string& w, double& v) {
@@ -163,11 +152,7 @@ ModelFile parse_model_file(const std::string& text, const std::string& file) {
 }
 
 ModelFile read_model_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ParseError(path, 0, 0, "cannot open the file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_model_file(ss.str(), path);
+  return parse_model_file(read_text_file(path), path);
 }
 
 std::string write_model_file(const ModelFile& m) {

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "musclerig/errors.h"
+#include "musclerig/io/text_file.h"
 #include "musclerig/skeleton/topology.h"
 
 namespace musclerig::io {
@@ -174,14 +175,6 @@ Block write_section(const std::string& header, const Section& s) {
   return b;
 }
 
-std::string read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ParseError(path, 0, 0, "cannot open the file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 const Block& single_top(const std::string& file, const Document& doc, const std::string& header) {
   if (doc.blocks.size() != 1 || doc.blocks[0].header != header) {
     const Block& b = doc.blocks[doc.blocks[0].header == header ? 1 : 0];
@@ -219,7 +212,7 @@ skeleton::Template parse_template(const std::string& text, const std::string& fi
   return t;
 }
 
-skeleton::Template read_template(const std::string& path) { return parse_template(read_file(path), path); }
+skeleton::Template read_template(const std::string& path) { return parse_template(read_text_file(path), path); }
 
 std::string write_template(const skeleton::Template& t) {
   Document doc;
@@ -266,7 +259,7 @@ skeleton::JointLimits parse_joint_limits(const std::string& text, const std::str
 }
 
 skeleton::JointLimits read_joint_limits(const std::string& path) {
-  return parse_joint_limits(read_file(path), path);
+  return parse_joint_limits(read_text_file(path), path);
 }
 
 std::string write_joint_limits(const skeleton::JointLimits& lim) {
@@ -285,13 +278,6 @@ std::string write_joint_limits(const skeleton::JointLimits& lim) {
   top.blocks.push_back(std::move(b));
   doc.blocks.push_back(std::move(top));
   return write_blocks(doc);
-}
-
-void write_text_file(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  if (!out) throw Error(path + ": cannot open the file for writing");
-  out << text;
-  if (!out) throw Error(path + ": writing failed");
 }
 
 }  // namespace musclerig::io

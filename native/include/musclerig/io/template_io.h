@@ -4,6 +4,7 @@
 
 #include <string>
 
+#include "musclerig/io/text_file.h"
 #include "musclerig/skeleton/template.h"
 
 namespace musclerig::io {
@@ -17,8 +18,5 @@ std::string write_template(const skeleton::Template& tpl);
 skeleton::JointLimits parse_joint_limits(const std::string& text, const std::string& file);
 skeleton::JointLimits read_joint_limits(const std::string& path);
 std::string write_joint_limits(const skeleton::JointLimits& limits);
-
-// Writes text to a file; throws musclerig::Error naming the path on failure.
-void write_text_file(const std::string& path, const std::string& text);
 
 }  // namespace musclerig::io
