@@ -18,7 +18,7 @@ def test_demo_writes_picture_and_pose(tmp_path):
     png = tmp_path / "newton.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
     data = json.loads((tmp_path / "newton_pose.json").read_text())
-    assert data["counts"] == {"joints": 31, "dofs": 62, "all_joints": 35, "all_dofs": 75}
+    assert data["counts"] == {"joints": 31, "dofs": 62, "all_joints": 35 + 38, "all_dofs": 75 + 38}  # + the hands
     assert data["blender_max_difference_mm"] < 0.01
     joints = {j["name"]: j for j in data["joints"]}
     # The posed right knee is forward of the left one (r_hip_flexion > 0 > l_hip_flexion).

@@ -63,7 +63,7 @@ def test_zip_installs_and_enables_in_blender(package, tmp_path):
         ok = ok and sk.counted_joints == 31
         # The installed add-on's operator builds the bundled skeleton.
         ok = ok and bpy.ops.musclerig.add_body_skeleton() == {{"FINISHED"}}
-        ok = ok and len(bpy.context.active_object.data.bones) == 34
+        ok = ok and len(bpy.context.active_object.data.bones) == 34 + 38  # body and hands
         print("RESULT", ok)
         sys.stdout.flush()
         os._exit(0 if ok else 1)

@@ -42,7 +42,7 @@ struct Newton : ::testing::Test {
 TEST_F(Newton, HasTheThesisCounts) {
   EXPECT_EQ(sk.counted_joints(), 31);
   EXPECT_EQ(sk.counted_dofs(), 62);
-  EXPECT_EQ(static_cast<int>(body_dof_names().size()), 75);  // every DOF the .jts lists
+  EXPECT_EQ(static_cast<int>(body_dof_names().size()), 75 + 2 * 19);  // the .jts DOFs and the hands
   EXPECT_EQ(static_cast<int>(lim.dofs.size()), 75);
 }
 
@@ -186,4 +186,31 @@ TEST_F(Newton, TemplateRoundTripsThroughText) {
   EXPECT_EQ(io::write_template(again), io::write_template(tpl));
   JointLimits lim2 = io::parse_joint_limits(io::write_joint_limits(lim), "again.jts");
   EXPECT_EQ(io::write_joint_limits(lim2), io::write_joint_limits(lim));
+}
+
+TEST_F(Newton, HandsComeOnTopAndMirror) {
+  EXPECT_EQ(sk.counted_joints(), 31);  // the hands are not among the thesis's 31
+  EXPECT_EQ(sk.njoint, 35 + 2 * 19);
+  EXPECT_EQ(sk.ndof, 75 + 2 * 19);
+  const std::vector<const char*> tips = {"pinky_tip", "ring_tip", "middle_tip", "index_tip", "thumb_tip"};
+  for (const char* t : tips) {
+    const Eigen::Vector3d r = site((std::string("r_") + t).c_str()), l = site((std::string("l_") + t).c_str());
+    // Built from their own numbers, the two hands mirror to a few millimetres.
+    EXPECT_LT((Eigen::Vector3d(-r.x(), r.y(), r.z()) - l).norm(), 6.0) << t;
+    // Fingertips hang below the wrist, within a hand's length of it.
+    const Eigen::Vector3d w = joint("r_wrist");
+    EXPECT_LT(r.z(), w.z() - 50.0) << t;
+    EXPECT_LT((r - w).norm(), 220.0) << t;
+  }
+  // Flexing a finger moves its tip, not the others'.
+  const Eigen::Vector3d index0 = site("r_index_tip"), pinky0 = site("r_pinky_tip");
+  pose("r_index_fl1_flexion", 1.0);
+  EXPECT_GT((site("r_index_tip") - index0).norm(), 30.0);
+  EXPECT_LT((site("r_pinky_tip") - pinky0).norm(), 1e-9);
+  // Finger DOFs absent from the .jts get default limits; a template without hands has none.
+  EXPECT_DOUBLE_EQ(sk.dof_max[sk.dof_index("r_index_fl1_flexion")], 3.14159265358979323846 / 2);
+  Template no_hands = tpl;
+  no_hands.digits[kRightHand].values.clear();
+  no_hands.digits[kLeftHand].values.clear();
+  EXPECT_EQ(build_skeleton(no_hands, &lim).njoint, 35);
 }

@@ -89,8 +89,22 @@ Skeleton build_skeleton(const Template& tpl, const JointLimits* limits, const No
     sk.upper_scale[k] = upper[k];
   }
 
-  // ---- joints and DOFs ----
-  const auto& joints = body_joints();
+  // ---- joints and DOFs: the body, then the hands whose digit blocks the template has ----
+  std::vector<JointSpec> joints = body_joints();
+  std::vector<SiteSpec> sites = body_sites();
+  for (int side = 0; side < 2; ++side) {
+    if (!tpl.digits[side].present()) continue;
+    const std::string name = side == 0 ? "r" : "l";
+    for (JointSpec& js : hand_joints(name)) joints.push_back(js);
+    for (SiteSpec& ss : hand_sites(name)) sites.push_back(ss);
+  }
+  // A field of the skeleton section, or of a digit block (where "..._length" is an offset along x).
+  const auto field = [&](int section, const std::string& key) -> Eigen::Vector3d {
+    if (section < 0) return tpl.vec(key);
+    const Value& v = tpl.digits[section].at(key);
+    if (key.size() > 7 && key.compare(key.size() - 7, 7, "_length") == 0) return Eigen::Vector3d(v.number, 0, 0);
+    return v.vec;
+  };
   std::vector<Eigen::Matrix3d> last0, family0;  // zero-pose frames, for scaling offsets
   for (const JointSpec& js : joints) {
     const int j = sk.njoint++;
@@ -104,14 +118,14 @@ Skeleton build_skeleton(const Template& tpl, const JointLimits* limits, const No
     if (js.offset_key == "floor_to_root") {
       off = Eigen::Vector3d(0, 0, floor_to_root);
     } else if (!js.offset_key.empty()) {
-      off = tpl.vec(js.offset_key);
+      off = field(js.section, js.offset_key);
     }
     off = scale_offset(last_p, off, js.region == Region::Upper ? upper : lower);
     for (int k = 0; k < 3; ++k) sk.joint_offset.push_back(off[k]);
 
     Eigen::Matrix3d base = Eigen::Matrix3d::Identity();
     const bool family = js.orientation_key.empty() && parent >= 0;
-    if (!js.orientation_key.empty()) base = rotation_vector(tpl.vec(js.orientation_key));
+    if (!js.orientation_key.empty()) base = rotation_vector(field(js.section, js.orientation_key));
     double flat[9];
     store(base, flat);
     sk.joint_base.insert(sk.joint_base.end(), flat, flat + 9);
@@ -128,11 +142,15 @@ Skeleton build_skeleton(const Template& tpl, const JointLimits* limits, const No
       sk.dof_power.push_back(d.power);
       sk.dof_translation.push_back(d.translation ? 1 : 0);
       double lo = d.translation ? -1000.0 : -kPi, def = 0.0, hi = d.translation ? 1000.0 : kPi;
-      if (limits) {
-        const DofLimit* lim = limits->find(d.name);
-        if (!lim)
-          throw ValidationError((limits->file.empty() ? std::string("joint limits") : limits->file) +
-                                ": no limits for DOF '" + d.name + "' of joint '" + js.name + "'");
+      if (js.section >= 0) {  // finger DOFs: the .jts may list them; newton's does not
+        lo = -kPi / 2;
+        hi = kPi / 2;
+      }
+      const DofLimit* lim = limits ? limits->find(d.name) : nullptr;
+      if (limits && !lim && js.section < 0)
+        throw ValidationError((limits->file.empty() ? std::string("joint limits") : limits->file) +
+                              ": no limits for DOF '" + d.name + "' of joint '" + js.name + "'");
+      if (lim) {
         lo = lim->min;
         def = lim->value;
         hi = lim->max;
@@ -147,15 +165,16 @@ Skeleton build_skeleton(const Template& tpl, const JointLimits* limits, const No
   }
 
   // ---- sites ----
-  for (const SiteSpec& ss : body_sites()) {
+  for (const SiteSpec& ss : sites) {
     const int j = sk.joint_index(ss.joint);
     sk.site_name.push_back(ss.name);
     sk.site_joint.push_back(j);
-    Eigen::Vector3d off = ss.offset_key.empty() ? Eigen::Vector3d::Zero() : tpl.vec(ss.offset_key);
+    Eigen::Vector3d off = ss.offset_key.empty() ? Eigen::Vector3d::Zero() : field(ss.section, ss.offset_key);
     off = scale_offset(last0[j], off, ss.region == Region::Upper ? upper : lower);
     for (int k = 0; k < 3; ++k) sk.site_offset.push_back(off[k]);
     double flat[9];
-    store(ss.orientation_key.empty() ? Eigen::Matrix3d::Identity() : rotation_vector(tpl.vec(ss.orientation_key)),
+    store(ss.orientation_key.empty() ? Eigen::Matrix3d::Identity()
+                                     : rotation_vector(field(ss.section, ss.orientation_key)),
           flat);
     sk.site_rot.insert(sk.site_rot.end(), flat, flat + 9);
     ++sk.nsite;

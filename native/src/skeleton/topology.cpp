@@ -93,6 +93,50 @@ std::vector<SiteSpec> make_sites() {
 
 }  // namespace
 
+std::vector<JointSpec> hand_joints(const std::string& side) {
+  const std::string p = side + "_";
+  const int block = side == "r" ? 0 : 1;  // RIGHT_HAND, LEFT_HAND
+  std::vector<JointSpec> j;
+  const auto add = [&](const std::string& name, const std::string& parent, const std::string& offset,
+                       const std::string& orientation, const std::string& dof) {
+    JointSpec js{p + name, parent.empty() ? p + "wrist" : p + parent, offset, orientation, {R(p + dof, 0)},
+                 Region::Upper, false, block};
+    j.push_back(js);
+  };
+  // Fingers: a metacarpal joint, then three phalanges along x. A finger whose metacarpal origin or
+  // orientation is not given takes the previous finger's (ring: the pinky's origin; middle: the
+  // ring's metacarpal; index: the ring's orientation).
+  add("pinky_metac", "", "pinky_metac_offset", "pinky_metac_orientation", "pinky_metac_flexion");
+  add("pinky_fl1", "pinky_metac", "pinky_fl1_offset", "pinky_fl1_orientation", "pinky_fl1_flexion");
+  add("pinky_fl2", "pinky_fl1", "pinky_fl2_length", "", "pinky_fl2_flexion");
+  add("pinky_fl3", "pinky_fl2", "pinky_fl3_length", "", "pinky_fl3_flexion");
+  add("ring_metac", "", "pinky_metac_offset", "ring_metac_orientation", "ring_metac_flexion");
+  add("ring_fl1", "ring_metac", "ring_fl1_offset", "ring_fl1_orientation", "ring_fl1_flexion");
+  add("ring_fl2", "ring_fl1", "ring_fl2_length", "", "ring_fl2_flexion");
+  add("ring_fl3", "ring_fl2", "ring_fl3_length", "", "ring_fl3_flexion");
+  add("middle_fl1", "ring_metac", "middle_fl1_offset", "middle_fl1_orientation", "middle_fl1_flexion");
+  add("middle_fl2", "middle_fl1", "middle_fl2_length", "", "middle_fl2_flexion");
+  add("middle_fl3", "middle_fl2", "middle_fl3_length", "", "middle_fl3_flexion");
+  add("index_metac", "", "index_metac_offset", "ring_metac_orientation", "index_metac_flexion");
+  add("index_fl1", "index_metac", "index_fl1_offset", "index_fl1_orientation", "index_fl1_flexion");
+  add("index_fl2", "index_fl1", "index_fl2_length", "", "index_fl2_flexion");
+  add("index_fl3", "index_fl2", "index_fl3_length", "", "index_fl3_flexion");
+  add("thumb_piv", "", "thumb_offset", "thumb_piv_orientation", "thumb_pivot");
+  add("thumb_fl1", "thumb_piv", "", "thumb_fl1_orientation", "thumb_fl1_flexion");
+  add("thumb_fl2", "thumb_fl1", "thumb_fl2_length", "", "thumb_fl2_flexion");
+  add("thumb_fl3", "thumb_fl2", "thumb_fl3_length", "", "thumb_fl3_flexion");
+  return j;
+}
+
+std::vector<SiteSpec> hand_sites(const std::string& side) {
+  const std::string p = side + "_";
+  std::vector<SiteSpec> s;
+  for (const char* f : {"pinky", "ring", "middle", "index", "thumb"})
+    s.push_back({p + f + "_tip", p + f + "_fl3", std::string(f) + "_extr_length", "", Region::Upper,
+                 side == "r" ? 0 : 1});
+  return s;
+}
+
 const std::vector<JointSpec>& body_joints() {
   static const std::vector<JointSpec> j = make_joints();
   return j;
@@ -108,6 +152,9 @@ const std::vector<std::string>& body_dof_names() {
     std::vector<std::string> n;
     for (const JointSpec& j : body_joints())
       for (const DofSpec& d : j.dofs) n.push_back(d.name);
+    for (const char* side : {"r", "l"})
+      for (const JointSpec& j : hand_joints(side))
+        for (const DofSpec& d : j.dofs) n.push_back(d.name);
     return n;
   }();
   return names;

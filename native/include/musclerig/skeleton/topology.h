@@ -29,6 +29,8 @@ struct JointSpec {
   std::vector<DofSpec> dofs;    // composition order (the joint's Euler sequence)
   Region region = Region::Lower;
   bool counted = true;  // one of the thesis's 31 joints / 62 DOFs
+  int section = -1;     // -1: fields of the SKELETON section; else the digit block (template.h) that
+                        // places it, whose "..._length" fields are offsets along x
 };
 
 struct SiteSpec {  // a functional location: a point (and frame) fixed to a joint
@@ -37,12 +39,19 @@ struct SiteSpec {  // a functional location: a point (and frame) fixed to a join
   std::string offset_key;
   std::string orientation_key;  // "" = the joint's last frame
   Region region = Region::Lower;
+  int section = -1;             // as JointSpec::section
 };
 
 // Joints in tree order (every parent before its children).
 const std::vector<JointSpec>& body_joints();
 const std::vector<SiteSpec>& body_sites();
-// Every DOF name a `.jts` file may list, in topology order.
+// Every DOF name a `.jts` file may list, in topology order (the hands' included).
 const std::vector<std::string>& body_dof_names();
+
+// The finger joints of one hand (side "r" or "l"), placed by its digit block. The thesis does not
+// define how hand frames compose; see docs/skeleton.md for the reading MuscleRig uses (under it
+// the left and right hands, built from their own numbers, mirror to a few millimetres).
+std::vector<JointSpec> hand_joints(const std::string& side);
+std::vector<SiteSpec> hand_sites(const std::string& side);
 
 }  // namespace musclerig::skeleton
