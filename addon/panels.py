@@ -13,12 +13,16 @@ class MUSCLERIG_UL_joint_map(bpy.types.UIList):
         row.prop_search(item, "bone", obj.data, "bones", text="")
 
 
-class MUSCLERIG_PT_main(bpy.types.Panel):
-    bl_label = "MuscleRig"
-    bl_idname = "MUSCLERIG_PT_main"
+class _Sidebar:
+    """Panels in the 3D viewport's sidebar, MuscleRig tab."""
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "MuscleRig"
+
+
+class MUSCLERIG_PT_main(_Sidebar, bpy.types.Panel):
+    bl_label = "MuscleRig"
+    bl_idname = "MUSCLERIG_PT_main"
 
     def draw(self, context):
         layout = self.layout
@@ -31,12 +35,9 @@ class MUSCLERIG_PT_main(bpy.types.Panel):
         layout.operator("musclerig.add_body_skeleton", icon="ARMATURE_DATA")
 
 
-class MUSCLERIG_PT_mapping(bpy.types.Panel):
+class MUSCLERIG_PT_mapping(_Sidebar, bpy.types.Panel):
     bl_label = "BODY Mapping"
     bl_idname = "MUSCLERIG_PT_mapping"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "MuscleRig"
     bl_parent_id = "MUSCLERIG_PT_main"
 
     @classmethod
@@ -61,12 +62,9 @@ class MUSCLERIG_PT_mapping(bpy.types.Panel):
                     col.label(text=line)
 
 
-class MUSCLERIG_PT_muscle(bpy.types.Panel):
+class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
     bl_label = "Muscle"
     bl_idname = "MUSCLERIG_PT_muscle"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "MuscleRig"
     bl_parent_id = "MUSCLERIG_PT_main"
 
     @classmethod
@@ -152,12 +150,4 @@ def _wrap(text: str, width: int) -> list[str]:
 
 CLASSES = (MUSCLERIG_UL_joint_map, MUSCLERIG_PT_main, MUSCLERIG_PT_mapping, MUSCLERIG_PT_muscle)
 
-
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

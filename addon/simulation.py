@@ -36,6 +36,10 @@ class Bake:
     nodes: np.ndarray       # float32 [F, n, 3]
     drives: np.ndarray      # float64 [F, k, 3]
     signature: str
+    frame_set: frozenset = frozenset()
+
+    def __post_init__(self):
+        self.frame_set = frozenset(int(f) for f in self.frames)
 
     def index(self, frame: int) -> int | None:
         i = int(frame - self.frames[0])
@@ -334,7 +338,7 @@ def evaluate_all(objects, scene, depsgraph, on_error) -> Timing:
         try:
             rt = runtime_for(obj, scene)
             drive = drive_points(obj, depsgraph)
-            baked = set(int(f) for f in rt.bake.frames) if rt.bake is not None else None
+            baked = rt.bake.frame_set if rt.bake is not None else None
             decision = timeline.decide(rt.cache, frame, drive, baked)
             m = rt.muscle
             nodes = None

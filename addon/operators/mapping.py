@@ -77,12 +77,4 @@ class MUSCLERIG_OT_set_joint_bone(bpy.types.Operator):
 
 CLASSES = (MUSCLERIG_OT_map_armature, MUSCLERIG_OT_set_joint_bone)
 
-
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -442,12 +442,4 @@ CLASSES = (MUSCLERIG_OT_make_muscle, MUSCLERIG_OT_add_ellipsoid_muscle, MUSCLERI
            MUSCLERIG_OT_retry, MUSCLERIG_OT_restore_rest, MUSCLERIG_OT_load_mms, MUSCLERIG_OT_save_mms,
            MUSCLERIG_OT_apply_preset)
 
-
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -133,8 +133,7 @@ void GridRK4::init(int slices, int points, const GridSpringConstants& k, const d
   re1_.assign(X_, 0.0);
   for (auto* a : {&p_, &v_, &p0_, &v0_, &pt_, &vt_}) a->assign(3 * N_, 0.0);
   for (auto* a : {&fh_, &fv_, &fah_, &fav_}) a->assign(3 * (N_ + 2 * S_), 0.0);
-  fe0_.assign(3 * X_, 0.0);
-  fe1_.assign(3 * X_, 0.0);
+  zero_nodes_.assign(3 * (2 + X_ * Y_), 0.0);
   for (int s = 0; s < 4; ++s) {
     kp_[s].assign(3 * N_, 0.0);
     kv_[s].assign(3 * N_, 0.0);
@@ -208,8 +207,7 @@ void GridRK4::store(double* x, double* v) const {
 }
 
 void GridRK4::set_rest(const double* rest) {
-  std::vector<double> zero(3 * (2 + X_ * Y_), 0.0);
-  load(rest, zero.data());
+  load(rest, zero_nodes_.data());  // no allocation: activation may change every frame
   const double* x = p_.data();
   const double* y = x + N_;
   const double* z = y + N_;

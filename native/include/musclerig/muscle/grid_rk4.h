@@ -55,8 +55,9 @@ class GridRK4 {
   bool has_goals_ = false;
   // State [3*N] (x block, y block, z block) and RK4 scratch.
   std::vector<double> p_, v_, p0_, v0_, pt_, vt_, kp_[4], kv_[4];
+  std::vector<double> zero_nodes_;  // [n*3] zero velocities for set_rest
   // Per-spring force scratch for each family: [3][N + 2S], entries offset by S, zero-padded.
-  std::vector<double> fh_, fv_, fah_, fav_, fe0_, fe1_;
+  std::vector<double> fh_, fv_, fah_, fav_;
 };
 
 }  // namespace musclerig::muscle
