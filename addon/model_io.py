@@ -17,6 +17,7 @@ from mathutils import Vector
 
 from . import native, simulation
 from .model_schema import ModelFileError, interpret
+from .operators.muscles import _point_empty, make_muscle
 from .paths import bundled
 
 MM = simulation.MM
@@ -69,7 +70,6 @@ def _mesh_object(name, world_vertices, faces, collection):
 
 def import_model(context, path: str) -> list[str]:
     """Builds the model in the scene; returns warnings. Raises ModelImportError with the reason."""
-    from .operators.muscles import make_muscle
     base = os.path.dirname(os.path.abspath(path))
     try:
         mf = native.native.read_model_file(path)
@@ -157,7 +157,6 @@ def import_model(context, path: str) -> list[str]:
             s.lines[0].tendon_insertion = line.tendon_insertion
             s.lines[0].rotation = line.rotation
             for c in line.controls:
-                from .operators.muscles import _point_empty
                 p = s.lines[0].points.add()
                 p.target = _point_empty(context, f"{obj.name}.control{len(s.lines[0].points) - 2}", arm,
                                         joint_bone(c.dof), _attach_world(arm, sk, state, c))
@@ -171,7 +170,6 @@ def import_model(context, path: str) -> list[str]:
             if first_obj is None:
                 warnings.append(f"muscle '{m.name}': action line {k + 1} has no shape and no shaped line to join")
                 continue
-            from .operators.muscles import _point_empty
             extra = first_obj.musclerig_muscle.lines.add()
             extra.tendon_origin, extra.tendon_insertion, extra.rotation = (line.tendon_origin, line.tendon_insertion,
                                                                            line.rotation)

@@ -24,6 +24,14 @@ def available() -> bool:
     return native is not None
 
 
+def poll_native(cls) -> bool:
+    """For operator polls: False, with the reason shown on the disabled button, when not loaded."""
+    if native is None:
+        cls.poll_message_set(problem())
+        return False
+    return True
+
+
 def problem() -> str:
     """One line for the UI: what failed and how to fix it ("" when the module loaded)."""
     return "" if native is not None else f"{IMPORT_ERROR}. {REMEDY}"

@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import bpy
 import numpy as np
@@ -395,15 +395,6 @@ def evaluate_all(objects, scene, depsgraph, on_error) -> Timing:
     global LAST_TIMING
     LAST_TIMING = timing
     return timing
-
-
-def evaluate(obj, scene, depsgraph) -> str:
-    """One muscle at the scene's current frame; returns the decision taken (raises MuscleError)."""
-    errors = []
-    evaluate_all([obj], scene, depsgraph, lambda o, msg: errors.append(msg))
-    if errors:
-        raise MuscleError(errors[0])
-    return RUNTIME[obj.name].last_decision
 
 
 # ---- bakes ---------------------------------------------------------------------------------------------

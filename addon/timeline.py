@@ -43,10 +43,6 @@ class LiveCache:
     start: int
     frames: dict[int, FrameState] = field(default_factory=dict)
 
-    def drop_from(self, frame: int) -> None:
-        for f in [f for f in self.frames if f >= frame]:
-            del self.frames[f]
-
     def clear(self) -> None:
         self.frames.clear()
 

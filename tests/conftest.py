@@ -28,5 +28,15 @@ def pytest_unconfigure(config):
 
 
 @pytest.fixture
+def addon():
+    """The add-on registered in an empty scene of the real bpy (imported only by tests that use it)."""
+    from blender_env import registered_addon, reset_scene
+    reset_scene()
+    with registered_addon() as mod:
+        yield mod
+    reset_scene()
+
+
+@pytest.fixture
 def samples() -> Path:
     return SAMPLES

@@ -7,16 +7,9 @@ import pytest
 
 bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 
-from blender_env import registered_addon, reset_scene  # noqa: E402
+from blender_env import reset_scene  # noqa: E402
 from muscle_scenes import body_biceps, mesh_coords, rigify_biceps  # noqa: E402
 
-
-@pytest.fixture
-def addon():
-    reset_scene()
-    with registered_addon() as mod:
-        yield mod
-    reset_scene()
 
 
 def play(obj, frames):
@@ -261,7 +254,6 @@ def test_control_point_bends_the_action_line(addon):
     arm, obj = rigify_biceps(frames=10)
     bpy.context.view_layer.objects.active = obj
     play(obj, [1])
-    straight = simulation.RUNTIME[obj.name]
     ends = [p.target.matrix_world.translation.copy() for p in obj.musclerig_muscle.lines[0].points]
     mid = (ends[0] + ends[1]) / 2
     from mathutils import Vector

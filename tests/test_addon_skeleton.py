@@ -1,25 +1,16 @@
 """The add-on's skeleton layer in the real bpy: BODY armature, DOF channels, mapping."""
 
-import math
 
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 
-import musclerig_native as native  # noqa: E402
 from musclerig.skeleton import load_skeleton, pose_state  # noqa: E402
 
-from blender_env import enable_rigify, registered_addon, reset_scene  # noqa: E402
+from blender_env import enable_rigify  # noqa: E402
 from conftest import SAMPLES  # noqa: E402
 
-
-@pytest.fixture
-def addon():
-    reset_scene()
-    with registered_addon() as mod:
-        yield mod
-    reset_scene()
 
 
 def add_body(**kwargs):
@@ -93,7 +84,7 @@ def test_zero_pose_rest_matches_native_fk(addon):
 
 
 def test_limits_hold_the_armature(addon):
-    from addon.armature import joint_positions_mm, set_dofs
+    from addon.armature import set_dofs
     obj = add_body()
     sk = load_skeleton(str(SAMPLES / "newton.tpl")).skeleton
     set_dofs(obj, {"r_knee_flexion": -3.0})  # below the .jts minimum of -2.6

@@ -1,7 +1,6 @@
 """The `musclerig` command-line tool, run as a user would run it."""
 
 import json
-import math
 import shutil
 import subprocess
 import sys

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from conftest import ROOT, SAMPLES
+from conftest import ROOT
 
 pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 

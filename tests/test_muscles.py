@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import musclerig_native as native
-from musclerig.muscles import load_mms_muscle, simulate
+from musclerig.muscles import load_mms_muscle
 
 from conftest import SAMPLES
 

@@ -7,7 +7,6 @@ skeleton, whose limbs and spine are animated; every frame is a simulation step.
 
 from __future__ import annotations
 
-import math
 import os
 import statistics
 import sys

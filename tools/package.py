@@ -8,7 +8,6 @@ import argparse
 import glob
 import os
 import re
-import shutil
 import subprocess
 import sys
 import zipfile

@@ -19,8 +19,7 @@ class MUSCLERIG_OT_import_model(bpy.types.Operator, ImportHelper):
 
     @classmethod
     def poll(cls, context):
-        if not native.available():
-            cls.poll_message_set(native.problem())
+        if not native.poll_native(cls):
             return False
         return context.mode == "OBJECT"
 

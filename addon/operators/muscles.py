@@ -117,8 +117,7 @@ class MUSCLERIG_OT_make_muscle(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         obj = context.active_object
-        if not native.available():
-            cls.poll_message_set(native.problem())
+        if not native.poll_native(cls):
             return False
         return obj is not None and obj.type == "MESH" and context.mode == "OBJECT"
 

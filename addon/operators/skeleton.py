@@ -29,8 +29,7 @@ class MUSCLERIG_OT_add_body_skeleton(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not native.available():
-            cls.poll_message_set(native.problem())
+        if not native.poll_native(cls):
             return False
         return context.mode == "OBJECT"
 

@@ -15,11 +15,4 @@ std::string read_text_file(const std::string& path) {
   return ss.str();
 }
 
-void write_text_file(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  if (!out) throw Error(path + ": cannot open the file for writing");
-  out << text;
-  if (!out) throw Error(path + ": writing failed");
-}
-
 }  // namespace musclerig::io

@@ -71,19 +71,4 @@ void add_forces(const AngularSpringSet& s, const double* x, double* f) {
   }
 }
 
-double potential_energy(const SpringSet& s, const AngularSpringSet& a, const double* x) {
-  double e = 0.0;
-  for (int k = 0; k < s.size(); ++k) {
-    const double d = dist(x, s.i[k], x + 3 * s.j[k]) - s.rest[k];
-    e += 0.5 * s.k[k] * d * d;
-  }
-  for (int k = 0; k < a.size(); ++k) {
-    const int p = a.a[k], q = a.b[k];
-    const double m[3] = {0.5 * (x[3 * p] + x[3 * q]), 0.5 * (x[3 * p + 1] + x[3 * q + 1]), 0.5 * (x[3 * p + 2] + x[3 * q + 2])};
-    const double d = dist(x, a.c[k], m) - a.rest[k];
-    e += 0.5 * a.k[k] * d * d;
-  }
-  return e;
-}
-
 }  // namespace musclerig::muscle

@@ -10,8 +10,6 @@ namespace musclerig::io {
 
 // The file's contents; throws ParseError (line 0) naming the path when it cannot be read.
 std::string read_text_file(const std::string& path);
-// Writes text to a file; throws musclerig::Error naming the path on failure.
-void write_text_file(const std::string& path, const std::string& text);
 
 // A position in a text, counting lines and columns from 1 as it advances.
 struct TextCursor {

@@ -45,7 +45,4 @@ void set_rest_lengths(AngularSpringSet& s, const double* x);
 void add_forces(const SpringSet& s, const double* x, double* f);
 void add_forces(const AngularSpringSet& s, const double* x, double* f);
 
-// Elastic potential energy at x (for diagnostics).
-double potential_energy(const SpringSet& s, const AngularSpringSet& a, const double* x);
-
 }  // namespace musclerig::muscle
