@@ -24,6 +24,13 @@ target_compile_definitions(musclerig_core PUBLIC _USE_MATH_DEFINES)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(musclerig_core PRIVATE -Wall -Wextra -Wpedantic -fno-math-errno)
 endif()
+# The grid kernels are built once per instruction set and chosen at run time (grid_kernels.h).
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
+  set_source_files_properties(native/src/muscle/grid_kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma;-O3")
+  set_source_files_properties(native/src/muscle/grid_kernels_avx512.cpp PROPERTIES
+    COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mavx2;-mfma;-O3")
+endif()
+set_source_files_properties(native/src/muscle/grid_kernels_generic.cpp PROPERTIES COMPILE_OPTIONS "-O3")
 
 # ---- Python module --------------------------------------------------------
 if(MUSCLERIG_BUILD_PYTHON)

@@ -63,6 +63,7 @@ def main() -> int:
     cores = os.cpu_count() or 1
     results = {}
     print("MuscleRig native benchmark (one run; compare numbers within it)")
+    print(f"  RK4 grid kernels: {native.simd_kernels()} (MUSCLERIG_SIMD=generic|avx2|avx512 to compare builds)")
     for name, integ, steps in (("rk4", native.Integrator.RK4, 20000), ("implicit", native.Integrator.IMPLICIT, 2000)):
         rate = single_muscle(integ, steps)
         results[f"single_{name}"] = rate

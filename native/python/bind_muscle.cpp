@@ -9,6 +9,7 @@
 #include "musclerig/io/mms_io.h"
 #include "musclerig/muscle/binding.h"
 #include "musclerig/muscle/constraints.h"
+#include "musclerig/muscle/grid_kernels.h"
 #include "musclerig/muscle/muscle.h"
 #include "musclerig/muscle/resample.h"
 #include "musclerig/muscle/simulator.h"
@@ -33,6 +34,8 @@ py::tuple principal_axis_arrays(const ArrayD& V, const ArrayI& F) {
   principal_axis(m, a, b);
   return py::make_tuple(xyz_f32(a.data(), 1), xyz_f32(b.data(), 1));
 }
+
+std::string simd_kernel_name() { return best_grid_kernels().isa; }
 
 py::array_t<float> grid_nodes(const MuscleGrid& g) { return xyz_f32(g.nodes.data(), g.nodes.rows()); }
 py::array_t<int> grid_face_array(const MuscleGrid& g) { return faces_i32(grid_faces(g.slices, g.points)); }
@@ -197,6 +200,9 @@ void bind_muscle(py::module_& m) {
   m.def("resample", &resample_arrays, py::arg("vertices"), py::arg("faces"), py::arg("slices"), py::arg("points"),
         py::arg("origin"), py::arg("insertion"), py::arg("rotation") = 0.0, py::arg("name") = "mesh");
   m.def("principal_axis", &principal_axis_arrays, py::arg("vertices"), py::arg("faces"));
+  m.def("simd_kernels", &simd_kernel_name,
+        "the instruction set the RK4 grid kernels run with here: 'avx512', 'avx2' or 'generic' "
+        "(MUSCLERIG_SIMD=generic|avx2|avx512 narrows the choice)");
 
   py::class_<Muscle, std::shared_ptr<Muscle>>(m, "Muscle", "A deformable muscle on a resampled grid")
       .def(py::init(&make_muscle), py::arg("grid"), py::arg("params"), py::arg("name") = "muscle")

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 
 #include "musclerig/errors.h"
 #include "musclerig/mesh/trimesh.h"
@@ -117,7 +118,8 @@ TEST(Muscle, ZeroForceAtRestAndStaysAtRest) {
   EXPECT_LT(worst, 1e-9);
   const std::vector<double> before(m.positions(), m.positions() + 3 * m.node_count());
   for (int i = 0; i < 50; ++i) m.step(0.1);
-  for (int i = 0; i < 3 * m.node_count(); ++i) EXPECT_EQ(m.positions()[i], before[i]);
+  // The solver runs in float32: the shape may round to float once, and then it must not drift.
+  for (int i = 0; i < 3 * m.node_count(); ++i) EXPECT_NEAR(m.positions()[i], before[i], 1e-5) << i;
   EXPECT_TRUE(m.at_rest());
   EXPECT_EQ(m.instability_count(), 0);
 }
@@ -176,7 +178,11 @@ TEST(Muscle, ExactVolumeStaysWithinOnePercent) {
 }
 
 TEST(Muscle, ActivationBulgesAtConstantLineLength) {
+  // Rings that hold together (without ring springs each meridian moves on its own, and how far the
+  // shell bulges depends on a buckling). The activated rest shape is 0.7 as long and, at the same
+  // volume, 1/0.7 as wide in cross-section: the muscle settles into it with the line held still.
   MuscleParams p = thesis_params();
+  p.elasticity_h = p.curvature_h = 0.5;
   Muscle m = make_muscle(p);
   const MuscleGrid& g = m.rest_grid();
   LengthDrivenSimulator sim(m, g.origin, g.insertion);
@@ -184,8 +190,9 @@ TEST(Muscle, ActivationBulgesAtConstantLineLength) {
   SimulatorFrame f;
   for (int i = 0; i < 400; ++i) f = sim.advance(0.1);
   EXPECT_DOUBLE_EQ(f.length_ratio, 1.0);
-  EXPECT_NEAR(m.belly_length() / m.rest_belly_length(), 0.7, 1e-9);
-  EXPECT_GT(f.mid_area_ratio, 1.2);
+  EXPECT_NEAR(m.belly_length() / m.rest_belly_length(), 0.7, 1e-6);
+  EXPECT_NEAR(f.mid_area_ratio, 1 / 0.7, 0.05);
+  EXPECT_EQ(m.instability_count(), 0);
 }
 
 TEST(Muscle, ImplicitIsStableWhereRK4BlowsUp) {
@@ -232,8 +239,9 @@ TEST(Muscle, AbsurdParametersAreRejected) {
   EXPECT_THROW(make_muscle(p), ValidationError);
 }
 
-TEST(GridRK4, MatchesTheGenericSpringKernels) {
-  // A perturbed, moving state: the grid-specialized kernel and springs.h + RK4Stepper agree.
+TEST(GridRK4, EveryKernelBuildMatchesTheGenericSpringKernels) {
+  // A perturbed, moving state with moving extremities: each SIMD build of the float32 grid kernel
+  // and springs.h + RK4Stepper (double) agree to float precision.
   MuscleParams p = thesis_params();
   p.elasticity_h = 1.5;
   p.curvature_h = 0.7;
@@ -265,24 +273,51 @@ TEST(GridRK4, MatchesTheGenericSpringKernels) {
   d.axis_to = n - 1;
   RK4Stepper ref;
   ref.init(n);
-  std::vector<double> a_ref(3 * n), a_grid(3 * n);
+  std::vector<double> a_ref(3 * n);
   ref.acceleration(d, x.data(), v.data(), a_ref.data());
-  GridRK4 grid;
-  GridSpringConstants k{p.elasticity_h, p.elasticity_v, p.curvature_h, p.curvature_v, p.fiber_stiffness,
-                        m.particle_mass(), p.damping};
-  std::vector<double> rest(m.positions(), m.positions() + 3 * n);
-  grid.init(p.slices, p.points, k, rest.data());
-  grid.load(x.data(), v.data());
-  grid.acceleration_nodes(a_grid.data());
-  for (int i = 0; i < 3 * n; ++i) EXPECT_NEAR(a_grid[i], a_ref[i], 1e-9 * (1 + std::abs(a_ref[i]))) << i;
-  // And a step.
-  std::vector<double> xr = x, vr = v, xg(3 * n), vg(3 * n);
-  const double* A = x.data();
-  const double* B = x.data() + 3 * (n - 1);
-  ref.step(d, KinematicPath{x.data(), x.data(), 0, 1}, 0.01, xr.data(), vr.data());
-  grid.step(0.01, A, B, A, B, 0, 1);
-  grid.store(xg.data(), vg.data());
-  for (int i = 0; i < 3 * n; ++i) EXPECT_NEAR(xg[i], xr[i], 1e-10) << i;
+  // The extremities move 2 mm during the step.
+  std::vector<double> x1 = x;
+  for (int c = 0; c < 3; ++c) {
+    x1[c] += 2.0 * (c == 2);
+    x1[3 * (n - 1) + c] -= 1.0 + 0.5 * c;
+  }
+  std::vector<double> xr = x, vr = v;
+  ref.step(d, KinematicPath{x.data(), x1.data(), 0, 1}, 0.01, xr.data(), vr.data());
+
+  std::vector<const GridKernels*> builds{&generic_grid_kernels(), avx2_grid_kernels(), avx512_grid_kernels()};
+  int tested = 0;
+  for (const GridKernels* k : builds) {
+    if (!k) continue;
+    ++tested;
+    SCOPED_TRACE(k->isa);
+    GridRK4 grid;
+    grid.use_kernels(*k);
+    GridSpringConstants gk{p.elasticity_h, p.elasticity_v, p.curvature_h, p.curvature_v, p.fiber_stiffness,
+                           m.particle_mass(), p.damping};
+    std::vector<double> rest(m.positions(), m.positions() + 3 * n), a_grid(3 * n);
+    grid.init(p.slices, p.points, gk, rest.data());
+    grid.load(x.data(), v.data());
+    grid.acceleration_nodes(a_grid.data());
+    double scale = 0.0;  // accelerations are sums of spring forces of this size
+    for (double a : a_ref) scale = std::max(scale, std::abs(a));
+    for (int i = 0; i < 3 * n; ++i) ASSERT_NEAR(a_grid[i], a_ref[i], 1e-5 * scale) << i;
+    const double* A0 = x.data();
+    const double* B0 = x.data() + 3 * (n - 1);
+    const double* A1 = x1.data();
+    const double* B1 = x1.data() + 3 * (n - 1);
+    grid.step(0.01, A0, B0, A1, B1, 0, 1);
+    std::vector<double> xg(3 * n), vg(3 * n);
+    grid.store(xg.data(), vg.data());
+    for (int i = 0; i < 3 * n; ++i) {
+      ASSERT_NEAR(xg[i], xr[i], 1e-6 * (1 + std::abs(xr[i]))) << i;
+      ASSERT_NEAR(vg[i], vr[i], 1e-4 * (1 + std::abs(vr[i]))) << i;
+    }
+  }
+  EXPECT_GE(tested, 1);
+  if (!std::getenv("MUSCLERIG_SIMD"))  // unless narrowed, the widest build runs
+    EXPECT_STREQ(best_grid_kernels().isa, (avx512_grid_kernels()  ? "avx512"
+                                         : avx2_grid_kernels() ? "avx2"
+                                                               : "generic"));
 }
 
 #include "musclerig/muscle/constraints.h"

@@ -1,14 +1,15 @@
-// The thesis's RK4 on a muscle grid, in a padded structure-of-arrays layout so every spring family
-// is a contiguous, vectorizable loop. Numerically the same model as RK4Stepper + springs.h.
+// The thesis's RK4 on a muscle grid, in float32 structure-of-arrays form so every spring family is a
+// contiguous SIMD loop (grid_kernels.h describes the layout and the kernels). The same model as
+// RK4Stepper + springs.h, to float precision.
 //
-// Layout: x, y, z (and velocities) in separate arrays of N = slices*S + 2 entries, S = points + 2.
-// Slice s holds [s*S, (s+1)*S): entry 0 and S-1 are ghosts (copies of the ring's last and first
-// node), entries 1..points are the ring. Entries slices*S and slices*S+1 are the two extremities,
-// whose motion is prescribed.
+// Node order at the interface (load, store, set_rest, set_goals): MuscleGrid's, [n*3] doubles:
+// node 0 the first extremity, 1 + slice * points + k the ring nodes, n - 1 the last extremity.
+// The two extremities' motion is prescribed; every other node is simulated.
 #pragma once
 
 #include <vector>
 
+#include "musclerig/muscle/grid_kernels.h"
 #include "musclerig/muscle/resample.h"
 
 namespace musclerig::muscle {
@@ -22,13 +23,16 @@ struct GridSpringConstants {
 
 class GridRK4 {
  public:
-  // rest: the (activated) rest shape, node-ordered [n*3] as MuscleGrid numbers nodes.
+  // rest: the (activated) rest shape, node-ordered [n*3].
   void init(int slices, int points, const GridSpringConstants& k, const double* rest);
   void set_rest(const double* rest);            // new rest lengths (activation), same topology
   void set_constants(const GridSpringConstants& k);
   // Goal-following forces: per-node stiffness [n] (0 = none) and goal positions [n*3], node-ordered.
   void set_goals(const double* stiffness, const double* goals);
-  void clear_goals() { has_goals_ = false; }
+  void clear_goals();
+  // The kernel build to run (default: best_grid_kernels()); tests compare builds.
+  void use_kernels(const GridKernels& k) { kern_ = &k; }
+  const GridKernels& kernels() const { return *kern_; }
 
   // Node-ordered [n*3] <-> the padded layout.
   void load(const double* x, const double* v);
@@ -43,21 +47,25 @@ class GridRK4 {
   bool healthy(const double* c, double radius) const;
 
  private:
-  void ghosts(double* p) const;
-  void accel(const double* p, const double* v, double* a);
-  int ent(int s, int k) const { return s * S_ + 1 + k; }
+  int entry(int k, int c) const { return (k + 1) * R_ + c; }  // ring node k (any integer), column c
+  int node_at(int k, int c) const;                            // node index of ring k, column c
+  float* slot(int s) { return buf_.data() + static_cast<size_t>(s) * stride_; }
+  void update_views();
+  void copy_ghost_rows(float* a3) const;
+  void compute_forces(const float* x);
 
-  int X_ = 0, Y_ = 0, S_ = 0, N_ = 0, E0_ = 0, E1_ = 0;
+  int X_ = 0, Y_ = 0, R_ = 0, T_ = 0, stride_ = 0, n_ = 0;
   GridSpringConstants k_;
-  // Rest lengths, per entry (the spring leaving that entry, or the angular spring centred on it).
-  std::vector<double> rh_, rv_, rah_, rav_, re0_, re1_, frac_;
-  std::vector<double> goal_k_, goal_;  // [N], [3*N] padded
+  const GridKernels* kern_ = nullptr;
   bool has_goals_ = false;
-  // State [3*N] (x block, y block, z block) and RK4 scratch.
-  std::vector<double> p_, v_, p0_, v0_, pt_, vt_, kp_[4], kv_[4];
+  // One allocation of `stride_`-float slots (see the .cpp for the slot map); views point into it.
+  std::vector<float> buf_;
+  GridView view_;
+  ExternalView ext_;
+  float *p_ = nullptr, *v_ = nullptr, *pt_ = nullptr, *vt_ = nullptr, *accp_ = nullptr, *accv_ = nullptr;
+  float *goal_ = nullptr, *goal_k_ = nullptr, *frac_ = nullptr, *mask_[kGridFamilies] = {};
+  float *stiff_[kGridFamilies] = {}, *rest_[kGridFamilies] = {}, *free_ = nullptr;
   std::vector<double> zero_nodes_;  // [n*3] zero velocities for set_rest
-  // Per-spring force scratch for each family: [3][N + 2S], entries offset by S, zero-padded.
-  std::vector<double> fh_, fv_, fah_, fav_;
 };
 
 }  // namespace musclerig::muscle
