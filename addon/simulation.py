@@ -12,6 +12,7 @@ the rest shape stored on the mesh (attribute "musclerig_rest") and the bake on d
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import time
 from dataclasses import dataclass
@@ -92,46 +93,51 @@ def muscle_objects(scene) -> list:
 
 def _point_object(obj, line_index: int, point_index: int, point) -> bpy.types.Object:
     target = point.target
-    where = f"muscle '{obj.name}', action line {line_index + 1}, point {point_index + 1}"
-    if target is None:
-        raise MuscleError(f"{where}: its object was deleted")
-    if target.name not in bpy.data.objects:
-        raise MuscleError(f"{where}: object '{target.name}' is not in this file")
-    parent = target.parent
+    if target is None:  # deleting an object clears every pointer to it
+        raise MuscleError(f"{_where(obj, line_index, point_index)}: its object was deleted")
     if target.parent_type == "BONE":
+        parent = target.parent
         if parent is None or parent.type != "ARMATURE":
-            raise MuscleError(f"{where}: '{target.name}' lost its armature (was it removed?)")
+            raise MuscleError(f"{_where(obj, line_index, point_index)}: '{target.name}' lost its armature "
+                              f"(was it removed?)")
         if target.parent_bone not in parent.data.bones:
-            raise MuscleError(f"{where}: bone '{target.parent_bone}' of armature '{parent.name}' is missing "
-                              f"(renamed or deleted); re-parent '{target.name}' to a bone")
+            raise MuscleError(f"{_where(obj, line_index, point_index)}: bone '{target.parent_bone}' of armature "
+                              f"'{parent.name}' is missing (renamed or deleted); re-parent '{target.name}' to a bone")
     return target
+
+
+def _where(obj, line_index: int, point_index: int) -> str:
+    return f"muscle '{obj.name}', action line {line_index + 1}, point {point_index + 1}"
 
 
 def drive_points(obj, depsgraph) -> np.ndarray:
     """The first action line's points, world mm, float64 [k, 3], from the evaluated depsgraph."""
     settings = obj.musclerig_muscle
-    if settings.armature is None or settings.armature.name not in bpy.data.objects:
+    if settings.armature is None:
         raise MuscleError(f"muscle '{obj.name}': its armature was removed; choose one and re-attach the points")
-    if not len(settings.lines) or len(settings.lines[0].points) < 2:
+    lines = settings.lines
+    line = lines[0] if len(lines) else None
+    points = line.points if line is not None else ()
+    if len(points) < 2:
         raise MuscleError(f"muscle '{obj.name}': needs an action line with an origin and an insertion")
-    pts = []
-    line = settings.lines[0]
-    for pi, p in enumerate(line.points):
+    values = []  # flat: x, y, z per row
+    for pi, p in enumerate(points):
         target = _point_object(obj, 0, pi, p)
         ev = target.evaluated_get(depsgraph) if depsgraph is not None else target
-        pts.append(tuple(ev.matrix_world.translation))
+        values.extend(ev.matrix_world.translation)
     for wi, w in enumerate(line.wraps):  # each wrap surface: its centre, then its axis (unit)
         if w.target is None:
             raise MuscleError(f"muscle '{obj.name}', action line 1, wrap surface {wi + 1}: its object was deleted")
         ev = w.target.evaluated_get(depsgraph) if depsgraph is not None else w.target
-        pts.append(tuple(ev.matrix_world.translation))
-        axis = ev.matrix_world.to_3x3().normalized() @ Vector((0.0, 0.0, 1.0))
-        pts.append(tuple(axis / MM))  # scaled back by the * MM below
-    drive = np.asarray(pts, dtype=np.float64) * MM
-    if not np.all(np.isfinite(drive)):
+        values.extend(ev.matrix_world.translation)
+        values.extend(ev.matrix_world.to_3x3().normalized() @ Vector((0.0, 0.0, 1.0)) / MM)  # * MM below
+    if not math.isfinite(sum(values)):  # a NaN or infinity anywhere makes the sum one
         raise MuscleError(f"muscle '{obj.name}': an action-line point is not at a finite position")
     # The activation (animatable) is part of what a frame is made with: a last row.
-    return np.vstack([drive, [[settings.activation, 0.0, 0.0]]])
+    values += (settings.activation, 0.0, 0.0)
+    drive = np.array(values, dtype=np.float64).reshape(-1, 3)
+    drive[:-1] *= MM
+    return drive
 
 
 def drive_frames(obj, drive: np.ndarray) -> np.ndarray:

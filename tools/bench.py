@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import statistics
+import subprocess
 import sys
 import time
 
@@ -59,11 +60,29 @@ def full_body(integrator, frames: int = 30) -> dict:
             "frame_ms": 1000 * median, "particle_steps_per_s": system.total_particles * 10 / median}
 
 
+def kernel_builds() -> dict:
+    """The 82-particle RK4 rate of each kernel build this CPU runs (each in its own process, since
+    the build is chosen once per process)."""
+    rates = {}
+    for isa in ("generic", "avx2", "avx512"):
+        env = dict(os.environ, MUSCLERIG_SIMD=isa)
+        code = ("import sys, musclerig_native as n; sys.path.insert(0, %r); import bench; "
+                "print(n.simd_kernels(), bench.single_muscle(n.Integrator.RK4, 20000))" % os.path.dirname(__file__))
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        got, rate = out.stdout.split()
+        if got == isa:  # else this CPU does not run that build
+            rates[isa] = float(rate)
+    return rates
+
+
 def main() -> int:
     cores = os.cpu_count() or 1
     results = {}
     print("MuscleRig native benchmark (one run; compare numbers within it)")
-    print(f"  RK4 grid kernels: {native.simd_kernels()} (MUSCLERIG_SIMD=generic|avx2|avx512 to compare builds)")
+    builds = kernel_builds()
+    base = builds["generic"]
+    print(f"  RK4 grid kernels in use: {native.simd_kernels()}; 82-particle muscle by build: " +
+          ", ".join(f"{k} {v / 1e6:.2f} M ({v / base:.1f}x)" for k, v in builds.items()))
     for name, integ, steps in (("rk4", native.Integrator.RK4, 20000), ("implicit", native.Integrator.IMPLICIT, 2000)):
         rate = single_muscle(integ, steps)
         results[f"single_{name}"] = rate

@@ -123,7 +123,7 @@ def main() -> int:
               f"{'met' if total <= HANDLER_TARGET_MS else 'NOT met'} ({total:.2f} ms)")
         soft = time_soft_body(muscles, arm, 6)  # Soft Body is slow: a few frames suffice
         print(f"  Blender Soft Body on the same {count} meshes: {soft:.2f} ms per frame (frame_set wall time); "
-              f"MuscleRig / Soft Body: {wall / soft:.2f}x")
+              f"Soft Body takes {soft / wall:.0f}x as long as MuscleRig's frame")
     finally:
         sys.stdout.flush()
         os._exit(0)

@@ -74,11 +74,10 @@ void deform_nodes_into(const SurfaceBinding& b, const MuscleGrid& g, const Array
     if (a.size() != 12 && a.size() != 16) throw ValidationError("deform_nodes_into: affine must be 3x4 or 4x4");
     aff = a.data();
   }
-  const mesh::Faces F = grid_faces(g.slices, g.points);
   float* o = out.mutable_data();
   const double* x = nodes.data();
   py::gil_scoped_release release;
-  deform_surface(b, F, x, o, aff);
+  deform_surface(b, x, o, aff);
 }
 
 // Writes the node positions into a caller's float32 [n, 3] buffer (no allocation).
@@ -116,12 +115,12 @@ void deform_into(const SurfaceBinding& b, const Muscle& m, py::array_t<float, py
     throw ValidationError("deform_into: expected a float32 array of shape (" + std::to_string(b.vertex_count) + ", 3)");
   float* o = out.mutable_data();
   py::gil_scoped_release release;
-  deform_surface(b, m.faces(), m.positions(), o);
+  deform_surface(b, m.positions(), o);
 }
 
 py::array_t<float> deformed(const SurfaceBinding& b, const Muscle& m) {
   py::array_t<float> out({static_cast<py::ssize_t>(b.vertex_count), py::ssize_t(3)});
-  deform_surface(b, m.faces(), m.positions(), out.mutable_data());
+  deform_surface(b, m.positions(), out.mutable_data());
   return out;
 }
 

@@ -163,11 +163,11 @@ TEST(Binding, ReproducesTheMeshAtRestAndFollowsTheGrid) {
   SurfaceBinding b = bind_surface(g.nodes, F, e.V);
   std::vector<double> nodes(g.nodes.data(), g.nodes.data() + g.nodes.size());
   std::vector<float> out(3 * e.V.rows());
-  deform_surface(b, F, nodes.data(), out.data());
+  deform_surface(b, nodes.data(), out.data());
   for (Eigen::Index i = 0; i < e.V.rows(); ++i)
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(out[3 * i + k], e.V(i, k), 1e-4);
   for (size_t i = 0; i < nodes.size(); ++i) nodes[i] += (i % 3 == 0) ? 5.0 : 0.0;  // shift the grid in x
-  deform_surface(b, F, nodes.data(), out.data());
+  deform_surface(b, nodes.data(), out.data());
   for (Eigen::Index i = 0; i < e.V.rows(); ++i) EXPECT_NEAR(out[3 * i], e.V(i, 0) + 5.0, 1e-4);
 }
 

@@ -67,6 +67,7 @@ SurfaceBinding bind_surface(const mesh::Vertices& G, const mesh::Faces& F, const
   b.triangle.resize(H.rows());
   b.bary.resize(3 * H.rows());
   b.offset.resize(3 * H.rows());
+  b.corners.resize(3 * H.rows());
   for (Eigen::Index v = 0; v < H.rows(); ++v) {
     const Eigen::Vector3d p = H.row(v);
     double best = 1e300;
@@ -81,6 +82,7 @@ SurfaceBinding bind_surface(const mesh::Vertices& G, const mesh::Faces& F, const
       }
     }
     const int f = b.triangle[v];
+    for (int k = 0; k < 3; ++k) b.corners[3 * v + k] = F(f, k);
     const Eigen::Vector3d a = G.row(F(f, 0)), bb = G.row(F(f, 1)), c = G.row(F(f, 2));
     const Eigen::Vector3d q = b.bary[3 * v] * a + b.bary[3 * v + 1] * bb + b.bary[3 * v + 2] * c;
     Eigen::Vector3d t, s, n;
@@ -93,11 +95,10 @@ SurfaceBinding bind_surface(const mesh::Vertices& G, const mesh::Faces& F, const
   return b;
 }
 
-void deform_surface(const SurfaceBinding& b, const mesh::Faces& F, const double* nodes, float* out,
-                    const double* affine) {
+void deform_surface(const SurfaceBinding& b, const double* nodes, float* out, const double* affine) {
   for (int v = 0; v < b.vertex_count; ++v) {
-    const int f = b.triangle[v];
-    const Eigen::Vector3d a = corner(nodes, F(f, 0)), bb = corner(nodes, F(f, 1)), c = corner(nodes, F(f, 2));
+    const int* f = &b.corners[3 * v];
+    const Eigen::Vector3d a = corner(nodes, f[0]), bb = corner(nodes, f[1]), c = corner(nodes, f[2]);
     Eigen::Vector3d t, s, n;
     tri_frame(a, bb, c, t, s, n);
     const double* w = &b.bary[3 * v];

@@ -12,6 +12,7 @@ namespace musclerig::muscle {
 struct SurfaceBinding {
   int vertex_count = 0;
   std::vector<int> triangle;   // [nv] grid triangle index
+  std::vector<int> corners;    // [nv*3] that triangle's grid nodes
   std::vector<double> bary;    // [nv*3] barycentric coordinates of the closest point
   std::vector<double> offset;  // [nv*3] offset along (edge, normal x edge, normal) of that triangle
 };
@@ -21,7 +22,6 @@ SurfaceBinding bind_surface(const mesh::Vertices& grid_nodes, const mesh::Faces&
 // Writes the deformed vertices, out [nv*3] float32, from grid node positions nodes [n*3].
 // With `affine` (3x4 row-major [R | t]), each vertex p is written as R p + t: e.g. world mm to an
 // object's local metres in the same pass.
-void deform_surface(const SurfaceBinding& b, const mesh::Faces& grid_faces, const double* nodes, float* out,
-                    const double* affine = nullptr);
+void deform_surface(const SurfaceBinding& b, const double* nodes, float* out, const double* affine = nullptr);
 
 }  // namespace musclerig::muscle
