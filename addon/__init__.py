@@ -12,18 +12,20 @@ bl_info = {
 
 if "bpy" in locals():  # Reload Scripts: pick up edited modules
     import importlib
-    for _name in ("native", "properties", "armature", "timeline", "simulation", "handlers", "operators", "panels"):
+    for _name in ("native", "properties", "armature", "timeline", "simulation", "handlers", "operators",
+                  "muscle_presets", "panels"):
         if _name in locals():
             importlib.reload(locals()[_name])
 
 import bpy  # noqa: E402
 
-from . import handlers, native, operators, overlay, panels, properties  # noqa: E402
+from . import handlers, muscle_presets, native, operators, overlay, panels, properties  # noqa: E402
 
 
 def register():
     properties.register()
     operators.register()
+    muscle_presets.register()
     panels.register()
     handlers.register()
     overlay.register()
@@ -35,5 +37,6 @@ def unregister():
     overlay.unregister()
     handlers.unregister()
     panels.unregister()
+    muscle_presets.unregister()
     operators.unregister()
     properties.unregister()

@@ -175,8 +175,11 @@ def import_model(context, path: str) -> list[str]:
                                                                            line.rotation)
             for label, a in (("origin", line.origin), ("insertion", line.insertion)):
                 p = extra.points.add()
+                where = _attach_world(arm, sk, state, a)
                 p.target = _point_empty(context, f"{first_obj.name}.line{k + 1}.{label}", arm, joint_bone(a.dof),
-                                        _attach_world(arm, sk, state, a))
+                                        where)
+                setattr(extra, f"rest_{label}", tuple(np.asarray(where) * MM))
+            extra.drives_shape = False  # as in the thesis: a line without a shape only pulls
     return warnings
 
 

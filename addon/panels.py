@@ -100,6 +100,10 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
         col.label(text="Action lines")
         for i, line in enumerate(s.lines):
             box = col.box()
+            if i:
+                row = box.row()
+                row.label(text=f"Head {i + 1}")
+                row.prop(line, "drives_shape")
             for j, p in enumerate(line.points):
                 box.prop(p, "target", text="Origin" if j == 0 else ("Insertion" if j == len(line.points) - 1 else f"Control {j}"))
             box.prop(line, "tendon_origin")
@@ -113,9 +117,13 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
         row = col.row(align=True)
         row.operator("musclerig.add_control_point", icon="ADD")
         row.operator("musclerig.add_wrap_surface", icon="MESH_CYLINDER")
+        row.operator("musclerig.add_head", icon="FORCE_MAGNETIC")
         col = layout.column(align=True)
         col.label(text="Parameters")
-        col.operator_menu_enum("musclerig.apply_preset", "preset", text="Preset")
+        row = col.row(align=True)
+        row.menu("MUSCLERIG_MT_muscle_presets", text=bpy.types.MUSCLERIG_MT_muscle_presets.bl_label)
+        row.operator("musclerig.add_muscle_preset", text="", icon="ADD")
+        row.operator("musclerig.add_muscle_preset", text="", icon="REMOVE").remove_active = True
         for key in ("time_step", "substeps", "elasticity_h", "elasticity_v", "curvature_h", "curvature_v",
                     "total_mass", "damping", "length_stepsize", "integrator", "volume", "activation",
                     "max_contraction", "fiber_stiffness"):

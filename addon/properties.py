@@ -71,6 +71,12 @@ class MuscleRigActionLine(bpy.types.PropertyGroup):
     tendon_insertion: FloatProperty(name="Tendon at Insertion (mm)", min=0.0, max=10000.0,
                                     update=_mark_params_changed)
     rotation: FloatProperty(name="Rotation", subtype="ANGLE", description="Turns the muscle shape about its line")
+    # Heads after the first: whether this line moves the shape, and where it was at rest.
+    drives_shape: BoolProperty(name="Moves the Shape", default=False, update=_mark_params_changed,
+                               description="The belly follows the mean of the first line and every line with "
+                                           "this set; other lines only pull (moment arms, forces)")
+    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3, update=_mark_params_changed)
+    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3, update=_mark_params_changed)
 
 
 class MuscleRigMuscle(bpy.types.PropertyGroup):

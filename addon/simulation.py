@@ -15,7 +15,7 @@ import hashlib
 import math
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
@@ -64,8 +64,7 @@ class Runtime:
     scratch: np.ndarray | None = None
     shown_nodes: np.ndarray | None = None
     to_local: np.ndarray | None = None   # 4x4: world mm -> object-local metres
-    line: object = None                  # the native action line, points = drive rows
-    line_rot: np.ndarray | None = None
+    lines: dict = field(default_factory=dict)  # line index -> (native line, frame rotations), reused
 
 
 RUNTIME: dict[str, Runtime] = {}
@@ -110,27 +109,40 @@ def _where(obj, line_index: int, point_index: int) -> str:
     return f"muscle '{obj.name}', action line {line_index + 1}, point {point_index + 1}"
 
 
+def shape_lines(settings) -> list:
+    """(index, line) of the action lines that move the shape: the first, and each head marked so.
+    The belly follows their mean; the other lines are mechanical only (the thesis's extra lines)."""
+    return [(k, line) for k, line in enumerate(settings.lines) if k == 0 or line.drives_shape]
+
+
+def _drive_rows(line) -> int:
+    return len(line.points) + 2 * len(line.wraps)
+
+
 def drive_points(obj, depsgraph) -> np.ndarray:
-    """The first action line's points, world mm, float64 [k, 3], from the evaluated depsgraph."""
+    """The shape-driving action lines' points, world mm, float64 [k, 3], from the evaluated
+    depsgraph: per line its points, then per wrap surface its centre and unit axis; last, a row
+    holding the activation."""
     settings = obj.musclerig_muscle
     if settings.armature is None:
         raise MuscleError(f"muscle '{obj.name}': its armature was removed; choose one and re-attach the points")
-    lines = settings.lines
-    line = lines[0] if len(lines) else None
-    points = line.points if line is not None else ()
-    if len(points) < 2:
+    if not len(settings.lines) or len(settings.lines[0].points) < 2:
         raise MuscleError(f"muscle '{obj.name}': needs an action line with an origin and an insertion")
     values = []  # flat: x, y, z per row
-    for pi, p in enumerate(points):
-        target = _point_object(obj, 0, pi, p)
-        ev = target.evaluated_get(depsgraph) if depsgraph is not None else target
-        values.extend(ev.matrix_world.translation)
-    for wi, w in enumerate(line.wraps):  # each wrap surface: its centre, then its axis (unit)
-        if w.target is None:
-            raise MuscleError(f"muscle '{obj.name}', action line 1, wrap surface {wi + 1}: its object was deleted")
-        ev = w.target.evaluated_get(depsgraph) if depsgraph is not None else w.target
-        values.extend(ev.matrix_world.translation)
-        values.extend(ev.matrix_world.to_3x3().normalized() @ Vector((0.0, 0.0, 1.0)) / MM)  # * MM below
+    for k, line in shape_lines(settings):
+        if len(line.points) < 2:
+            raise MuscleError(f"muscle '{obj.name}', action line {k + 1}: needs an origin and an insertion")
+        for pi, p in enumerate(line.points):
+            target = _point_object(obj, k, pi, p)
+            ev = target.evaluated_get(depsgraph) if depsgraph is not None else target
+            values.extend(ev.matrix_world.translation)
+        for wi, w in enumerate(line.wraps):
+            if w.target is None:
+                raise MuscleError(f"muscle '{obj.name}', action line {k + 1}, wrap surface {wi + 1}: "
+                                  f"its object was deleted")
+            ev = w.target.evaluated_get(depsgraph) if depsgraph is not None else w.target
+            values.extend(ev.matrix_world.translation)
+            values.extend(ev.matrix_world.to_3x3().normalized() @ Vector((0.0, 0.0, 1.0)) / MM)  # * MM below
     if not math.isfinite(sum(values)):  # a NaN or infinity anywhere makes the sum one
         raise MuscleError(f"muscle '{obj.name}': an action-line point is not at a finite position")
     # The activation (animatable) is part of what a frame is made with: a last row.
@@ -140,47 +152,68 @@ def drive_points(obj, depsgraph) -> np.ndarray:
     return drive
 
 
-def drive_frames(obj, drive: np.ndarray) -> np.ndarray:
-    """Frame origins for the native line: the points, then each wrap's centre (axis rows skipped)."""
-    first = obj.musclerig_muscle.lines[0]
-    k = len(first.points)
-    rows = [drive[:k]] + [drive[k + 2 * w:k + 2 * w + 1] for w in range(len(first.wraps))]
-    return np.ascontiguousarray(np.vstack(rows), dtype=np.float64)
-
-
-def native_line(obj, drive: np.ndarray):
-    """A native ActionLine on identity frames: one per point (local origin), one per wrap surface."""
-    first = obj.musclerig_muscle.lines[0]
-    k = len(first.points)
-    line = native.native.ActionLine()
-    line.name = obj.name
+def native_line(obj, line, rows: np.ndarray):
+    """A native ActionLine on identity frames from one line's drive rows: a frame per point (at its
+    local origin) and per wrap surface. Returns the line and its frames (origins [f, 3], rotations)."""
+    k = len(line.points)
+    out = native.native.ActionLine()
+    out.name = obj.name
     for i in range(k):
-        line.add_point(i, [0.0, 0.0, 0.0])
+        out.add_point(i, [0.0, 0.0, 0.0])
     wraps = []
-    for w, wrap in enumerate(first.wraps):
-        axis = drive[k + 2 * w + 1]
+    for w, wrap in enumerate(line.wraps):
+        axis = rows[k + 2 * w + 1]
         wraps.append(native.native.WrapSurface("cylinder" if wrap.kind == "CYLINDER" else "sphere", k + w,
                                                 [0.0, 0.0, 0.0], wrap.radius, axis))
-    line.wraps = wraps
-    line.tendon_origin = first.tendon_origin
-    line.tendon_insertion = first.tendon_insertion
-    line.rotation = first.rotation
-    origin = drive_frames(obj, drive)
-    rot = np.tile(np.eye(3), (len(origin), 1, 1))
-    return line, origin, rot
+    out.wraps = wraps
+    out.tendon_origin = line.tendon_origin
+    out.tendon_insertion = line.tendon_insertion
+    out.rotation = line.rotation
+    origin = np.ascontiguousarray(np.vstack([rows[:k]] + [rows[k + 2 * w:k + 2 * w + 1] for w in range(len(line.wraps))]))
+    return out, origin, np.tile(np.eye(3), (len(origin), 1, 1))
 
 
 def belly(obj, drive: np.ndarray, rt: "Runtime | None" = None):
-    if rt is not None and rt.line is not None and not len(obj.musclerig_muscle.lines[0].wraps) \
-            and rt.line_rot.shape[0] == len(drive) - 1:
-        line, origin, rot = rt.line, np.ascontiguousarray(drive[:-1]), rt.line_rot
-    else:
-        line, origin, rot = native_line(obj, drive)
-        if rt is not None:
-            rt.line, rt.line_rot = line, rot
-    pose = native.native.evaluate_line(line, origin, rot)
-    start, end = pose.belly(line)
-    return start.reshape(3).astype(np.float64), end.reshape(3).astype(np.float64), pose
+    """The belly's ends (world mm): the mean of the shape-driving lines' bellies. Also returns the
+    first line's native pose (lengths, moment arms)."""
+    starts, ends, first_pose = [], [], None
+    row = 0
+    for k, line in shape_lines(obj.musclerig_muscle):
+        rows = drive[row:row + _drive_rows(line)]
+        row += len(rows)
+        cached = rt.lines.get(k) if rt is not None else None
+        if cached is not None and not len(line.wraps) and cached[1].shape[0] == len(rows):
+            nl, origin, rot = cached[0], np.ascontiguousarray(rows), cached[1]
+        else:
+            nl, origin, rot = native_line(obj, line, rows)
+            if rt is not None and not len(line.wraps):  # a wrap's axis is part of the line: no reuse
+                rt.lines[k] = (nl, rot)
+        pose = native.native.evaluate_line(nl, origin, rot)
+        start, end = pose.belly(nl)
+        starts.append(start.reshape(3))
+        ends.append(end.reshape(3))
+        first_pose = first_pose or pose
+    if len(starts) == 1:
+        return starts[0].astype(np.float64), ends[0].astype(np.float64), first_pose
+    return np.mean(starts, axis=0, dtype=np.float64), np.mean(ends, axis=0, dtype=np.float64), first_pose
+
+
+def rest_belly(settings) -> tuple[np.ndarray, np.ndarray]:
+    """The rest belly (world mm): the mean over the shape-driving lines of each rest line less its
+    tendons. The first line's rest is the muscle's rest_origin/rest_insertion."""
+    starts, ends = [], []
+    for k, line in shape_lines(settings):
+        o = np.array(settings.rest_origin if k == 0 else line.rest_origin, dtype=np.float64)
+        i = np.array(settings.rest_insertion if k == 0 else line.rest_insertion, dtype=np.float64)
+        length = float(np.linalg.norm(i - o))
+        t_o, t_i = line.tendon_origin, line.tendon_insertion
+        if length <= 0 or t_o + t_i >= length:
+            raise MuscleError(f"action line {k + 1}: its tendons ({t_o:g} + {t_i:g} mm) leave no belly on a "
+                              f"{length:.1f} mm line")
+        u = (i - o) / length
+        starts.append(o + t_o * u)
+        ends.append(i - t_i * u)
+    return np.mean(starts, axis=0), np.mean(ends, axis=0)
 
 
 def native_params(settings):
@@ -201,8 +234,10 @@ def signature(obj) -> str:
     p.activation = 0.0  # animatable: part of each frame's drive instead
     parts = [p.to_text(), s.integrator, s.volume, str(s.bound_vertices),
              repr(tuple(s.rest_origin)), repr(tuple(s.rest_insertion))]
-    for line in s.lines:
+    for k, line in enumerate(s.lines):
         parts.append(f"{line.tendon_origin:.6f}/{line.tendon_insertion:.6f}/{line.rotation:.6f}/{len(line.points)}")
+        if k:
+            parts.append(f"{line.drives_shape}/{tuple(line.rest_origin)!r}/{tuple(line.rest_insertion)!r}")
     return hashlib.sha1("|".join(parts).encode()).hexdigest()
 
 
@@ -241,18 +276,15 @@ def build_runtime(obj, scene) -> Runtime:
         faces = native.native.validate_closed_mesh(rest_world_mm, faces, f"mesh of '{obj.name}'")
         params = native_params(settings)
         params.validate(f"muscle '{obj.name}'")
-        # The rest belly: the rest line less its tendons (what the extremities will follow).
-        o, i = np.array(settings.rest_origin), np.array(settings.rest_insertion)
-        length = float(np.linalg.norm(i - o))
-        line0 = settings.lines[0] if len(settings.lines) else None
-        t_o = line0.tendon_origin if line0 else 0.0
-        t_i = line0.tendon_insertion if line0 else 0.0
-        if length <= 0 or t_o + t_i >= length:
-            raise MuscleError(f"muscle '{obj.name}': its tendons ({t_o:g} + {t_i:g} mm) leave no belly on a "
-                              f"{length:.1f} mm action line")
-        u = (i - o) / length
-        grid = native.native.resample(rest_world_mm, faces, params.slices, params.points, o + t_o * u, i - t_i * u,
-                                      line0.rotation if line0 else 0.0, obj.name)
+        # The rest belly: the rest lines less their tendons (what the extremities will follow).
+        if not len(settings.lines):
+            raise MuscleError(f"muscle '{obj.name}': needs an action line with an origin and an insertion")
+        try:
+            start, end = rest_belly(settings)
+        except MuscleError as exc:
+            raise MuscleError(f"muscle '{obj.name}', {exc}") from None
+        grid = native.native.resample(rest_world_mm, faces, params.slices, params.points, start, end,
+                                      settings.lines[0].rotation, obj.name)
         muscle = native.native.Muscle(grid, params, obj.name)
         binding = native.native.bind_surface(grid, rest_world_mm)
     except native.native.MuscleRigError as exc:

@@ -1,7 +1,8 @@
 """Renders a frame range of a .blend the way `blender -b file.blend -s S -e E -a` does, with the
 add-on registered before the file loads, and records the muscle's mesh vertices at every frame.
+With --still, renders the single frame START as F12 does (render.render with write_still).
 
-    python render_frames.py FILE.blend START END OUT.npz
+    python render_frames.py FILE.blend START END OUT.npz [--still]
 """
 
 import os
@@ -29,7 +30,11 @@ def main():
         recorded[scene.frame_current] = co.reshape(-1, 3).copy()
 
     bpy.app.handlers.render_post.append(record)  # after the frame is evaluated and rendered
-    bpy.ops.render.render(animation=True)
+    if "--still" in sys.argv:
+        scene.frame_set(start)
+        bpy.ops.render.render(write_still=True)
+    else:
+        bpy.ops.render.render(animation=True)
     frames = sorted(recorded)
     np.savez(out, frames=np.array(frames), coords=np.stack([recorded[f] for f in frames]),
              error=np.array(bpy.data.objects["biceps"].musclerig_muscle.error))

@@ -162,10 +162,37 @@ def test_absurd_parameters_are_reported(addon):
     assert np.all(np.isfinite(mesh_coords(obj)))
 
 
-def test_mms_presets_and_operators_are_scriptable(addon, tmp_path):
+def test_blender_presets_ship_save_and_apply(addon, tmp_path, monkeypatch):
+    from addon import muscle_presets
+    monkeypatch.setenv("BLENDER_USER_SCRIPTS", str(tmp_path / "scripts"))  # the user's preset folder
     arm, obj = rigify_biceps()
     bpy.context.view_layer.objects.active = obj
-    assert bpy.ops.musclerig.apply_preset(preset="THESIS") == {"FINISHED"}
+    s = obj.musclerig_muscle
+    assert {"fusiform_biceps_like", "stiff_large_steps", "thesis_figure_4_19"} <= set(muscle_presets.preset_files())
+    # A shipped preset through Blender's own preset operator, as the menu runs it.
+    path = muscle_presets.preset_files()["thesis_figure_4_19"]
+    assert bpy.ops.script.execute_preset(filepath=path, menu_idname="MUSCLERIG_MT_muscle_presets") == {"FINISHED"}
+    assert (s.points, s.slices, s.time_step, s.volume) == (8, 7, pytest.approx(0.4), "APPROX")
+    # Saved as a preset file in the user's folder, then applied to another muscle by name.
+    s.total_mass, s.integrator = 7.5, "IMPLICIT"
+    assert bpy.ops.musclerig.add_muscle_preset(name="Light Implicit") == {"FINISHED"}
+    saved = tmp_path / "scripts" / "presets" / "musclerig" / "muscle" / "Light_Implicit.py"
+    assert saved.exists() and "s.total_mass = 7.5" in saved.read_text()
+    arm2, other = rigify_biceps(name="other")
+    bpy.context.view_layer.objects.active = other
+    assert bpy.ops.musclerig.apply_preset(preset="Light_Implicit") == {"FINISHED"}
+    o = other.musclerig_muscle
+    assert (o.total_mass, o.integrator, o.points) == (pytest.approx(7.5), "IMPLICIT", 8)
+    bad = saved.with_name("broken.py")
+    bad.write_text("s = bpy.context.active_object.musclerig_muscle\ns.no_such_parameter = 1\n")
+    with pytest.raises(RuntimeError, match="broken.py"):
+        bpy.ops.musclerig.apply_preset(preset="broken")
+
+
+def test_mms_files_and_operators_are_scriptable(addon, tmp_path):
+    arm, obj = rigify_biceps()
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.apply_preset(preset="thesis_figure_4_19") == {"FINISHED"}
     assert obj.musclerig_muscle.points == 8 and obj.musclerig_muscle.volume == "APPROX"
     path = tmp_path / "b.mms"
     assert bpy.ops.musclerig.save_mms(filepath=str(path)) == {"FINISHED"}
@@ -180,12 +207,12 @@ def test_mms_presets_and_operators_are_scriptable(addon, tmp_path):
         bpy.ops.musclerig.load_mms(filepath=str(bad))
 
 
-def _render(blend, start, end, out):
+def _render(blend, start, end, out, still=False):
     import subprocess
     import sys
     from conftest import ROOT
     proc = subprocess.run([sys.executable, str(ROOT / "tests" / "render_frames.py"), str(blend), str(start), str(end),
-                           str(out)], capture_output=True, text=True, timeout=600)
+                           str(out)] + (["--still"] if still else []), capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     data = np.load(out)
     assert str(data["error"]) == ""
@@ -228,6 +255,10 @@ def test_bake_then_render_sequentially_and_in_reversed_chunks(addon, tmp_path):
         chunk = late if f >= 9 else early
         assert np.array_equal(chunk[f], sequential[f]), f"frame {f}: chunked render differs"
     assert (tmp_path / "frames" / "f_0016.png").exists()
+    # F12 (a still render of the current frame, in a fresh process) shows the baked frame too.
+    still = _render(blend, 7, 7, tmp_path / "still.npz", still=True)
+    assert list(still) == [7] and np.array_equal(still[7], expected[7])
+    assert not np.array_equal(still[7], expected[1])  # a posed frame, not the rest shape
 
 
 def test_free_bake_goes_back_to_live(addon, tmp_path):
@@ -361,3 +392,85 @@ def test_undo_does_not_corrupt_the_simulation(addon):
     replay = play(obj, range(1, 16))
     assert obj.musclerig_muscle.error == ""
     assert all(np.array_equal(a[4], b[4]) for a, b in zip(first, replay))
+
+
+def _line_belly_starts(obj, drive):
+    """Each shape-driving line's belly start (world mm), evaluated on its own."""
+    from addon import native, simulation
+    starts, row = [], 0
+    for _, line in simulation.shape_lines(obj.musclerig_muscle):
+        n = len(line.points) + 2 * len(line.wraps)
+        nl, origin, rot = simulation.native_line(obj, line, drive[row:row + n])
+        row += n
+        starts.append(native.native.evaluate_line(nl, origin, rot).belly(nl)[0].reshape(3))
+    return starts
+
+
+def test_a_second_head_moves_the_shape_with_the_first(addon):
+    from addon import simulation
+    arm, obj = rigify_biceps()
+    s = obj.musclerig_muscle
+    first = [p.target.matrix_world.translation.copy() for p in s.lines[0].points]
+    side = (first[-1] - first[0]).orthogonal().normalized() * 0.008
+    assert bpy.ops.musclerig.add_head(origin=first[0] + side, insertion=first[-1], use_location=True) == {"FINISHED"}
+    assert len(s.lines) == 2 and s.lines[1].drives_shape
+    assert [p.target.parent_bone for p in s.lines[1].points] == ["upper_arm.R", "forearm.R"]
+    rows = play(obj, range(1, 31))
+    assert s.error == "" and [r[0] for r in rows] == ["seed"] + ["step"] * 29
+    rt = simulation.RUNTIME[obj.name]
+    # The rest axis runs between the mean of the two rest lines' ends.
+    mean_origin = (np.array(first[0]) + np.array(first[0] + side)) / 2 * 1000
+    assert np.allclose(rt.grid.origin.reshape(3), mean_origin, atol=1e-2)
+    # At the elbow's 100 degrees the belly starts at the mean of the heads' belly starts.
+    drive = simulation.drive_points(obj, bpy.context.evaluated_depsgraph_get())
+    starts = _line_belly_starts(obj, drive)
+    x = rt.muscle.state()[0]
+    assert np.allclose(x[0], np.mean(starts, axis=0), atol=1e-3)
+    assert np.linalg.norm(x[0] - starts[0]) > 3.0  # 8 mm apart: the mean is 4 mm from the first head
+    assert rows[-1][1] < 0.95 and rows[-1][2] > 1.05  # and the muscle still shortens and bulges
+
+    s.lines[1].drives_shape = False  # mechanical only: the first line alone moves the shape
+    assert obj.name not in simulation.RUNTIME
+    play(obj, range(1, 31))
+    rt = simulation.RUNTIME[obj.name]
+    drive = simulation.drive_points(obj, bpy.context.evaluated_depsgraph_get())
+    assert len(drive) == 3  # origin, insertion, activation: the second line is not read
+    assert np.allclose(rt.muscle.state()[0][0], _line_belly_starts(obj, drive)[0], atol=1e-3)
+
+
+def test_add_head_and_control_points_on_heads_report_bad_input(addon):
+    arm, obj = rigify_biceps()
+    with pytest.raises(RuntimeError, match="armature 'metarig' has no bone 'no_such_bone'"):
+        bpy.ops.musclerig.add_head(origin_bone="no_such_bone")
+    with pytest.raises(RuntimeError, match="has 1 action line.*no line 4"):
+        bpy.ops.musclerig.add_control_point(bone="upper_arm.R", line=3)
+    assert bpy.ops.musclerig.add_head() == {"FINISHED"}  # defaults: the first line's bones and points
+    s = obj.musclerig_muscle
+    assert bpy.ops.musclerig.add_control_point(bone="upper_arm.R", line=1) == {"FINISHED"}
+    assert len(s.lines[1].points) == 3 and s.lines[1].points[1].target.name == "biceps.head2.control1"
+    assert len(s.lines[0].points) == 2
+
+
+def test_overlay_draws_lines_particles_and_forces(addon):
+    from addon import overlay, simulation
+    arm, obj = rigify_biceps()
+    s = obj.musclerig_muscle
+    s.display, s.show_forces, s.show_action_lines = "PARTICLES", "RESULTANT", True
+    play(obj, range(1, 20))
+    geometry = overlay.overlay_geometry(bpy.context.scene)
+    rt = simulation.RUNTIME[obj.name]
+    n = rt.muscle.node_count
+    ends = [tuple(p.target.matrix_world.translation) for p in s.lines[0].points]
+    assert geometry["lines"] == ends  # one segment: origin to insertion
+    assert np.allclose(geometry["particles"], rt.shown_nodes / 1000)
+    pairs = np.array(geometry["forces"]).reshape(n, 2, 3)
+    assert np.allclose(pairs[:, 0], rt.shown_nodes / 1000)
+    drawn = pairs[:, 1] - pairs[:, 0]
+    force = rt.muscle.forces(2).astype(np.float64)
+    assert np.linalg.norm(drawn, axis=1).max() == pytest.approx(overlay.FORCE_LENGTH)
+    moving = np.linalg.norm(force, axis=1) > 1e-6 * np.linalg.norm(force, axis=1).max()
+    cos = np.sum(drawn[moving] * force[moving], axis=1) / (
+        np.linalg.norm(drawn[moving], axis=1) * np.linalg.norm(force[moving], axis=1))
+    assert np.all(cos > 0.999)  # each vector along its node's force
+    s.display, s.show_forces, s.show_action_lines = "SHADED", "NONE", False
+    assert overlay.overlay_geometry(bpy.context.scene) == {"lines": [], "particles": [], "forces": []}

@@ -27,6 +27,7 @@ def test_zip_layout_and_manifest(package):
         manifest = tomllib.loads(zf.read("blender_manifest.toml").decode())
         init = zf.read("__init__.py").decode()
     assert "__init__.py" in names and "data/newton.tpl" in names and "data/newton.jts" in names
+    assert "presets/muscle/thesis_figure_4_19.py" in names  # the shipped muscle presets
     for key in ("schema_version", "id", "name", "tagline", "version", "type", "maintainer", "license",
                 "blender_version_min"):
         assert key in manifest, key

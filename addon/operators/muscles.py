@@ -12,19 +12,6 @@ from .. import native, simulation
 
 MM = simulation.MM
 
-PRESETS = {
-    # name: (label, values) -- lengths in mm, as in .mms files
-    "FUSIFORM": ("Fusiform (biceps-like)", dict(points=12, slices=12, elasticity_h=2.0, elasticity_v=5.0,
-                                               curvature_h=2.0, curvature_v=5.0, total_mass=20.0, damping=0.5,
-                                               time_step=0.01, volume="EXACT", fiber_stiffness=2.0)),
-    "STIFF": ("Stiff, large steps", dict(points=12, slices=12, elasticity_h=50.0, elasticity_v=200.0,
-                                         curvature_h=50.0, curvature_v=100.0, total_mass=20.0, damping=2.0,
-                                         time_step=0.04, integrator="IMPLICIT", volume="EXACT", fiber_stiffness=20.0)),
-    "THESIS": ("Thesis (Figure 4.19)", dict(points=8, slices=7, elasticity_h=0.0, elasticity_v=5.0, curvature_h=0.0,
-                                            curvature_v=5.0, total_mass=16.0, damping=0.5, time_step=0.4,
-                                            length_stepsize=0.5, volume="APPROX", fiber_stiffness=0.0)),
-}
-
 
 def _armature_items(self, context):
     return [(o.name, o.name, "") for o in context.scene.objects if o.type == "ARMATURE"] or [("", "(none)", "")]
@@ -206,39 +193,52 @@ def _bone_ok(op, settings) -> bool:
     return not err
 
 
+def _line_ok(op, settings) -> bool:
+    """True if op.line names one of the muscle's action lines; else reports why."""
+    if not 0 <= op.line < len(settings.lines):
+        op.report({"ERROR"}, f"the muscle has {len(settings.lines)} action line(s); there is no line {op.line + 1}")
+        return False
+    return True
+
+
 class MUSCLERIG_OT_add_control_point(bpy.types.Operator):
-    """Add a control point to the active muscle's first action line, fixed to a bone, before the insertion"""
+    """Add a control point to one of the active muscle's action lines, fixed to a bone, before the insertion"""
 
     bl_idname = "musclerig.add_control_point"
     bl_label = "Add Control Point"
     bl_options = {"REGISTER", "UNDO"}
 
     bone: StringProperty(name="Bone")
+    line: IntProperty(name="Action Line", default=0, min=0, description="0: the first line, 1: the second head, ...")
     location: bpy.props.FloatVectorProperty(name="Location", size=3, subtype="TRANSLATION",
                                             description="World position (default: midway along the line)")
     use_location: bpy.props.BoolProperty(name="Use Location", default=False)
 
     @classmethod
     def poll(cls, context):
-        return _active_muscle(context) is not None
+        return active_muscle(context) is not None
 
     def execute(self, context):
         obj = context.active_object
         s = obj.musclerig_muscle
-        if not _bone_ok(self, s):
+        if not _bone_ok(self, s) or not _line_ok(self, s):
             return {"CANCELLED"}
-        line = s.lines[0]
+        line = s.lines[self.line]
         pts = [p.target.matrix_world.translation for p in line.points if p.target is not None]
+        if not self.use_location and len(pts) < 2:
+            self.report({"ERROR"}, f"action line {self.line + 1} lost a point; give the control point a location")
+            return {"CANCELLED"}
         where = Vector(self.location) if self.use_location else (pts[-2] + pts[-1]) / 2
         p = line.points.add()
-        p.target = _point_empty(context, f"{obj.name}.control{len(line.points) - 2}", s.armature, self.bone, where)
+        tag = "" if self.line == 0 else f".head{self.line + 1}"
+        p.target = _point_empty(context, f"{obj.name}{tag}.control{len(line.points) - 2}", s.armature, self.bone, where)
         line.points.move(len(line.points) - 1, len(line.points) - 2)  # keep the insertion last
         simulation.params_changed(obj)
         return {"FINISHED"}
 
 
 class MUSCLERIG_OT_add_wrap_surface(bpy.types.Operator):
-    """Add a wrap surface (an empty on a bone) that the active muscle's first action line wraps around"""
+    """Add a wrap surface (an empty on a bone) that one of the active muscle's action lines wraps around"""
 
     bl_idname = "musclerig.add_wrap_surface"
     bl_label = "Add Wrap Surface"
@@ -249,32 +249,87 @@ class MUSCLERIG_OT_add_wrap_surface(bpy.types.Operator):
     radius: FloatProperty(name="Radius (mm)", default=15.0, min=0.01, max=10000.0)
     location: bpy.props.FloatVectorProperty(name="Location", size=3, subtype="TRANSLATION")
     axis: bpy.props.FloatVectorProperty(name="Axis", size=3, default=(1.0, 0.0, 0.0))
+    line: IntProperty(name="Action Line", default=0, min=0, description="0: the first line, 1: the second head, ...")
 
     @classmethod
     def poll(cls, context):
-        return _active_muscle(context) is not None
+        return active_muscle(context) is not None
 
     def execute(self, context):
         obj = context.active_object
         s = obj.musclerig_muscle
-        if not _bone_ok(self, s):
+        if not _bone_ok(self, s) or not _line_ok(self, s):
             return {"CANCELLED"}
         if Vector(self.axis).length < 1e-9:
             self.report({"ERROR"}, "the wrap axis must not be zero")
             return {"CANCELLED"}
-        empty = _point_empty(context, f"{obj.name}.wrap{len(s.lines[0].wraps) + 1}", s.armature, self.bone,
+        line = s.lines[self.line]
+        tag = "" if self.line == 0 else f".head{self.line + 1}"
+        empty = _point_empty(context, f"{obj.name}{tag}.wrap{len(line.wraps) + 1}", s.armature, self.bone,
                              Vector(self.location))
         empty.empty_display_type = "CIRCLE" if self.kind == "CYLINDER" else "SPHERE"
         empty.empty_display_size = self.radius / MM
         rot = Vector((0, 0, 1)).rotation_difference(Vector(self.axis).normalized()).to_matrix().to_4x4()
         empty.matrix_world = Matrix.Translation(Vector(self.location)) @ rot
-        w = s.lines[0].wraps.add()
+        w = line.wraps.add()
         w.target, w.kind, w.radius = empty, self.kind, self.radius
         simulation.params_changed(obj)
         return {"FINISHED"}
 
 
-def _active_muscle(context):
+class MUSCLERIG_OT_add_head(bpy.types.Operator):
+    """Add a head: another action line from a bone to a bone. With Moves the Shape, the belly follows
+    the mean of the heads. Add heads with the rig in its rest pose (their rest is where they are made)"""
+
+    bl_idname = "musclerig.add_head"
+    bl_label = "Add Head"
+    bl_options = {"REGISTER", "UNDO"}
+
+    origin_bone: StringProperty(name="Origin Bone", description="Default: the first line's origin bone")
+    insertion_bone: StringProperty(name="Insertion Bone", description="Default: the first line's insertion bone")
+    origin: bpy.props.FloatVectorProperty(name="Origin", size=3, subtype="TRANSLATION",
+                                          description="World position (default: the first line's origin)")
+    insertion: bpy.props.FloatVectorProperty(name="Insertion", size=3, subtype="TRANSLATION",
+                                             description="World position (default: the first line's insertion)")
+    use_location: bpy.props.BoolProperty(name="Use Locations", default=False)
+    drives_shape: bpy.props.BoolProperty(name="Moves the Shape", default=True)
+
+    @classmethod
+    def poll(cls, context):
+        return active_muscle(context) is not None
+
+    def execute(self, context):
+        obj = context.active_object
+        s = obj.musclerig_muscle
+        first = s.lines[0] if len(s.lines) else None
+        ends = [first.points[0].target, first.points[-1].target] if first is not None and len(first.points) >= 2 else []
+        if len(ends) < 2 or None in ends:
+            self.report({"ERROR"}, f"muscle '{obj.name}': its first action line lost its origin or insertion")
+            return {"CANCELLED"}
+        bones = [self.origin_bone or ends[0].parent_bone, self.insertion_bone or ends[1].parent_bone]
+        for bone in bones:
+            err = _bone_error(s.armature, bone)
+            if err:
+                self.report({"ERROR"}, err)
+                return {"CANCELLED"}
+        where = ([Vector(self.origin), Vector(self.insertion)] if self.use_location
+                 else [e.matrix_world.translation.copy() for e in ends])
+        if (where[1] - where[0]).length < 1e-6:
+            self.report({"ERROR"}, "the head's origin and insertion must not coincide")
+            return {"CANCELLED"}
+        line = s.lines.add()
+        k = len(s.lines)
+        for label, bone, w in zip(("origin", "insertion"), bones, where):
+            p = line.points.add()
+            p.target = _point_empty(context, f"{obj.name}.head{k}.{label}", s.armature, bone, w)
+        line.rest_origin = tuple(np.asarray(where[0]) * MM)
+        line.rest_insertion = tuple(np.asarray(where[1]) * MM)
+        line.drives_shape = self.drives_shape
+        simulation.params_changed(obj)
+        return {"FINISHED"}
+
+
+def active_muscle(context):
     obj = context.active_object
     return obj if obj is not None and obj.type == "MESH" and obj.musclerig_muscle.bound_vertices else None
 
@@ -282,7 +337,7 @@ def _active_muscle(context):
 class _MuscleOperator:
     @classmethod
     def poll(cls, context):
-        return native.available() and _active_muscle(context) is not None
+        return native.available() and active_muscle(context) is not None
 
 
 class MUSCLERIG_OT_bake(_MuscleOperator, bpy.types.Operator):
@@ -328,7 +383,7 @@ class MUSCLERIG_OT_free_bake(_MuscleOperator, bpy.types.Operator):
     bl_label = "Free Bake"
 
     def execute(self, context):
-        simulation.free_bake(_active_muscle(context))
+        simulation.free_bake(active_muscle(context))
         return {"FINISHED"}
 
 
@@ -339,7 +394,7 @@ class MUSCLERIG_OT_retry(_MuscleOperator, bpy.types.Operator):
     bl_label = "Retry"
 
     def execute(self, context):
-        obj = _active_muscle(context)
+        obj = active_muscle(context)
         obj.musclerig_muscle.error = ""
         simulation.params_changed(obj)
         return {"FINISHED"}
@@ -353,7 +408,7 @@ class MUSCLERIG_OT_restore_rest(_MuscleOperator, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        obj = _active_muscle(context)
+        obj = active_muscle(context)
         try:
             simulation.restore_rest(obj)
         except simulation.MuscleError as exc:
@@ -377,7 +432,7 @@ class MUSCLERIG_OT_load_mms(_MuscleOperator, bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def execute(self, context):
-        obj = _active_muscle(context)
+        obj = active_muscle(context)
         try:
             p = native.native.read_mms(bpy.path.abspath(self.filepath))
         except native.native.MuscleRigError as exc:
@@ -403,12 +458,12 @@ class MUSCLERIG_OT_save_mms(_MuscleOperator, bpy.types.Operator):
     filter_glob: StringProperty(default="*.mms", options={"HIDDEN"})
 
     def invoke(self, context, event):
-        self.filepath = bpy.path.clean_name(_active_muscle(context).name) + ".mms"
+        self.filepath = bpy.path.clean_name(active_muscle(context).name) + ".mms"
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
     def execute(self, context):
-        obj = _active_muscle(context)
+        obj = active_muscle(context)
         p = simulation.native_params(obj.musclerig_muscle)
         p.mesh_file = bpy.path.clean_name(obj.name) + ".obj"
         try:
@@ -420,25 +475,8 @@ class MUSCLERIG_OT_save_mms(_MuscleOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class MUSCLERIG_OT_apply_preset(_MuscleOperator, bpy.types.Operator):
-    """Set the muscle's parameters from a preset"""
-
-    bl_idname = "musclerig.apply_preset"
-    bl_label = "Muscle Preset"
-    bl_options = {"REGISTER", "UNDO"}
-
-    preset: EnumProperty(items=[(k, v[0], "") for k, v in PRESETS.items()])
-
-    def execute(self, context):
-        s = _active_muscle(context).musclerig_muscle
-        for key, value in PRESETS[self.preset][1].items():
-            setattr(s, key, value)
-        return {"FINISHED"}
-
-
 CLASSES = (MUSCLERIG_OT_make_muscle, MUSCLERIG_OT_add_ellipsoid_muscle, MUSCLERIG_OT_add_control_point,
-           MUSCLERIG_OT_add_wrap_surface, MUSCLERIG_OT_bake, MUSCLERIG_OT_free_bake,
-           MUSCLERIG_OT_retry, MUSCLERIG_OT_restore_rest, MUSCLERIG_OT_load_mms, MUSCLERIG_OT_save_mms,
-           MUSCLERIG_OT_apply_preset)
+           MUSCLERIG_OT_add_wrap_surface, MUSCLERIG_OT_add_head, MUSCLERIG_OT_bake, MUSCLERIG_OT_free_bake,
+           MUSCLERIG_OT_retry, MUSCLERIG_OT_restore_rest, MUSCLERIG_OT_load_mms, MUSCLERIG_OT_save_mms)
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)
