@@ -11,7 +11,7 @@ import bpy
 from bl_operators.presets import AddPresetBase
 from bpy.props import EnumProperty
 
-from .operators.muscles import active_muscle
+from .operators.muscles import MuscleOperator
 
 SUBDIR = "musclerig/muscle"
 BUNDLED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "presets", "muscle")
@@ -48,7 +48,7 @@ class MUSCLERIG_MT_muscle_presets(bpy.types.Menu):
                        display_name=lambda name: bpy.path.display_name(name, title_case=False))
 
 
-class MUSCLERIG_OT_add_muscle_preset(AddPresetBase, bpy.types.Operator):
+class MUSCLERIG_OT_add_muscle_preset(MuscleOperator, AddPresetBase, bpy.types.Operator):
     """Save the active muscle's parameters as a preset (or remove the chosen one)"""
 
     bl_idname = "musclerig.add_muscle_preset"
@@ -57,10 +57,6 @@ class MUSCLERIG_OT_add_muscle_preset(AddPresetBase, bpy.types.Operator):
     preset_subdir = SUBDIR
     preset_defines = ["s = bpy.context.active_object.musclerig_muscle"]
     preset_values = [f"s.{key}" for key in VALUES]
-
-    @classmethod
-    def poll(cls, context):
-        return active_muscle(context) is not None
 
 
 _ITEMS: list = []  # Blender keeps no reference to dynamic enum items: this list does
@@ -71,7 +67,7 @@ def _preset_items(self, context):
     return _ITEMS
 
 
-class MUSCLERIG_OT_apply_preset(bpy.types.Operator):
+class MUSCLERIG_OT_apply_preset(MuscleOperator, bpy.types.Operator):
     """Set the active muscle's parameters from a preset (scriptable: preset is the file's name)"""
 
     bl_idname = "musclerig.apply_preset"
@@ -79,10 +75,6 @@ class MUSCLERIG_OT_apply_preset(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     preset: EnumProperty(name="Preset", items=_preset_items)
-
-    @classmethod
-    def poll(cls, context):
-        return active_muscle(context) is not None
 
     def execute(self, context):
         path = preset_files().get(self.preset)

@@ -193,6 +193,19 @@ def _bone_ok(op, settings) -> bool:
     return not err
 
 
+def active_muscle(context):
+    obj = context.active_object
+    return obj if obj is not None and obj.type == "MESH" and obj.musclerig_muscle.bound_vertices else None
+
+
+class MuscleOperator:
+    """Operators on the active muscle: available when it is one and the native core is loaded."""
+
+    @classmethod
+    def poll(cls, context):
+        return native.available() and active_muscle(context) is not None
+
+
 def _line_ok(op, settings) -> bool:
     """True if op.line names one of the muscle's action lines; else reports why."""
     if not 0 <= op.line < len(settings.lines):
@@ -201,7 +214,7 @@ def _line_ok(op, settings) -> bool:
     return True
 
 
-class MUSCLERIG_OT_add_control_point(bpy.types.Operator):
+class MUSCLERIG_OT_add_control_point(MuscleOperator, bpy.types.Operator):
     """Add a control point to one of the active muscle's action lines, fixed to a bone, before the insertion"""
 
     bl_idname = "musclerig.add_control_point"
@@ -213,10 +226,6 @@ class MUSCLERIG_OT_add_control_point(bpy.types.Operator):
     location: bpy.props.FloatVectorProperty(name="Location", size=3, subtype="TRANSLATION",
                                             description="World position (default: midway along the line)")
     use_location: bpy.props.BoolProperty(name="Use Location", default=False)
-
-    @classmethod
-    def poll(cls, context):
-        return active_muscle(context) is not None
 
     def execute(self, context):
         obj = context.active_object
@@ -237,7 +246,7 @@ class MUSCLERIG_OT_add_control_point(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class MUSCLERIG_OT_add_wrap_surface(bpy.types.Operator):
+class MUSCLERIG_OT_add_wrap_surface(MuscleOperator, bpy.types.Operator):
     """Add a wrap surface (an empty on a bone) that one of the active muscle's action lines wraps around"""
 
     bl_idname = "musclerig.add_wrap_surface"
@@ -250,10 +259,6 @@ class MUSCLERIG_OT_add_wrap_surface(bpy.types.Operator):
     location: bpy.props.FloatVectorProperty(name="Location", size=3, subtype="TRANSLATION")
     axis: bpy.props.FloatVectorProperty(name="Axis", size=3, default=(1.0, 0.0, 0.0))
     line: IntProperty(name="Action Line", default=0, min=0, description="0: the first line, 1: the second head, ...")
-
-    @classmethod
-    def poll(cls, context):
-        return active_muscle(context) is not None
 
     def execute(self, context):
         obj = context.active_object
@@ -277,7 +282,7 @@ class MUSCLERIG_OT_add_wrap_surface(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class MUSCLERIG_OT_add_head(bpy.types.Operator):
+class MUSCLERIG_OT_add_head(MuscleOperator, bpy.types.Operator):
     """Add a head: another action line from a bone to a bone. With Moves the Shape, the belly follows
     the mean of the heads. Add heads with the rig in its rest pose (their rest is where they are made)"""
 
@@ -293,10 +298,6 @@ class MUSCLERIG_OT_add_head(bpy.types.Operator):
                                              description="World position (default: the first line's insertion)")
     use_location: bpy.props.BoolProperty(name="Use Locations", default=False)
     drives_shape: bpy.props.BoolProperty(name="Moves the Shape", default=True)
-
-    @classmethod
-    def poll(cls, context):
-        return active_muscle(context) is not None
 
     def execute(self, context):
         obj = context.active_object
@@ -329,18 +330,7 @@ class MUSCLERIG_OT_add_head(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def active_muscle(context):
-    obj = context.active_object
-    return obj if obj is not None and obj.type == "MESH" and obj.musclerig_muscle.bound_vertices else None
-
-
-class _MuscleOperator:
-    @classmethod
-    def poll(cls, context):
-        return native.available() and active_muscle(context) is not None
-
-
-class MUSCLERIG_OT_bake(_MuscleOperator, bpy.types.Operator):
+class MUSCLERIG_OT_bake(MuscleOperator, bpy.types.Operator):
     """Simulate the frame range outside any handler and store it next to the .blend; renders use it"""
 
     bl_idname = "musclerig.bake"
@@ -376,7 +366,7 @@ class MUSCLERIG_OT_bake(_MuscleOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class MUSCLERIG_OT_free_bake(_MuscleOperator, bpy.types.Operator):
+class MUSCLERIG_OT_free_bake(MuscleOperator, bpy.types.Operator):
     """Delete the active muscle's bake"""
 
     bl_idname = "musclerig.free_bake"
@@ -387,7 +377,7 @@ class MUSCLERIG_OT_free_bake(_MuscleOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class MUSCLERIG_OT_retry(_MuscleOperator, bpy.types.Operator):
+class MUSCLERIG_OT_retry(MuscleOperator, bpy.types.Operator):
     """Clear the muscle's error and simulate again"""
 
     bl_idname = "musclerig.retry"
@@ -400,7 +390,7 @@ class MUSCLERIG_OT_retry(_MuscleOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class MUSCLERIG_OT_restore_rest(_MuscleOperator, bpy.types.Operator):
+class MUSCLERIG_OT_restore_rest(MuscleOperator, bpy.types.Operator):
     """Write the bound rest shape (the sculpt) back into the mesh"""
 
     bl_idname = "musclerig.restore_rest"
@@ -417,7 +407,7 @@ class MUSCLERIG_OT_restore_rest(_MuscleOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class MUSCLERIG_OT_load_mms(_MuscleOperator, bpy.types.Operator):
+class MUSCLERIG_OT_load_mms(MuscleOperator, bpy.types.Operator):
     """Load the muscle's parameters from a .mms file"""
 
     bl_idname = "musclerig.load_mms"
@@ -448,7 +438,7 @@ class MUSCLERIG_OT_load_mms(_MuscleOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class MUSCLERIG_OT_save_mms(_MuscleOperator, bpy.types.Operator):
+class MUSCLERIG_OT_save_mms(MuscleOperator, bpy.types.Operator):
     """Save the muscle's parameters as a .mms file"""
 
     bl_idname = "musclerig.save_mms"

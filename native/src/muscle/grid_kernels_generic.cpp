@@ -1,4 +1,4 @@
-// The portable build of the grid kernels, and the choice of the widest build the CPU runs.
+// The portable build of the grid kernels (four lanes), and the choice of the widest build the CPU runs.
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -8,15 +8,28 @@
 namespace musclerig::muscle {
 namespace generic_isa {
 
+// Four lanes through the compiler's vector extension: SSE2 on any x86-64, NEON on ARM.
 struct Pack {
-  using V = float;
-  static constexpr int W = 1;
+  typedef float V __attribute__((vector_size(16)));
+  static constexpr int W = 4;
   static constexpr const char* isa = "generic";
-  static V load(const float* p) { return *p; }
-  static void store(float* p, V v) { *p = v; }
-  static V set(float x) { return x; }
-  static V rsqrt(V x) { return 1.0f / std::sqrt(x); }
-  static V at_least(V x, float t) { return x >= t || x != x ? x : t; }
+  static V load(const float* p) {
+    V v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+  }
+  static void store(float* p, V v) { std::memcpy(p, &v, sizeof v); }
+  static V set(float x) { return V{x, x, x, x}; }
+  static V rsqrt(V x) {
+    V r;
+    for (int i = 0; i < W; ++i) r[i] = 1.0f / std::sqrt(x[i]);
+    return r;
+  }
+  static V at_least(V x, float t) {
+    V r;
+    for (int i = 0; i < W; ++i) r[i] = x[i] >= t || x[i] != x[i] ? x[i] : t;  // NaN stays NaN
+    return r;
+  }
   static float ssqrt(float x) { return std::sqrt(x); }
 };
 
