@@ -88,8 +88,8 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
         if message:
             box = layout.box()
             box.alert = True
-            for line in _wrap(message, 44):
-                box.label(text=line, icon="ERROR" if line is message[:44] else "BLANK1")
+            for k, line in enumerate(_wrap(message, 44)):
+                box.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
             box.operator("musclerig.retry", icon="FILE_REFRESH")
         rt = simulation.RUNTIME.get(obj.name)
         if rt is not None:
