@@ -10,6 +10,7 @@ endif()
 
 option(MUSCLERIG_BUILD_PYTHON "Build the musclerig_native Python module" OFF)
 option(MUSCLERIG_BUILD_TESTS "Build the C++ unit tests" ON)
+option(MUSCLERIG_BUILD_FUZZ "Build the libFuzzer target over the readers (clang; see native/fuzz)" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenMesh REQUIRED)
@@ -56,4 +57,14 @@ if(MUSCLERIG_BUILD_TESTS)
     MUSCLERIG_SAMPLES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/samples")
   include(GoogleTest)
   gtest_discover_tests(musclerig_tests)
+endif()
+
+# ---- fuzzing (make fuzz) ------------------------------------------------------
+if(MUSCLERIG_BUILD_FUZZ)
+  set(MUSCLERIG_SANITIZERS -fsanitize=address,undefined -fno-sanitize-recover=undefined)
+  target_compile_options(musclerig_core PRIVATE ${MUSCLERIG_SANITIZERS} -fsanitize=fuzzer-no-link)
+  add_executable(fuzz_inputs native/fuzz/fuzz_inputs.cpp)
+  target_link_libraries(fuzz_inputs PRIVATE musclerig_core)
+  target_compile_options(fuzz_inputs PRIVATE ${MUSCLERIG_SANITIZERS} -fsanitize=fuzzer)
+  target_link_options(fuzz_inputs PRIVATE ${MUSCLERIG_SANITIZERS} -fsanitize=fuzzer)
 endif()

@@ -14,7 +14,7 @@ APT_PACKAGES := build-essential libeigen3-dev libopenmesh-dev libgtest-dev \
 NATIVE_SOURCES := $(shell find native python -type f \( -name '*.cpp' -o -name '*.h' -o -name '*.py' \) 2>/dev/null) \
   CMakeLists.txt pyproject.toml
 
-.PHONY: setup apt venv native test test-cpp test-py demo bench package clean
+.PHONY: setup apt venv native test test-cpp test-py demo bench package fuzz clean
 
 setup: apt $(VENV)/.native.stamp
 
@@ -61,6 +61,19 @@ bench: setup
 
 package: setup
 	$(PY) tools/package.py --out dist
+
+# Fuzz every reader for FUZZ_SECONDS under ASan/UBSan (needs Debian's clang-14 and libclang-rt-14-dev;
+# not part of `make test`). Crashes are written to build/fuzz/ as crash-* files.
+FUZZ_SECONDS ?= 120
+fuzz: setup
+	@dpkg-query -W -f='$${Status}' clang-14 libclang-rt-14-dev 2>/dev/null | grep -c "install ok installed" | grep -q 2 || \
+	  { SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); $$SUDO apt-get install -y -q clang-14 libclang-rt-14-dev; }
+	PATH="$(abspath $(BIN)):$$PATH" cmake -S . -B build/fuzz -G Ninja -DCMAKE_CXX_COMPILER=clang++-14 \
+	  -DMUSCLERIG_BUILD_FUZZ=ON -DMUSCLERIG_BUILD_TESTS=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+	PATH="$(abspath $(BIN)):$$PATH" cmake --build build/fuzz -j2 --target fuzz_inputs
+	mkdir -p build/fuzz/corpus
+	cd build/fuzz && ./fuzz_inputs -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=4096 \
+	  corpus $(abspath native/fuzz/seeds)
 
 clean:
 	rm -rf build dist out

@@ -52,6 +52,7 @@ def test_write_and_read_back():
 @pytest.mark.parametrize("text,fragment,line", [
     ("inst skeleton 1 { high 1700 ,", "not closed", 1),
     ("inst bone x { }", "whole-number id", 1),
+    ("\ninst bone 3e69 { }", "whole-number id", 2),  # found by fuzzing: beyond any integer
     ("inst bone 1 {\n name \"a , parent joint r_hip_flexion }", "never closed", 2),
     ("bone 1 { }", "expected 'inst", 1),
 ])

@@ -195,6 +195,16 @@ TEST(MeshFiles, BrokenMeshesAreNamed) {
   } catch (const ParseError& err) {
     EXPECT_EQ(err.line(), 2);
   }
+  // A face index far beyond any int (found by fuzzing): an error at its line, not a wrapped index.
+  std::ofstream(dir + "/huge.iv") << "#Inventor V2.1 ascii\nCoordinate3 { point [ 0 0 0, 1 0 0, 0 1 0 ] }\n"
+                                  << "IndexedFaceSet { coordIndex [ 0, 1,\n 6e123, -1 ] }\n";
+  try {
+    io::read_mesh(dir + "/huge.iv");
+    FAIL();
+  } catch (const ParseError& err) {
+    EXPECT_EQ(err.line(), 4);
+    EXPECT_NE(std::string(err.what()).find("whole numbers"), std::string::npos) << err.what();
+  }
   EXPECT_THROW(io::read_mesh(dir + "/missing.obj"), ParseError);
 }
 

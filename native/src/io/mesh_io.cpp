@@ -128,7 +128,8 @@ class IvReader {
       double v = std::strtod(start, &end);
       if (end == start) fail(l, c, "bad number in '" + word_ + "'");
       if (!std::isfinite(v)) fail(l, c, "number is not finite");
-      if (!allow_float && v != static_cast<int>(v)) fail(l, c, "coordIndex must be whole numbers");
+      if (!allow_float && (std::abs(v) > 2147483647.0 || v != std::trunc(v)))
+        fail(l, c, "coordIndex must be whole numbers (vertex indices, or -1 to end a face)");
       while (c_.text.c_str() + c_.i < end) c_.advance();
       out.push_back(v);
     }

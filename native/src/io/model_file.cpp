@@ -105,7 +105,7 @@ ModelFile parse_model_file(const std::string& text, const std::string& file) {
     inst.type = type.text;
     Tok id = lex.next();
     double idv = 0;
-    if (id.type != T::Word || !as_number(id.text, idv) || idv != std::floor(idv))
+    if (id.type != T::Word || !as_number(id.text, idv) || idv != std::floor(idv) || std::abs(idv) > 1e15)
       fail(id, "expected a whole-number id after 'inst " + inst.type + "'");
     inst.id = static_cast<long long>(idv);
     Tok brace = lex.next();
