@@ -68,6 +68,24 @@ def _mesh_object(name, world_vertices, faces, collection):
     return obj
 
 
+def _checked_params(path: str, mms) -> dict:
+    """An `inst mms` instance's parameters, checked by the native rules (errors name the file, the
+    instance and the .mms key). Raises MuscleRigError."""
+    p = native.native.MuscleParams()
+    values = {}
+    for key, value in mms.params.items():
+        if key in ("points", "slices"):
+            if value != math.floor(value) or not 1 <= value <= 1000:
+                name = "DEGREE OF SUBDIVISION IN " + ("X" if key == "points" else "Y")
+                raise native.native.ValidationError(f"{path}: mms {mms.id}: {name} must be a whole number of "
+                                                    f"at most 1000, found {value:g}")
+            value = int(value)
+        setattr(p, key, value)
+        values[key] = value
+    p.validate(f"{path}: mms {mms.id}")
+    return values
+
+
 def import_model(context, path: str) -> list[str]:
     """Builds the model in the scene; returns warnings. Raises ModelImportError with the reason."""
     base = os.path.dirname(os.path.abspath(path))
@@ -128,6 +146,11 @@ def import_model(context, path: str) -> list[str]:
             if line.mms < 0:
                 continue
             mms = spec.mms[line.mms]
+            try:
+                params = _checked_params(path, mms)
+            except native.native.MuscleRigError as exc:
+                warnings.append(f"muscle '{m.name}': {exc}; not imported")
+                continue
             obj_name = m.name if len(shaped) == 1 else f"{m.name}.{k + 1}"
             o_world = _attach_world(arm, sk, state, line.origin)
             i_world = _attach_world(arm, sk, state, line.insertion)
@@ -151,8 +174,8 @@ def import_model(context, path: str) -> list[str]:
                 warnings.append(f"muscle '{m.name}': {err}")
                 bpy.data.objects.remove(obj)
                 continue
-            for key, value in mms.params.items():
-                setattr(s, key, int(value) if key in ("points", "slices") else value)
+            for key, value in params.items():
+                setattr(s, key, value)
             s.lines[0].tendon_origin = line.tendon_origin
             s.lines[0].tendon_insertion = line.tendon_insertion
             s.lines[0].rotation = line.rotation

@@ -84,6 +84,12 @@ def _texts(f):
     return [v.text for v in f.values]
 
 
+def _text(model, f) -> str:
+    if not f.values:
+        raise ModelFileError(f"{_where(model, f)}: '{f.key}' needs a value")
+    return f.values[0].text
+
+
 def _number(model, f, i=0) -> float:
     try:
         v = f.values[i]
@@ -132,7 +138,7 @@ def interpret(model, known_dofs) -> ModelSpec:
             if len(parent) != 2 or parent[0] != "joint":
                 raise ModelFileError(f"{_where(model, d['parent'])}: 'parent' must read 'joint DOF'")
             check_dof(d["parent"], parent[1])
-            spec.bones.append(BoneSpec(inst.id, _texts(d["name"])[0], parent[1], _texts(d["file"])[0],
+            spec.bones.append(BoneSpec(inst.id, _text(model, d["name"]), parent[1], _text(model, d["file"]),
                                        _texts(d["group"]) if "group" in d else []))
         elif inst.type == "model":
             fields = inst.fields

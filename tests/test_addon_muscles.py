@@ -350,6 +350,15 @@ def test_importing_the_thesis_figures(addon, tmp_path):
     bad.write_text("inst bone 1 { name \"b\" , parent joint r_hip_flex , file \"b.iv\" , } ;")
     with pytest.raises(RuntimeError, match=r"bad\.M:1: unknown DOF 'r_hip_flex'"):
         bpy.ops.musclerig.import_model(filepath=str(bad))
+    # Absurd mms parameters (found by fuzzing): that muscle is skipped with a message naming them.
+    from addon import model_io
+    absurd = tmp_path / "absurd.M"
+    absurd.write_text(thesis_extracts().replace("degree_of_subdivision_on_x 10", "degree_of_subdivision_on_x 1e12"))
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    warnings = model_io.import_model(bpy.context, str(absurd))
+    assert any("right_triceps" in w and "mms 1" in w and "DEGREE OF SUBDIVISION IN X" in w and "1e+12" in w
+               for w in warnings), warnings
+    assert "right_triceps" not in bpy.data.objects
 
 
 def test_wrap_surface_on_a_bone_lengthens_the_line(addon):

@@ -66,6 +66,7 @@ def test_malformed_model_files(text, fragment, line):
     ("inst bone 1 { name \"b\" , parent joint r_hip_flex , file \"b.iv\" , } ;", "unknown DOF 'r_hip_flex'"),
     ("inst model 2 { name \"m\" , type muscle , origin joint r_hip_flexion position 0 0 0 , } ;", "no insertion"),
     ("inst model 2 { name \"m\" , type muscle , origin joint r_hip_flexion position 0 0 , } ;", "joint DOF position"),
+    ("inst bone 5 { name \"b\" , parent joint r_hip_flexion , file , } ;", "'file' needs a value"),  # found by fuzzing
 ])
 def test_models_that_parse_but_do_not_make_sense(text, fragment):
     with pytest.raises(ModelFileError, match=fragment) as info:
