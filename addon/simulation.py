@@ -227,6 +227,23 @@ def native_params(settings):
     return p
 
 
+# Rough solver rates (particle-steps per second on one core) and the most a frame may ask for:
+# beyond it the muscle stops with a message instead of freezing Blender for minutes per frame.
+SOLVER_RATE = {"RK4": 2e7, "IMPLICIT": 3e5}
+MAX_SECONDS_PER_FRAME = 20.0
+
+
+def check_work(name: str, params, fps: float) -> None:
+    nodes = params.slices * params.points + 2
+    steps = params.substeps or math.ceil(1.0 / fps / params.time_step - 1e-9)
+    kind = "RK4" if params.integrator == native.native.Integrator.RK4 else "IMPLICIT"
+    seconds = nodes * steps / SOLVER_RATE[kind]
+    if seconds > MAX_SECONDS_PER_FRAME:
+        raise MuscleError(f"muscle '{name}': {nodes:,} particles x {steps:,} {kind} steps per frame would take "
+                          f"about {seconds:,.0f} s a frame; raise the time step, or lower the substeps or the "
+                          f"subdivisions")
+
+
 def signature(obj) -> str:
     """What a simulated frame depends on besides the drive: parameters, rest shape, line set-up."""
     s = obj.musclerig_muscle
@@ -276,6 +293,7 @@ def build_runtime(obj, scene) -> Runtime:
         faces = native.native.validate_closed_mesh(rest_world_mm, faces, f"mesh of '{obj.name}'")
         params = native_params(settings)
         params.validate(f"muscle '{obj.name}'")
+        check_work(obj.name, params, scene.render.fps / scene.render.fps_base)
         # The rest belly: the rest lines less their tendons (what the extremities will follow).
         if not len(settings.lines):
             raise MuscleError(f"muscle '{obj.name}': needs an action line with an origin and an insertion")

@@ -160,6 +160,12 @@ def test_absurd_parameters_are_reported(addon):
     rt = simulation.RUNTIME[obj.name]
     assert rt.muscle.instability_count > 0 and "instabilities" in rt.status
     assert np.all(np.isfinite(mesh_coords(obj)))
+    # A grid and step that would take minutes per frame: stopped with a message, Blender stays responsive.
+    before = mesh_coords(obj).copy()
+    s.slices, s.points, s.time_step, s.substeps = 1000, 1000, 1e-5, 0
+    bpy.context.scene.frame_set(8)
+    assert "1,000,002 particles x 4,167 RK4 steps per frame" in s.error and "raise the time step" in s.error
+    assert np.array_equal(mesh_coords(obj), before)
 
 
 def test_blender_presets_ship_save_and_apply(addon, tmp_path, monkeypatch):
