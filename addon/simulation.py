@@ -119,10 +119,10 @@ def _drive_rows(line) -> int:
     return len(line.points) + 2 * len(line.wraps)
 
 
-def drive_points(obj, depsgraph) -> np.ndarray:
+def drive_points(obj, depsgraph, layout: list | None = None) -> np.ndarray:
     """The shape-driving action lines' points, world mm, float64 [k, 3], from the evaluated
     depsgraph: per line its points, then per wrap surface its centre and unit axis; last, a row
-    holding the activation."""
+    holding the activation. `layout`, if given, receives (line index, rows, wraps) per line."""
     settings = obj.musclerig_muscle
     if settings.armature is None:
         raise MuscleError(f"muscle '{obj.name}': its armature was removed; choose one and re-attach the points")
@@ -136,7 +136,10 @@ def drive_points(obj, depsgraph) -> np.ndarray:
             target = _point_object(obj, k, pi, p)
             ev = target.evaluated_get(depsgraph) if depsgraph is not None else target
             values.extend(ev.matrix_world.translation)
-        for wi, w in enumerate(line.wraps):
+        wraps = line.wraps
+        if layout is not None:
+            layout.append((k, len(line.points) + 2 * len(wraps), len(wraps)))
+        for wi, w in enumerate(wraps):
             if w.target is None:
                 raise MuscleError(f"muscle '{obj.name}', action line {k + 1}, wrap surface {wi + 1}: "
                                   f"its object was deleted")
@@ -173,20 +176,22 @@ def native_line(obj, line, rows: np.ndarray):
     return out, origin, np.tile(np.eye(3), (len(origin), 1, 1))
 
 
-def belly(obj, drive: np.ndarray, rt: "Runtime | None" = None):
+def belly(obj, drive: np.ndarray, rt: "Runtime | None" = None, layout: list | None = None):
     """The belly's ends (world mm): the mean of the shape-driving lines' bellies. Also returns the
-    first line's native pose (lengths, moment arms)."""
+    first line's native pose (lengths, moment arms). `layout` is what drive_points reported."""
+    if layout is None:
+        layout = [(k, _drive_rows(line), len(line.wraps)) for k, line in shape_lines(obj.musclerig_muscle)]
     starts, ends, first_pose = [], [], None
     row = 0
-    for k, line in shape_lines(obj.musclerig_muscle):
-        rows = drive[row:row + _drive_rows(line)]
-        row += len(rows)
-        cached = rt.lines.get(k) if rt is not None else None
-        if cached is not None and not len(line.wraps) and cached[1].shape[0] == len(rows):
+    for k, n_rows, n_wraps in layout:
+        rows = drive[row:row + n_rows]
+        row += n_rows
+        cached = rt.lines.get(k) if rt is not None and not n_wraps else None
+        if cached is not None and cached[1].shape[0] == n_rows:
             nl, origin, rot = cached[0], np.ascontiguousarray(rows), cached[1]
         else:
-            nl, origin, rot = native_line(obj, line, rows)
-            if rt is not None and not len(line.wraps):  # a wrap's axis is part of the line: no reuse
+            nl, origin, rot = native_line(obj, obj.musclerig_muscle.lines[k], rows)
+            if rt is not None and not n_wraps:  # a wrap's axis is part of the line: no reuse
                 rt.lines[k] = (nl, rot)
         pose = native.native.evaluate_line(nl, origin, rot)
         start, end = pose.belly(nl)
@@ -334,11 +339,13 @@ def runtime_for(obj, scene) -> Runtime:
 
 # ---- writing the mesh -----------------------------------------------------------------------------
 
-def write_nodes(obj, rt: Runtime, nodes: np.ndarray) -> None:
-    """Deforms the bound mesh from grid nodes (world mm) into object-local metres, and writes it to
-    the mesh's position attribute in one float32 copy."""
+def write_nodes(obj, rt: Runtime, nodes: np.ndarray, deformed: bool = False) -> None:
+    """Deforms the bound mesh from grid nodes (world mm) into object-local metres (unless
+    `deformed`: rt.scratch already holds them), and writes it to the mesh's position attribute in
+    one float32 copy."""
     nodes = np.ascontiguousarray(nodes, dtype=np.float64)
-    rt.binding.deform_nodes_into(rt.grid, nodes, rt.scratch, rt.to_local)
+    if not deformed:
+        rt.binding.deform_nodes_into(rt.grid, nodes, rt.scratch, rt.to_local)
     obj.data.attributes["position"].data.foreach_set("vector", rt.scratch.ravel())
     obj.data.update()
     rt.shown_nodes = nodes
@@ -393,7 +400,8 @@ def evaluate_all(objects, scene, depsgraph, on_error) -> Timing:
     for obj in objects:
         try:
             rt = runtime_for(obj, scene)
-            drive = drive_points(obj, depsgraph)
+            layout = []
+            drive = drive_points(obj, depsgraph, layout)
             baked = rt.bake.frame_set if rt.bake is not None else None
             decision = timeline.decide(rt.cache, frame, drive, baked)
             m = rt.muscle
@@ -408,7 +416,7 @@ def evaluate_all(objects, scene, depsgraph, on_error) -> Timing:
             elif decision == timeline.SHOW_CACHED:
                 nodes = rt.cache.frames[frame].positions
             else:
-                start, end = belly(obj, drive, rt)[:2]
+                start, end = belly(obj, drive, rt, layout)[:2]
                 m.set_activation(obj.musclerig_muscle.activation)
                 if decision == timeline.STEP:
                     prev = rt.cache.frames[frame - 1]
@@ -429,14 +437,24 @@ def evaluate_all(objects, scene, depsgraph, on_error) -> Timing:
         system = _system_for(runtimes)
         system.step_some(dt, [k for k, p in enumerate(plans) if p[2] == timeline.STEP])
     t2 = time.perf_counter()
+    shown = []
     for obj, rt, decision, drive, nodes in plans:
+        if nodes is None:
+            x, v = rt.muscle.state()
+            if decision in (timeline.SEED, timeline.STEP):
+                rt.cache.frames[frame] = timeline.FrameState(x, v, drive)
+            nodes = x
+        shown.append((obj, rt, decision, np.ascontiguousarray(nodes, dtype=np.float64)))
+    if shown:  # every mesh deformed in one parallel native call; one by one if any job is refused
         try:
-            if nodes is None:
-                x, v = rt.muscle.state()
-                if decision in (timeline.SEED, timeline.STEP):
-                    rt.cache.frames[frame] = timeline.FrameState(x, v, drive)
-                nodes = x
-            write_nodes(obj, rt, nodes)
+            _system_for([p[1] for p in plans]).deform_batch(
+                [(rt.binding, nodes, rt.scratch, rt.to_local) for _, rt, _, nodes in shown])
+            deformed = True
+        except native.native.MuscleRigError:
+            deformed = False
+    for obj, rt, decision, nodes in shown:
+        try:
+            write_nodes(obj, rt, nodes, deformed=deformed)
             rt.last_decision = decision
             m = rt.muscle
             rt.status = ("instabilities recovered: %d" % m.instability_count) if m.instability_count else ""

@@ -159,6 +159,30 @@ def test_muscle_system_steps_in_parallel_and_matches_serial():
     assert np.array_equal(run_system(1), run_system(2))
 
 
+def test_deform_batch_matches_one_by_one_and_names_a_bad_job():
+    system = native.MuscleSystem(2)
+    jobs, expected = [], []
+    for k in range(5):
+        V, F = native.ellipsoid(10 + k, 9, 40, 12, 16)
+        grid = native.resample(V, F, 6, 8, [0, 0, -40], [0, 0, 40])
+        binding = native.bind_surface(grid, V)
+        nodes = grid.nodes.astype(np.float64) * (1.0 + 0.05 * k)  # a moved grid
+        affine = np.eye(4)
+        affine[:3, :3] /= 1000.0
+        affine[:3, 3] = (k, 0, 0)
+        one = np.empty((len(V), 3), dtype=np.float32)
+        binding.deform_nodes_into(grid, nodes, one, affine)
+        expected.append(one)
+        jobs.append((binding, nodes, np.zeros_like(one), affine))
+    system.deform_batch(jobs)
+    for (_, _, out, _), one in zip(jobs, expected):
+        assert np.array_equal(out, one)
+    broken = list(jobs)
+    broken[3] = (jobs[3][0], jobs[3][1][:-1], jobs[3][2], None)
+    with pytest.raises(native.ValidationError, match="job 3: nodes must be float64"):
+        system.deform_batch(broken)
+
+
 def test_action_line_api_on_the_skeleton():
     from musclerig.skeleton import load_skeleton
     sk = load_skeleton(str(SAMPLES / "newton.tpl")).skeleton

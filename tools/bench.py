@@ -33,13 +33,18 @@ def _muscle(slices: int, points: int, integrator, time_step: float, substeps: in
     return native.Muscle(grid, p, "bench")
 
 
-def single_muscle(integrator, steps: int) -> float:
-    """One 82-particle muscle (8 points x 10 slices + 2), moving: particle-steps per second."""
-    m = _muscle(10, 8, integrator, 0.004)
-    m.set_belly([0, 0, -55], [0, 0, 55])
-    t = time.perf_counter()
-    m.integrate(steps * 0.004, steps)
-    return steps * m.node_count / (time.perf_counter() - t)
+def single_muscle(integrator, steps: int, repeats: int = 5) -> float:
+    """One 82-particle muscle (8 points x 10 slices + 2), moving: particle-steps per second, the
+    best of `repeats` runs of a fresh muscle (the fastest run is the least disturbed by whatever
+    else the machine is doing)."""
+    best = 0.0
+    for _ in range(repeats):
+        m = _muscle(10, 8, integrator, 0.004)
+        m.set_belly([0, 0, -55], [0, 0, 55])
+        t = time.perf_counter()
+        m.integrate(steps * 0.004, steps)
+        best = max(best, steps * m.node_count / (time.perf_counter() - t))
+    return best
 
 
 def full_body(integrator, frames: int = 30) -> dict:

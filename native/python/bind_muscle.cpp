@@ -80,6 +80,39 @@ void deform_nodes_into(const SurfaceBinding& b, const MuscleGrid& g, const Array
   deform_surface(b, x, o, aff);
 }
 
+// [(binding, nodes float64 [grid_nodes, 3], out float32 [vertex_count, 3], affine 4x4 or None), ...]:
+// every shape is checked (errors name the job) before the parallel deform runs without the GIL.
+void deform_batch(MuscleSystem& system, const py::list& jobs) {
+  std::vector<DeformJob> native_jobs;
+  std::vector<ArrayD> keep;  // the converted arrays live until the deform is done
+  native_jobs.reserve(jobs.size());
+  keep.reserve(2 * jobs.size());
+  for (size_t k = 0; k < jobs.size(); ++k) {
+    const py::tuple t = jobs[k].cast<py::tuple>();
+    if (t.size() != 4) throw ValidationError("deform_batch: job " + std::to_string(k) + " needs (binding, nodes, out, affine)");
+    const auto& b = t[0].cast<const SurfaceBinding&>();
+    keep.push_back(t[1].cast<ArrayD>());
+    const ArrayD& nodes = keep.back();
+    auto out = t[2].cast<py::array_t<float, py::array::c_style>>();
+    if (nodes.ndim() != 2 || nodes.shape(0) != b.grid_nodes || nodes.shape(1) != 3)
+      throw ValidationError("deform_batch: job " + std::to_string(k) + ": nodes must be float64 (" +
+                            std::to_string(b.grid_nodes) + ", 3)");
+    if (out.ndim() != 2 || out.shape(0) != b.vertex_count || out.shape(1) != 3 || !out.writeable())
+      throw ValidationError("deform_batch: job " + std::to_string(k) + ": out must be a writable float32 (" +
+                            std::to_string(b.vertex_count) + ", 3) array");
+    const double* affine = nullptr;
+    if (!t[3].is_none()) {
+      keep.push_back(t[3].cast<ArrayD>());
+      if (keep.back().size() != 12 && keep.back().size() != 16)
+        throw ValidationError("deform_batch: job " + std::to_string(k) + ": affine must be 3x4 or 4x4");
+      affine = keep.back().data();
+    }
+    native_jobs.push_back(DeformJob{&b, nodes.data(), out.mutable_data(), affine});
+  }
+  py::gil_scoped_release release;
+  system.deform(native_jobs);
+}
+
 // Writes the node positions into a caller's float32 [n, 3] buffer (no allocation).
 void positions_into(const Muscle& m, py::array_t<float, py::array::c_style> out) {
   if (out.ndim() != 2 || out.shape(0) != m.node_count() || out.shape(1) != 3)
@@ -255,6 +288,9 @@ void bind_muscle(py::module_& m) {
       .def("set_threads", &MuscleSystem::set_threads, py::arg("threads"))
       .def_property_readonly("threads", &MuscleSystem::threads)
       .def_property_readonly("total_particles", &MuscleSystem::total_particles)
+      .def("deform_batch", &deform_batch, py::arg("jobs"),
+           "deform many bound meshes at once, in parallel: [(binding, nodes float64 [n, 3], out float32 "
+           "[vertex_count, 3], affine 4x4 or None), ...]")
       .def("step", &MuscleSystem::step, py::arg("dt"), py::call_guard<py::gil_scoped_release>())
       .def("step_some", &MuscleSystem::step_some, py::arg("dt"), py::arg("which"),
            py::call_guard<py::gil_scoped_release>(), "step only the muscles with these indices");

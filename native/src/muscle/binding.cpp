@@ -64,6 +64,7 @@ Eigen::Vector3d corner(const double* nodes, int i) { return {nodes[3 * i], nodes
 SurfaceBinding bind_surface(const mesh::Vertices& G, const mesh::Faces& F, const mesh::Vertices& H) {
   SurfaceBinding b;
   b.vertex_count = static_cast<int>(H.rows());
+  b.grid_nodes = static_cast<int>(G.rows());
   b.triangle.resize(H.rows());
   b.bary.resize(3 * H.rows());
   b.offset.resize(3 * H.rows());

@@ -122,6 +122,17 @@ void MuscleSystem::step_some(double dt, const std::vector<int>& which) {
   if (error) std::rethrow_exception(error);
 }
 
+void MuscleSystem::deform(const std::vector<DeformJob>& jobs) {
+  for (size_t k = 0; k < jobs.size(); ++k)
+    if (!jobs[k].binding || !jobs[k].nodes || !jobs[k].out)
+      throw ValidationError("muscle system: deform job " + std::to_string(k) + " is incomplete");
+  const std::function<void(int)> fn = [&](int k) {
+    const DeformJob& j = jobs[k];
+    deform_surface(*j.binding, j.nodes, j.out, j.affine);
+  };
+  pool_->parallel_for(static_cast<int>(jobs.size()), fn);
+}
+
 int MuscleSystem::total_particles() const {
   int n = 0;
   for (const auto& m : muscles_) n += m->node_count();

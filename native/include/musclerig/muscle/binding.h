@@ -11,6 +11,7 @@ namespace musclerig::muscle {
 
 struct SurfaceBinding {
   int vertex_count = 0;
+  int grid_nodes = 0;          // nodes of the grid it was bound to
   std::vector<int> triangle;   // [nv] grid triangle index
   std::vector<int> corners;    // [nv*3] that triangle's grid nodes
   std::vector<double> bary;    // [nv*3] barycentric coordinates of the closest point

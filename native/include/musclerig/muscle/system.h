@@ -9,6 +9,7 @@
 #include <thread>
 #include <vector>
 
+#include "musclerig/muscle/binding.h"
 #include "musclerig/muscle/muscle.h"
 
 namespace musclerig::muscle {
@@ -37,6 +38,15 @@ class ThreadPool {
   bool stop_ = false;
 };
 
+// One mesh to deform: a binding, its grid's node positions [grid_nodes*3] (mm), the output
+// [vertex_count*3] float32, and an optional 3x4 row-major affine applied to each vertex.
+struct DeformJob {
+  const SurfaceBinding* binding = nullptr;
+  const double* nodes = nullptr;
+  float* out = nullptr;
+  const double* affine = nullptr;
+};
+
 class MuscleSystem {
  public:
   explicit MuscleSystem(int threads = 0);
@@ -50,6 +60,8 @@ class MuscleSystem {
   // Steps only the muscles with these indices (in parallel); the others are left untouched.
   void step_some(double dt, const std::vector<int>& which);
   int total_particles() const;
+  // Deforms every job's mesh, in parallel across jobs (each writes only its own output).
+  void deform(const std::vector<DeformJob>& jobs);
 
  private:
   std::vector<std::shared_ptr<Muscle>> muscles_;
