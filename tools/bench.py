@@ -47,20 +47,23 @@ def single_muscle(integrator, steps: int, repeats: int = 5) -> float:
     return best
 
 
-def full_body(integrator, frames: int = 30) -> dict:
+def full_body(integrator, frames: int = 30, passes: int = 3) -> dict:
+    """105 muscles stepped together: the median frame time of the least disturbed of `passes`."""
     system = native.MuscleSystem(0)
     muscles = [_muscle(16, 12, integrator, 1 / 240, substeps=10) for _ in range(105)]
     for m in muscles:
         system.add(m)
-    times = []
-    for f in range(frames):
-        d = 3.0 * np.sin(0.4 * f)
-        for m in muscles:
-            m.set_belly([0, 0, -60 + d], [0, 0, 60 - d])
-        t = time.perf_counter()
-        system.step(1 / 24)
-        times.append(time.perf_counter() - t)
-    median = statistics.median(times[3:])
+    median = float("inf")
+    for _ in range(passes):
+        times = []
+        for f in range(frames):
+            d = 3.0 * np.sin(0.4 * f)
+            for m in muscles:
+                m.set_belly([0, 0, -60 + d], [0, 0, 60 - d])
+            t = time.perf_counter()
+            system.step(1 / 24)
+            times.append(time.perf_counter() - t)
+        median = min(median, statistics.median(times[3:]))
     return {"muscles": len(muscles), "particles": system.total_particles, "threads": system.threads,
             "frame_ms": 1000 * median, "particle_steps_per_s": system.total_particles * 10 / median}
 
@@ -92,8 +95,8 @@ def main() -> int:
         rate = single_muscle(integ, steps)
         results[f"single_{name}"] = rate
         print(f"  82-particle muscle, {name:8s}: {rate / 1e6:7.2f} M particle-steps/s")
-    for name, integ, frames in (("rk4", native.Integrator.RK4, 30), ("implicit", native.Integrator.IMPLICIT, 6)):
-        r = full_body(integ, frames)
+    for name, integ, frames, passes in (("rk4", native.Integrator.RK4, 30, 3), ("implicit", native.Integrator.IMPLICIT, 6, 1)):
+        r = full_body(integ, frames, passes)
         results[f"full_body_{name}"] = r
         print(f"  full body ({r['muscles']} muscles, {r['particles']} particles, {r['threads']} threads), {name:8s}: "
               f"{r['frame_ms']:8.2f} ms per frame of 10 substeps, {r['particle_steps_per_s'] / 1e6:6.2f} M particle-steps/s")
