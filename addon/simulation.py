@@ -136,10 +136,9 @@ def drive_points(obj, depsgraph, layout: list | None = None) -> np.ndarray:
             target = _point_object(obj, k, pi, p)
             ev = target.evaluated_get(depsgraph) if depsgraph is not None else target
             values.extend(ev.matrix_world.translation)
-        wraps = line.wraps
         if layout is not None:
-            layout.append((k, len(line.points) + 2 * len(wraps), len(wraps)))
-        for wi, w in enumerate(wraps):
+            layout.append((k, _drive_rows(line), len(line.wraps)))
+        for wi, w in enumerate(line.wraps):
             if w.target is None:
                 raise MuscleError(f"muscle '{obj.name}', action line {k + 1}, wrap surface {wi + 1}: "
                                   f"its object was deleted")
@@ -172,7 +171,8 @@ def native_line(obj, line, rows: np.ndarray):
     out.tendon_origin = line.tendon_origin
     out.tendon_insertion = line.tendon_insertion
     out.rotation = line.rotation
-    origin = np.ascontiguousarray(np.vstack([rows[:k]] + [rows[k + 2 * w:k + 2 * w + 1] for w in range(len(line.wraps))]))
+    centres = [rows[k + 2 * w:k + 2 * w + 1] for w in range(len(line.wraps))]  # each wrap's axis row skipped
+    origin = np.ascontiguousarray(np.vstack([rows[:k]] + centres))
     return out, origin, np.tile(np.eye(3), (len(origin), 1, 1))
 
 

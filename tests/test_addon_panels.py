@@ -105,7 +105,8 @@ def test_muscle_panel_in_every_state(addon):
     obj.musclerig_muscle.baked, obj.musclerig_muscle.bake_start, obj.musclerig_muscle.bake_end = True, 1, 9
     simulation.RUNTIME[obj.name].bake_stale = True
     log = draw(panels.MUSCLERIG_PT_muscle)
-    assert ("label", "Baked 1-9 (stale: rig or parameters changed)") in log and ("operator", "musclerig.free_bake") in log
+    assert ("label", "Baked 1-9 (stale: rig or parameters changed)") in log
+    assert ("operator", "musclerig.free_bake") in log
 
 
 def test_main_and_mapping_panels(addon):

@@ -95,7 +95,8 @@ def main() -> int:
         rate = single_muscle(integ, steps)
         results[f"single_{name}"] = rate
         print(f"  82-particle muscle, {name:8s}: {rate / 1e6:7.2f} M particle-steps/s")
-    for name, integ, frames, passes in (("rk4", native.Integrator.RK4, 30, 3), ("implicit", native.Integrator.IMPLICIT, 6, 1)):
+    for name, integ, frames, passes in (("rk4", native.Integrator.RK4, 30, 3),
+                                        ("implicit", native.Integrator.IMPLICIT, 6, 1)):
         r = full_body(integ, frames, passes)
         results[f"full_body_{name}"] = r
         print(f"  full body ({r['muscles']} muscles, {r['particles']} particles, {r['threads']} threads), {name:8s}: "

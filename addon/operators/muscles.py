@@ -206,6 +206,11 @@ class MuscleOperator:
         return native.available() and active_muscle(context) is not None
 
 
+def _line_tag(index: int) -> str:
+    """The name part of a line's empties: none for the first line, ".headN" for the others."""
+    return "" if index == 0 else f".head{index + 1}"
+
+
 def _line_ok(op, settings) -> bool:
     """True if op.line names one of the muscle's action lines; else reports why."""
     if not 0 <= op.line < len(settings.lines):
@@ -239,8 +244,8 @@ class MUSCLERIG_OT_add_control_point(MuscleOperator, bpy.types.Operator):
             return {"CANCELLED"}
         where = Vector(self.location) if self.use_location else (pts[-2] + pts[-1]) / 2
         p = line.points.add()
-        tag = "" if self.line == 0 else f".head{self.line + 1}"
-        p.target = _point_empty(context, f"{obj.name}{tag}.control{len(line.points) - 2}", s.armature, self.bone, where)
+        name = f"{obj.name}{_line_tag(self.line)}.control{len(line.points) - 2}"
+        p.target = _point_empty(context, name, s.armature, self.bone, where)
         line.points.move(len(line.points) - 1, len(line.points) - 2)  # keep the insertion last
         simulation.params_changed(obj)
         return {"FINISHED"}
@@ -269,9 +274,8 @@ class MUSCLERIG_OT_add_wrap_surface(MuscleOperator, bpy.types.Operator):
             self.report({"ERROR"}, "the wrap axis must not be zero")
             return {"CANCELLED"}
         line = s.lines[self.line]
-        tag = "" if self.line == 0 else f".head{self.line + 1}"
-        empty = _point_empty(context, f"{obj.name}{tag}.wrap{len(line.wraps) + 1}", s.armature, self.bone,
-                             Vector(self.location))
+        name = f"{obj.name}{_line_tag(self.line)}.wrap{len(line.wraps) + 1}"
+        empty = _point_empty(context, name, s.armature, self.bone, Vector(self.location))
         empty.empty_display_type = "CIRCLE" if self.kind == "CYLINDER" else "SPHERE"
         empty.empty_display_size = self.radius / MM
         rot = Vector((0, 0, 1)).rotation_difference(Vector(self.axis).normalized()).to_matrix().to_4x4()
@@ -319,10 +323,10 @@ class MUSCLERIG_OT_add_head(MuscleOperator, bpy.types.Operator):
             self.report({"ERROR"}, "the head's origin and insertion must not coincide")
             return {"CANCELLED"}
         line = s.lines.add()
-        k = len(s.lines)
+        tag = _line_tag(len(s.lines) - 1)
         for label, bone, w in zip(("origin", "insertion"), bones, where):
             p = line.points.add()
-            p.target = _point_empty(context, f"{obj.name}.head{k}.{label}", s.armature, bone, w)
+            p.target = _point_empty(context, f"{obj.name}{tag}.{label}", s.armature, bone, w)
         line.rest_origin = tuple(np.asarray(where[0]) * MM)
         line.rest_insertion = tuple(np.asarray(where[1]) * MM)
         line.drives_shape = self.drives_shape
