@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <string>
+#include <utility>
 
 #include "musclerig/errors.h"
 #include "musclerig/mesh/trimesh.h"
@@ -241,79 +243,85 @@ TEST(Muscle, AbsurdParametersAreRejected) {
 
 TEST(GridRK4, EveryKernelBuildMatchesTheGenericSpringKernels) {
   // A perturbed, moving state with moving extremities: each SIMD build of the float32 grid kernel
-  // and springs.h + RK4Stepper (double) agree to float precision.
-  MuscleParams p = thesis_params();
-  p.elasticity_h = 1.5;
-  p.curvature_h = 0.7;
-  p.fiber_stiffness = 0.8;
-  Muscle m = make_muscle(p);
-  const int n = m.node_count();
-  std::vector<double> x(m.positions(), m.positions() + 3 * n), v(3 * n);
-  for (int i = 0; i < 3 * n; ++i) {
-    x[i] += 0.7 * std::sin(1.3 * i);
-    v[i] = 0.4 * std::cos(0.7 * i);
-  }
-  std::vector<unsigned char> kin(n, 0);
-  kin[0] = kin[n - 1] = 1;
-  std::vector<double> frac(n);
-  const MuscleGrid& g = m.rest_grid();
-  const Eigen::Vector3d u = (g.insertion - g.origin).normalized();
-  for (int i = 0; i < n; ++i)
-    frac[i] = (Eigen::Vector3d(g.nodes.row(i)) - g.origin).dot(u) / (g.insertion - g.origin).norm();
-  Dynamics d;
-  d.n = n;
-  d.mass = m.particle_mass();
-  d.damping = p.damping;
-  d.elastic = &m.elastic();
-  d.angular = &m.angular();
-  d.kinematic = &kin;
-  d.fiber_k = p.fiber_stiffness;
-  d.fiber_fraction = frac.data();
-  d.axis_from = 0;
-  d.axis_to = n - 1;
-  RK4Stepper ref;
-  ref.init(n);
-  std::vector<double> a_ref(3 * n);
-  ref.acceleration(d, x.data(), v.data(), a_ref.data());
-  // The extremities move 2 mm during the step.
-  std::vector<double> x1 = x;
-  for (int c = 0; c < 3; ++c) {
-    x1[c] += 2.0 * (c == 2);
-    x1[3 * (n - 1) + c] -= 1.0 + 0.5 * c;
-  }
-  std::vector<double> xr = x, vr = v;
-  ref.step(d, KinematicPath{x.data(), x1.data(), 0, 1}, 0.01, xr.data(), vr.data());
-
-  std::vector<const GridKernels*> builds{&generic_grid_kernels(), avx2_grid_kernels(), avx512_grid_kernels()};
-  int tested = 0;
-  for (const GridKernels* k : builds) {
-    if (!k) continue;
-    ++tested;
-    SCOPED_TRACE(k->isa);
-    GridRK4 grid;
-    grid.use_kernels(*k);
-    GridSpringConstants gk{p.elasticity_h, p.elasticity_v, p.curvature_h, p.curvature_v, p.fiber_stiffness,
-                           m.particle_mass(), p.damping};
-    std::vector<double> rest(m.positions(), m.positions() + 3 * n), a_grid(3 * n);
-    grid.init(p.slices, p.points, gk, rest.data());
-    grid.load(x.data(), v.data());
-    grid.acceleration_nodes(a_grid.data());
-    double scale = 0.0;  // accelerations are sums of spring forces of this size
-    for (double a : a_ref) scale = std::max(scale, std::abs(a));
-    for (int i = 0; i < 3 * n; ++i) ASSERT_NEAR(a_grid[i], a_ref[i], 1e-5 * scale) << i;
-    const double* A0 = x.data();
-    const double* B0 = x.data() + 3 * (n - 1);
-    const double* A1 = x1.data();
-    const double* B1 = x1.data() + 3 * (n - 1);
-    grid.step(0.01, A0, B0, A1, B1, 0, 1);
-    std::vector<double> xg(3 * n), vg(3 * n);
-    grid.store(xg.data(), vg.data());
+  // and springs.h + RK4Stepper (double) agree to float precision, on the thesis's grid and on the
+  // smallest ones (one slice, three points: the ghost rows and extremity columns touch).
+  for (const auto& [slices, points] : {std::pair{10, 8}, std::pair{1, 3}, std::pair{2, 5}, std::pair{16, 12}}) {
+    SCOPED_TRACE(std::to_string(slices) + " slices x " + std::to_string(points) + " points");
+    MuscleParams p = thesis_params();
+    p.slices = slices;
+    p.points = points;
+    p.elasticity_h = 1.5;
+    p.curvature_h = 0.7;
+    p.fiber_stiffness = 0.8;
+    Muscle m = make_muscle(p);
+    const int n = m.node_count();
+    std::vector<double> x(m.positions(), m.positions() + 3 * n), v(3 * n);
     for (int i = 0; i < 3 * n; ++i) {
-      ASSERT_NEAR(xg[i], xr[i], 1e-6 * (1 + std::abs(xr[i]))) << i;
-      ASSERT_NEAR(vg[i], vr[i], 1e-4 * (1 + std::abs(vr[i]))) << i;
+      x[i] += 0.7 * std::sin(1.3 * i);
+      v[i] = 0.4 * std::cos(0.7 * i);
     }
+    std::vector<unsigned char> kin(n, 0);
+    kin[0] = kin[n - 1] = 1;
+    std::vector<double> frac(n);
+    const MuscleGrid& g = m.rest_grid();
+    const Eigen::Vector3d u = (g.insertion - g.origin).normalized();
+    for (int i = 0; i < n; ++i)
+      frac[i] = (Eigen::Vector3d(g.nodes.row(i)) - g.origin).dot(u) / (g.insertion - g.origin).norm();
+    Dynamics d;
+    d.n = n;
+    d.mass = m.particle_mass();
+    d.damping = p.damping;
+    d.elastic = &m.elastic();
+    d.angular = &m.angular();
+    d.kinematic = &kin;
+    d.fiber_k = p.fiber_stiffness;
+    d.fiber_fraction = frac.data();
+    d.axis_from = 0;
+    d.axis_to = n - 1;
+    RK4Stepper ref;
+    ref.init(n);
+    std::vector<double> a_ref(3 * n);
+    ref.acceleration(d, x.data(), v.data(), a_ref.data());
+    // The extremities move 2 mm during the step.
+    std::vector<double> x1 = x;
+    for (int c = 0; c < 3; ++c) {
+      x1[c] += 2.0 * (c == 2);
+      x1[3 * (n - 1) + c] -= 1.0 + 0.5 * c;
+    }
+    std::vector<double> xr = x, vr = v;
+    ref.step(d, KinematicPath{x.data(), x1.data(), 0, 1}, 0.01, xr.data(), vr.data());
+
+    std::vector<const GridKernels*> builds{&generic_grid_kernels(), avx2_grid_kernels(), avx512_grid_kernels()};
+    int tested = 0;
+    for (const GridKernels* k : builds) {
+      if (!k) continue;
+      ++tested;
+      SCOPED_TRACE(k->isa);
+      GridRK4 grid;
+      grid.use_kernels(*k);
+      GridSpringConstants gk{p.elasticity_h, p.elasticity_v, p.curvature_h, p.curvature_v, p.fiber_stiffness,
+                             m.particle_mass(), p.damping};
+      std::vector<double> rest(m.positions(), m.positions() + 3 * n), a_grid(3 * n);
+      grid.init(p.slices, p.points, gk, rest.data());
+      grid.load(x.data(), v.data());
+      grid.acceleration_nodes(a_grid.data());
+      double scale = 0.0;  // accelerations are sums of spring forces of this size
+      for (double a : a_ref) scale = std::max(scale, std::abs(a));
+      for (int i = 0; i < 3 * n; ++i) ASSERT_NEAR(a_grid[i], a_ref[i], 1e-5 * scale) << i;
+      const double* A0 = x.data();
+      const double* B0 = x.data() + 3 * (n - 1);
+      const double* A1 = x1.data();
+      const double* B1 = x1.data() + 3 * (n - 1);
+      grid.step(0.01, A0, B0, A1, B1, 0, 1);
+      std::vector<double> xg(3 * n), vg(3 * n);
+      grid.store(xg.data(), vg.data());
+      for (int i = 0; i < 3 * n; ++i) {
+        ASSERT_NEAR(xg[i], xr[i], 1e-6 * (1 + std::abs(xr[i]))) << i;
+        ASSERT_NEAR(vg[i], vr[i], 1e-4 * (1 + std::abs(vr[i]))) << i;
+      }
+    }
+    EXPECT_GE(tested, 1);
   }
-  EXPECT_GE(tested, 1);
   if (!std::getenv("MUSCLERIG_SIMD"))  // unless narrowed, the widest build runs
     EXPECT_STREQ(best_grid_kernels().isa, (avx512_grid_kernels()  ? "avx512"
                                          : avx2_grid_kernels() ? "avx2"
