@@ -71,9 +71,13 @@ fuzz: setup
 	PATH="$(abspath $(BIN)):$$PATH" cmake -S . -B build/fuzz -G Ninja -DCMAKE_CXX_COMPILER=clang++-14 \
 	  -DMUSCLERIG_BUILD_FUZZ=ON -DMUSCLERIG_BUILD_TESTS=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
 	PATH="$(abspath $(BIN)):$$PATH" cmake --build build/fuzz -j2 --target fuzz_inputs
-	mkdir -p build/fuzz/corpus
+	mkdir -p build/fuzz/corpus build/fuzz/samples
+	# The samples as seeds: the first byte picks the reader (see native/fuzz/fuzz_inputs.cpp).
+	for pair in 0:newton.tpl 1:newton.jts 2:muscles/biceps.mms 5:muscles/triceps_longhead.iv; do \
+	  { printf "\\$$(printf %o $${pair%%:*})"; cat samples/$${pair#*:}; } > build/fuzz/samples/$$(basename $${pair#*:}); \
+	done
 	cd build/fuzz && ./fuzz_inputs -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=4096 \
-	  corpus $(abspath native/fuzz/seeds)
+	  corpus samples $(abspath native/fuzz/seeds)
 
 clean:
 	rm -rf build dist out

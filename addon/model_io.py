@@ -75,10 +75,10 @@ def _checked_params(path: str, mms) -> dict:
     values = {}
     for key, value in mms.params.items():
         if key in ("points", "slices"):
-            if value != math.floor(value) or not 1 <= value <= 1000:
+            if value != math.floor(value) or abs(value) > 2**31 - 1:  # the native ranges check the rest
                 name = "DEGREE OF SUBDIVISION IN " + ("X" if key == "points" else "Y")
-                raise native.native.ValidationError(f"{path}: mms {mms.id}: {name} must be a whole number of "
-                                                    f"at most 1000, found {value:g}")
+                raise native.native.ValidationError(f"{path}: mms {mms.id}: {name} = {value:g} is not a whole "
+                                                    f"number of nodes")
             value = int(value)
         setattr(p, key, value)
         values[key] = value

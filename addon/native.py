@@ -32,6 +32,11 @@ def poll_native(cls) -> bool:
     return True
 
 
+def poll_object_mode(cls, context) -> bool:
+    """For polls of operators that build objects: the module loaded (or why not) and Object Mode."""
+    return poll_native(cls) and context.mode == "OBJECT"
+
+
 def problem() -> str:
     """One line for the UI: what failed and how to fix it ("" when the module loaded)."""
     return "" if native is not None else f"{IMPORT_ERROR}. {REMEDY}"

@@ -343,8 +343,8 @@ def write_nodes(obj, rt: Runtime, nodes: np.ndarray, deformed: bool = False) -> 
     """Deforms the bound mesh from grid nodes (world mm) into object-local metres (unless
     `deformed`: rt.scratch already holds them), and writes it to the mesh's position attribute in
     one float32 copy."""
-    nodes = np.ascontiguousarray(nodes, dtype=np.float64)
     if not deformed:
+        nodes = np.ascontiguousarray(nodes, dtype=np.float64)
         rt.binding.deform_nodes_into(rt.grid, nodes, rt.scratch, rt.to_local)
     obj.data.attributes["position"].data.foreach_set("vector", rt.scratch.ravel())
     obj.data.update()
@@ -426,16 +426,13 @@ def evaluate_all(objects, scene, depsgraph, on_error) -> Timing:
                     m.set_belly(start, end)
                     m.reset()
             plans.append((obj, rt, decision, drive, nodes))
-        except MuscleError as exc:
-            on_error(obj, str(exc))
-        except native.native.MuscleRigError as exc:
+        except (MuscleError, native.native.MuscleRigError) as exc:
             on_error(obj, str(exc))
     t1 = time.perf_counter()
-    stepping = [p for p in plans if p[2] == timeline.STEP]
+    system = _system_for([p[1] for p in plans]) if plans else None
+    stepping = [k for k, p in enumerate(plans) if p[2] == timeline.STEP]
     if stepping:
-        runtimes = [p[1] for p in plans]
-        system = _system_for(runtimes)
-        system.step_some(dt, [k for k, p in enumerate(plans) if p[2] == timeline.STEP])
+        system.step_some(dt, stepping)
     t2 = time.perf_counter()
     shown = []
     for obj, rt, decision, drive, nodes in plans:
@@ -447,8 +444,7 @@ def evaluate_all(objects, scene, depsgraph, on_error) -> Timing:
         shown.append((obj, rt, decision, np.ascontiguousarray(nodes, dtype=np.float64)))
     if shown:  # every mesh deformed in one parallel native call; one by one if any job is refused
         try:
-            _system_for([p[1] for p in plans]).deform_batch(
-                [(rt.binding, nodes, rt.scratch, rt.to_local) for _, rt, _, nodes in shown])
+            system.deform_batch([(rt.binding, nodes, rt.scratch, rt.to_local) for _, rt, _, nodes in shown])
             deformed = True
         except native.native.MuscleRigError:
             deformed = False

@@ -19,9 +19,7 @@ class MUSCLERIG_OT_import_model(bpy.types.Operator, ImportHelper):
 
     @classmethod
     def poll(cls, context):
-        if not native.poll_native(cls):
-            return False
-        return context.mode == "OBJECT"
+        return native.poll_object_mode(cls, context)
 
     def execute(self, context):
         try:

@@ -104,9 +104,7 @@ class MUSCLERIG_OT_make_muscle(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         obj = context.active_object
-        if not native.poll_native(cls):
-            return False
-        return obj is not None and obj.type == "MESH" and context.mode == "OBJECT"
+        return native.poll_object_mode(cls, context) and obj is not None and obj.type == "MESH"
 
     def _armature(self, context):
         if self.armature:

@@ -29,9 +29,7 @@ class MUSCLERIG_OT_add_body_skeleton(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not native.poll_native(cls):
-            return False
-        return context.mode == "OBJECT"
+        return native.poll_object_mode(cls, context)
 
     def execute(self, context):
         tpl = bpy.path.abspath(self.template_path) if self.template_path else bundled("newton.tpl")

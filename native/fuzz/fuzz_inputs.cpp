@@ -3,7 +3,7 @@
 // end in a value or a musclerig::Error, never in a crash, a sanitizer report or a hang.
 //
 //   make fuzz                      (builds build/fuzz/fuzz_inputs with clang, ASan and UBSan)
-//   build/fuzz/fuzz_inputs -max_total_time=60 native/fuzz/corpus
+//   (it seeds from samples/ and native/fuzz/seeds; FUZZ_SECONDS sets the time)
 //
 // The first byte picks the reader; the rest is its input.
 #include <unistd.h>

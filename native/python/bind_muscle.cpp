@@ -61,53 +61,54 @@ py::tuple state_of(const Muscle& m) {
   return py::make_tuple(xyz_f64(m.positions(), m.node_count()), xyz_f64(m.velocities(), m.node_count()));
 }
 
-void deform_nodes_into(const SurfaceBinding& b, const MuscleGrid& g, const ArrayD& nodes,
-                       py::array_t<float, py::array::c_style> out, py::object affine) {
-  check_shape(nodes, 3, "grid nodes");
-  if (nodes.shape(0) != g.node_count()) throw ValidationError("deform_nodes_into: wrong number of grid nodes");
-  if (out.ndim() != 2 || out.shape(0) != b.vertex_count || out.shape(1) != 3)
-    throw ValidationError("deform_nodes_into: expected a float32 array of shape (" + std::to_string(b.vertex_count) + ", 3)");
-  ArrayD a;
+using ArrayOutF = py::array_t<float, py::array::c_style>;
+
+// One deform's arrays checked against its binding (messages start with `who`): nodes float64
+// [grid_nodes, 3], out writable float32 [vertex_count, 3], affine None or 3x4 / 4x4 (kept in
+// `kept_affine` while the job runs).
+DeformJob checked_job(const SurfaceBinding& b, const ArrayD& nodes, const py::object& out_obj,
+                      const py::object& affine, ArrayD& kept_affine, const std::string& who) {
+  // The caller's own buffer, never a converted copy that would be written and dropped.
+  if (!py::isinstance<ArrayOutF>(out_obj)) throw ValidationError(who + ": out must be a C-contiguous float32 array");
+  auto out = py::reinterpret_borrow<ArrayOutF>(out_obj);
+  if (nodes.ndim() != 2 || nodes.shape(0) != b.grid_nodes || nodes.shape(1) != 3)
+    throw ValidationError(who + ": nodes must be float64 (" + std::to_string(b.grid_nodes) + ", 3)");
+  if (out.ndim() != 2 || out.shape(0) != b.vertex_count || out.shape(1) != 3 || !out.writeable())
+    throw ValidationError(who + ": out must be a writable float32 (" + std::to_string(b.vertex_count) + ", 3) array");
   const double* aff = nullptr;
   if (!affine.is_none()) {
-    a = affine.cast<ArrayD>();
-    if (a.size() != 12 && a.size() != 16) throw ValidationError("deform_nodes_into: affine must be 3x4 or 4x4");
-    aff = a.data();
+    kept_affine = affine.cast<ArrayD>();
+    if (kept_affine.size() != 12 && kept_affine.size() != 16)
+      throw ValidationError(who + ": affine must be 3x4 or 4x4");
+    aff = kept_affine.data();
   }
-  float* o = out.mutable_data();
-  const double* x = nodes.data();
-  py::gil_scoped_release release;
-  deform_surface(b, x, o, aff);
+  return DeformJob{&b, nodes.data(), out.mutable_data(), aff};
 }
 
-// [(binding, nodes float64 [grid_nodes, 3], out float32 [vertex_count, 3], affine 4x4 or None), ...]:
-// every shape is checked (errors name the job) before the parallel deform runs without the GIL.
+void deform_nodes_into(const SurfaceBinding& b, const MuscleGrid& g, const ArrayD& nodes, const py::object& out,
+                       const py::object& affine) {
+  if (g.node_count() != b.grid_nodes)
+    throw ValidationError("deform_nodes_into: the binding was made on a grid of " + std::to_string(b.grid_nodes) +
+                          " nodes, this grid has " + std::to_string(g.node_count()));
+  ArrayD kept_affine;
+  const DeformJob job = checked_job(b, nodes, out, affine, kept_affine, "deform_nodes_into");
+  py::gil_scoped_release release;
+  deform_surface(*job.binding, job.nodes, job.out, job.affine);
+}
+
+// [(binding, nodes, out, affine), ...] as for deform_nodes_into: every job is checked (errors name
+// it) before the parallel deform runs without the GIL.
 void deform_batch(MuscleSystem& system, const py::list& jobs) {
   std::vector<DeformJob> native_jobs;
-  std::vector<ArrayD> keep;  // the converted arrays live until the deform is done
+  std::vector<ArrayD> kept(2 * jobs.size());  // converted nodes and affines live until the deform is done
   native_jobs.reserve(jobs.size());
-  keep.reserve(2 * jobs.size());
   for (size_t k = 0; k < jobs.size(); ++k) {
+    const std::string who = "deform_batch: job " + std::to_string(k);
     const py::tuple t = jobs[k].cast<py::tuple>();
-    if (t.size() != 4) throw ValidationError("deform_batch: job " + std::to_string(k) + " needs (binding, nodes, out, affine)");
-    const auto& b = t[0].cast<const SurfaceBinding&>();
-    keep.push_back(t[1].cast<ArrayD>());
-    const ArrayD& nodes = keep.back();
-    auto out = t[2].cast<py::array_t<float, py::array::c_style>>();
-    if (nodes.ndim() != 2 || nodes.shape(0) != b.grid_nodes || nodes.shape(1) != 3)
-      throw ValidationError("deform_batch: job " + std::to_string(k) + ": nodes must be float64 (" +
-                            std::to_string(b.grid_nodes) + ", 3)");
-    if (out.ndim() != 2 || out.shape(0) != b.vertex_count || out.shape(1) != 3 || !out.writeable())
-      throw ValidationError("deform_batch: job " + std::to_string(k) + ": out must be a writable float32 (" +
-                            std::to_string(b.vertex_count) + ", 3) array");
-    const double* affine = nullptr;
-    if (!t[3].is_none()) {
-      keep.push_back(t[3].cast<ArrayD>());
-      if (keep.back().size() != 12 && keep.back().size() != 16)
-        throw ValidationError("deform_batch: job " + std::to_string(k) + ": affine must be 3x4 or 4x4");
-      affine = keep.back().data();
-    }
-    native_jobs.push_back(DeformJob{&b, nodes.data(), out.mutable_data(), affine});
+    if (t.size() != 4) throw ValidationError(who + " needs (binding, nodes, out, affine)");
+    kept[2 * k] = t[1].cast<ArrayD>();
+    const auto& binding = t[0].cast<const SurfaceBinding&>();
+    native_jobs.push_back(checked_job(binding, kept[2 * k], t[2], t[3], kept[2 * k + 1], who));
   }
   py::gil_scoped_release release;
   system.deform(native_jobs);

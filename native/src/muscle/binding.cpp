@@ -65,24 +65,24 @@ SurfaceBinding bind_surface(const mesh::Vertices& G, const mesh::Faces& F, const
   SurfaceBinding b;
   b.vertex_count = static_cast<int>(H.rows());
   b.grid_nodes = static_cast<int>(G.rows());
-  b.triangle.resize(H.rows());
   b.bary.resize(3 * H.rows());
   b.offset.resize(3 * H.rows());
   b.corners.resize(3 * H.rows());
   for (Eigen::Index v = 0; v < H.rows(); ++v) {
     const Eigen::Vector3d p = H.row(v);
     double best = 1e300;
+    int best_f = 0;
     for (Eigen::Index f = 0; f < F.rows(); ++f) {
       const Eigen::Vector3d a = G.row(F(f, 0)), bb = G.row(F(f, 1)), c = G.row(F(f, 2));
       const Eigen::Vector3d w = closest_bary(p, a, bb, c);
       const double d = (w[0] * a + w[1] * bb + w[2] * c - p).squaredNorm();
       if (d < best) {
         best = d;
-        b.triangle[v] = static_cast<int>(f);
+        best_f = static_cast<int>(f);
         for (int k = 0; k < 3; ++k) b.bary[3 * v + k] = w[k];
       }
     }
-    const int f = b.triangle[v];
+    const int f = best_f;
     for (int k = 0; k < 3; ++k) b.corners[3 * v + k] = F(f, k);
     const Eigen::Vector3d a = G.row(F(f, 0)), bb = G.row(F(f, 1)), c = G.row(F(f, 2));
     const Eigen::Vector3d q = b.bary[3 * v] * a + b.bary[3 * v + 1] * bb + b.bary[3 * v + 2] * c;

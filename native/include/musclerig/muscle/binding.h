@@ -12,8 +12,7 @@ namespace musclerig::muscle {
 struct SurfaceBinding {
   int vertex_count = 0;
   int grid_nodes = 0;          // nodes of the grid it was bound to
-  std::vector<int> triangle;   // [nv] grid triangle index
-  std::vector<int> corners;    // [nv*3] that triangle's grid nodes
+  std::vector<int> corners;    // [nv*3] the grid nodes of the vertex's closest grid triangle
   std::vector<double> bary;    // [nv*3] barycentric coordinates of the closest point
   std::vector<double> offset;  // [nv*3] offset along (edge, normal x edge, normal) of that triangle
 };
