@@ -7,7 +7,7 @@ import math
 import bpy
 from mathutils import Matrix, Vector
 
-from . import bodyrig
+from . import bodyrig, units
 from .rigmap import BODY_JOINTS
 
 LIMIT_CONSTRAINT = "BODY limits"
@@ -20,7 +20,7 @@ def create_body_armature(context, loaded, name: str = "BODY") -> bpy.types.Objec
     held within the joint limits. The object turns the BODY frame (facing +Y) to face -Y.
     """
     sk = loaded.skeleton
-    specs = bodyrig.bone_specs(sk, sk.state())
+    specs = bodyrig.bone_specs(sk, sk.state(), unit=1.0 / units.mm_per_unit(context.scene))
     arm = bpy.data.armatures.new(name)
     obj = bpy.data.objects.new(name, arm)
     context.collection.objects.link(obj)
@@ -121,7 +121,7 @@ def set_dofs(obj: bpy.types.Object, values: dict[str, float]) -> None:
         if pb is None:
             raise KeyError(f"armature '{obj.name}': bone '{item.bone}' of DOF '{name}' is missing")
         if item.translation:
-            pb.location[item.channel] = item.sign * value * bodyrig.MM
+            pb.location[item.channel] = item.sign * value / units.mm_per_unit(bpy.context.scene)
         else:
             pb.rotation_euler[item.channel] = item.sign * value
 
@@ -129,4 +129,5 @@ def set_dofs(obj: bpy.types.Object, values: dict[str, float]) -> None:
 def joint_positions_mm(obj: bpy.types.Object, depsgraph=None) -> dict[str, tuple]:
     """Evaluated bone heads in the BODY frame (armature space), in mm."""
     ob = obj.evaluated_get(depsgraph) if depsgraph else obj
-    return {pb.name: tuple(v / bodyrig.MM for v in pb.head) for pb in ob.pose.bones}
+    mm = units.mm_per_unit(bpy.context.scene)
+    return {pb.name: tuple(v * mm for v in pb.head) for pb in ob.pose.bones}

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MM = 0.001  # metres per millimetre
+MM = 0.001  # Blender units per millimetre at the default unit scale (1 unit = 1 m)
 AXES = "XYZ"
 POWER_AXIS = (2, 0, 1)  # DOF power -> basis axis index
 
@@ -41,7 +41,7 @@ ROTATIONS_24 = _signed_permutations()
 class DofChannel:
     name: str
     channel: int          # 0, 1, 2: bone-local X, Y, Z
-    sign: float           # bone value = sign * DOF value (times MM for slides)
+    sign: float           # bone value = sign * DOF value (times units per mm for slides)
     translation: bool
     minimum: float        # limits in bone-channel units
     maximum: float
@@ -78,8 +78,9 @@ def euler_order(channels: list[int]) -> str:
     return "".join(AXES[a] for a in unused + used)
 
 
-def bone_specs(sk, state, skip=("virtual_floor",)) -> list[BoneSpec]:
-    """One BoneSpec per joint of a native Skeleton at the state's pose (normally the zero pose)."""
+def bone_specs(sk, state, skip=("virtual_floor",), unit: float = MM) -> list[BoneSpec]:
+    """One BoneSpec per joint of a native Skeleton at the state's pose (normally the zero pose),
+    lengths in Blender units of `unit` per mm (see units.py)."""
     names = list(sk.joint_names)
     parents = sk.joint_parent
     adr, num = sk.joint_dof_adr, sk.joint_dof_num
@@ -110,7 +111,7 @@ def bone_specs(sk, state, skip=("virtual_floor",)) -> list[BoneSpec]:
             direction = np.array([0.0, 0.0, 1.0])
         c = choose_bone_frame(bases[j], direction)
         frame = bases[j] @ c
-        length = max(float(np.linalg.norm(direction)) if direction is not None else 0.0, 40.0) * MM
+        length = max(float(np.linalg.norm(direction)) if direction is not None else 0.0, 40.0) * unit
         dofs = []
         for d in range(adr[j], adr[j] + num[j]):
             axis = np.zeros(3)
@@ -119,11 +120,11 @@ def bone_specs(sk, state, skip=("virtual_floor",)) -> list[BoneSpec]:
             channel = int(np.argmax(np.abs(local)))
             sign = float(np.sign(local[channel]))
             lo, hi = float(limits[d, 0]), float(limits[d, 2])
-            scale = MM if slides[d] else 1.0
+            scale = unit if slides[d] else 1.0
             a, b = sorted((sign * lo * scale, sign * hi * scale))
             dofs.append(DofChannel(sk.dof_names[d], channel, sign, bool(slides[d]), a, b))
         rot_channels = [ch.channel for ch in dofs if not ch.translation]
         p = int(parents[j])
-        specs.append(BoneSpec(name, names[p] if p >= 0 else None, o * MM, frame, length,
+        specs.append(BoneSpec(name, names[p] if p >= 0 else None, o * unit, frame, length,
                               euler_order(rot_channels), dofs))
     return specs

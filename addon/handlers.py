@@ -13,7 +13,7 @@ import traceback
 import bpy
 from bpy.app.handlers import persistent
 
-from . import simulation
+from . import migrate, simulation
 
 _state = {"busy": False, "suspended": 0}
 
@@ -29,7 +29,8 @@ def suspended():
 
 
 def evaluate_scene(scene, depsgraph) -> None:
-    objects = [o for o in simulation.muscle_objects(scene) if not o.musclerig_muscle.error]
+    objects = [o for o in simulation.muscle_objects(scene)
+               if not o.musclerig_muscle.error and o.name not in simulation.ERRORS]
     if not objects:
         return
     try:
@@ -67,6 +68,9 @@ def musclerig_load_post(*_args):
     for obj in bpy.data.objects:  # errors are re-checked in the file as loaded
         if obj.type == "MESH" and obj.musclerig_muscle.error:
             obj.musclerig_muscle.error = ""
+    for scene in bpy.data.scenes:
+        for message in migrate.upgrade_scene(scene):
+            print(f"MuscleRig: {message}")
 
 
 @persistent
@@ -74,11 +78,48 @@ def musclerig_undo_post(*_args):
     simulation.clear_runtime()
 
 
+@persistent
+def musclerig_depsgraph_update_post(scene, depsgraph=None):
+    """A muscle entering Edit Mode: its vertices are remembered, so edits made there are found."""
+    if depsgraph is None or _state["busy"]:
+        return
+    for update in depsgraph.updates:
+        obj = getattr(update.id, "original", None)
+        if isinstance(obj, bpy.types.Object) and obj.type == "MESH" and obj.mode == "EDIT" \
+                and obj.musclerig_muscle.enabled:
+            simulation.note_edit_mode(obj)
+
+
+@persistent
+def musclerig_render_init(scene, *_args):
+    """Warns in the render log about dynamic muscles a render would show without their history."""
+    for message in render_warnings(scene):
+        print(f"MuscleRig: warning: {message}")
+
+
+def render_warnings(scene) -> list[str]:
+    out = []
+    for obj in simulation.muscle_objects(scene):
+        s = obj.musclerig_muscle
+        if s.mode != "DYNAMIC" or s.error:
+            continue
+        if not s.baked:
+            out.append(f"muscle '{obj.name}' is dynamic and not baked: frames rendered out of order, in chunks or on "
+                       f"a farm show it without the motion before them; bake it (MuscleRig > Bake) or switch it to "
+                       f"Quasi-Static")
+        elif s.bake_start > scene.frame_start or s.bake_end < scene.frame_end:
+            out.append(f"muscle '{obj.name}' is baked for frames {s.bake_start}-{s.bake_end} only; the render runs "
+                       f"{scene.frame_start}-{scene.frame_end}: bake the whole range")
+    return out
+
+
 HANDLERS = (
     (bpy.app.handlers.frame_change_post, musclerig_frame_change_post),
     (bpy.app.handlers.load_post, musclerig_load_post),
     (bpy.app.handlers.undo_post, musclerig_undo_post),
     (bpy.app.handlers.redo_post, musclerig_undo_post),
+    (bpy.app.handlers.depsgraph_update_post, musclerig_depsgraph_update_post),
+    (bpy.app.handlers.render_init, musclerig_render_init),
 )
 
 

@@ -15,12 +15,10 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
-from . import native, simulation
+from . import native, simulation, units
 from .model_schema import ModelFileError, interpret
 from .operators.muscles import _point_empty, make_muscle
 from .paths import bundled
-
-MM = simulation.MM
 
 
 class ModelImportError(Exception):
@@ -31,7 +29,7 @@ def _resolve(base: str, name: str) -> str:
     return name if os.path.isabs(name) else os.path.join(base, name)
 
 
-def _skeleton_state(arm):
+def _skeleton_state(arm, mm: float):
     from musclerig.skeleton import load_skeleton
     s = arm.data.musclerig
     loaded = load_skeleton(s.template_path, s.joint_limits_path or None, total_height=s.total_height,
@@ -43,8 +41,8 @@ def _skeleton_state(arm):
         pb = arm.pose.bones.get(item.bone)
         if pb is None:
             continue
-        if item.translation:  # bone location (metres) -> DOF value (mm)
-            value = pb.location[item.channel] * MM / item.sign
+        if item.translation:  # bone location (Blender units) -> DOF value (mm)
+            value = pb.location[item.channel] * mm / item.sign
         else:
             value = pb.rotation_euler[item.channel] / item.sign
         sk.set_dof(state, item.name, value)
@@ -52,11 +50,11 @@ def _skeleton_state(arm):
     return sk, state
 
 
-def _attach_world(arm, sk, state, attach) -> Vector:
+def _attach_world(arm, sk, state, attach, mm: float) -> Vector:
     d = sk.dof_index(attach.dof)
     j = sk.dof_joint[d]
     p = state.joint_origin[j] + state.dof_frame[d] @ np.asarray(attach.position, dtype=np.float64)
-    return arm.matrix_world @ Vector(p / MM)
+    return arm.matrix_world @ Vector(p / mm)
 
 
 def _mesh_object(name, world_vertices, faces, collection):
@@ -113,12 +111,13 @@ def import_model(context, path: str) -> list[str]:
     if result != {"FINISHED"}:
         raise ModelImportError(f"{path}: the skeleton instance could not be built")
     arm = context.active_object
-    sk, state = _skeleton_state(arm)
+    mm = units.mm_per_unit(context.scene)
+    sk, state = _skeleton_state(arm, mm)
     collection = context.collection
     mw = np.array(arm.matrix_world)
 
     def body_to_world(points_mm):
-        p = np.asarray(points_mm, dtype=np.float64) / MM
+        p = np.asarray(points_mm, dtype=np.float64) / mm
         return p @ mw[:3, :3].T + mw[:3, 3]
 
     def joint_bone(dof):
@@ -152,19 +151,19 @@ def import_model(context, path: str) -> list[str]:
                 warnings.append(f"muscle '{m.name}': {exc}; not imported")
                 continue
             obj_name = m.name if len(shaped) == 1 else f"{m.name}.{k + 1}"
-            o_world = _attach_world(arm, sk, state, line.origin)
-            i_world = _attach_world(arm, sk, state, line.insertion)
+            o_world = _attach_world(arm, sk, state, line.origin, mm)
+            i_world = _attach_world(arm, sk, state, line.insertion, mm)
             file = _resolve(base, mms.file) if mms.file else ""
             try:
                 V, F = native.native.read_mesh(file)
                 world = body_to_world(V.astype(np.float64))
             except native.native.MuscleRigError as exc:
                 warnings.append(f"muscle '{m.name}': {exc}; an ellipsoid stands in for its shape")
-                length = (i_world - o_world).length * MM
+                length = (i_world - o_world).length * mm
                 V, F = native.native.ellipsoid(0.12 * length, 0.12 * length, 0.5 * length, 16, 24)
                 axis = (i_world - o_world).normalized()
                 rot = np.array(Vector((0, 0, 1)).rotation_difference(axis).to_matrix())
-                world = (V.astype(np.float64) / MM) @ rot.T + np.array((o_world + i_world) / 2)
+                world = (V.astype(np.float64) / mm) @ rot.T + np.array((o_world + i_world) / 2)
             obj = _mesh_object(obj_name, world, F, collection)
             s = obj.musclerig_muscle
             s.lines.clear()
@@ -175,14 +174,14 @@ def import_model(context, path: str) -> list[str]:
                 bpy.data.objects.remove(obj)
                 continue
             for key, value in params.items():
-                setattr(s, key, value)
-            s.lines[0].tendon_origin = line.tendon_origin
-            s.lines[0].tendon_insertion = line.tendon_insertion
+                setattr(s, key, value / mm if key == "length_stepsize" else value)
+            s.lines[0].tendon_origin = line.tendon_origin / mm
+            s.lines[0].tendon_insertion = line.tendon_insertion / mm
             s.lines[0].rotation = line.rotation
             for c in line.controls:
                 p = s.lines[0].points.add()
                 p.target = _point_empty(context, f"{obj.name}.control{len(s.lines[0].points) - 2}", arm,
-                                        joint_bone(c.dof), _attach_world(arm, sk, state, c))
+                                        joint_bone(c.dof), _attach_world(arm, sk, state, c, mm))
                 s.lines[0].points.move(len(s.lines[0].points) - 1, len(s.lines[0].points) - 2)
             obj["musclerig_groups"] = m.groups
             obj["musclerig_model_id"] = m.id
@@ -194,14 +193,14 @@ def import_model(context, path: str) -> list[str]:
                 warnings.append(f"muscle '{m.name}': action line {k + 1} has no shape and no shaped line to join")
                 continue
             extra = first_obj.musclerig_muscle.lines.add()
-            extra.tendon_origin, extra.tendon_insertion, extra.rotation = (line.tendon_origin, line.tendon_insertion,
-                                                                           line.rotation)
+            extra.tendon_origin, extra.tendon_insertion, extra.rotation = (line.tendon_origin / mm,
+                                                                           line.tendon_insertion / mm, line.rotation)
             for label, a in (("origin", line.origin), ("insertion", line.insertion)):
                 p = extra.points.add()
-                where = _attach_world(arm, sk, state, a)
+                where = _attach_world(arm, sk, state, a, mm)
                 p.target = _point_empty(context, f"{first_obj.name}.line{k + 1}.{label}", arm, joint_bone(a.dof),
                                         where)
-                setattr(extra, f"rest_{label}", tuple(np.asarray(where) * MM))
+                setattr(extra, f"rest_{label}", tuple(np.asarray(where) * mm))
             extra.drives_shape = False  # as in the thesis: a line without a shape only pulls
     return warnings
 
@@ -214,7 +213,8 @@ def export_model(context, path: str) -> list[str]:
     if not arms:
         raise ModelImportError("no BODY skeleton in the scene: a .M file is built on one")
     arm = arms[0]
-    sk, state = _skeleton_state(arm)
+    mm = units.mm_per_unit(context.scene)
+    sk, state = _skeleton_state(arm, mm)
     inv = np.linalg.inv(np.array(arm.matrix_world))
     N = native.native
 
@@ -243,13 +243,13 @@ def export_model(context, path: str) -> list[str]:
         bone = obj_point.parent_bone
         j = sk.joint_names.index(bone)
         d = sk.joint_dof_adr[j] + sk.joint_dof_num[j] - 1  # the joint's last DOF node
-        p = (inv @ np.append(np.array(obj_point.matrix_world.translation), 1.0))[:3] * MM
+        p = (inv @ np.append(np.array(obj_point.matrix_world.translation), 1.0))[:3] * mm
         local = state.dof_frame[d].T @ (p - state.joint_origin[j])
         return ("joint", sk.dof_names[d], "position", *[round(float(c), 6) for c in local])
 
     def world_mm_to_body(points):
-        h = np.c_[points / MM, np.ones(len(points))]
-        return (h @ inv.T)[:, :3] * MM
+        h = np.c_[points / mm, np.ones(len(points))]
+        return (h @ inv.T)[:, :3] * mm
 
     s = arm.data.musclerig
     instances = [inst("skeleton", 1, [field("high", s.total_height), field("spine_ratio", s.spine_ratio),
@@ -271,7 +271,7 @@ def export_model(context, path: str) -> list[str]:
         co = np.empty(3 * n, dtype=np.float32)
         b.data.vertices.foreach_get("co", co)
         mwb = np.array(b.matrix_world)
-        world = (co.reshape(n, 3) @ mwb[:3, :3].T + mwb[:3, 3]) * MM
+        world = (co.reshape(n, 3) @ mwb[:3, :3].T + mwb[:3, 3]) * mm
         local = (world_mm_to_body(world) - state.joint_origin[j]) @ state.dof_frame[d]
         b.data.calc_loop_triangles()
         tris = np.empty(3 * len(b.data.loop_triangles), dtype=np.int32)
@@ -282,9 +282,9 @@ def export_model(context, path: str) -> list[str]:
                                                 field("file", f'"{file}"')]))
     for k, m in enumerate(muscles):
         ms = m.musclerig_muscle
-        rest = simulation.rest_local(m).astype(np.float64)
+        rest = simulation.rest_local(m).astype(np.float64)  # the sculpt where the muscle object is now
         mwm = np.array(m.matrix_world)
-        world = (rest @ mwm[:3, :3].T + mwm[:3, 3]) * MM
+        world = (rest @ mwm[:3, :3].T + mwm[:3, 3]) * mm
         m.data.calc_loop_triangles()
         tris = np.empty(3 * len(m.data.loop_triangles), dtype=np.int32)
         m.data.loop_triangles.foreach_get("vertices", tris)
@@ -301,10 +301,11 @@ def export_model(context, path: str) -> list[str]:
             for c in pts[1:-1]:
                 fields.append(field("control", *attach(c)))
             fields.append(field("insertion", *attach(pts[-1])))
-            fields += [field("tendon_origin", line.tendon_origin), field("tendon_insertion", line.tendon_insertion),
+            fields += [field("tendon_origin", line.tendon_origin * mm),
+                       field("tendon_insertion", line.tendon_insertion * mm),
                        field("mms", mms_id if li == 0 else -1), field("rotation", math.degrees(line.rotation))]
         instances.append(inst("model", 200 + k, fields))
-        p = simulation.native_params(ms)
+        p = simulation.native_params(ms, mm)
         instances.append(inst("mms", mms_id, [
             field("file", f'"{file}"'), field("degree_of_subdivision_on_x", p.points),
             field("degree_of_subdivision_on_y", p.slices), field("elasticity_horizontal", p.elasticity_h),

@@ -18,7 +18,7 @@ BUNDLED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "presets", "m
 # What a preset holds: the .mms parameters and MuscleRig's solver settings, not the shape's rig.
 VALUES = ("points", "slices", "time_step", "substeps", "elasticity_h", "elasticity_v", "curvature_h",
           "curvature_v", "total_mass", "damping", "length_stepsize", "integrator", "volume", "max_contraction",
-          "fiber_stiffness")
+          "fiber_stiffness", "mode", "shape_stiffness", "jiggle")
 
 
 def search_paths() -> list[str]:

@@ -30,7 +30,7 @@ def overlay_geometry(scene) -> dict[str, list]:
                 lines += [v for a, b in zip(pts, pts[1:]) for v in (a, b)]
         if rt is None or rt.shown_nodes is None:
             continue
-        nodes = rt.shown_nodes / simulation.MM
+        nodes = rt.shown_nodes / rt.mm
         if s.display == "PARTICLES":
             points += [tuple(p) for p in nodes]
         if s.show_forces != "NONE":

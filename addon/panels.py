@@ -33,6 +33,13 @@ class MUSCLERIG_PT_main(_Sidebar, bpy.types.Panel):
             for line in _wrap(native.problem(), 48):
                 box.label(text=line)
         layout.operator("musclerig.add_body_skeleton", icon="ARMATURE_DATA")
+        if native.available() and context.mode == "OBJECT":
+            from .operators.muscles import orphan_points
+            orphans = orphan_points(context.scene)
+            if orphans:
+                box = layout.box()
+                box.label(text=f"{len(orphans)} action-line point(s) belong to no muscle", icon="INFO")
+                box.operator("musclerig.remove_orphan_points", icon="TRASH")
 
 
 class MUSCLERIG_PT_mapping(_Sidebar, bpy.types.Panel):
@@ -90,7 +97,15 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
             box.alert = True
             for k, line in enumerate(_wrap(message, 44)):
                 box.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
-            box.operator("musclerig.retry", icon="FILE_REFRESH")
+            row = box.row(align=True)
+            row.operator("musclerig.retry", icon="FILE_REFRESH")
+            row.operator("musclerig.rebind", icon="MOD_SOFT")
+        warning = simulation.WARNINGS.get(obj.name, "")
+        if warning:
+            box = layout.box()
+            for k, line in enumerate(_wrap(warning, 44)):
+                box.label(text=line, icon="INFO" if k == 0 else "BLANK1")
+            box.operator("musclerig.rebind", icon="FILE_REFRESH")
         rt = simulation.RUNTIME.get(obj.name)
         if rt is not None:
             layout.label(text=f"Solver: {rt.last_ms:.2f} ms per frame ({rt.last_decision})", icon="TIME")
@@ -124,10 +139,13 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
         row.menu("MUSCLERIG_MT_muscle_presets", text=bpy.types.MUSCLERIG_MT_muscle_presets.bl_label)
         row.operator("musclerig.add_muscle_preset", text="", icon="ADD")
         row.operator("musclerig.add_muscle_preset", text="", icon="REMOVE").remove_active = True
-        for key in ("time_step", "substeps", "elasticity_h", "elasticity_v", "curvature_h", "curvature_v",
-                    "total_mass", "damping", "length_stepsize", "integrator", "volume", "activation",
-                    "max_contraction", "fiber_stiffness"):
-            col.prop(s, key)
+        col.prop(s, "mode")
+        for key in ("shape_stiffness", "jiggle", "time_step", "substeps", "elasticity_h", "elasticity_v",
+                    "curvature_h", "curvature_v", "total_mass", "damping", "length_stepsize", "integrator", "volume",
+                    "activation", "max_contraction", "fiber_stiffness", "points", "slices"):
+            row = col.row()
+            row.enabled = not (s.mode == "QUASI_STATIC" and key in DYNAMIC_ONLY)
+            row.prop(s, key)
         row = layout.row(align=True)
         row.operator("musclerig.load_mms", icon="FILEBROWSER")
         row.operator("musclerig.save_mms", icon="FILE_TICK")
@@ -142,7 +160,13 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
                       icon="ERROR" if stale else "CHECKMARK")
             box.operator("musclerig.free_bake", icon="TRASH")
         box.operator("musclerig.bake", icon="RENDER_ANIMATION")
-        layout.operator("musclerig.restore_rest", icon="LOOP_BACK")
+        row = layout.row(align=True)
+        row.operator("musclerig.restore_rest", icon="LOOP_BACK")
+        row.operator("musclerig.delete_muscle", icon="TRASH")
+
+
+# Settings that only a dynamic muscle uses (greyed out for a quasi-static one).
+DYNAMIC_ONLY = ("jiggle", "time_step", "substeps", "total_mass", "damping", "integrator")
 
 
 def _wrap(text: str, width: int) -> list[str]:

@@ -13,6 +13,9 @@ A frame's result is a function of the frame, never of how often handlers ran:
 - A bake (the same chain, simulated outside any handler and stored) takes precedence over live
   frames. A baked frame whose drive no longer matches is reported stale, and is still shown, as
   Blender shows protected point caches.
+- A history-free (quasi-static) muscle has no chain: every frame is solved from its own drive alone,
+  so any frame, in any order, is simulated as it comes. Only the last frame is kept, for handlers
+  firing again at it.
 """
 
 from __future__ import annotations
@@ -32,9 +35,10 @@ def same_drive(a: np.ndarray | None, b: np.ndarray | None) -> bool:
 
 @dataclass
 class FrameState:
-    positions: np.ndarray   # float64 [n, 3] grid nodes (mm, world)
-    velocities: np.ndarray  # float64 [n, 3]
-    drive: np.ndarray       # float64 [k, 3] the action-line points it was made with
+    state: np.ndarray       # float64 [state_size]: the native muscle's whole state after this frame
+    nodes: np.ndarray       # float64 [n, 3] grid nodes in the rest frame (mm): what the frame shows
+    matrix: np.ndarray      # float64 [4, 4] world mm from rest-frame mm at this frame
+    drive: np.ndarray       # float64 [k, 3] what it was made with (see simulation.drive_points)
 
 
 @dataclass
@@ -42,9 +46,15 @@ class LiveCache:
     """Simulated frames of one muscle, in memory."""
     start: int
     frames: dict[int, FrameState] = field(default_factory=dict)
+    history_free: bool = False
 
     def clear(self) -> None:
         self.frames.clear()
+
+    def store(self, frame: int, state: FrameState) -> None:
+        if self.history_free:
+            self.frames.clear()
+        self.frames[frame] = state
 
 
 # Decisions for one frame.
@@ -53,6 +63,7 @@ SEED = "seed"               # the start frame: rest shape on the current line, c
 STEP = "step"               # step from frames[f - 1] and cache f
 REST = "rest"               # show the rest shape on the current line, cache nothing
 SHOW_BAKED = "baked"        # show the bake's frame
+STATIC = "static"           # history-free: solve this frame from its own drive and keep it
 
 
 def decide(cache: LiveCache, frame: int, drive: np.ndarray, baked_frames=None) -> str:
@@ -65,6 +76,8 @@ def decide(cache: LiveCache, frame: int, drive: np.ndarray, baked_frames=None) -
         if same_drive(state.drive, drive):
             return SHOW_CACHED
         cache.clear()
+    if cache.history_free:
+        return STATIC
     if frame == cache.start:
         return SEED
     if frame > cache.start and (frame - 1) in cache.frames:

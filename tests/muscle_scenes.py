@@ -8,8 +8,9 @@ import numpy as np
 from blender_env import enable_rigify
 
 
-def rigify_biceps(frames=60, flex_end=36, name="biceps"):
-    """Rigify's metarig, the right elbow keyframed 0 -> 120 degrees, an ellipsoid biceps on it."""
+def rigify_biceps(frames=60, flex_end=36, name="biceps", mode="DYNAMIC"):
+    """Rigify's metarig, the right elbow keyframed 0 -> 120 degrees, an ellipsoid biceps on it
+    (simulated through time unless `mode` says otherwise: the time rules are those of dynamic muscles)."""
     enable_rigify()
     bpy.ops.object.armature_human_metarig_add()
     arm = bpy.context.active_object
@@ -25,10 +26,12 @@ def rigify_biceps(frames=60, flex_end=36, name="biceps"):
     result = bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="upper_arm.R",
                                                     insertion_bone="forearm.R", radius=0.02, name=name)
     assert result == {"FINISHED"}
-    return arm, bpy.data.objects[name]
+    obj = bpy.data.objects[name]
+    obj.musclerig_muscle.mode = mode
+    return arm, obj
 
 
-def body_biceps(frames=60, flex_end=36, name="biceps"):
+def body_biceps(frames=60, flex_end=36, name="biceps", mode="DYNAMIC"):
     """The BODY skeleton, r_elbow_flexion keyframed 0 -> 120 degrees, an ellipsoid from shoulder to elbow."""
     from addon.armature import set_dofs
     assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
@@ -45,10 +48,90 @@ def body_biceps(frames=60, flex_end=36, name="biceps"):
     result = bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder",
                                                     insertion_bone="r_elbow", radius=0.02, name=name)
     assert result == {"FINISHED"}
-    return arm, bpy.data.objects[name]
+    obj = bpy.data.objects[name]
+    obj.musclerig_muscle.mode = mode
+    return arm, obj
 
 
 def mesh_coords(obj):
     co = np.empty(3 * len(obj.data.vertices), dtype=np.float32)
     obj.data.vertices.foreach_get("co", co)
     return co.reshape(-1, 3)
+
+
+def body_arm(keys, frames=120, travel=None, name="biceps", mode="DYNAMIC", radius=0.025, **settings):
+    """The BODY skeleton with r_elbow_flexion keyed at (frame, radians) `keys`, an ellipsoid biceps
+    from shoulder to elbow; with `travel` = (frame0, frame1, metres along X, turn about Z in
+    radians), the armature object itself moves and turns between the two frames (linear keys)."""
+    from addon.armature import set_dofs
+    assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+    arm = bpy.context.active_object
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, frames
+    item = arm.data.musclerig.dofs["r_elbow_flexion"]
+    pb = arm.pose.bones[item.bone]
+    for frame, value in keys:
+        set_dofs(arm, {"r_elbow_flexion": value})
+        pb.keyframe_insert("rotation_euler", index=item.channel, frame=frame)
+    if travel is not None:
+        f0, f1, distance, turn = travel
+        arm.keyframe_insert("location", frame=f0)
+        arm.keyframe_insert("rotation_euler", frame=f0)
+        arm.location.x += distance
+        arm.rotation_euler.z += turn
+        arm.keyframe_insert("location", frame=f1)
+        arm.keyframe_insert("rotation_euler", frame=f1)
+    for fc in arm.animation_data.action.fcurves:
+        for k in fc.keyframe_points:
+            k.interpolation = "LINEAR"
+    scene.frame_set(1)
+    result = bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder",
+                                                    insertion_bone="r_elbow", radius=radius, name=name)
+    assert result == {"FINISHED"}
+    obj = bpy.data.objects[name]
+    obj.musclerig_muscle.mode = mode
+    for key, value in settings.items():
+        setattr(obj.musclerig_muscle, key, value)
+    return arm, obj
+
+
+def world_vertices(obj):
+    """The mesh's vertices in the world, metres, float64 [n, 3]."""
+    m = np.array(obj.matrix_world)
+    return mesh_coords(obj).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+
+
+def in_frame_of(obj, frame_object):
+    """The mesh's vertices in mm in the frame of `frame_object` (e.g. the origin point's empty,
+    which moves rigidly with its bone)."""
+    inv = np.linalg.inv(np.array(frame_object.matrix_world))
+    return (world_vertices(obj) @ inv[:3, :3].T + inv[:3, 3]) * 1000.0
+
+
+def stage_render(scene, tmp_path, engine="CYCLES"):
+    """A tiny, fast render set-up: 16 x 16 pixels, one sample on the CPU, a camera on the rig."""
+    scene.render.engine = engine
+    if engine == "CYCLES":
+        scene.cycles.samples = 1
+        scene.cycles.device = "CPU"
+    scene.render.resolution_x = scene.render.resolution_y = 16
+    scene.render.filepath = str(tmp_path / "frames" / "f_")
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    cam.location = (0, -6, 1.2)
+    cam.rotation_euler = (math.radians(88), 0, 0)
+    scene.camera = cam
+
+
+def render_in_subprocess(blend, start, end, out, still=False):
+    """Renders frames start..end of `blend` in a fresh process (tests/render_frames.py); returns
+    ({frame: muscle vertices}, the process's printed output)."""
+    import subprocess
+    import sys
+    from conftest import ROOT
+    proc = subprocess.run([sys.executable, str(ROOT / "tests" / "render_frames.py"), str(blend), str(start), str(end),
+                           str(out)] + (["--still"] if still else []), capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    data = np.load(out)
+    assert str(data["error"]) == ""
+    return {int(f): c for f, c in zip(data["frames"], data["coords"])}, proc.stdout

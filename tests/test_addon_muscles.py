@@ -8,7 +8,7 @@ import pytest
 bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 
 from blender_env import reset_scene  # noqa: E402
-from muscle_scenes import body_biceps, mesh_coords, rigify_biceps  # noqa: E402
+from muscle_scenes import body_biceps, mesh_coords, render_in_subprocess, rigify_biceps, stage_render  # noqa: E402
 
 
 
@@ -154,16 +154,19 @@ def test_absurd_parameters_are_reported(addon):
     s.elasticity_v = 1e9  # allowed by the field, absurd for RK4 at this step
     s.integrator = "RK4"
     s.volume = "APPROX"
-    from addon import simulation
     for f in range(1, 8):
         bpy.context.scene.frame_set(f)
-    rt = simulation.RUNTIME[obj.name]
-    assert rt.muscle.instability_count > 0 and "instabilities" in rt.status
+    # Reset as unstable on every frame: stopped, with the remedy (not a count of recoveries).
+    assert "unstable on 3 frames in a row" in s.error and "lower the time step" in s.error, s.error
+    assert "Implicit integrator" in s.error and "'biceps'" in s.error
     assert np.all(np.isfinite(mesh_coords(obj)))
     # A grid and step that would take minutes per frame: stopped with a message, Blender stays responsive.
+    s.elasticity_v, s.error = 5.0, ""
+    bpy.context.scene.frame_set(8)
+    assert s.error == ""
     before = mesh_coords(obj).copy()
     s.slices, s.points, s.time_step, s.substeps = 1000, 1000, 1e-5, 0
-    bpy.context.scene.frame_set(8)
+    bpy.context.scene.frame_set(9)
     assert "1,000,002 particles x 4,167 RK4 steps per frame" in s.error and "raise the time step" in s.error
     assert np.array_equal(mesh_coords(obj), before)
 
@@ -214,30 +217,13 @@ def test_mms_files_and_operators_are_scriptable(addon, tmp_path):
 
 
 def _render(blend, start, end, out, still=False):
-    import subprocess
-    import sys
-    from conftest import ROOT
-    proc = subprocess.run([sys.executable, str(ROOT / "tests" / "render_frames.py"), str(blend), str(start), str(end),
-                           str(out)] + (["--still"] if still else []), capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    data = np.load(out)
-    assert str(data["error"]) == ""
-    return {int(f): c for f, c in zip(data["frames"], data["coords"])}
+    return render_in_subprocess(blend, start, end, out, still)[0]
 
 
 def test_bake_then_render_sequentially_and_in_reversed_chunks(addon, tmp_path):
     arm, obj = rigify_biceps(frames=16, flex_end=12)
     scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.samples = 1
-    scene.cycles.device = "CPU"
-    scene.render.resolution_x = scene.render.resolution_y = 16
-    scene.render.filepath = str(tmp_path / "frames" / "f_")
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(cam)
-    cam.location = (0, -6, 1.2)
-    cam.rotation_euler = (math.radians(88), 0, 0)
-    scene.camera = cam
+    stage_render(scene, tmp_path)
     blend = tmp_path / "shot.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     bpy.context.view_layer.objects.active = obj
@@ -300,7 +286,7 @@ def test_control_point_bends_the_action_line(addon):
     assert names[0].endswith(".origin") and names[-1].endswith(".insertion") and len(names) == 3
     play(obj, [1])
     drive = simulation.drive_points(obj, bpy.context.evaluated_depsgraph_get())
-    start, end, pose = simulation.belly(obj, drive)
+    points, pose = simulation.spine(obj, drive)
     assert len(pose.segment_lengths) == 2 and pose.length > (ends[1] - ends[0]).length * 1000
 
 
@@ -312,7 +298,7 @@ def test_model_file_export_then_import_round_trips(addon, tmp_path):
                                                   radius=0.02, name="biceps") == {"FINISHED"}
     obj = bpy.data.objects["biceps"]
     s = obj.musclerig_muscle
-    s.lines[0].tendon_origin, s.lines[0].tendon_insertion = 12.0, 20.0
+    s.lines[0].tendon_origin, s.lines[0].tendon_insertion = 0.012, 0.020  # 12 and 20 mm
     s.total_mass, s.damping = 14.0, 0.8
     ends = [p.target.matrix_world.translation.copy() for p in s.lines[0].points]
     rest = simulation.rest_local(obj) @ np.array(obj.matrix_world)[:3, :3].T + np.array(obj.matrix_world)[:3, 3]
@@ -330,14 +316,14 @@ def test_model_file_export_then_import_round_trips(addon, tmp_path):
     obj2 = bpy.data.objects["biceps"]
     s2 = obj2.musclerig_muscle
     assert s2.total_mass == pytest.approx(14.0) and s2.damping == pytest.approx(0.8)
-    assert s2.lines[0].tendon_insertion == pytest.approx(20.0)
+    assert s2.lines[0].tendon_insertion == pytest.approx(0.020)
     ends2 = [p.target.matrix_world.translation for p in s2.lines[0].points]
     assert max((a - b).length for a, b in zip(ends, ends2)) < 1e-5  # metres: 0.01 mm
     rest2 = simulation.rest_local(obj2) @ np.array(obj2.matrix_world)[:3, :3].T + np.array(obj2.matrix_world)[:3, 3]
     assert np.abs(rest2 - rest).max() < 1e-5
     assert [p.target.parent_bone for p in s2.lines[0].points] == ["r_shoulder", "r_elbow"]
     bpy.context.scene.frame_set(1)
-    assert s2.error == "" and simulation.RUNTIME["biceps"].last_decision == "seed"
+    assert s2.error == "" and simulation.RUNTIME["biceps"].last_decision == "static"
 
 
 def test_importing_the_thesis_figures(addon, tmp_path):
@@ -350,7 +336,7 @@ def test_importing_the_thesis_figures(addon, tmp_path):
     # The shape file is not here: an ellipsoid stands in, on the first head's action line.
     tri = bpy.data.objects["right_triceps"]
     assert len(tri.musclerig_muscle.lines) == 3
-    assert tri.musclerig_muscle.lines[0].tendon_insertion == pytest.approx(36.0)
+    assert tri.musclerig_muscle.lines[0].tendon_insertion == pytest.approx(0.036)  # 36 mm in metres
     assert [p.target.parent_bone for p in tri.musclerig_muscle.lines[0].points] == ["r_clav", "r_shoulder"]
     bad = tmp_path / "bad.M"
     bad.write_text("inst bone 1 { name \"b\" , parent joint r_hip_flex , file \"b.iv\" , } ;")
@@ -374,17 +360,17 @@ def test_wrap_surface_on_a_bone_lengthens_the_line(addon):
     bpy.context.view_layer.objects.active = obj
     play(obj, [1])
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    straight = simulation.belly(obj, simulation.drive_points(obj, depsgraph))[2].length
+    straight = simulation.spine(obj, simulation.drive_points(obj, depsgraph))[1].length
     ends = [p.target.matrix_world.translation.copy() for p in obj.musclerig_muscle.lines[0].points]
     mid = (ends[0] + ends[1]) / 2
     across = (ends[1] - ends[0]).cross(Vector((0, 0, 1))).normalized()
     # A 30 mm cylinder centred on the line, its axis across it: the line goes round it. Analytically
     # the detour is 2 sqrt(h^2 - r^2) + r (pi - 2 acos(r / h)) - 2 h for half-length h: about 6 mm.
-    assert bpy.ops.musclerig.add_wrap_surface(bone="upper_arm.R", kind="CYLINDER", radius=30.0,
+    assert bpy.ops.musclerig.add_wrap_surface(bone="upper_arm.R", kind="CYLINDER", radius=0.030,
                                               location=mid, axis=across) == {"FINISHED"}
     play(obj, [1])
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    wrapped = simulation.belly(obj, simulation.drive_points(obj, depsgraph))[2].length
+    wrapped = simulation.spine(obj, simulation.drive_points(obj, depsgraph))[1].length
     h, r = straight / 2, 30.0
     detour = 2 * math.sqrt(h * h - r * r) + r * (math.pi - 2 * math.acos(r / h)) - 2 * h
     assert wrapped - straight == pytest.approx(detour, rel=0.02)
@@ -439,7 +425,7 @@ def test_a_second_head_moves_the_shape_with_the_first(addon):
     # At the elbow's 100 degrees the belly starts at the mean of the heads' belly starts.
     drive = simulation.drive_points(obj, bpy.context.evaluated_depsgraph_get())
     starts = _line_belly_starts(obj, drive)
-    x = rt.muscle.state()[0]
+    x = rt.muscle.world_positions()
     assert np.allclose(x[0], np.mean(starts, axis=0), atol=1e-3)
     assert np.linalg.norm(x[0] - starts[0]) > 3.0  # 8 mm apart: the mean is 4 mm from the first head
     assert rows[-1][1] < 0.95 and rows[-1][2] > 1.05  # and the muscle still shortens and bulges
@@ -449,8 +435,8 @@ def test_a_second_head_moves_the_shape_with_the_first(addon):
     play(obj, range(1, 31))
     rt = simulation.RUNTIME[obj.name]
     drive = simulation.drive_points(obj, bpy.context.evaluated_depsgraph_get())
-    assert len(drive) == 3  # origin, insertion, activation: the second line is not read
-    assert np.allclose(rt.muscle.state()[0][0], _line_belly_starts(obj, drive)[0], atol=1e-3)
+    assert len(drive) == 6  # origin, insertion, (activation, scale), 3 rows of turn: the second line is not read
+    assert np.allclose(rt.muscle.world_positions()[0], _line_belly_starts(obj, drive)[0], atol=1e-3)
 
 
 def test_add_head_and_control_points_on_heads_report_bad_input(addon):
@@ -458,10 +444,10 @@ def test_add_head_and_control_points_on_heads_report_bad_input(addon):
     with pytest.raises(RuntimeError, match="armature 'metarig' has no bone 'no_such_bone'"):
         bpy.ops.musclerig.add_head(origin_bone="no_such_bone")
     with pytest.raises(RuntimeError, match="has 1 action line.*no line 4"):
-        bpy.ops.musclerig.add_control_point(bone="upper_arm.R", line=3)
+        bpy.ops.musclerig.add_control_point(bone="upper_arm.R", line=4)  # lines count from 1, as messages do
     assert bpy.ops.musclerig.add_head() == {"FINISHED"}  # defaults: the first line's bones and points
     s = obj.musclerig_muscle
-    assert bpy.ops.musclerig.add_control_point(bone="upper_arm.R", line=1) == {"FINISHED"}
+    assert bpy.ops.musclerig.add_control_point(bone="upper_arm.R", line=2) == {"FINISHED"}
     assert len(s.lines[1].points) == 3 and s.lines[1].points[1].target.name == "biceps.head2.control1"
     assert len(s.lines[0].points) == 2
 

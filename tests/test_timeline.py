@@ -2,12 +2,12 @@
 
 import numpy as np
 
-from addon.timeline import (REST, SEED, SHOW_BAKED, SHOW_CACHED, STEP, FrameState, LiveCache, decide,
+from addon.timeline import (REST, SEED, SHOW_BAKED, SHOW_CACHED, STATIC, STEP, FrameState, LiveCache, decide,
                             split_frame)
 
 
 def state(drive):
-    return FrameState(np.zeros((3, 3)), np.zeros((3, 3)), np.asarray(drive, float))
+    return FrameState(np.zeros(47), np.zeros((3, 3)), np.eye(4), np.asarray(drive, float))
 
 
 def test_chain_from_the_start_frame():
@@ -40,3 +40,17 @@ def test_bake_wins_and_subframes_split():
     assert split_frame(12.0) == (12, 0.0)
     f, t = split_frame(12.25)
     assert f == 12 and abs(t - 0.25) < 1e-12
+
+
+def test_history_free_muscles_solve_every_frame_and_keep_only_the_last():
+    c = LiveCache(start=1, history_free=True)
+    d = np.zeros((2, 3))
+    assert decide(c, 5, d) == STATIC  # any frame, in any order: no chain to wait for
+    c.store(5, state(d))
+    assert decide(c, 5, d) == SHOW_CACHED  # handlers firing again at it
+    assert decide(c, 2, d) == STATIC
+    c.store(2, state(d))
+    assert list(c.frames) == [2]
+    moved = d.copy()
+    moved[0, 1] = 1.0
+    assert decide(c, 2, moved) == STATIC and c.frames == {}

@@ -23,13 +23,17 @@ RK4_PER_CORE_TARGET = 30e6        # particle-steps per second per core
 FULL_BODY_FRAME_TARGET_MS = 8.0   # 10 RK4 substeps of the whole body
 
 
-def _muscle(slices: int, points: int, integrator, time_step: float, substeps: int = 0) -> native.Muscle:
+def _muscle(slices: int, points: int, integrator, time_step: float, substeps: int = 0,
+            mode=native.SolveMode.DYNAMIC) -> native.Muscle:
     V, F = native.ellipsoid(20, 18, 60, 24, 32)
     grid = native.resample(V, F, slices, points, [0, 0, -60], [0, 0, 60])
     p = native.MuscleParams()
     p.slices, p.points = slices, points
     p.elasticity_h, p.curvature_h = 1.0, 1.0
     p.time_step, p.substeps, p.integrator = time_step, substeps, integrator
+    p.mode = mode
+    if mode == native.SolveMode.QUASI_STATIC:
+        p.shape_stiffness = 50.0  # the add-on's default
     return native.Muscle(grid, p, "bench")
 
 
@@ -47,10 +51,10 @@ def single_muscle(integrator, steps: int, repeats: int = 5) -> float:
     return best
 
 
-def full_body(integrator, frames: int = 30, passes: int = 3) -> dict:
+def full_body(integrator, frames: int = 30, passes: int = 3, mode=native.SolveMode.DYNAMIC) -> dict:
     """105 muscles stepped together: the median frame time of the least disturbed of `passes`."""
     system = native.MuscleSystem(0)
-    muscles = [_muscle(16, 12, integrator, 1 / 240, substeps=10) for _ in range(105)]
+    muscles = [_muscle(16, 12, integrator, 1 / 240, substeps=10, mode=mode) for _ in range(105)]
     for m in muscles:
         system.add(m)
     median = float("inf")
@@ -101,6 +105,10 @@ def main() -> int:
         results[f"full_body_{name}"] = r
         print(f"  full body ({r['muscles']} muscles, {r['particles']} particles, {r['threads']} threads), {name:8s}: "
               f"{r['frame_ms']:8.2f} ms per frame of 10 substeps, {r['particle_steps_per_s'] / 1e6:6.2f} M particle-steps/s")
+    r = full_body(native.Integrator.IMPLICIT, 30, 3, native.SolveMode.QUASI_STATIC)
+    results["full_body_quasi_static"] = r
+    print(f"  full body ({r['muscles']} muscles, {r['particles']} particles, {r['threads']} threads), quasi-static: "
+          f"{r['frame_ms']:8.2f} ms per frame (each muscle's equilibrium on its line, solved from its rest shape)")
     ratio = results["single_rk4"] / results["single_implicit"]
     print(f"  RK4 / implicit (82 particles): {ratio:.1f}x")
     per_core = results["single_rk4"]

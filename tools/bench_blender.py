@@ -20,7 +20,7 @@ ANIMATED = ("r_elbow_flexion", "l_elbow_flexion", "r_knee_flexion", "l_knee_flex
             "l_hip_flexion", "r_shoulder_flexion", "l_shoulder_flexion", "vt5_torsion", "vl2_tilt")
 
 
-def build_scene(muscle_count: int = 105, frames: int = 40):
+def build_scene(muscle_count: int = 105, frames: int = 40, mode: str = "DYNAMIC"):
     import bpy
     from addon.armature import set_dofs
     scene = bpy.context.scene
@@ -56,6 +56,7 @@ def build_scene(muscle_count: int = 105, frames: int = 40):
         s.time_step = 1.0 / 240
         s.substeps = 10
         s.volume = "APPROX"
+        s.mode = mode
         muscles.append(obj)
     return arm, muscles
 
@@ -130,6 +131,16 @@ def main() -> int:
               f"mesh write {write:.2f} ms; handler {total:.2f} ms (frame_set wall time {wall:.2f} ms)")
         print(f"  target: handler <= {HANDLER_TARGET_MS:.0f} ms per frame: "
               f"{'met' if total <= HANDLER_TARGET_MS else 'NOT met'} ({total:.2f} ms)")
+        for obj in muscles:
+            obj.musclerig_muscle.mode = "QUASI_STATIC"
+        (read, solve, write, total, wall), count, particles = time_handler(frames)
+        print(f"Blender frame handler, quasi-static (each frame solved on its own), {count} muscles, {particles} particles:")
+        print(f"  per frame (median over frames of each frame's best of 3 passes): pose read {read:.2f} ms, solve {solve:.2f} ms, "
+              f"mesh write {write:.2f} ms; handler {total:.2f} ms (frame_set wall time {wall:.2f} ms)")
+        print(f"  target: handler <= {HANDLER_TARGET_MS:.0f} ms per frame: "
+              f"{'met' if total <= HANDLER_TARGET_MS else 'NOT met'} ({total:.2f} ms)")
+        for obj in muscles:
+            obj.musclerig_muscle.mode = "DYNAMIC"
         soft = time_soft_body(muscles, arm, 6)  # Soft Body is slow: a few frames suffice (no best-of)
         print(f"  Blender Soft Body on the same {count} meshes: {soft:.2f} ms per frame (frame_set wall time); "
               f"Soft Body takes {soft / wall:.0f}x as long as MuscleRig's frame")

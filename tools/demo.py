@@ -12,6 +12,9 @@ import math
 import os
 import sys
 import time
+import traceback
+
+import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
@@ -140,7 +143,6 @@ def run(out_dir: str, template: str, render: bool = True) -> dict:
 def run_muscle(out_dir: str) -> dict:
     """The BODY skeleton's right elbow flexes 0 -> 120 degrees; a biceps is baked and rendered."""
     import bpy
-    import numpy as np
     import addon
     from addon import simulation
     from addon.armature import set_dofs
@@ -180,14 +182,14 @@ def run_muscle(out_dir: str) -> dict:
         assert bpy.ops.musclerig.bake() == {"FINISHED"}
         bake_s = time.perf_counter() - t0
         frames = []
+        rt = simulation.RUNTIME["biceps"]
+        m = rt.muscle
+        rest = measure_grid(rt.grid, rt.grid.nodes.astype(np.float64))  # the bake keeps rest-frame nodes
         for f in range(scene.frame_start, scene.frame_end + 1):
             scene.frame_set(f)
-            rt = simulation.RUNTIME["biceps"]
-            m = rt.muscle
-            m.set_state(rt.bake.nodes[rt.bake.index(f)].astype(np.float64), np.zeros((m.node_count, 3)))
-            frames.append({"frame": f, "belly_length_ratio": m.belly_length / m.rest_belly_length,
-                           "mid_area_ratio": m.mid_slice_area / m.rest_mid_slice_area,
-                           "volume_ratio": m.volume / m.rest_volume})
+            now = measure_grid(rt.grid, rt.bake.nodes[rt.bake.index(f)].astype(np.float64))
+            frames.append({"frame": f, **{f"{k}_ratio": now[k] / rest[k] for k in ("belly_length", "mid_area",
+                                                                                      "volume")}})
         pictures = []
         for f in (1, 40):
             scene.frame_set(f)
@@ -209,6 +211,17 @@ def run_muscle(out_dir: str) -> dict:
         addon.unregister()
 
 
+def measure_grid(grid, nodes):
+    """Belly length (extremity to extremity), middle slice area and enclosed volume of grid nodes [n, 3]."""
+    F = grid.faces
+    a, b, c = nodes[F[:, 0]], nodes[F[:, 1]], nodes[F[:, 2]]
+    volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    ring = nodes[1 + (grid.slices // 2) * grid.points:1 + (grid.slices // 2 + 1) * grid.points]
+    centre = ring.mean(axis=0)
+    area = 0.5 * float(np.linalg.norm(np.cross(ring - centre, np.roll(ring, -1, axis=0) - centre).sum(axis=0)))
+    return {"belly_length": float(np.linalg.norm(nodes[-1] - nodes[0])), "mid_area": area, "volume": volume}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--out", default=os.path.join(ROOT, "out", "demo"))
@@ -221,6 +234,8 @@ def main() -> int:
         if not args.no_render:
             run_muscle(args.out)
         code = 0
+    except BaseException:  # os._exit below would swallow the traceback
+        traceback.print_exc()
     finally:
         sys.stdout.flush()
         sys.stderr.flush()

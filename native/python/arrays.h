@@ -45,6 +45,13 @@ inline py::array_t<float> xyz_f32(const double* data, py::ssize_t rows) {
   return out;
 }
 
+// float64 [rows, 3] copy of doubles laid out xyz (exact values).
+inline py::array_t<double> xyz_f64(const double* data, py::ssize_t rows) {
+  py::array_t<double> out({rows, py::ssize_t(3)});
+  std::copy(data, data + 3 * rows, out.mutable_data());
+  return out;
+}
+
 inline py::array_t<int> faces_i32(const mesh::Faces& F) {
   py::array_t<int> out({static_cast<py::ssize_t>(F.rows()), py::ssize_t(3)});
   std::copy(F.data(), F.data() + F.size(), out.mutable_data());

@@ -69,7 +69,14 @@ py::list points_of(const ActionLine& line) {
 py::tuple belly_of(const LinePose& p, const ActionLine& line) {
   Eigen::Vector3d a, b;
   p.belly(line, a, b);
-  return py::make_tuple(xyz_f32(a.data(), 1), xyz_f32(b.data(), 1));
+  return py::make_tuple(xyz_f64(a.data(), 1), xyz_f64(b.data(), 1));
+}
+
+py::array_t<double> belly_path_of(const LinePose& p, const ActionLine& line, int count) {
+  if (count < 2 || count > 100000) throw ValidationError("belly_path: count must be 2 to 100000");
+  py::array_t<double> out({static_cast<py::ssize_t>(count), py::ssize_t(3)});
+  p.belly_path(line, count, out.mutable_data());
+  return out;
 }
 
 std::vector<double> seg_lengths(const LinePose& p) { return p.segment_length; }
@@ -101,7 +108,9 @@ void bind_action_line(py::module_& m) {
                              "float32 [points, 3] mm")
       .def_property_readonly("path", [](const LinePose& p) { return xyz_f32(p.path[0].data(), p.path.size()); },
                              "float32 [k, 3] mm: the line with wrapped arcs sampled")
-      .def("belly", &belly_of, py::arg("line"), "(start, end) of the muscle belly, float32 [1, 3] each");
+      .def("belly", &belly_of, py::arg("line"), "(start, end) of the muscle belly, float64 [1, 3] each")
+      .def("belly_path", &belly_path_of, py::arg("line"), py::arg("count"),
+           "float64 [count, 3] mm: points at equal arclength along the belly, start to end");
 
   m.def("evaluate_line", &evaluate_frames, py::arg("line"), py::arg("frame_origin"), py::arg("frame_rot"));
   m.def("evaluate_line_on_skeleton", &evaluate_state, py::arg("line"), py::arg("state"));

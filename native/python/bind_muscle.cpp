@@ -51,30 +51,71 @@ void set_belly_arrays(Muscle& m, const ArrayD& a, const ArrayD& b) {
 py::array_t<float> positions(const Muscle& m) { return xyz_f32(m.positions(), m.node_count()); }
 py::array_t<float> velocities(const Muscle& m) { return xyz_f32(m.velocities(), m.node_count()); }
 
-// float64 copies of the exact state, for caches that must replay bit for bit.
-py::array_t<double> xyz_f64(const double* data, int rows) {
-  py::array_t<double> out({static_cast<py::ssize_t>(rows), py::ssize_t(3)});
-  std::copy(data, data + 3 * rows, out.mutable_data());
+// The whole state as one float64 vector (Muscle::get_state), for caches that must replay bit for bit.
+py::array_t<double> state_of(const Muscle& m) {
+  py::array_t<double> out(m.state_size());
+  m.get_state(out.mutable_data());
   return out;
 }
-py::tuple state_of(const Muscle& m) {
-  return py::make_tuple(xyz_f64(m.positions(), m.node_count()), xyz_f64(m.velocities(), m.node_count()));
+
+void set_state_array(Muscle& m, const ArrayD& state) {
+  if (state.ndim() != 1 || state.shape(0) != m.state_size())
+    throw ValidationError("muscle '" + m.name() + "': a state is a float64 vector of " + std::to_string(m.state_size()) +
+                          " values (from Muscle.state())");
+  m.set_state(state.data());
+}
+
+void set_line_arrays(Muscle& m, const ArrayD& points, const py::object& turn, double scale) {
+  check_shape(points, 3, "belly line points");
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  if (!turn.is_none()) {
+    const ArrayD t = turn.cast<ArrayD>();
+    if (t.size() != 9) throw ValidationError("set_line: turn must be a 3x3 rotation");
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) R(r, c) = t.data()[3 * r + c];
+  }
+  m.set_line(points.data(), static_cast<int>(points.shape(0)), R, scale);
+}
+
+py::dict frame_of(const Muscle& m) {
+  const LineFrame& f = m.frame();
+  py::array_t<double> rot({py::ssize_t(3), py::ssize_t(3)});
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) rot.mutable_data()[3 * r + c] = f.rotation(r, c);
+  py::dict d;
+  d["origin"] = xyz_f64(f.origin.data(), 1).attr("reshape")(3);
+  d["rotation"] = rot;
+  d["scale"] = f.scale;
+  py::array_t<double> mat({py::ssize_t(4), py::ssize_t(4)});
+  double* o = mat.mutable_data();
+  m.world_from_local(o);
+  o[12] = o[13] = o[14] = 0.0;
+  o[15] = 1.0;
+  d["matrix"] = mat;
+  return d;
 }
 
 using ArrayOutF = py::array_t<float, py::array::c_style>;
+
+// The caller's own writable float32 [rows, 3] buffer, never a converted copy.
+ArrayOutF out_buffer(const py::object& out_obj, int rows, const char* who) {
+  if (!py::isinstance<ArrayOutF>(out_obj)) throw ValidationError(std::string(who) + ": out must be a C-contiguous float32 array");
+  auto out = py::reinterpret_borrow<ArrayOutF>(out_obj);
+  if (out.ndim() != 2 || out.shape(0) != rows || out.shape(1) != 3 || !out.writeable())
+    throw ValidationError(std::string(who) + ": out must be a writable float32 array of shape (" + std::to_string(rows) +
+                          ", 3)");
+  return out;
+}
+
 
 // One deform's arrays checked against its binding (messages start with `who`): nodes float64
 // [grid_nodes, 3], out writable float32 [vertex_count, 3], affine None or 3x4 / 4x4 (kept in
 // `kept_affine` while the job runs).
 DeformJob checked_job(const SurfaceBinding& b, const ArrayD& nodes, const py::object& out_obj,
                       const py::object& affine, ArrayD& kept_affine, const std::string& who) {
-  // The caller's own buffer, never a converted copy that would be written and dropped.
-  if (!py::isinstance<ArrayOutF>(out_obj)) throw ValidationError(who + ": out must be a C-contiguous float32 array");
-  auto out = py::reinterpret_borrow<ArrayOutF>(out_obj);
   if (nodes.ndim() != 2 || nodes.shape(0) != b.grid_nodes || nodes.shape(1) != 3)
     throw ValidationError(who + ": nodes must be float64 (" + std::to_string(b.grid_nodes) + ", 3)");
-  if (out.ndim() != 2 || out.shape(0) != b.vertex_count || out.shape(1) != 3 || !out.writeable())
-    throw ValidationError(who + ": out must be a writable float32 (" + std::to_string(b.vertex_count) + ", 3) array");
+  ArrayOutF out = out_buffer(out_obj, b.vertex_count, who.c_str());
   const double* aff = nullptr;
   if (!affine.is_none()) {
     kept_affine = affine.cast<ArrayD>();
@@ -115,20 +156,11 @@ void deform_batch(MuscleSystem& system, const py::list& jobs) {
 }
 
 // Writes the node positions into a caller's float32 [n, 3] buffer (no allocation).
-void positions_into(const Muscle& m, py::array_t<float, py::array::c_style> out) {
-  if (out.ndim() != 2 || out.shape(0) != m.node_count() || out.shape(1) != 3)
-    throw ValidationError("positions_into: expected a float32 array of shape (" + std::to_string(m.node_count()) + ", 3)");
+void positions_into(const Muscle& m, const py::object& out_obj) {
+  ArrayOutF out = out_buffer(out_obj, m.node_count(), "positions_into");
   float* o = out.mutable_data();
   const double* x = m.positions();
   for (int i = 0; i < 3 * m.node_count(); ++i) o[i] = static_cast<float>(x[i]);
-}
-
-void set_state_arrays(Muscle& m, const ArrayD& x, const ArrayD& v) {
-  check_shape(x, 3, "positions");
-  check_shape(v, 3, "velocities");
-  if (x.shape(0) != m.node_count() || v.shape(0) != m.node_count())
-    throw ValidationError("muscle '" + m.name() + "': state arrays must have " + std::to_string(m.node_count()) + " rows");
-  m.set_state(x.data(), v.data());
 }
 
 py::array_t<float> forces_of(const Muscle& m, int kind) {
@@ -144,9 +176,11 @@ SurfaceBinding bind_arrays(const MuscleGrid& g, const ArrayD& hires) {
   return bind_surface(g.nodes, grid_faces(g.slices, g.points), H);
 }
 
-void deform_into(const SurfaceBinding& b, const Muscle& m, py::array_t<float, py::array::c_style> out) {
-  if (out.ndim() != 2 || out.shape(0) != b.vertex_count || out.shape(1) != 3)
-    throw ValidationError("deform_into: expected a float32 array of shape (" + std::to_string(b.vertex_count) + ", 3)");
+void deform_into(const SurfaceBinding& b, const Muscle& m, const py::object& out_obj) {
+  if (b.grid_nodes != m.node_count())
+    throw ValidationError("deform_into: the binding was made on a grid of " + std::to_string(b.grid_nodes) +
+                          " nodes, muscle '" + m.name() + "' has " + std::to_string(m.node_count()));
+  ArrayOutF out = out_buffer(out_obj, b.vertex_count, "deform_into");
   float* o = out.mutable_data();
   py::gil_scoped_release release;
   deform_surface(b, m.positions(), o);
@@ -196,6 +230,9 @@ LengthDrivenSimulator make_sim(Muscle& m, const ArrayD& o, const ArrayD& i, doub
 void bind_muscle(py::module_& m) {
   py::enum_<Integrator>(m, "Integrator").value("RK4", Integrator::RK4).value("IMPLICIT", Integrator::Implicit);
   py::enum_<VolumeMode>(m, "VolumeMode").value("APPROX", VolumeMode::Approx).value("EXACT", VolumeMode::Exact);
+  py::enum_<SolveMode>(m, "SolveMode")
+      .value("DYNAMIC", SolveMode::Dynamic)
+      .value("QUASI_STATIC", SolveMode::QuasiStatic);
 
   py::class_<MuscleParams>(m, "MuscleParams", "The .mms parameters (thesis Figure 4.19) and MuscleRig's extensions")
       .def(py::init<>())
@@ -216,6 +253,9 @@ void bind_muscle(py::module_& m) {
       .def_readwrite("max_contraction", &MuscleParams::max_contraction)
       .def_readwrite("substeps", &MuscleParams::substeps)
       .def_readwrite("fiber_stiffness", &MuscleParams::fiber_stiffness)
+      .def_readwrite("mode", &MuscleParams::mode, "MODE: dynamic or quasi-static")
+      .def_readwrite("shape_stiffness", &MuscleParams::shape_stiffness, "SHAPE STIFFNESS")
+      .def_readwrite("jiggle", &MuscleParams::jiggle, "JIGGLE (0..1)")
       .def("validate", &MuscleParams::validate, py::arg("who") = "muscle")
       .def("to_text", &io::write_mms, "the parameters as .mms text");
   m.def("read_mms", &io::read_mms, py::arg("path"));
@@ -246,6 +286,9 @@ void bind_muscle(py::module_& m) {
       .def_property_readonly("particle_mass", &Muscle::particle_mass)
       .def_property_readonly("faces", [](const Muscle& mu) { return faces_i32(mu.faces()); })
       .def("set_belly", &set_belly_arrays, py::arg("start"), py::arg("end"))
+      .def("set_line", &set_line_arrays, py::arg("points"), py::arg("turn") = py::none(), py::arg("scale") = 1.0,
+           "the belly's spine this frame: float64 [k, 3] world mm from belly start to end; turn: the rig's 3x3 "
+           "rotation since rest at the line's origin (None: identity); scale: the rig's uniform scale since rest")
       .def("set_activation", &Muscle::set_activation, py::arg("activation"))
       .def("step", &Muscle::step, py::arg("dt"), py::call_guard<py::gil_scoped_release>())
       .def("integrate", &Muscle::integrate, py::arg("dt"), py::arg("iterations"),
@@ -253,14 +296,24 @@ void bind_muscle(py::module_& m) {
       .def("reset", &Muscle::reset)
       .def("set_goal_stiffness", &set_goal_stiffness_array, py::arg("stiffness"), "float64 [n], 0 = free")
       .def("set_goal_positions", &set_goal_positions_array, py::arg("goals"), "float64 [n, 3] mm")
-      .def("positions", &positions, "float32 [n, 3] copy")
+      .def("positions", &positions, "float32 [n, 3] copy, world mm")
+      .def("world_positions", [](const Muscle& mu) { return xyz_f64(mu.positions(), mu.node_count()); },
+           "float64 [n, 3] copy, world mm")
+      .def("local_positions", [](const Muscle& mu) { return xyz_f64(mu.local_positions(), mu.node_count()); },
+           "float64 [n, 3] copy in the rest frame (mm, as bound)")
+      .def("shape_goals", [](const Muscle& mu) { return xyz_f64(mu.shape_goals(), mu.node_count()); },
+           "float64 [n, 3]: the rest shape on the current line, rest frame")
       .def("positions_into", &positions_into, py::arg("out"))
-      .def("velocities", &velocities)
-      .def("state", &state_of, "(positions, velocities) float64 [n, 3] copies")
-      .def("set_state", &set_state_arrays, py::arg("positions"), py::arg("velocities"))
+      .def("velocities", &velocities, "float32 [n, 3], rest frame, mm/s")
+      .def_property_readonly("frame", &frame_of, "where the rest frame sits: {origin [3], rotation [3, 3], scale, matrix [4, 4] world mm from local mm}")
+      .def_property_readonly("state_size", &Muscle::state_size)
+      .def("state", &state_of, "the whole state, float64 [state_size]: save, cache and restore it with set_state")
+      .def("set_state", &set_state_array, py::arg("state"))
       .def("forces", &forces_of, py::arg("kind"), "float32 [n, 3]: 0 elastic, 1 curvature, 2 resultant")
       .def_property_readonly("at_rest", &Muscle::at_rest)
       .def_property_readonly("instability_count", &Muscle::instability_count)
+      .def_property_readonly("consecutive_instabilities", &Muscle::consecutive_instabilities)
+      .def_property_readonly("last_iterations", &Muscle::last_iterations)
       .def_property_readonly("steps_taken", &Muscle::steps_taken)
       .def_property_readonly("volume", &Muscle::volume)
       .def_property_readonly("rest_volume", &Muscle::rest_volume)
@@ -294,7 +347,8 @@ void bind_muscle(py::module_& m) {
            "[vertex_count, 3], affine 4x4 or None), ...]")
       .def("step", &MuscleSystem::step, py::arg("dt"), py::call_guard<py::gil_scoped_release>())
       .def("step_some", &MuscleSystem::step_some, py::arg("dt"), py::arg("which"),
-           py::call_guard<py::gil_scoped_release>(), "step only the muscles with these indices");
+           py::call_guard<py::gil_scoped_release>(),
+           "step only the muscles with these indices; returns a message per index, '' where it stepped");
 
   py::class_<ZonalConstraint>(m, "ZonalConstraint", "A muscle region held to a frame")
       .def_readonly("frame", &ZonalConstraint::frame)

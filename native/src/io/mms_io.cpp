@@ -86,6 +86,14 @@ const std::vector<std::pair<std::string, Setter>>& keys() {
       {"MAX CONTRACTION", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.max_contraction = number(c, k, v); }},
       {"FIBER STIFFNESS", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.fiber_stiffness = number(c, k, v); }},
       {"SUBSTEPS", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.substeps = integer(c, k, v); }},
+      {"MODE", [](P& p, const Ctx& c, const std::string&, const std::string& v) {
+         const std::string l = lower(v);
+         if (l == "dynamic") p.mode = muscle::SolveMode::Dynamic;
+         else if (l == "quasi-static") p.mode = muscle::SolveMode::QuasiStatic;
+         else c.fail("'MODE' must be dynamic or quasi-static, found '" + v + "'");
+       }},
+      {"SHAPE STIFFNESS", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.shape_stiffness = number(c, k, v); }},
+      {"JIGGLE", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.jiggle = number(c, k, v); }},
   };
   return k;
 }
@@ -177,6 +185,9 @@ std::string write_mms(const muscle::MuscleParams& p) {
   if (p.max_contraction != d.max_contraction) o << "MAX CONTRACTION = " << num(p.max_contraction) << "\n";
   if (p.substeps != d.substeps) o << "SUBSTEPS = " << p.substeps << "\n";
   if (p.fiber_stiffness != d.fiber_stiffness) o << "FIBER STIFFNESS = " << num(p.fiber_stiffness) << "\n";
+  if (p.mode != d.mode) o << "MODE = " << (p.mode == muscle::SolveMode::Dynamic ? "dynamic" : "quasi-static") << "\n";
+  if (p.shape_stiffness != d.shape_stiffness) o << "SHAPE STIFFNESS = " << num(p.shape_stiffness) << "\n";
+  if (p.jiggle != d.jiggle) o << "JIGGLE = " << num(p.jiggle) << "\n";
   return o.str();
 }
 

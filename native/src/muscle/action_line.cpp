@@ -100,6 +100,15 @@ void LinePose::belly(const ActionLine& line, Eigen::Vector3d& start, Eigen::Vect
   end = at(b);
 }
 
+void LinePose::belly_path(const ActionLine& line, int count, double* out) const {
+  double a = line.tendon_origin, b = length - line.tendon_insertion;
+  if (b < a) a = b = 0.5 * (a + b);
+  for (int k = 0; k < count; ++k) {
+    const Eigen::Vector3d p = at(a + (b - a) * k / std::max(count - 1, 1));
+    for (int c = 0; c < 3; ++c) out[3 * k + c] = p[c];
+  }
+}
+
 double moment_arm(const ActionLine& line, const skeleton::Skeleton& sk, const skeleton::SkeletonState& st, int dof) {
   if (dof < 0 || dof >= sk.ndof) throw ValidationError("moment arm: no DOF with index " + std::to_string(dof));
   skeleton::SkeletonState s = st;

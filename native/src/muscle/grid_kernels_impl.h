@@ -84,6 +84,10 @@ void external(const GridView& g, const ExternalView& e, const float* x, int e0, 
   const V nx = Pack::set(ux * inv), ny = Pack::set(uy * inv), nz = Pack::set(uz * inv);
   const V ox = Pack::set(px[e0]), oy = Pack::set(py[e0]), oz = Pack::set(pz[e0]);
   const V k = Pack::set(-e.fiber_k), vlen = Pack::set(len), zero = Pack::set(0.0f);
+  const V gt = Pack::set(e.goal_t), m = Pack::set(e.mass);
+  const V ax = Pack::set(e.acc[0]), ay = Pack::set(e.acc[1]), az = Pack::set(e.acc[2]);
+  const V wx = Pack::set(e.alpha[0]), wy = Pack::set(e.alpha[1]), wz = Pack::set(e.alpha[2]);
+  const V cx = Pack::set(e.centre[0]), cy = Pack::set(e.centre[1]), cz = Pack::set(e.centre[2]);
   for (int i = lo; i < hi; i += W) {
     const V x0 = L(px + i), y0 = L(py + i), z0 = L(pz + i);
     V fx = zero, fy = zero, fz = zero;
@@ -96,9 +100,16 @@ void external(const GridView& g, const ExternalView& e, const float* x, int e0, 
     }
     if (e.goal_k) {
       const V gk = L(e.goal_k + i);
-      fx = fx + gk * (L(e.goal + i) - x0);
-      fy = fy + gk * (L(e.goal + st + i) - y0);
-      fz = fz + gk * (L(e.goal + 2 * st + i) - z0);
+      fx = fx + gk * (L(e.goal + i) + gt * L(e.goal_d + i) - x0);
+      fy = fy + gk * (L(e.goal + st + i) + gt * L(e.goal_d + st + i) - y0);
+      fz = fz + gk * (L(e.goal + 2 * st + i) + gt * L(e.goal_d + 2 * st + i) - z0);
+    }
+    if (e.inertial) {
+      // m (acc + alpha x r), r = x - centre
+      const V rx = x0 - cx, ry = y0 - cy, rz = z0 - cz;
+      fx = fx + m * (ax + (wy * rz - wz * ry));
+      fy = fy + m * (ay + (wz * rx - wx * rz));
+      fz = fz + m * (az + (wx * ry - wy * rx));
     }
     S(out + i, fx);
     S(out + st + i, fy);

@@ -24,7 +24,8 @@ enum Slot {
   kForce = 33,      // [4] 3-vectors: 33, 36, 39, 42
   kExt = 45,
   kGoal = 48,
-  kSlots = 51
+  kGoalDelta = 51,
+  kSlots = 54
 };
 
 constexpr int kSlack = 64;  // >= 2 * the widest kernel (grid_kernels.h)
@@ -65,6 +66,7 @@ void GridRK4::init(int slices, int points, const GridSpringConstants& k, const d
   accp_ = slot(kAccPos);
   accv_ = slot(kAccVel);
   goal_ = slot(kGoal);
+  goal_d_ = slot(kGoalDelta);
   goal_k_ = slot(kGoalK);
   frac_ = slot(kFrac);
   free_ = slot(kFree);
@@ -82,7 +84,7 @@ void GridRK4::init(int slices, int points, const GridSpringConstants& k, const d
       mask_[kElasticH][e] = mask_[kAngularH][e] = mask_[kAngularV][e] = ring ? 1.0f : 0.0f;
       mask_[kElasticV][e] = c <= Y_ ? 1.0f : 0.0f;
     }
-  has_goals_ = false;
+  has_goals_ = inertial_ = false;
   k_ = k;
   update_views();
   set_rest(rest);
@@ -107,7 +109,10 @@ void GridRK4::update_views() {
   ext_.frac = frac_;
   ext_.goal_k = has_goals_ ? goal_k_ : nullptr;
   ext_.goal = goal_;
-  view_.ext = (k_.fiber > 0 || has_goals_) ? slot(kExt) : nullptr;
+  ext_.goal_d = goal_d_;
+  ext_.inertial = inertial_;
+  ext_.mass = static_cast<float>(k_.mass);
+  view_.ext = (k_.fiber > 0 || has_goals_ || inertial_) ? slot(kExt) : nullptr;
 }
 
 void GridRK4::set_constants(const GridSpringConstants& k) {
@@ -115,21 +120,41 @@ void GridRK4::set_constants(const GridSpringConstants& k) {
   update_views();
 }
 
-void GridRK4::set_goals(const double* stiffness, const double* goals) {
+void GridRK4::set_goal_stiffness(const double* stiffness) {
   bool any = false;
   for (int kk = 0; kk < X_; ++kk)
     for (int c = 0; c <= Y_ + 1; ++c) {
       const int e = entry(kk, c), node = node_at(kk, c);
       goal_k_[e] = static_cast<float>(stiffness[node]);
       any = any || stiffness[node] > 0;
-      for (int d = 0; d < 3; ++d) goal_[d * stride_ + e] = static_cast<float>(goals[3 * node + d]);
     }
   has_goals_ = any;
   update_views();
 }
 
-void GridRK4::clear_goals() {
-  has_goals_ = false;
+void GridRK4::set_goal_path(const double* from, const double* to) {
+  for (int kk = 0; kk < X_; ++kk)
+    for (int c = 0; c <= Y_ + 1; ++c) {
+      const int e = entry(kk, c), node = node_at(kk, c);
+      for (int d = 0; d < 3; ++d) {
+        goal_[d * stride_ + e] = static_cast<float>(from[3 * node + d]);
+        goal_d_[d * stride_ + e] = static_cast<float>(to[3 * node + d] - from[3 * node + d]);
+      }
+    }
+}
+
+void GridRK4::set_inertia(const double* acc, const double* alpha, const double* centre) {
+  inertial_ = true;
+  for (int d = 0; d < 3; ++d) {
+    ext_.acc[d] = static_cast<float>(acc[d]);
+    ext_.alpha[d] = static_cast<float>(alpha[d]);
+    ext_.centre[d] = static_cast<float>(centre[d]);
+  }
+  update_views();
+}
+
+void GridRK4::clear_inertia() {
+  inertial_ = false;
   update_views();
 }
 
@@ -234,7 +259,10 @@ void GridRK4::step(double h, const double* a0, const double* b0, const double* a
   s.acc_v = accv_;
   s.inv_mass = static_cast<float>(1.0 / k_.mass);
   s.gamma = static_cast<float>(k_.damping);
+  const float stage_fraction[4] = {static_cast<float>(f0), static_cast<float>(0.5 * (f0 + f1)),
+                                   static_cast<float>(0.5 * (f0 + f1)), static_cast<float>(f1)};
   for (int st = 0; st < 4; ++st) {
+    ext_.goal_t = stage_fraction[st];
     compute_forces(st == 0 ? p_ : pt_);
     s.v_in = st == 0 ? v_ : vt_;
     s.x_out = st < 3 ? pt_ : p_;

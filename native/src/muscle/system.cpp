@@ -105,21 +105,21 @@ void MuscleSystem::step(double dt) {
   if (error) std::rethrow_exception(error);
 }
 
-void MuscleSystem::step_some(double dt, const std::vector<int>& which) {
+std::vector<std::string> MuscleSystem::step_some(double dt, const std::vector<int>& which) {
   for (int i : which)
     if (i < 0 || i >= size()) throw ValidationError("muscle system: no muscle " + std::to_string(i));
-  std::exception_ptr error;
-  std::mutex error_mutex;
+  std::vector<std::string> errors(which.size());
   const std::function<void(int)> fn = [&](int k) {
     try {
       muscles_[which[k]]->step(dt);
+    } catch (const std::exception& e) {
+      errors[k] = e.what();
     } catch (...) {
-      std::lock_guard<std::mutex> lock(error_mutex);
-      if (!error) error = std::current_exception();
+      errors[k] = "muscle '" + muscles_[which[k]]->name() + "': unknown error while stepping";
     }
   };
   pool_->parallel_for(static_cast<int>(which.size()), fn);
-  if (error) std::rethrow_exception(error);
+  return errors;
 }
 
 void MuscleSystem::deform(const std::vector<DeformJob>& jobs) {

@@ -65,6 +65,9 @@ struct LinePose {
   Eigen::Vector3d at(double s, Eigen::Vector3d* tangent = nullptr) const;
   // Where the muscle belly starts and ends: at tendon_origin and length - tendon_insertion.
   void belly(const ActionLine& line, Eigen::Vector3d& start, Eigen::Vector3d& end) const;
+  // The belly's spine: `count` >= 2 points at equal arclength from its start to its end, out
+  // [count*3] mm (through control points and around wraps).
+  void belly_path(const ActionLine& line, int count, double* out) const;
 };
 
 // Evaluates the line; `out` keeps its capacity between calls.

@@ -37,7 +37,12 @@ struct ExternalView {
   float fiber_k = 0;              // fibre stiffness (integrators.h), 0 = none
   const float* frac = nullptr;    // [entry] rest fraction of the belly length
   const float* goal_k = nullptr;  // [entry] goal stiffness, or nullptr
-  const float* goal = nullptr;    // [3][stride] goal positions, mm
+  const float* goal = nullptr;    // [3][stride] goal positions at the step's start, mm
+  const float* goal_d = nullptr;  // [3][stride] their change over the step: goal + goal_t * goal_d
+  float goal_t = 0;
+  // Inertia of a moving frame: f += mass (acc + alpha x (x - centre)) on every entry; off if !inertial.
+  bool inertial = false;
+  float mass = 0, acc[3] = {0, 0, 0}, alpha[3] = {0, 0, 0}, centre[3] = {0, 0, 0};
 };
 
 // One RK4 stage: a = free (F - gamma v_in) / m from the forces already in GridView, then

@@ -27,9 +27,14 @@ class GridRK4 {
   void init(int slices, int points, const GridSpringConstants& k, const double* rest);
   void set_rest(const double* rest);            // new rest lengths (activation), same topology
   void set_constants(const GridSpringConstants& k);
-  // Goal-following forces: per-node stiffness [n] (0 = none) and goal positions [n*3], node-ordered.
-  void set_goals(const double* stiffness, const double* goals);
-  void clear_goals();
+  // Goal-following forces: per-node stiffness [n] (0 = none), node-ordered.
+  void set_goal_stiffness(const double* stiffness);
+  // Goal positions [n*3], node-ordered, moving linearly from `from` to `to` as step()'s fraction
+  // goes 0 -> 1 (as the extremities do).
+  void set_goal_path(const double* from, const double* to);
+  // Inertia of a moving frame on every simulated node: f = mass (acc + alpha x (x - centre)).
+  void set_inertia(const double* acc, const double* alpha, const double* centre);
+  void clear_inertia();
   // The kernel build to run (default: best_grid_kernels()); tests compare builds.
   void use_kernels(const GridKernels& k) { kern_ = &k; }
   const GridKernels& kernels() const { return *kern_; }
@@ -57,13 +62,13 @@ class GridRK4 {
   int X_ = 0, Y_ = 0, R_ = 0, T_ = 0, stride_ = 0, n_ = 0;
   GridSpringConstants k_;
   const GridKernels* kern_ = nullptr;
-  bool has_goals_ = false;
+  bool has_goals_ = false, inertial_ = false;
   // One allocation of `stride_`-float slots (see the .cpp for the slot map); views point into it.
   std::vector<float> buf_;
   GridView view_;
   ExternalView ext_;
   float *p_ = nullptr, *v_ = nullptr, *pt_ = nullptr, *vt_ = nullptr, *accp_ = nullptr, *accv_ = nullptr;
-  float *goal_ = nullptr, *goal_k_ = nullptr, *frac_ = nullptr, *mask_[kGridFamilies] = {};
+  float *goal_ = nullptr, *goal_d_ = nullptr, *goal_k_ = nullptr, *frac_ = nullptr, *mask_[kGridFamilies] = {};
   float *stiff_[kGridFamilies] = {}, *rest_[kGridFamilies] = {}, *free_ = nullptr;
   std::vector<double> zero_nodes_;  // [n*3] zero velocities for set_rest
 };

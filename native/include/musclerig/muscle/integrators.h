@@ -35,12 +35,16 @@ struct Dynamics {
   // Goal-following forces (thesis section 4.5.3): f_i = goal_k[i] (goal_i - x_i); null = none.
   const double* goal_k = nullptr;     // [n]
   const double* goal = nullptr;       // [n*3]
+  // A force held constant over a step (e.g. the inertia of a moving frame), [n*3]; null = none.
+  const double* external = nullptr;
 };
 
 // f += the fibre forces of d at x.
 void add_fiber_forces(const Dynamics& d, const double* x, double* f);
 // f += the goal forces of d at x.
 void add_goal_forces(const Dynamics& d, const double* x, double* f);
+// f += d.external.
+void add_external_forces(const Dynamics& d, double* f);
 
 // Prescribed positions of the kinematic nodes: linear from `from` to `to` [n*3] as the step's
 // fraction goes from f0 to f1 (only kinematic entries are read).
@@ -81,6 +85,30 @@ class ImplicitStepper {
   std::vector<double> y_, xprev_, jd_;
   double h_ = 0.0;
   int iterations_ = 10;
+  bool ready_ = false;
+};
+
+// The equilibrium f(x) = 0 of the springs, fibres and goals with the kinematic nodes held
+// (quasi-static mode), by the local/global iterations of ImplicitStepper without inertia: the matrix
+// L_ff + diag(goal + fibre stiffness) is factored once. Iterations start from the x given and stop
+// when no node moves more than `tolerance` mm, or after `max_iterations`. The result depends only
+// on the start and the inputs, never on an earlier solve.
+class StaticSolver {
+ public:
+  // Throws ValidationError if the system is singular (nothing holds some nodes in place).
+  void init(const Dynamics& d);
+  bool ready() const { return ready_; }
+  void invalidate() { ready_ = false; }
+  // Kinematic nodes of x must hold their prescribed positions; returns the iterations taken.
+  int solve(const Dynamics& d, double* x, double tolerance, int max_iterations);
+
+ private:
+  using Sparse = Eigen::SparseMatrix<double>;
+  Eigen::SimplicialLDLT<Sparse, Eigen::Lower, Eigen::AMDOrdering<int>> solver_;
+  Sparse coupling_;
+  std::vector<int> free_index_, kin_index_;
+  Eigen::Matrix<double, Eigen::Dynamic, 3> rhs_, sol_, xk_;
+  std::vector<double> jd_;
   bool ready_ = false;
 };
 

@@ -3,15 +3,29 @@
 // horizontal (within a slice) and vertical (along the line) coefficients, damping, and the
 // attachment constraints: the two extremity nodes follow the belly's ends on the action line.
 //
-// Beyond the thesis, per muscle: an implicit integrator, exact volume preservation, and an
-// activation 0..1 (isometric contraction: the belly shortens by up to max_contraction and thickens,
-// volume-preserving, while the action line keeps its length; the tendons take up the difference).
+// The muscle lives in its line's frame. The rest grid's coordinates are the *local* frame (mm, as
+// bound). Every frame the action line's belly (its spine: points from the belly start to the belly
+// end) places that frame in the world: origin at the spine chord's midpoint, rotation = the rig's
+// turn since rest (the reference bone's rotation) followed by the smallest swing that lays the rest
+// axis on the chord, and the rig's uniform scale. The rigid motion of the line is thereby carried
+// exactly; the springs only see deformation (length, bending through control points and wraps,
+// activation). Beyond the thesis, per muscle:
+//   - shape keeping: goal-following forces (4.5.3) toward the rest shape mapped onto the current
+//     spine, volume-preserving (a belly shortened by l thickens by 1/sqrt(l));
+//   - jiggle: the line frame's linear and angular acceleration felt as inertia (0 = none, 1 = all);
+//   - quasi-static mode: each step is the equilibrium on the current line, solved from the shape
+//     goals, independent of earlier steps (no history);
+//   - an implicit integrator, exact volume preservation, and an activation 0..1 (isometric
+//     contraction: the belly shortens by up to max_contraction and thickens, volume-preserving,
+//     while the action line keeps its length; the tendons take up the difference).
 //
 // Units: mm, the .mms mass units, seconds. Nothing is allocated while stepping.
 #pragma once
 
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "musclerig/mesh/trimesh.h"
 #include "musclerig/muscle/grid_rk4.h"
@@ -23,6 +37,7 @@ namespace musclerig::muscle {
 
 enum class Integrator { RK4, Implicit };
 enum class VolumeMode { Approx, Exact };
+enum class SolveMode { Dynamic, QuasiStatic };
 
 // The .mms parameters (Figure 4.19) and MuscleRig's extensions.
 struct MuscleParams {
@@ -44,10 +59,26 @@ struct MuscleParams {
   double max_contraction = 0.3;   // belly shortening at activation 1
   int substeps = 0;               // per step(dt) call; 0 = ceil(dt / time_step)
   double fiber_stiffness = 0.0;   // fibre force along the line (see integrators.h); 0 = the thesis's model
+  SolveMode mode = SolveMode::Dynamic;  // MODE: dynamic (simulated through time) or quasi-static
+  double shape_stiffness = 0.0;   // SHAPE STIFFNESS: pull toward the rest shape on the current line; 0 = none
+  double jiggle = 0.0;            // JIGGLE: 0..1 of the line frame's acceleration felt as inertia
 
   // Throws ValidationError naming `who` and the parameter for absurd values.
   void validate(const std::string& who) const;
 };
+
+// Where the local (rest) frame sits in the world: world = origin + scale * rotation * (local - c0),
+// c0 being the rest chord's midpoint.
+struct LineFrame {
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();    // world mm
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  double scale = 1.0;
+};
+
+// The largest frame accelerations jiggle responds to (mm/s^2 in rest units, rad/s^2): a cut in
+// the animation or a teleport would otherwise throw the muscle off its line.
+constexpr double kMaxJiggleAcceleration = 2e5;
+constexpr double kMaxJiggleAngularAcceleration = 2e3;
 
 class Muscle {
  public:
@@ -64,38 +95,55 @@ class Muscle {
   double particle_mass() const { return mass_; }
 
   // ---- driving ----
-  // Where the belly's ends should be at the end of the next step (mm).
+  // The belly's spine this frame: `count` >= 2 points (world mm, [count*3]) from the belly start to
+  // the belly end along the action line; `turn` the rig's rotation since rest at the line's origin
+  // (identity for a line fixed in the world) and `scale` the rig's uniform scale since rest.
+  void set_line(const double* points, int count, const Eigen::Matrix3d& turn = Eigen::Matrix3d::Identity(),
+                double scale = 1.0);
+  // A straight belly between two world points (set_line with two points, no turn, scale 1).
   void set_belly(const Eigen::Vector3d& start, const Eigen::Vector3d& end);
   void set_activation(double a);        // clamped to [0, 1]
-  // Goal-following forces (thesis section 4.5.3): node i is pulled toward goal i with stiffness
-  // k[i] (0: free). Goals hold until changed; stiffness [n], goals [n*3] node-ordered, mm.
-  // Changing the stiffness pattern refactors the implicit integrator; moving goals does not.
+  // Goal-following forces (thesis section 4.5.3) beyond the shape goals: node i is pulled toward
+  // world goal i with stiffness k[i] (0: free). Goals hold until changed; stiffness [n], goals
+  // [n*3] node-ordered, mm. Changing the stiffness pattern refactors the implicit solvers.
   void set_goal_stiffness(const std::vector<double>& k);
   void set_goal_positions(const double* goals);
-  const std::vector<double>& goal_stiffness() const { return goal_k_; }
-  // Changes stiffness, mass, damping, integrator or volume mode (not the grid dimensions).
+  const std::vector<double>& goal_stiffness() const { return user_k_; }
+  // Changes stiffness, mass, damping, integrator, mode or volume mode (not the grid dimensions).
   void set_params(const MuscleParams& p);
-  // Advances by dt seconds, in substeps no longer than time_step; the extremities move linearly
-  // from their last goals to the new ones. A muscle at rest with unchanged goals does nothing.
+  // Dynamic mode: advances by dt seconds, in substeps no longer than time_step; the extremities
+  // and goals move linearly from their last values to the new ones. Quasi-static mode: solves the
+  // equilibrium on the current line (dt only feeds nothing; no history is used). A muscle at rest
+  // whose line has not changed does nothing.
   void step(double dt);
   // Advances dt seconds in exactly `iterations` equal substeps (step() picks the count itself).
   void integrate(double dt, int iterations);
   // Substeps step(dt) takes: `substeps` if set, else ceil(dt / time_step).
   int iterations_for(double dt) const;
-  // The rest shape placed on the current belly ends, velocities zero.
+  // The rest shape placed on the current line (the shape goals), velocities zero; the frame's
+  // motion history starts again here.
   void reset();
 
   // ---- state ----
-  const double* positions() const { return x_.data(); }  // [n*3]
-  double* positions() { return x_.data(); }
-  const double* velocities() const { return v_.data(); }  // [n*3]
-  double* velocities() { return v_.data(); }
-  void set_state(const double* x, const double* v);      // e.g. from a cache
+  const double* positions() const { return world_.data(); }        // [n*3] world mm
+  const double* local_positions() const { return x_.data(); }      // [n*3] in the rest frame
+  const double* velocities() const { return v_.data(); }           // [n*3] in the rest frame, mm/s
+  const LineFrame& frame() const { return frame_; }
+  // The affine map of local (rest-frame) positions to the world this frame, 3x4 row-major
+  // [scale R | origin - scale R c0]: what positions() applies to local_positions().
+  void world_from_local(double* out12) const;
+  // The whole dynamic state as one plain value (see state_size for the layout), to save, cache and
+  // restore: stepping from a restored state gives bit for bit what stepping on would have.
+  int state_size() const { return 9 * n_ + 20; }
+  void get_state(double* out) const;   // [state_size()]
+  void set_state(const double* state); // [state_size()]
   bool at_rest() const { return at_rest_; }
   int instability_count() const { return instabilities_; }  // resets to rest after NaN or runaway
-  long long steps_taken() const { return steps_; }        // substeps integrated so far
+  int consecutive_instabilities() const { return unstable_run_; }  // steps in a row that needed a reset
+  long long steps_taken() const { return steps_; }        // substeps (dynamic) or solver iterations so far
+  int last_iterations() const { return last_iterations_; }  // quasi-static: iterations of the last solve
 
-  // ---- measurements ----
+  // ---- measurements (rest-frame units: a scaled rig does not change them) ----
   double volume() const;
   double rest_volume() const { return rest_volume_; }
   double kinetic_energy() const;
@@ -105,14 +153,21 @@ class Muscle {
   double rest_max_radius() const { return rest_max_radius_; }
   double belly_length() const;            // distance between the extremity nodes
   double rest_belly_length() const { return rest_belly_length_; }
-  // Force on each node by kind, out [n*3]: 0 elastic, 1 curvature, 2 resultant (incl. damping).
+  // The shape goals on the current line, [n*3] local (the quasi-static start, the dynamic target).
+  const double* shape_goals() const { return goal_to_.data(); }
+  // Force on each node by kind, out [n*3] world directions: 0 elastic, 1 curvature, 2 resultant
+  // (incl. damping, fibres and goals).
   void forces(int kind, double* out) const;
 
  private:
   void build_springs();
   void apply_activation();
-  void place_rest_on_belly(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double* x) const;
-  void extremity_goals(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double* goals) const;
+  void map_to_spine(double* goals) const;     // shape goals on the current spine, [n*3] local
+  void combined_goals(const double* shape, double* out) const;
+  void rebuild_goal_stiffness();
+  void update_world();
+  void jiggle_forces(double dt);
+  void solve_static();
   bool healthy() const;
   double slice_area(const double* x, int slice) const;
   double radius_max(const double* x) const;
@@ -130,18 +185,35 @@ class Muscle {
   std::vector<unsigned char> kinematic_, free_;
   std::vector<double> rest_x_, active_rest_x_;  // [n*3]
   std::vector<double> fiber_fraction_;          // [n] rest fraction of the belly length
-  std::vector<double> goal_k_, goal_pos_;       // [n], [n*3]
+  // The rest shape relative to its axis: c0 the rest chord's midpoint, u0 its direction; per node
+  // its fraction along the belly (0 at the origin end) and its offset from the axis.
+  Eigen::Vector3d c0_, u0_;
+  std::vector<double> along_, radial_;          // [n], [n*3]
   double rest_volume_ = 0, rest_mid_area_ = 0, rest_max_radius_ = 0, rest_belly_length_ = 0, rest_extent_ = 0;
 
-  std::vector<double> x_, v_, goal_from_, goal_to_, scratch_, before_projection_;
-  Eigen::Vector3d belly_a_, belly_b_;
+  // The line this frame: its frame and its spine in local coordinates.
+  LineFrame frame_;
+  std::vector<double> spine_, spine_s_, spine_t_;  // [K*3] points, [K] arclengths, [K*3] unit tangents
+  int spine_count_ = 0;
+  // The frame at the end of the last step and its velocity (for jiggle).
+  LineFrame last_frame_;
+  Eigen::Vector3d last_velocity_ = Eigen::Vector3d::Zero(), last_omega_ = Eigen::Vector3d::Zero();
+  bool velocity_known_ = false;
+
+  std::vector<double> user_k_, user_goal_;        // [n], [n*3] world
+  std::vector<double> goal_k_;                    // [n] shape + user goal stiffness
+  std::vector<double> x_, v_, world_;             // [n*3]
+  std::vector<double> goal_from_, goal_to_;       // [n*3] local: shape goals (extremities: their positions)
+  std::vector<double> combined_from_, combined_to_, goal_now_, external_;  // [n*3] scratch
+  std::vector<double> scratch_, before_projection_;
   double applied_activation_ = -1.0;
   bool at_rest_ = false;  // a new muscle takes its first step, then rest is detected from its motion
   bool moved_ = true;
-  int instabilities_ = 0;
+  int instabilities_ = 0, unstable_run_ = 0, last_iterations_ = 0;
   long long steps_ = 0;
   GridRK4 grid_rk4_;
   ImplicitStepper implicit_;
+  StaticSolver static_;
 };
 
 }  // namespace musclerig::muscle

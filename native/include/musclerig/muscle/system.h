@@ -6,6 +6,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -58,7 +59,9 @@ class MuscleSystem {
   int threads() const { return pool_->size(); }
   void step(double dt);
   // Steps only the muscles with these indices (in parallel); the others are left untouched.
-  void step_some(double dt, const std::vector<int>& which);
+  // Returns one message per entry of `which`: "" where the muscle stepped, else why it could not
+  // (one muscle's failure never stops the others).
+  std::vector<std::string> step_some(double dt, const std::vector<int>& which);
   int total_particles() const;
   // Deforms every job's mesh, in parallel across jobs (each writes only its own output).
   void deform(const std::vector<DeformJob>& jobs);
