@@ -57,6 +57,14 @@ def _mark_params_changed(self, context):
     simulation.params_changed(self.id_data)
 
 
+def _error_changed(self, context):
+    # Clearing the message starts the muscle again (the handler also remembers stops it could not
+    # write, e.g. under a render's locked interface).
+    if not self.error:
+        from . import simulation
+        simulation.ERRORS.pop(self.id_data.name, None)
+
+
 class MuscleRigLinePoint(bpy.types.PropertyGroup):
     """An action-line point: an object (normally an empty parented to a bone) whose location it follows."""
     target: PointerProperty(name="Point", type=bpy.types.Object)
@@ -106,7 +114,8 @@ class MuscleRigMuscle(bpy.types.PropertyGroup):
     """A simulated muscle on this mesh (thesis chapter 4). Stiffness and mass in the .mms file's units."""
     enabled: BoolProperty(name="Simulate", default=False, update=_mark_params_changed,
                           description="Simulate this muscle on frame changes")
-    error: StringProperty(name="Error", description="Why the simulation stopped (empty: running)")
+    error: StringProperty(name="Error", description="Why the simulation stopped (empty: running)",
+                          update=_error_changed)
     armature: PointerProperty(name="Armature", type=bpy.types.Object)
     lines: CollectionProperty(type=MuscleRigActionLine)
     rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3)
