@@ -1,4 +1,9 @@
-"""MuscleRig: anatomical, physically based muscles for Blender (BODY skeleton, muscles, skin)."""
+"""MuscleRig: anatomical, physically based muscles for Blender (BODY skeleton, muscles, skin).
+
+Layers: skeleton/ (BODY armatures, rig mapping), muscle/ (parameters, runtime, the frame stage,
+bakes, binding), io/ (.M model files), ui/ (panels, overlay, presets), operators/ (thin wrappers
+over the library), pipeline.py (the frame's stages) and handlers.py (Blender's app handlers).
+"""
 
 bl_info = {
     "name": "MuscleRig",
@@ -10,22 +15,34 @@ bl_info = {
     "category": "Rigging",
 }
 
+# Every module of the add-on, in dependency order: Reload Scripts reloads them all, in this order.
+MODULES = ("native", "units", "paths", "status", "skeleton.bodyrig", "skeleton.rigmap", "skeleton.properties",
+           "skeleton.armature", "muscle.params", "muscle.drive", "muscle.runtime", "muscle.properties",
+           "muscle.migrate", "muscle.stage", "muscle.bake", "muscle.binding", "io.model_schema", "io.model_io",
+           "pipeline", "handlers", "operators.skeleton", "operators.mapping", "operators.muscles",
+           "operators.model_file", "operators", "ui.presets", "ui.panels", "ui.overlay")
+
 if "bpy" in locals():  # Reload Scripts: pick up edited modules
     import importlib
-    for _name in ("native", "properties", "armature", "timeline", "simulation", "handlers", "operators",
-                  "muscle_presets", "panels"):
-        if _name in locals():
-            importlib.reload(locals()[_name])
+    import sys
+    for _name in MODULES:
+        _module = sys.modules.get(f"{__name__}.{_name}")
+        if _module is not None:
+            importlib.reload(_module)
 
 import bpy  # noqa: E402
 
-from . import handlers, muscle_presets, native, operators, overlay, panels, properties  # noqa: E402
+from . import handlers, native, operators  # noqa: E402
+from .muscle import properties as muscle_properties  # noqa: E402
+from .skeleton import properties as skeleton_properties  # noqa: E402
+from .ui import overlay, panels, presets  # noqa: E402
 
 
 def register():
-    properties.register()
+    skeleton_properties.register()
+    muscle_properties.register()
     operators.register()
-    muscle_presets.register()
+    presets.register()
     panels.register()
     handlers.register()
     overlay.register()
@@ -37,6 +54,7 @@ def unregister():
     overlay.unregister()
     handlers.unregister()
     panels.unregister()
-    muscle_presets.unregister()
+    presets.unregister()
     operators.unregister()
-    properties.unregister()
+    muscle_properties.unregister()
+    skeleton_properties.unregister()

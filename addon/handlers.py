@@ -1,70 +1,31 @@
 """Application handlers: persistent, registered and removed symmetrically, re-entrancy guarded.
 
-`frame_change_post` brings every simulated muscle to the new frame (see timeline.py for the time
-rules); `load_post` and undo/redo drop the runtime state, which is rebuilt from saved data.
-Errors stop the one muscle concerned, with its message in the panel; they never escape into Blender.
+`frame_change_post` runs the frame pipeline (pipeline.py); `load_post` and undo/redo drop the
+runtime state, which is rebuilt from saved data; `depsgraph_update_post` notices muscles entering
+Edit Mode; `render_init` warns about dynamic muscles a render would show without their history.
 """
 
 from __future__ import annotations
 
-import contextlib
-import traceback
-
 import bpy
 from bpy.app.handlers import persistent
 
-from . import migrate, simulation
-
-_state = {"busy": False, "suspended": 0}
-
-
-@contextlib.contextmanager
-def suspended():
-    """Live evaluation off (e.g. while a bake drives the frames itself)."""
-    _state["suspended"] += 1
-    try:
-        yield
-    finally:
-        _state["suspended"] -= 1
-
-
-def evaluate_scene(scene, depsgraph) -> None:
-    objects = [o for o in simulation.muscle_objects(scene)
-               if not o.musclerig_muscle.error and o.name not in simulation.ERRORS]
-    if not objects:
-        return
-    try:
-        simulation.evaluate_all(objects, scene, depsgraph, _stop)
-    except Exception as exc:  # a bug must not take Blender down: stop these muscles, say why
-        traceback.print_exc()
-        for obj in objects:
-            _stop(obj, f"internal error: {exc}")
-
-
-def _stop(obj, message: str) -> None:
-    simulation.RUNTIME.pop(obj.name, None)
-    simulation.ERRORS[obj.name] = message
-    try:
-        obj.musclerig_muscle.error = message
-    except Exception:  # writing ID data is refused in some contexts (e.g. a render's locked interface)
-        pass
-    print(f"MuscleRig: {message}")
+from . import pipeline, status
+from .muscle import migrate, runtime
 
 
 @persistent
 def musclerig_frame_change_post(scene, depsgraph=None):
-    if _state["busy"] or _state["suspended"]:
+    if status.is_suspended():
         return
-    _state["busy"] = True
-    try:
-        evaluate_scene(scene, depsgraph)
-    finally:
-        _state["busy"] = False
+    with status.running() as fresh:
+        if fresh:
+            pipeline.evaluate(scene, depsgraph)
 
 
 @persistent
 def musclerig_load_post(*_args):
-    simulation.clear_runtime()
+    runtime.clear()
     for obj in bpy.data.objects:  # errors are re-checked in the file as loaded
         if obj.type == "MESH" and obj.musclerig_muscle.error:
             obj.musclerig_muscle.error = ""
@@ -75,31 +36,31 @@ def musclerig_load_post(*_args):
 
 @persistent
 def musclerig_undo_post(*_args):
-    simulation.clear_runtime()
+    runtime.clear()
 
 
 @persistent
 def musclerig_depsgraph_update_post(scene, depsgraph=None):
     """A muscle entering Edit Mode: its vertices are remembered, so edits made there are found."""
-    if depsgraph is None or _state["busy"]:
+    if depsgraph is None or status.is_running():
         return
     for update in depsgraph.updates:
         obj = getattr(update.id, "original", None)
         if isinstance(obj, bpy.types.Object) and obj.type == "MESH" and obj.mode == "EDIT" \
                 and obj.musclerig_muscle.enabled:
-            simulation.note_edit_mode(obj)
+            runtime.note_edit_mode(obj)
 
 
 @persistent
 def musclerig_render_init(scene, *_args):
-    """Warns in the render log about dynamic muscles a render would show without their history."""
     for message in render_warnings(scene):
         print(f"MuscleRig: warning: {message}")
 
 
 def render_warnings(scene) -> list[str]:
+    """Dynamic muscles a render would show without the motion before each frame."""
     out = []
-    for obj in simulation.muscle_objects(scene):
+    for obj in runtime.muscle_objects(scene):
         s = obj.musclerig_muscle
         if s.mode != "DYNAMIC" or s.error:
             continue
@@ -139,4 +100,4 @@ def register():
 def unregister():
     for handler_list, fn in HANDLERS:
         _remove_by_name(handler_list, fn.__name__)
-    simulation.clear_runtime()
+    runtime.clear()

@@ -12,6 +12,7 @@ SAMPLES = ROOT / "samples"
 SHARED = ROOT.parent / "shared"
 
 sys.path.insert(0, str(ROOT))  # the add-on package `addon` and `tools`
+sys.path.insert(0, str(ROOT / "tests"))  # the shared helpers (blender_env, muscle_scenes, ...) for every folder
 
 _exit_status = {"code": 0}
 

@@ -33,7 +33,7 @@ def rigify_biceps(frames=60, flex_end=36, name="biceps", mode="DYNAMIC"):
 
 def body_biceps(frames=60, flex_end=36, name="biceps", mode="DYNAMIC"):
     """The BODY skeleton, r_elbow_flexion keyframed 0 -> 120 degrees, an ellipsoid from shoulder to elbow."""
-    from addon.armature import set_dofs
+    from addon.skeleton.armature import set_dofs
     assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
     arm = bpy.context.active_object
     scene = bpy.context.scene
@@ -63,7 +63,7 @@ def body_arm(keys, frames=120, travel=None, name="biceps", mode="DYNAMIC", radiu
     """The BODY skeleton with r_elbow_flexion keyed at (frame, radians) `keys`, an ellipsoid biceps
     from shoulder to elbow; with `travel` = (frame0, frame1, metres along X, turn about Z in
     radians), the armature object itself moves and turns between the two frames (linear keys)."""
-    from addon.armature import set_dofs
+    from addon.skeleton.armature import set_dofs
     assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
     arm = bpy.context.active_object
     scene = bpy.context.scene

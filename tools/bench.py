@@ -27,7 +27,7 @@ def _muscle(slices: int, points: int, integrator, time_step: float, substeps: in
             mode=native.SolveMode.DYNAMIC) -> native.Muscle:
     V, F = native.ellipsoid(20, 18, 60, 24, 32)
     grid = native.resample(V, F, slices, points, [0, 0, -60], [0, 0, 60])
-    p = native.MuscleParams()
+    p = native.thesis_params()  # the thesis's model, with its rings held (below)
     p.slices, p.points = slices, points
     p.elasticity_h, p.curvature_h = 1.0, 1.0
     p.time_step, p.substeps, p.integrator = time_step, substeps, integrator

@@ -22,7 +22,7 @@ ANIMATED = ("r_elbow_flexion", "l_elbow_flexion", "r_knee_flexion", "l_knee_flex
 
 def build_scene(muscle_count: int = 105, frames: int = 40, mode: str = "DYNAMIC"):
     import bpy
-    from addon.armature import set_dofs
+    from addon.skeleton.armature import set_dofs
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, frames
     assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
@@ -68,23 +68,23 @@ def time_handler(frames: int, passes: int = 3):
     and the fastest of the passes is the one least disturbed. Returns the medians over frames
     of (read, solve, write, handler total, frame_set wall time), the muscle and particle counts."""
     import bpy
-    from addon import simulation
+    from addon.muscle import runtime, stage
     scene = bpy.context.scene
     runs = []
     for _ in range(passes):
-        simulation.clear_runtime()
+        runtime.clear()
         scene.frame_set(1)  # builds the runtimes and seeds
         rows = []
         for f in range(2, frames + 1):
             t = time.perf_counter()
             scene.frame_set(f)
             wall = 1000 * (time.perf_counter() - t)
-            tm = simulation.LAST_TIMING
+            tm = stage.LAST_TIMING
             rows.append((tm.read, tm.solve, tm.write, tm.total, wall, tm.muscles))
         runs.append(rows)
     best = [min(per_frame, key=lambda r: r[3]) for per_frame in zip(*runs)]
     med = [statistics.median(r[i] for r in best) for i in range(5)]
-    return med, best[-1][5], sum(rt.muscle.node_count for rt in simulation.RUNTIME.values())
+    return med, best[-1][5], sum(rt.muscle.node_count for rt in runtime.RUNTIME.values())
 
 
 def time_soft_body(muscles, arm, frames: int):

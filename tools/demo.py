@@ -99,7 +99,7 @@ def stage(scene, resolution=(320, 480), samples=16):
 def run(out_dir: str, template: str, render: bool = True) -> dict:
     import bpy
     import addon
-    from addon.armature import joint_positions_mm, set_dofs
+    from addon.skeleton.armature import joint_positions_mm, set_dofs
     from musclerig.skeleton import describe, load_skeleton, pose_state
 
     os.makedirs(out_dir, exist_ok=True)
@@ -144,8 +144,8 @@ def run_muscle(out_dir: str) -> dict:
     """The BODY skeleton's right elbow flexes 0 -> 120 degrees; a biceps is baked and rendered."""
     import bpy
     import addon
-    from addon import simulation
-    from addon.armature import set_dofs
+    from addon.muscle import runtime
+    from addon.skeleton.armature import set_dofs
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     addon.register()
@@ -182,12 +182,13 @@ def run_muscle(out_dir: str) -> dict:
         assert bpy.ops.musclerig.bake() == {"FINISHED"}
         bake_s = time.perf_counter() - t0
         frames = []
-        rt = simulation.RUNTIME["biceps"]
+        scene.frame_set(scene.frame_start)
+        rt = runtime.RUNTIME["biceps"]
         m = rt.muscle
-        rest = measure_grid(rt.grid, rt.grid.nodes.astype(np.float64))  # the bake keeps rest-frame nodes
+        rest = measure_grid(rt.grid, rt.grid.nodes.astype(np.float64))
         for f in range(scene.frame_start, scene.frame_end + 1):
-            scene.frame_set(f)
-            now = measure_grid(rt.grid, rt.bake.nodes[rt.bake.index(f)].astype(np.float64))
+            scene.frame_set(f)  # shows the baked frame
+            now = measure_grid(rt.grid, runtime.system().shown_nodes(rt.handle))  # rest-frame nodes
             frames.append({"frame": f, **{f"{k}_ratio": now[k] / rest[k] for k in ("belly_length", "mid_area",
                                                                                       "volume")}})
         pictures = []

@@ -3,7 +3,7 @@
 import bpy
 from bpy.props import StringProperty
 
-from ..rigmap import BODY_JOINTS, detect_mapping
+from ..skeleton.rigmap import BODY_JOINTS, detect_mapping
 
 
 def active_armature(context):

@@ -4,7 +4,8 @@ import bpy
 from bpy.props import StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from .. import model_io, native
+from .. import native
+from ..io import model_io
 
 
 class MUSCLERIG_OT_import_model(bpy.types.Operator, ImportHelper):

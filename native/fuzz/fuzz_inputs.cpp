@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 #include "musclerig/io/block_format.h"
 #include "musclerig/io/mesh_io.h"
 #include "musclerig/io/mms_io.h"
@@ -72,7 +72,7 @@ void muscle_from(const uint8_t* data, size_t size) {
       a[d] += (next() - 128) * 0.25;
       b[d] += (next() - 128) * 0.25;
     }
-  muscle::MuscleParams p;
+  muscle::MuscleParams p = thesis_params();  // the thesis's model
   p.slices = 1 + next() % 8;
   p.points = 3 + next() % 8;
   p.elasticity_h = next() * next() * 0.1;

@@ -6,7 +6,7 @@
 
 #include <pybind11/numpy.h>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 #include "musclerig/mesh/trimesh.h"
 
 namespace musclerig::python {

@@ -5,7 +5,7 @@
 #include <pybind11/pybind11.h>
 
 #include "bindings.h"
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 
 namespace py = pybind11;
 

@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include "arrays.h"
+#include "deform_jobs.h"
 #include "bindings.h"
 #include "musclerig/io/mms_io.h"
 #include "musclerig/muscle/binding.h"
@@ -13,7 +14,6 @@
 #include "musclerig/muscle/muscle.h"
 #include "musclerig/muscle/resample.h"
 #include "musclerig/muscle/simulator.h"
-#include "musclerig/muscle/system.h"
 
 namespace musclerig::python {
 namespace {
@@ -95,37 +95,6 @@ py::dict frame_of(const Muscle& m) {
   return d;
 }
 
-using ArrayOutF = py::array_t<float, py::array::c_style>;
-
-// The caller's own writable float32 [rows, 3] buffer, never a converted copy.
-ArrayOutF out_buffer(const py::object& out_obj, int rows, const char* who) {
-  if (!py::isinstance<ArrayOutF>(out_obj)) throw ValidationError(std::string(who) + ": out must be a C-contiguous float32 array");
-  auto out = py::reinterpret_borrow<ArrayOutF>(out_obj);
-  if (out.ndim() != 2 || out.shape(0) != rows || out.shape(1) != 3 || !out.writeable())
-    throw ValidationError(std::string(who) + ": out must be a writable float32 array of shape (" + std::to_string(rows) +
-                          ", 3)");
-  return out;
-}
-
-
-// One deform's arrays checked against its binding (messages start with `who`): nodes float64
-// [grid_nodes, 3], out writable float32 [vertex_count, 3], affine None or 3x4 / 4x4 (kept in
-// `kept_affine` while the job runs).
-DeformJob checked_job(const SurfaceBinding& b, const ArrayD& nodes, const py::object& out_obj,
-                      const py::object& affine, ArrayD& kept_affine, const std::string& who) {
-  if (nodes.ndim() != 2 || nodes.shape(0) != b.grid_nodes || nodes.shape(1) != 3)
-    throw ValidationError(who + ": nodes must be float64 (" + std::to_string(b.grid_nodes) + ", 3)");
-  ArrayOutF out = out_buffer(out_obj, b.vertex_count, who.c_str());
-  const double* aff = nullptr;
-  if (!affine.is_none()) {
-    kept_affine = affine.cast<ArrayD>();
-    if (kept_affine.size() != 12 && kept_affine.size() != 16)
-      throw ValidationError(who + ": affine must be 3x4 or 4x4");
-    aff = kept_affine.data();
-  }
-  return DeformJob{&b, nodes.data(), out.mutable_data(), aff};
-}
-
 void deform_nodes_into(const SurfaceBinding& b, const MuscleGrid& g, const ArrayD& nodes, const py::object& out,
                        const py::object& affine) {
   if (g.node_count() != b.grid_nodes)
@@ -135,24 +104,6 @@ void deform_nodes_into(const SurfaceBinding& b, const MuscleGrid& g, const Array
   const DeformJob job = checked_job(b, nodes, out, affine, kept_affine, "deform_nodes_into");
   py::gil_scoped_release release;
   deform_surface(*job.binding, job.nodes, job.out, job.affine);
-}
-
-// [(binding, nodes, out, affine), ...] as for deform_nodes_into: every job is checked (errors name
-// it) before the parallel deform runs without the GIL.
-void deform_batch(MuscleSystem& system, const py::list& jobs) {
-  std::vector<DeformJob> native_jobs;
-  std::vector<ArrayD> kept(2 * jobs.size());  // converted nodes and affines live until the deform is done
-  native_jobs.reserve(jobs.size());
-  for (size_t k = 0; k < jobs.size(); ++k) {
-    const std::string who = "deform_batch: job " + std::to_string(k);
-    const py::tuple t = jobs[k].cast<py::tuple>();
-    if (t.size() != 4) throw ValidationError(who + " needs (binding, nodes, out, affine)");
-    kept[2 * k] = t[1].cast<ArrayD>();
-    const auto& binding = t[0].cast<const SurfaceBinding&>();
-    native_jobs.push_back(checked_job(binding, kept[2 * k], t[2], t[3], kept[2 * k + 1], who));
-  }
-  py::gil_scoped_release release;
-  system.deform(native_jobs);
 }
 
 // Writes the node positions into a caller's float32 [n, 3] buffer (no allocation).
@@ -225,6 +176,31 @@ LengthDrivenSimulator make_sim(Muscle& m, const ArrayD& o, const ArrayD& i, doub
   return LengthDrivenSimulator(m, to_vec3(o, "origin"), to_vec3(i, "insertion"), to, ti);
 }
 
+py::list param_table_list() {
+  py::list out;
+  for (const ParamInfo& info : muscle_param_table()) {
+    py::dict d;
+    d["name"] = info.name;
+    d["kind"] = info.kind == ParamKind::Real ? "real" : (info.kind == ParamKind::Int ? "int" : "enum");
+    d["label"] = info.label;
+    d["mms_key"] = info.mms_key;
+    d["model_key"] = info.model_key;
+    d["min"] = info.min;
+    d["max"] = info.max;
+    d["soft_max"] = info.soft_max;
+    d["default"] = info.default_value;
+    d["thesis"] = info.thesis_value;
+    d["unit"] = info.unit;
+    d["flags"] = info.flags;
+    d["choices"] = param_choices(info);
+    d["choice_docs"] = param_choice_docs(info);
+    d["doc"] = info.doc;
+    d["range"] = param_range_text(info);
+    out.append(d);
+  }
+  return out;
+}
+
 }  // namespace
 
 void bind_muscle(py::module_& m) {
@@ -234,30 +210,37 @@ void bind_muscle(py::module_& m) {
       .value("DYNAMIC", SolveMode::Dynamic)
       .value("QUASI_STATIC", SolveMode::QuasiStatic);
 
-  py::class_<MuscleParams>(m, "MuscleParams", "The .mms parameters (thesis Figure 4.19) and MuscleRig's extensions")
-      .def(py::init<>())
-      .def_readwrite("mesh_file", &MuscleParams::mesh_file)
-      .def_readwrite("time_step", &MuscleParams::time_step)
-      .def_readwrite("points", &MuscleParams::points, "DEGREE OF SUBDIVISION IN X")
-      .def_readwrite("slices", &MuscleParams::slices, "DEGREE OF SUBDIVISION IN Y")
-      .def_readwrite("elasticity_h", &MuscleParams::elasticity_h)
-      .def_readwrite("elasticity_v", &MuscleParams::elasticity_v)
-      .def_readwrite("curvature_h", &MuscleParams::curvature_h)
-      .def_readwrite("curvature_v", &MuscleParams::curvature_v)
-      .def_readwrite("total_mass", &MuscleParams::total_mass)
-      .def_readwrite("damping", &MuscleParams::damping)
-      .def_readwrite("length_stepsize", &MuscleParams::length_stepsize)
-      .def_readwrite("integrator", &MuscleParams::integrator)
+  auto params = py::class_<MuscleParams>(m, "MuscleParams", "The .mms parameters (thesis Figure 4.19) and MuscleRig's "
+                                                               "extensions, at their defaults (muscle_parameters())")
+                    .def(py::init<>())
+                    .def_readwrite("mesh_file", &MuscleParams::mesh_file)
+                    .def("validate", &MuscleParams::validate, py::arg("who") = "muscle")
+                    .def("to_text", &io::write_mms, "the parameters as .mms text");
+  // One property per table row, typed as the row says (enums as their enum type).
+  const auto& table = muscle_param_table();
+  for (size_t i = 0; i < table.size(); ++i) {
+    const int k = static_cast<int>(i);
+    const ParamInfo& info = table[i];
+    if (info.kind == ParamKind::Real) {
+      params.def_property(info.name, [k](const MuscleParams& p) { return get_param(p, k); },
+                          [k](MuscleParams& p, double v) { set_param(p, k, v); }, info.doc);
+    } else if (info.kind == ParamKind::Int) {
+      params.def_property(info.name, [k](const MuscleParams& p) { return static_cast<int>(get_param(p, k)); },
+                          [k](MuscleParams& p, int v) { set_param(p, k, v); }, info.doc);
+    }
+  }
+  params.def_readwrite("integrator", &MuscleParams::integrator)
       .def_readwrite("volume", &MuscleParams::volume)
-      .def_readwrite("activation", &MuscleParams::activation)
-      .def_readwrite("max_contraction", &MuscleParams::max_contraction)
-      .def_readwrite("substeps", &MuscleParams::substeps)
-      .def_readwrite("fiber_stiffness", &MuscleParams::fiber_stiffness)
-      .def_readwrite("mode", &MuscleParams::mode, "MODE: dynamic or quasi-static")
-      .def_readwrite("shape_stiffness", &MuscleParams::shape_stiffness, "SHAPE STIFFNESS")
-      .def_readwrite("jiggle", &MuscleParams::jiggle, "JIGGLE (0..1)")
-      .def("validate", &MuscleParams::validate, py::arg("who") = "muscle")
-      .def("to_text", &io::write_mms, "the parameters as .mms text");
+      .def_readwrite("mode", &MuscleParams::mode);
+  m.def("muscle_parameters", &param_table_list,
+        "the parameter table: one dict per parameter (name, kind, label, mms_key, model_key, min, max, soft_max, "
+        "default, thesis, unit, flags, choices, doc, range), in the table's order");
+  m.def("thesis_params", &thesis_params, "the thesis's own model: Figure 4.19's values, dynamic, no extensions");
+  m.attr("PARAM_FIGURE") = static_cast<int>(kFigure);
+  m.attr("PARAM_OPEN_MIN") = static_cast<int>(kOpenMin);
+  m.attr("PARAM_DYNAMIC_ONLY") = static_cast<int>(kDynamicOnly);
+  m.attr("PARAM_ANIMATED") = static_cast<int>(kAnimated);
+  m.attr("PARAM_RESAMPLES") = static_cast<int>(kResamples);
   m.def("read_mms", &io::read_mms, py::arg("path"));
   m.def("parse_mms", &io::parse_mms, py::arg("text"), py::arg("file") = "<string>");
   m.def("mms_mesh_path", &io::mms_mesh_path, py::arg("mms_path"), py::arg("params"));
@@ -334,21 +317,6 @@ void bind_muscle(py::module_& m) {
            "deform from grid node positions float64 [n, 3] into float32 [vertex_count, 3], optionally "
            "mapped by a 3x4 (or 4x4, last row ignored) row-major affine transform");
   m.def("bind_surface", &bind_arrays, py::arg("grid"), py::arg("vertices"));
-
-  py::class_<MuscleSystem>(m, "MuscleSystem", "Muscles stepped together, in parallel across muscles")
-      .def(py::init<int>(), py::arg("threads") = 0)
-      .def("add", &MuscleSystem::add, py::arg("muscle"))
-      .def("__len__", &MuscleSystem::size)
-      .def("set_threads", &MuscleSystem::set_threads, py::arg("threads"))
-      .def_property_readonly("threads", &MuscleSystem::threads)
-      .def_property_readonly("total_particles", &MuscleSystem::total_particles)
-      .def("deform_batch", &deform_batch, py::arg("jobs"),
-           "deform many bound meshes at once, in parallel: [(binding, nodes float64 [n, 3], out float32 "
-           "[vertex_count, 3], affine 4x4 or None), ...]")
-      .def("step", &MuscleSystem::step, py::arg("dt"), py::call_guard<py::gil_scoped_release>())
-      .def("step_some", &MuscleSystem::step_some, py::arg("dt"), py::arg("which"),
-           py::call_guard<py::gil_scoped_release>(),
-           "step only the muscles with these indices; returns a message per index, '' where it stepped");
 
   py::class_<ZonalConstraint>(m, "ZonalConstraint", "A muscle region held to a frame")
       .def_readonly("frame", &ZonalConstraint::frame)

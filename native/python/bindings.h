@@ -10,4 +10,5 @@ void bind_skeleton(pybind11::module_& m);
 void bind_mesh(pybind11::module_& m);
 void bind_action_line(pybind11::module_& m);
 void bind_muscle(pybind11::module_& m);
+void bind_system(pybind11::module_& m);
 }  // namespace musclerig::python

@@ -11,4 +11,5 @@ PYBIND11_MODULE(musclerig_native, m) {
   musclerig::python::bind_mesh(m);
   musclerig::python::bind_action_line(m);
   musclerig::python::bind_muscle(m);
+  musclerig::python::bind_system(m);
 }

@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 #include "musclerig/io/block_format.h"
 
 using namespace musclerig;

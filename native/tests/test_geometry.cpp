@@ -3,7 +3,7 @@
 #include <cmath>
 #include <fstream>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 #include "musclerig/io/mesh_io.h"
 #include "musclerig/io/mms_io.h"
 #include "musclerig/io/template_io.h"
@@ -249,7 +249,7 @@ TEST(MuscleSystem, BitIdenticalAcrossRunsAndThreadCounts) {
     MuscleSystem sys(threads);
     for (int m = 0; m < 6; ++m) {
       mesh::TriMesh e = mesh::ellipsoid(8 + m, 9, 40 + 3 * m, 16, 20);
-      MuscleParams p;
+      MuscleParams p = thesis_params();  // the thesis's model
       p.points = 8;
       p.slices = 7;
       p.elasticity_h = 1;

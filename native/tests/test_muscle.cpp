@@ -5,14 +5,14 @@
 #include <string>
 #include <utility>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 #include "musclerig/mesh/trimesh.h"
 #include "musclerig/muscle/grid_rk4.h"
 #include "musclerig/muscle/integrators.h"
 #include "musclerig/muscle/muscle.h"
 #include "musclerig/muscle/resample.h"
 #include "musclerig/muscle/simulator.h"
-#include "musclerig/muscle/volume.h"
+#include "musclerig/mesh/volume.h"
 
 using namespace musclerig;
 using namespace musclerig::muscle;
@@ -59,16 +59,10 @@ Muscle make_muscle(MuscleParams p, double length = 120.0, double radius = 20.0) 
   return Muscle(g, p, "test");
 }
 
-MuscleParams thesis_params() {  // Figure 4.19's constants on the thesis's 82-point grid
-  MuscleParams p;
+MuscleParams figure_params() {  // Figure 4.19's constants (the thesis's model) on the thesis's 82-point grid
+  MuscleParams p = thesis_params();
   p.points = 8;
   p.slices = 10;
-  p.elasticity_h = 0.0;
-  p.elasticity_v = 5.0;
-  p.curvature_h = 0.0;
-  p.curvature_v = 5.0;
-  p.total_mass = 16.0;
-  p.damping = 0.5;
   p.time_step = 0.05;
   return p;
 }
@@ -112,7 +106,7 @@ TEST(Integrators, RK4ConvergesAtFourthOrder) {
 }
 
 TEST(Muscle, ZeroForceAtRestAndStaysAtRest) {
-  Muscle m = make_muscle(thesis_params());
+  Muscle m = make_muscle(figure_params());
   std::vector<double> f(3 * m.node_count());
   m.forces(2, f.data());
   double worst = 0.0;
@@ -127,15 +121,15 @@ TEST(Muscle, ZeroForceAtRestAndStaysAtRest) {
 }
 
 TEST(Muscle, ParticleCountAndMass) {
-  MuscleParams p = thesis_params();
+  MuscleParams p = figure_params();
   Muscle m = make_muscle(p);
   EXPECT_EQ(m.node_count(), 82);  // the thesis's 82-point muscle: 8 x 10 + 2 extremities
   EXPECT_DOUBLE_EQ(m.particle_mass(), 16.0 / 82);
-  EXPECT_GT(surface_volume(m.faces(), m.positions()), 0.0);  // outward triangulation
+  EXPECT_GT(mesh::surface_volume(m.faces(), m.positions()), 0.0);  // outward triangulation
 }
 
 TEST(Muscle, CompressionBulgesTheBelly) {
-  Muscle m = make_muscle(thesis_params());
+  Muscle m = make_muscle(figure_params());
   SimulatorFrame f = compress(m, -0.3);
   EXPECT_NEAR(f.length_ratio, 0.7, 1e-9);
   EXPECT_GT(f.mid_area_ratio, 1.05);
@@ -149,7 +143,7 @@ TEST(Muscle, MoreCurvatureKeepsTheVolumeCloserToRest) {
   // the free rings balloon; raising it holds the shape and the volume nearer its rest value.
   double previous_change = 1e9;
   for (double c : {1.0, 5.0, 10.0}) {
-    MuscleParams p = thesis_params();
+    MuscleParams p = figure_params();
     p.curvature_h = p.curvature_v = c;
     Muscle m = make_muscle(p);
     SimulatorFrame f = compress(m, -0.2);
@@ -162,7 +156,7 @@ TEST(Muscle, MoreCurvatureKeepsTheVolumeCloserToRest) {
 
 TEST(Muscle, ExactVolumeStaysWithinOnePercent) {
   for (Integrator integ : {Integrator::RK4, Integrator::Implicit}) {
-    MuscleParams p = thesis_params();
+    MuscleParams p = figure_params();
     p.elasticity_h = p.curvature_h = 2.0;  // rings that hold together
     p.fiber_stiffness = 2.0;               // fibres share the compression along the belly
     p.volume = VolumeMode::Exact;
@@ -183,7 +177,7 @@ TEST(Muscle, ActivationBulgesAtConstantLineLength) {
   // Rings that hold together (without ring springs each meridian moves on its own, and how far the
   // shell bulges depends on a buckling). The activated rest shape is 0.7 as long and, at the same
   // volume, 1/0.7 as wide in cross-section: the muscle settles into it with the line held still.
-  MuscleParams p = thesis_params();
+  MuscleParams p = figure_params();
   p.elasticity_h = p.curvature_h = 0.5;
   Muscle m = make_muscle(p);
   const MuscleGrid& g = m.rest_grid();
@@ -198,7 +192,7 @@ TEST(Muscle, ActivationBulgesAtConstantLineLength) {
 }
 
 TEST(Muscle, ImplicitIsStableWhereRK4BlowsUp) {
-  MuscleParams p = thesis_params();
+  MuscleParams p = figure_params();
   p.elasticity_h = p.elasticity_v = 5000.0;
   p.curvature_h = p.curvature_v = 5000.0;
   p.time_step = 1.0 / 24;  // one step per frame, the line moving 0.5 mm per step
@@ -219,7 +213,7 @@ TEST(Muscle, ImplicitIsStableWhereRK4BlowsUp) {
 }
 
 TEST(Muscle, LengthStepsizeLimitsTheLineSpeed) {
-  MuscleParams p = thesis_params();
+  MuscleParams p = figure_params();
   p.length_stepsize = 0.5;
   p.time_step = 0.1;
   Muscle m = make_muscle(p);
@@ -233,10 +227,10 @@ TEST(Muscle, LengthStepsizeLimitsTheLineSpeed) {
 }
 
 TEST(Muscle, AbsurdParametersAreRejected) {
-  MuscleParams p = thesis_params();
+  MuscleParams p = figure_params();
   p.total_mass = 0.0;
   EXPECT_THROW(make_muscle(p), ValidationError);
-  p = thesis_params();
+  p = figure_params();
   p.damping = std::nan("");
   EXPECT_THROW(make_muscle(p), ValidationError);
 }
@@ -247,7 +241,7 @@ TEST(GridRK4, EveryKernelBuildMatchesTheGenericSpringKernels) {
   // smallest ones (one slice, three points: the ghost rows and extremity columns touch).
   for (const auto& [slices, points] : {std::pair{10, 8}, std::pair{1, 3}, std::pair{2, 5}, std::pair{16, 12}}) {
     SCOPED_TRACE(std::to_string(slices) + " slices x " + std::to_string(points) + " points");
-    MuscleParams p = thesis_params();
+    MuscleParams p = figure_params();
     p.slices = slices;
     p.points = points;
     p.elasticity_h = 1.5;
@@ -332,7 +326,7 @@ TEST(GridRK4, EveryKernelBuildMatchesTheGenericSpringKernels) {
 
 TEST(Constraints, ZonalRegionFollowsItsFrameAndGoalsAttract) {
   for (Integrator integ : {Integrator::RK4, Integrator::Implicit}) {
-    MuscleParams p = thesis_params();
+    MuscleParams p = figure_params();
     p.elasticity_h = p.curvature_h = 1.0;
     p.integrator = integ;
     Muscle m = make_muscle(p);

@@ -7,7 +7,7 @@
 
 #include <Eigen/Geometry>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 #include "musclerig/io/mms_io.h"
 #include "musclerig/mesh/trimesh.h"
 #include "musclerig/muscle/muscle.h"
@@ -19,7 +19,7 @@ using namespace musclerig::muscle;
 namespace {
 
 MuscleParams thick_params(SolveMode mode) {
-  MuscleParams p;
+  MuscleParams p = thesis_params();  // the thesis's model
   p.slices = 10;
   p.points = 12;
   p.time_step = 0.01;

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 #include "musclerig/io/template_io.h"
 #include "musclerig/skeleton/kinematics.h"
 #include "musclerig/skeleton/skeleton.h"

@@ -11,8 +11,8 @@
 #include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
 #include <OpenMesh/Core/System/omstream.hh>
 
-#include "musclerig/errors.h"
-#include "musclerig/io/text_file.h"
+#include "musclerig/core/errors.h"
+#include "musclerig/core/text_file.h"
 
 namespace musclerig::io {
 namespace {

@@ -10,8 +10,8 @@
 #include <sstream>
 #include <vector>
 
-#include "musclerig/errors.h"
-#include "musclerig/io/text_file.h"
+#include "musclerig/core/errors.h"
+#include "musclerig/core/text_file.h"
 
 namespace musclerig::io {
 namespace {
@@ -51,57 +51,27 @@ int integer(const Ctx& c, const std::string& key, const std::string& v) {
   return static_cast<int>(d);
 }
 
-using Setter = std::function<void(muscle::MuscleParams&, const Ctx&, const std::string& key, const std::string& v)>;
-
-const std::vector<std::pair<std::string, Setter>>& keys() {
-  using P = muscle::MuscleParams;
-  static const std::vector<std::pair<std::string, Setter>> k = {
-      {".IV FILE NAME", [](P& p, const Ctx& c, const std::string&, const std::string& v) {
-         if (v.empty()) c.fail("'.IV FILE NAME' is empty");
-         p.mesh_file = v;
-       }},
-      {"TIME STEP FOR THE SIMULATION", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.time_step = number(c, k, v); }},
-      {"DEGREE OF SUBDIVISION IN X", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.points = integer(c, k, v); }},
-      {"DEGREE OF SUBDIVISION IN Y", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.slices = integer(c, k, v); }},
-      {"ELASTICITY CONSTANT (H)", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.elasticity_h = number(c, k, v); }},
-      {"ELASTICITY CONSTANT (V)", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.elasticity_v = number(c, k, v); }},
-      {"CURVATURE CONSTANT (H)", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.curvature_h = number(c, k, v); }},
-      {"CURVATURE CONSTANT (V)", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.curvature_v = number(c, k, v); }},
-      {"TOTAL MASS", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.total_mass = number(c, k, v); }},
-      {"DAMPING", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.damping = number(c, k, v); }},
-      {"LENGTH STEPSIZE", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.length_stepsize = number(c, k, v); }},
-      {"INTEGRATOR", [](P& p, const Ctx& c, const std::string&, const std::string& v) {
-         const std::string l = lower(v);
-         if (l == "rk4") p.integrator = muscle::Integrator::RK4;
-         else if (l == "implicit") p.integrator = muscle::Integrator::Implicit;
-         else c.fail("'INTEGRATOR' must be rk4 or implicit, found '" + v + "'");
-       }},
-      {"VOLUME", [](P& p, const Ctx& c, const std::string&, const std::string& v) {
-         const std::string l = lower(v);
-         if (l == "approx") p.volume = muscle::VolumeMode::Approx;
-         else if (l == "exact") p.volume = muscle::VolumeMode::Exact;
-         else c.fail("'VOLUME' must be approx or exact, found '" + v + "'");
-       }},
-      {"ACTIVATION", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.activation = number(c, k, v); }},
-      {"MAX CONTRACTION", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.max_contraction = number(c, k, v); }},
-      {"FIBER STIFFNESS", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.fiber_stiffness = number(c, k, v); }},
-      {"SUBSTEPS", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.substeps = integer(c, k, v); }},
-      {"MODE", [](P& p, const Ctx& c, const std::string&, const std::string& v) {
-         const std::string l = lower(v);
-         if (l == "dynamic") p.mode = muscle::SolveMode::Dynamic;
-         else if (l == "quasi-static") p.mode = muscle::SolveMode::QuasiStatic;
-         else c.fail("'MODE' must be dynamic or quasi-static, found '" + v + "'");
-       }},
-      {"SHAPE STIFFNESS", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.shape_stiffness = number(c, k, v); }},
-      {"JIGGLE", [](P& p, const Ctx& c, const std::string& k, const std::string& v) { p.jiggle = number(c, k, v); }},
-  };
-  return k;
+// Sets parameter `i` from its text, as its kind reads: a number, a whole number, or a choice.
+void set_from_text(muscle::MuscleParams& p, int i, const Ctx& c, const std::string& key, const std::string& v) {
+  const muscle::ParamInfo& info = muscle::muscle_param_table()[i];
+  if (info.kind == muscle::ParamKind::Enum) {
+    const auto choices = muscle::param_choices(info);
+    const std::string l = lower(v);
+    for (size_t k = 0; k < choices.size(); ++k)
+      if (l == choices[k]) return muscle::set_param(p, i, static_cast<double>(k));
+    c.fail("'" + key + "' must be " + muscle::param_range_text(info) + ", found '" + v + "'");
+  }
+  muscle::set_param(p, i, info.kind == muscle::ParamKind::Int ? integer(c, key, v) : number(c, key, v));
 }
 
 }  // namespace
 
+constexpr const char* kMeshKey = ".IV FILE NAME";
+
 muscle::MuscleParams parse_mms(const std::string& text, const std::string& file) {
-  muscle::MuscleParams p;
+  // A key the file does not give takes the thesis's value: a file in Figure 4.19's format, without
+  // MuscleRig's extension keys, describes the thesis's own model.
+  muscle::MuscleParams p = muscle::thesis_params();
   std::map<std::string, int> seen;
   std::istringstream in(text);
   std::string raw;
@@ -122,14 +92,18 @@ muscle::MuscleParams parse_mms(const std::string& text, const std::string& file)
     const std::string value = trim(raw.substr(eq + 1));
     Ctx vc{file, line, static_cast<int>(eq) + 2};
     bool found = false;
-    for (const auto& [name, set] : keys()) {
-      if (folded == name) {
-        if (seen.count(name)) c.fail("'" + name + "' is given twice (first at line " + std::to_string(seen[name]) + ")");
-        seen[name] = line;
-        set(p, vc, name, value);
-        found = true;
-        break;
+    const int i = folded == kMeshKey ? -1 : muscle::find_param(folded);
+    const bool known = folded == kMeshKey || (i >= 0 && folded == muscle::muscle_param_table()[i].mms_key);
+    if (known) {
+      if (seen.count(folded)) c.fail("'" + folded + "' is given twice (first at line " + std::to_string(seen[folded]) + ")");
+      seen[folded] = line;
+      if (i < 0) {
+        if (value.empty()) vc.fail("'.IV FILE NAME' is empty");
+        p.mesh_file = value;
+      } else {
+        set_from_text(p, i, vc, folded, value);
       }
+      found = true;
     }
     if (!found) c.fail("unknown key '" + key + "'");
   }
@@ -166,28 +140,26 @@ std::string num(double v) {
 }  // namespace
 
 std::string write_mms(const muscle::MuscleParams& p) {
+  // Figure 4.19's keys always, in its order; MuscleRig's extensions where they differ from the
+  // thesis's model (what a missing key means to the reader).
   std::ostringstream o;
-  o << ".IV FILE NAME = " << p.mesh_file << "\n"
-    << "TIME STEP FOR THE SIMULATION = " << num(p.time_step) << "\n"
-    << "DEGREE OF SUBDIVISION IN X = " << p.points << "\n"
-    << "DEGREE OF SUBDIVISION IN Y = " << p.slices << "\n"
-    << "ELASTICITY CONSTANT (H) = " << num(p.elasticity_h) << "\n"
-    << "ELASTICITY CONSTANT (V) = " << num(p.elasticity_v) << "\n"
-    << "CURVATURE CONSTANT (H) = " << num(p.curvature_h) << "\n"
-    << "CURVATURE CONSTANT (V) = " << num(p.curvature_v) << "\n"
-    << "TOTAL MASS = " << num(p.total_mass) << "\n"
-    << "DAMPING = " << num(p.damping) << "\n"
-    << "LENGTH STEPSIZE = " << num(p.length_stepsize) << "\n";
-  const muscle::MuscleParams d;
-  if (p.integrator != d.integrator) o << "INTEGRATOR = " << (p.integrator == muscle::Integrator::RK4 ? "rk4" : "implicit") << "\n";
-  if (p.volume != d.volume) o << "VOLUME = " << (p.volume == muscle::VolumeMode::Approx ? "approx" : "exact") << "\n";
-  if (p.activation != d.activation) o << "ACTIVATION = " << num(p.activation) << "\n";
-  if (p.max_contraction != d.max_contraction) o << "MAX CONTRACTION = " << num(p.max_contraction) << "\n";
-  if (p.substeps != d.substeps) o << "SUBSTEPS = " << p.substeps << "\n";
-  if (p.fiber_stiffness != d.fiber_stiffness) o << "FIBER STIFFNESS = " << num(p.fiber_stiffness) << "\n";
-  if (p.mode != d.mode) o << "MODE = " << (p.mode == muscle::SolveMode::Dynamic ? "dynamic" : "quasi-static") << "\n";
-  if (p.shape_stiffness != d.shape_stiffness) o << "SHAPE STIFFNESS = " << num(p.shape_stiffness) << "\n";
-  if (p.jiggle != d.jiggle) o << "JIGGLE = " << num(p.jiggle) << "\n";
+  o << kMeshKey << " = " << p.mesh_file << "\n";
+  const auto& t = muscle::muscle_param_table();
+  for (int pass = 0; pass < 2; ++pass)
+    for (size_t i = 0; i < t.size(); ++i) {
+      const muscle::ParamInfo& info = t[i];
+      const bool figure = info.flags & muscle::kFigure;
+      const double v = muscle::get_param(p, static_cast<int>(i));
+      if (figure != (pass == 0) || (!figure && v == info.thesis_value)) continue;
+      o << info.mms_key << " = ";
+      if (info.kind == muscle::ParamKind::Enum)
+        o << muscle::param_choices(info).at(static_cast<size_t>(v));
+      else if (info.kind == muscle::ParamKind::Int)
+        o << static_cast<long long>(v);
+      else
+        o << num(v);
+      o << "\n";
+    }
   return o.str();
 }
 

@@ -6,8 +6,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "musclerig/errors.h"
-#include "musclerig/io/text_file.h"
+#include "musclerig/core/errors.h"
+#include "musclerig/core/text_file.h"
 #include "musclerig/skeleton/topology.h"
 
 namespace musclerig::io {

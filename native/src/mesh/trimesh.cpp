@@ -7,7 +7,7 @@
 
 #include <Eigen/Geometry>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 
 namespace musclerig::mesh {
 

@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 #include "musclerig/skeleton/kinematics.h"
 #include "musclerig/skeleton/rotation.h"
 #include "musclerig/skeleton/skeleton.h"

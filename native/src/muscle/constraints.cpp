@@ -3,7 +3,7 @@
 #include <cmath>
 #include <string>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 #include "musclerig/skeleton/rotation.h"
 
 namespace musclerig::muscle {

@@ -8,7 +8,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 
 namespace musclerig::muscle {
 namespace {

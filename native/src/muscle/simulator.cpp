@@ -4,7 +4,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 
 namespace musclerig::muscle {
 

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 #include "musclerig/skeleton/rotation.h"
 
 namespace musclerig::skeleton {

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 #include "musclerig/skeleton/rotation.h"
 #include "musclerig/skeleton/topology.h"
 

@@ -2,7 +2,7 @@
 
 #include <cstring>
 
-#include "musclerig/errors.h"
+#include "musclerig/core/errors.h"
 
 namespace musclerig::skeleton {
 

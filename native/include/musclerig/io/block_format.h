@@ -23,12 +23,10 @@
 #include <string>
 #include <vector>
 
+#include "musclerig/core/text_file.h"
+
 namespace musclerig::io {
 
-struct TextPos {
-  int line = 0;    // from 1
-  int column = 0;  // from 1
-};
 
 struct Entry {
   enum class Kind { Number, Vector, Word };

@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "musclerig/io/text_file.h"
+#include "musclerig/core/text_file.h"
 #include "musclerig/skeleton/template.h"
 
 namespace musclerig::io {

@@ -22,6 +22,7 @@
 // Units: mm, the .mms mass units, seconds. Nothing is allocated while stepping.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -30,42 +31,11 @@
 #include "musclerig/mesh/trimesh.h"
 #include "musclerig/muscle/grid_rk4.h"
 #include "musclerig/muscle/integrators.h"
+#include "musclerig/muscle/params.h"
 #include "musclerig/muscle/resample.h"
 #include "musclerig/muscle/springs.h"
 
 namespace musclerig::muscle {
-
-enum class Integrator { RK4, Implicit };
-enum class VolumeMode { Approx, Exact };
-enum class SolveMode { Dynamic, QuasiStatic };
-
-// The .mms parameters (Figure 4.19) and MuscleRig's extensions.
-struct MuscleParams {
-  std::string mesh_file;          // .IV FILE NAME (relative to the .mms)
-  double time_step = 0.4;         // TIME STEP FOR THE SIMULATION: the largest integration step, s
-  int points = 8;                 // DEGREE OF SUBDIVISION IN X: nodes per slice
-  int slices = 7;                 // DEGREE OF SUBDIVISION IN Y: slices along the line
-  double elasticity_h = 0.0;      // ELASTICITY CONSTANT (H): springs within a slice
-  double elasticity_v = 5.0;      // ELASTICITY CONSTANT (V): springs between slices
-  double curvature_h = 0.0;       // CURVATURE CONSTANT (H)
-  double curvature_v = 5.0;       // CURVATURE CONSTANT (V)
-  double total_mass = 16.0;       // TOTAL MASS
-  double damping = 0.5;           // DAMPING (gamma, per particle)
-  double length_stepsize = 0.5;   // LENGTH STEPSIZE: largest line-length change per iteration, mm
-  // Extensions.
-  Integrator integrator = Integrator::RK4;
-  VolumeMode volume = VolumeMode::Approx;
-  double activation = 0.0;        // 0..1
-  double max_contraction = 0.3;   // belly shortening at activation 1
-  int substeps = 0;               // per step(dt) call; 0 = ceil(dt / time_step)
-  double fiber_stiffness = 0.0;   // fibre force along the line (see integrators.h); 0 = the thesis's model
-  SolveMode mode = SolveMode::Dynamic;  // MODE: dynamic (simulated through time) or quasi-static
-  double shape_stiffness = 0.0;   // SHAPE STIFFNESS: pull toward the rest shape on the current line; 0 = none
-  double jiggle = 0.0;            // JIGGLE: 0..1 of the line frame's acceleration felt as inertia
-
-  // Throws ValidationError naming `who` and the parameter for absurd values.
-  void validate(const std::string& who) const;
-};
 
 // Where the local (rest) frame sits in the world: world = origin + scale * rotation * (local - c0),
 // c0 being the rest chord's midpoint.
@@ -80,19 +50,68 @@ struct LineFrame {
 constexpr double kMaxJiggleAcceleration = 2e5;
 constexpr double kMaxJiggleAngularAcceleration = 2e3;
 
+// What a muscle is: built once from its rest grid and parameters and never changed while it steps
+// (changing the parameters builds a new one). Shared, read-only, between a muscle and its copies.
+struct MuscleModel {
+  std::string name;
+  MuscleParams params;     // as built (the activation is an input of each step instead)
+  MuscleGrid grid;         // the rest shape; its extremities are the belly's rest ends
+  mesh::Faces faces;       // [m, 3] the grid's outward triangulation
+  int n = 0;               // nodes: 2 + slices * points
+  double mass = 1.0;       // per node: total mass / n
+  SpringSet elastic;       // the four-neighbour springs (rest lengths of the unactivated rest)
+  AngularSpringSet angular;
+  std::vector<unsigned char> kinematic, free;  // [n] 1 for the two extremities / for the others
+  std::vector<double> rest_x;                  // [n*3] the rest shape, mm
+  std::vector<double> fiber_fraction;          // [n] each node's rest fraction of the belly length
+  // The rest shape relative to its axis: c0 the rest chord's midpoint, u0 its direction; per node
+  // its fraction along the belly (0 at the origin end, clamped) and its offset from the axis.
+  Eigen::Vector3d c0 = Eigen::Vector3d::Zero(), u0 = Eigen::Vector3d::UnitZ();
+  std::vector<double> along;                   // [n]
+  std::vector<double> radial;                  // [n*3] mm
+  double rest_volume = 0, rest_mid_area = 0, rest_max_radius = 0, rest_belly_length = 0, rest_extent = 0;
+};
+
+// Builds a model; throws ValidationError naming the muscle for bad parameters or shapes.
+std::shared_ptr<const MuscleModel> build_muscle_model(const MuscleGrid& rest, const MuscleParams& params,
+                                                      const std::string& name);
+
+// Where a muscle is: one plain value that carries from one step to the next. Saved, cached and
+// restored whole; its flat form (to_flat/from_flat) is 9n + 20 doubles in this order.
+struct MuscleState {
+  std::vector<double> x;     // [n*3] positions in the rest frame, mm
+  std::vector<double> v;     // [n*3] velocities in the rest frame, mm/s
+  std::vector<double> goal;  // [n*3] the shape goals the last step ended on (the next starts from them)
+  LineFrame frame;           // [3 + 9 + 1] where the rest frame sat at the end of the last step
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();  // [3] that frame's velocity, mm/s
+  Eigen::Vector3d omega = Eigen::Vector3d::Zero();     // [3] and angular velocity, rad/s
+  bool velocity_known = false;  // [1] flags: 1 = the velocities are known, 2 = at rest
+  bool at_rest = false;
+
+  static int flat_size(int n) { return 9 * n + 20; }
+  void to_flat(double* out) const;
+  // Throws ValidationError (naming `who`) for non-finite values.
+  void from_flat(const double* in, int n, const std::string& who);
+};
+
 class Muscle {
  public:
   // The grid is the rest shape; its extremities are the belly's rest ends.
   Muscle(const MuscleGrid& rest, const MuscleParams& params, std::string name = "muscle");
 
-  const std::string& name() const { return name_; }
+  // A muscle on a model built elsewhere (shared with other muscles), at rest.
+  explicit Muscle(std::shared_ptr<const MuscleModel> model);
+
+  const MuscleModel& model() const { return *model_; }
+  std::shared_ptr<const MuscleModel> model_ptr() const { return model_; }
+  const std::string& name() const { return model_->name; }
   const MuscleParams& params() const { return params_; }
   int node_count() const { return n_; }
-  const MuscleGrid& rest_grid() const { return grid_; }
-  const mesh::Faces& faces() const { return faces_; }
-  const SpringSet& elastic() const { return elastic_; }
+  const MuscleGrid& rest_grid() const { return model_->grid; }
+  const mesh::Faces& faces() const { return model_->faces; }
+  const SpringSet& elastic() const { return elastic_; }        // rest lengths at the current activation
   const AngularSpringSet& angular() const { return angular_; }
-  double particle_mass() const { return mass_; }
+  double particle_mass() const { return model_->mass; }
 
   // ---- driving ----
   // The belly's spine this frame: `count` >= 2 points (world mm, [count*3]) from the belly start to
@@ -126,18 +145,20 @@ class Muscle {
 
   // ---- state ----
   const double* positions() const { return world_.data(); }        // [n*3] world mm
-  const double* local_positions() const { return x_.data(); }      // [n*3] in the rest frame
-  const double* velocities() const { return v_.data(); }           // [n*3] in the rest frame, mm/s
+  const double* local_positions() const { return state_.x.data(); }  // [n*3] in the rest frame
+  const double* velocities() const { return state_.v.data(); }       // [n*3] in the rest frame, mm/s
+  const MuscleState& state() const { return state_; }
+  void set_state(const MuscleState& s);
   const LineFrame& frame() const { return frame_; }
   // The affine map of local (rest-frame) positions to the world this frame, 3x4 row-major
   // [scale R | origin - scale R c0]: what positions() applies to local_positions().
   void world_from_local(double* out12) const;
   // The whole dynamic state as one plain value (see state_size for the layout), to save, cache and
   // restore: stepping from a restored state gives bit for bit what stepping on would have.
-  int state_size() const { return 9 * n_ + 20; }
+  int state_size() const { return MuscleState::flat_size(n_); }
   void get_state(double* out) const;   // [state_size()]
   void set_state(const double* state); // [state_size()]
-  bool at_rest() const { return at_rest_; }
+  bool at_rest() const { return state_.at_rest; }
   int instability_count() const { return instabilities_; }  // resets to rest after NaN or runaway
   int consecutive_instabilities() const { return unstable_run_; }  // steps in a row that needed a reset
   long long steps_taken() const { return steps_; }        // substeps (dynamic) or solver iterations so far
@@ -145,14 +166,14 @@ class Muscle {
 
   // ---- measurements (rest-frame units: a scaled rig does not change them) ----
   double volume() const;
-  double rest_volume() const { return rest_volume_; }
+  double rest_volume() const { return model_->rest_volume; }
   double kinetic_energy() const;
   double mid_slice_area() const;          // area of the middle slice's polygon
-  double rest_mid_slice_area() const { return rest_mid_area_; }
+  double rest_mid_slice_area() const { return model_->rest_mid_area; }
   double max_radius() const;              // largest slice-node distance from the extremities' axis
-  double rest_max_radius() const { return rest_max_radius_; }
+  double rest_max_radius() const { return model_->rest_max_radius; }
   double belly_length() const;            // distance between the extremity nodes
-  double rest_belly_length() const { return rest_belly_length_; }
+  double rest_belly_length() const { return model_->rest_belly_length; }
   // The shape goals on the current line, [n*3] local (the quasi-static start, the dynamic target).
   const double* shape_goals() const { return goal_to_.data(); }
   // Force on each node by kind, out [n*3] world directions: 0 elastic, 1 curvature, 2 resultant
@@ -160,7 +181,7 @@ class Muscle {
   void forces(int kind, double* out) const;
 
  private:
-  void build_springs();
+  void init_workspace();
   void apply_activation();
   void map_to_spine(double* goals) const;     // shape goals on the current spine, [n*3] local
   void combined_goals(const double* shape, double* out) const;
@@ -169,45 +190,30 @@ class Muscle {
   void jiggle_forces(double dt);
   void solve_static();
   bool healthy() const;
-  double slice_area(const double* x, int slice) const;
-  double radius_max(const double* x) const;
   Dynamics dynamics() const;
   GridSpringConstants grid_constants() const;
 
-  std::string name_;
-  MuscleParams params_;
-  MuscleGrid grid_;
-  mesh::Faces faces_;
+  std::shared_ptr<const MuscleModel> model_;
+  MuscleParams params_;  // the model's, with the current activation
   int n_ = 0;
-  double mass_ = 1.0;
-  SpringSet elastic_;
-  AngularSpringSet angular_;
-  std::vector<unsigned char> kinematic_, free_;
-  std::vector<double> rest_x_, active_rest_x_;  // [n*3]
-  std::vector<double> fiber_fraction_;          // [n] rest fraction of the belly length
-  // The rest shape relative to its axis: c0 the rest chord's midpoint, u0 its direction; per node
-  // its fraction along the belly (0 at the origin end) and its offset from the axis.
-  Eigen::Vector3d c0_, u0_;
-  std::vector<double> along_, radial_;          // [n], [n*3]
-  double rest_volume_ = 0, rest_mid_area_ = 0, rest_max_radius_ = 0, rest_belly_length_ = 0, rest_extent_ = 0;
+  MuscleState state_;
 
-  // The line this frame: its frame and its spine in local coordinates.
+  // This step's input: the line's frame and its spine in the rest frame, user goals.
   LineFrame frame_;
   std::vector<double> spine_, spine_s_, spine_t_;  // [K*3] points, [K] arclengths, [K*3] unit tangents
   int spine_count_ = 0;
-  // The frame at the end of the last step and its velocity (for jiggle).
-  LineFrame last_frame_;
-  Eigen::Vector3d last_velocity_ = Eigen::Vector3d::Zero(), last_omega_ = Eigen::Vector3d::Zero();
-  bool velocity_known_ = false;
-
   std::vector<double> user_k_, user_goal_;        // [n], [n*3] world
+
+  // Workspace: derived from the model and the input, sized once, never saved.
+  SpringSet elastic_;                             // the model's springs, rest lengths at this activation
+  AngularSpringSet angular_;
+  std::vector<double> active_rest_x_;             // [n*3]
   std::vector<double> goal_k_;                    // [n] shape + user goal stiffness
-  std::vector<double> x_, v_, world_;             // [n*3]
-  std::vector<double> goal_from_, goal_to_;       // [n*3] local: shape goals (extremities: their positions)
+  std::vector<double> world_;                     // [n*3]
+  std::vector<double> goal_to_;                   // [n*3] this step's shape goals
   std::vector<double> combined_from_, combined_to_, goal_now_, external_;  // [n*3] scratch
   std::vector<double> scratch_, before_projection_;
   double applied_activation_ = -1.0;
-  bool at_rest_ = false;  // a new muscle takes its first step, then rest is detected from its motion
   bool moved_ = true;
   int instabilities_ = 0, unstable_run_ = 0, last_iterations_ = 0;
   long long steps_ = 0;

@@ -1,43 +1,25 @@
-// Many muscles stepped together, in parallel across muscles. Each muscle's step reads and writes
-// only its own state, so results are bit-identical whatever the thread count or schedule.
+// Many muscles, in parallel across muscles. Each muscle's work reads and writes only its own
+// state, so results are bit-identical whatever the thread count or schedule.
+//
+// The frame step (`evaluate`) is the one way a frame is made, live, in a bake and in a render:
+// for every muscle, in parallel: its drive on the rig's pose (RigPose: bone frames in bulk) -> the
+// time rules' decision (FrameCache; a bake takes precedence) -> the state shown (restored, stepped
+// or solved) -> the bound mesh deformed into the caller's vertex buffer, in the object's space.
+// The per-frame states stay here, in each muscle's cache; a bake is those states.
 #pragma once
 
-#include <condition_variable>
-#include <functional>
+#include <map>
 #include <memory>
-#include <mutex>
 #include <string>
-#include <thread>
 #include <vector>
 
+#include "musclerig/core/thread_pool.h"
 #include "musclerig/muscle/binding.h"
+#include "musclerig/muscle/frame_cache.h"
 #include "musclerig/muscle/muscle.h"
+#include "musclerig/muscle/rig.h"
 
 namespace musclerig::muscle {
-
-// A fixed set of worker threads running parallel_for over index ranges.
-class ThreadPool {
- public:
-  explicit ThreadPool(int threads = 0);  // 0: hardware concurrency
-  ~ThreadPool();
-  ThreadPool(const ThreadPool&) = delete;
-  ThreadPool& operator=(const ThreadPool&) = delete;
-  int size() const { return static_cast<int>(workers_.size()) + 1; }  // the caller works too
-  // Calls fn(i) for i in [0, n), spread over the threads; returns when all are done.
-  void parallel_for(int n, const std::function<void(int)>& fn);
-
- private:
-  void work(int id);
-  std::vector<std::thread> workers_;
-  std::mutex mutex_;
-  std::condition_variable start_, done_;
-  const std::function<void(int)>* job_ = nullptr;
-  int n_ = 0;
-  int next_ = 0;
-  int running_ = 0;
-  long long generation_ = 0;
-  bool stop_ = false;
-};
 
 // One mesh to deform: a binding, its grid's node positions [grid_nodes*3] (mm), the output
 // [vertex_count*3] float32, and an optional 3x4 row-major affine applied to each vertex.
@@ -48,27 +30,81 @@ struct DeformJob {
   const double* affine = nullptr;
 };
 
+// One muscle's inputs to a frame: its activation, the map of world mm to its object's local
+// space (4x4 row-major), and the vertex buffer to fill (float32 [vertex_count*3]; null: none).
+struct FrameInput {
+  double activation = 0.0;
+  const double* to_object = nullptr;
+  float* out = nullptr;
+  const double* attachments = nullptr;  // MuscleDrive::set_attachments' array, or null: unchanged
+};
+
+// What became of one muscle's frame.
+struct FrameOutcome {
+  Decision decision = Decision::Rest;
+  std::string error;        // "" when shown; else why not (the buffer is left untouched)
+  bool bake_stale = false;  // a baked frame made with another drive
+};
+
 class MuscleSystem {
  public:
   explicit MuscleSystem(int threads = 0);
-  int add(std::shared_ptr<Muscle> m);  // returns its index
-  int size() const { return static_cast<int>(muscles_.size()); }
-  Muscle& muscle(int i) { return *muscles_.at(i); }
-  const Muscle& muscle(int i) const { return *muscles_.at(i); }
+  ~MuscleSystem();
+  MuscleSystem(const MuscleSystem&) = delete;
+  MuscleSystem& operator=(const MuscleSystem&) = delete;
+  // A muscle stepped by hand (step, step_some, deform); returns its handle.
+  int add(std::shared_ptr<Muscle> m);
+  // A muscle driven by the rig, with its bound mesh and its frame cache from `start_frame`.
+  int add_driven(std::shared_ptr<Muscle> m, MuscleDrive drive, SurfaceBinding binding, int start_frame);
+  void remove(int handle);
+  bool has(int handle) const;
+  int size() const;  // muscles present
+  Muscle& muscle(int handle);
+  const Muscle& muscle(int handle) const;
   void set_threads(int threads);
   int threads() const { return pool_->size(); }
+  int total_particles() const;
+
+  // ---- the frame step ----
+  // Evaluates frame `frame` (+ `frac` toward the next, for motion-blur subframes between baked
+  // frames) of the driven muscles `handles`, dt seconds after the frame before.
+  std::vector<FrameOutcome> evaluate(int frame, double frac, double dt, const RigPose& pose,
+                                     const std::vector<int>& handles, const std::vector<FrameInput>& inputs);
+  // Frames in a row a muscle may be reset as unstable before it stops with the remedy.
+  int unstable_frames = 3;
+  // The kept frames of a driven muscle (what a bake saves), and a bake to show ahead of them.
+  const FrameCache& cache(int handle) const;
+  void set_bake(int handle, std::map<int, CachedFrame> frames);
+  void clear_bake(int handle);
+  bool has_bake(int handle) const;
+  // What a driven muscle showed at its last evaluation: grid nodes in the rest frame [n*3] and
+  // the world matrix (4x4 row-major, world mm from rest-frame mm).
+  const std::vector<double>& shown_nodes(int handle) const;
+  const double* shown_matrix(int handle) const;
+  void replace_drive(int handle, MuscleDrive drive);
+  int vertex_count(int handle) const;     // of a driven muscle's bound mesh
+  int attachment_size(int handle) const;  // of its drive (MuscleDrive::set_attachments)
+
+  // ---- by hand ----
   void step(double dt);
-  // Steps only the muscles with these indices (in parallel); the others are left untouched.
+  // Steps only the muscles with these handles (in parallel); the others are left untouched.
   // Returns one message per entry of `which`: "" where the muscle stepped, else why it could not
   // (one muscle's failure never stops the others).
   std::vector<std::string> step_some(double dt, const std::vector<int>& which);
-  int total_particles() const;
   // Deforms every job's mesh, in parallel across jobs (each writes only its own output).
   void deform(const std::vector<DeformJob>& jobs);
 
  private:
-  std::vector<std::shared_ptr<Muscle>> muscles_;
+  struct Slot;
+  Slot& slot(int handle);
+  const Slot& slot(int handle) const;
+  void evaluate_one(Slot& s, int frame, double frac, double dt, const RigPose& pose, const FrameInput& in,
+                    FrameOutcome& out);
+  std::vector<std::unique_ptr<Slot>> slots_;
   std::unique_ptr<ThreadPool> pool_;
 };
+
+// The message for a muscle reset as unstable on `frames` frames in a row: what it runs and what to change.
+std::string instability_message(const Muscle& m, int frames);
 
 }  // namespace musclerig::muscle

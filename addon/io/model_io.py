@@ -1,0 +1,337 @@
+"""Importing a `.M` model file into a scene and exporting a scene back (thesis 5.3-5.4). bpy side.
+
+Conventions (the printed extracts leave them open): bone meshes are in their DOF node's frame (mm),
+as the thesis defines bones "locally in relation to their parent joint"; muscle shape files (the
+mms `file`) are in the BODY frame of the skeleton at its zero pose (mm, z = 0 at the floor).
+Files are relative to the .M file. Exported meshes are written as OBJ beside it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from .. import native, units
+from ..muscle import binding, params, runtime
+from ..muscle.runtime import MuscleError
+from ..paths import bundled
+from ..skeleton.armature import create_body_armature
+from .model_schema import ModelFileError, interpret
+
+
+class ModelImportError(Exception):
+    pass
+
+
+def _resolve(base: str, name: str) -> str:
+    return name if os.path.isabs(name) else os.path.join(base, name)
+
+
+def _loaded_skeleton(arm):
+    """The armature's BODY skeleton, loaded from its template as it was built (one read)."""
+    s = arm.data.musclerig
+    return native.skeleton_loader.load_skeleton(s.template_path, s.joint_limits_path or None,
+                                                total_height=s.total_height, frontal_ratio=s.frontal_ratio,
+                                                high_lateral_scale=s.high_lateral_scale,
+                                                low_lateral_scale=s.low_lateral_scale, spine_ratio=s.spine_ratio)
+
+
+def _skeleton_state(arm, mm: float, loaded):
+    """The native skeleton and its state at the armature's current pose (read back through the DOF channels)."""
+    sk = loaded.skeleton
+    state = sk.state()
+    for item in arm.data.musclerig.dofs:
+        pb = arm.pose.bones.get(item.bone)
+        if pb is None:
+            continue
+        if item.translation:  # bone location (Blender units) -> DOF value (mm)
+            value = pb.location[item.channel] * mm / item.sign
+        else:
+            value = pb.rotation_euler[item.channel] / item.sign
+        sk.set_dof(state, item.name, value)
+    sk.forward(state)
+    return sk, state
+
+
+def _attach_world(arm, sk, state, attach, mm: float) -> Vector:
+    d = sk.dof_index(attach.dof)
+    j = sk.dof_joint[d]
+    p = state.joint_origin[j] + state.dof_frame[d] @ np.asarray(attach.position, dtype=np.float64)
+    return arm.matrix_world @ Vector(p / mm)
+
+
+def _mesh_object(name, world_vertices, faces, collection):
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([tuple(v) for v in world_vertices], [], [tuple(int(i) for i in f) for f in faces])
+    mesh.update()
+    obj = bpy.data.objects.new(name, mesh)
+    collection.objects.link(obj)
+    return obj
+
+
+def _checked_params(path: str, mms):
+    """An `inst mms` instance's parameters as native MuscleParams, checked by the native rules
+    (errors name the file, the instance and the .mms key). Keys the instance does not give take the
+    thesis's values, as in .mms files. Raises MuscleRigError."""
+    p = native.native.thesis_params()
+    for key, value in mms.params.items():
+        row = params.row(key)
+        if row["kind"] != "real":
+            if value != math.floor(value) or abs(value) > 2**31 - 1:  # the native ranges check the rest
+                raise native.native.ValidationError(f"{path}: mms {mms.id}: {row['mms_key']} = {value:g} is not a "
+                                                    f"whole number")
+            value = int(value)
+        if row["kind"] == "enum":
+            value = params.enum_value(row, value)
+        setattr(p, key, value)
+    p.validate(f"{path}: mms {mms.id}")
+    return p
+
+
+def import_model(context, path: str) -> list[str]:
+    """Builds the model in the scene; returns warnings. Raises ModelImportError with the reason."""
+    base = os.path.dirname(os.path.abspath(path))
+    try:
+        mf = native.native.read_model_file(path)
+        first = interpret(mf)  # the skeleton instance: which template to load
+    except (native.native.MuscleRigError, ModelFileError) as exc:
+        raise ModelImportError(str(exc)) from None
+    sk_spec = first.skeleton or {}
+    template = sk_spec.get("template") or ""
+    tpl = _resolve(base, template) if template else bundled("newton.tpl")
+    warnings = []
+    if not os.path.exists(tpl):
+        warnings.append(f"{path}: template '{template}' not found beside it; using the bundled newton.tpl")
+        tpl = bundled("newton.tpl")
+    kwargs = {k: sk_spec[k] for k in ("total_height", "frontal_ratio", "high_lateral_scale", "low_lateral_scale",
+                                      "spine_ratio") if k in sk_spec}
+    try:
+        loaded = native.skeleton_loader.load_skeleton(tpl, None, **kwargs)  # the one read of the template
+        spec = interpret(mf, loaded.skeleton.dof_names)
+    except ModelFileError as exc:
+        raise ModelImportError(str(exc)) from None
+    except (native.native.MuscleRigError, OSError) as exc:
+        raise ModelImportError(f"{path}: the skeleton instance could not be built: {exc}") from None
+    warnings = list(spec.warnings) + [f"{path}: instance {i} is not imported" for i in spec.ignored] + warnings
+    name = os.path.splitext(os.path.basename(path))[0]
+    arm = create_body_armature(context, loaded, name)
+    for other in context.selected_objects:
+        other.select_set(False)
+    arm.select_set(True)
+    context.view_layer.objects.active = arm
+    mm = units.mm_per_unit(context.scene)
+    sk, state = _skeleton_state(arm, mm, loaded)
+    collection = context.collection
+    mw = np.array(arm.matrix_world)
+
+    def body_to_world(points_mm):
+        p = np.asarray(points_mm, dtype=np.float64) / mm
+        return p @ mw[:3, :3].T + mw[:3, 3]
+
+    def joint_bone(dof):
+        return sk.joint_names[sk.dof_joint[sk.dof_index(dof)]]
+
+    for b in spec.bones:
+        file = _resolve(base, b.file)
+        try:
+            V, F = native.native.read_mesh(file)
+        except native.native.MuscleRigError as exc:
+            warnings.append(f"bone '{b.name}': {exc}")
+            continue
+        d = sk.dof_index(b.dof)
+        body = state.joint_origin[sk.dof_joint[d]] + V.astype(np.float64) @ state.dof_frame[d].T
+        obj = _mesh_object(b.name, body_to_world(body), F, collection)
+        mwo = obj.matrix_world.copy()
+        obj.parent, obj.parent_type, obj.parent_bone = arm, "BONE", joint_bone(b.dof)
+        obj.matrix_world = mwo
+        obj["musclerig_groups"] = b.groups
+
+    for m in spec.muscles:
+        shaped = [line for line in m.lines if line.mms >= 0]
+        first_obj = None
+        for k, line in enumerate(m.lines):
+            if line.mms < 0:
+                continue
+            mms = spec.mms[line.mms]
+            try:
+                mms_params = _checked_params(path, mms)
+            except native.native.MuscleRigError as exc:
+                warnings.append(f"muscle '{m.name}': {exc}; not imported")
+                continue
+            obj_name = m.name if len(shaped) == 1 else f"{m.name}.{k + 1}"
+            o_world = _attach_world(arm, sk, state, line.origin, mm)
+            i_world = _attach_world(arm, sk, state, line.insertion, mm)
+            file = _resolve(base, mms.file) if mms.file else ""
+            try:
+                V, F = native.native.read_mesh(file)
+                world = body_to_world(V.astype(np.float64))
+            except native.native.MuscleRigError as exc:
+                warnings.append(f"muscle '{m.name}': {exc}; an ellipsoid stands in for its shape")
+                length = (i_world - o_world).length * mm
+                V, F = native.native.ellipsoid(0.12 * length, 0.12 * length, 0.5 * length, 16, 24)
+                axis = (i_world - o_world).normalized()
+                rot = np.array(Vector((0, 0, 1)).rotation_difference(axis).to_matrix())
+                world = (V.astype(np.float64) / mm) @ rot.T + np.array((o_world + i_world) / 2)
+            obj = _mesh_object(obj_name, world, F, collection)
+            s = obj.musclerig_muscle
+            s.lines.clear()
+            try:
+                binding.make_muscle(context, obj, arm, joint_bone(line.origin.dof), joint_bone(line.insertion.dof),
+                                    o_world, i_world)
+            except MuscleError as err:
+                warnings.append(f"muscle '{m.name}': {err}")
+                bpy.data.objects.remove(obj)
+                continue
+            params.from_native(s, mms_params, mm, skip=())
+            s.lines[0].tendon_origin = line.tendon_origin / mm
+            s.lines[0].tendon_insertion = line.tendon_insertion / mm
+            s.lines[0].rotation = line.rotation
+            for c in line.controls:
+                p = s.lines[0].points.add()
+                p.target = binding.point_empty(context, f"{obj.name}.control{len(s.lines[0].points) - 2}", arm,
+                                               joint_bone(c.dof), _attach_world(arm, sk, state, c, mm))
+                s.lines[0].points.move(len(s.lines[0].points) - 1, len(s.lines[0].points) - 2)
+            obj["musclerig_groups"] = m.groups
+            obj["musclerig_model_id"] = m.id
+            first_obj = first_obj or obj
+        for k, line in enumerate(m.lines):  # action lines without a shape: mechanical only
+            if line.mms >= 0:
+                continue
+            if first_obj is None:
+                warnings.append(f"muscle '{m.name}': action line {k + 1} has no shape and no shaped line to join")
+                continue
+            extra = first_obj.musclerig_muscle.lines.add()
+            extra.tendon_origin, extra.tendon_insertion, extra.rotation = (line.tendon_origin / mm,
+                                                                           line.tendon_insertion / mm, line.rotation)
+            for label, a in (("origin", line.origin), ("insertion", line.insertion)):
+                p = extra.points.add()
+                where = _attach_world(arm, sk, state, a, mm)
+                p.target = binding.point_empty(context, f"{first_obj.name}.line{k + 1}.{label}", arm,
+                                               joint_bone(a.dof), where)
+                setattr(extra, f"rest_{label}", tuple(np.asarray(where) * mm))
+            extra.drives_shape = False  # as in the thesis: a line without a shape only pulls
+    return warnings
+
+
+def export_model(context, path: str) -> list[str]:
+    """Writes the scene's BODY skeleton, its bones and muscles as a .M file (meshes as OBJ beside it)."""
+    warnings = []
+    base = os.path.dirname(os.path.abspath(path))
+    arms = [o for o in context.scene.objects if o.type == "ARMATURE" and o.data.musclerig.is_body_skeleton]
+    if not arms:
+        raise ModelImportError("no BODY skeleton in the scene: a .M file is built on one")
+    arm = arms[0]
+    mm = units.mm_per_unit(context.scene)
+    sk, state = _skeleton_state(arm, mm, _loaded_skeleton(arm))
+    inv = np.linalg.inv(np.array(arm.matrix_world))
+    N = native.native
+
+    def val(x):
+        v = N.ModelValue()
+        if isinstance(x, str) and x.startswith('"'):
+            v.kind, v.text = N.ModelValue.Kind.STRING, x.strip('"')
+        elif isinstance(x, (int, float)):
+            v.kind, v.number, v.text = N.ModelValue.Kind.NUMBER, float(x), repr(x)
+        else:
+            v.kind, v.text = N.ModelValue.Kind.WORD, str(x)
+        return v
+
+    def field(key, *values):
+        f = N.ModelField()
+        f.key = key
+        f.values = [val(x) for x in values]
+        return f
+
+    def inst(kind, ident, fields):
+        i = N.ModelInstance()
+        i.type, i.id, i.fields = kind, ident, fields
+        return i
+
+    def attach(obj_point):
+        bone = obj_point.parent_bone
+        j = sk.joint_names.index(bone)
+        d = sk.joint_dof_adr[j] + sk.joint_dof_num[j] - 1  # the joint's last DOF node
+        p = (inv @ np.append(np.array(obj_point.matrix_world.translation), 1.0))[:3] * mm
+        local = state.dof_frame[d].T @ (p - state.joint_origin[j])
+        return ("joint", sk.dof_names[d], "position", *[round(float(c), 6) for c in local])
+
+    def world_mm_to_body(points):
+        h = np.c_[points / mm, np.ones(len(points))]
+        return (h @ inv.T)[:, :3] * mm
+
+    s = arm.data.musclerig
+    instances = [inst("skeleton", 1, [field("high", s.total_height), field("spine_ratio", s.spine_ratio),
+                                       field("high_lateral_scale", s.high_lateral_scale),
+                                       field("low_lateral_scale", s.low_lateral_scale),
+                                       field("frontal_ratio", s.frontal_ratio),
+                                       field("template", f'"{bpy.path.basename(s.template_path)}"')])]
+    muscles = [o for o in context.scene.objects if o.type == "MESH" and o.musclerig_muscle.bound_vertices
+               and o.musclerig_muscle.armature == arm]
+    bones = [o for o in context.scene.objects if o.type == "MESH" and o.parent == arm and o.parent_type == "BONE"
+             and not o.musclerig_muscle.bound_vertices]
+    for k, b in enumerate(bones):
+        j = sk.joint_names.index(b.parent_bone) if b.parent_bone in sk.joint_names else -1
+        if j < 0:
+            warnings.append(f"bone mesh '{b.name}': its parent bone '{b.parent_bone}' is not a BODY joint; skipped")
+            continue
+        d = sk.joint_dof_adr[j] + sk.joint_dof_num[j] - 1
+        n = len(b.data.vertices)
+        co = np.empty(3 * n, dtype=np.float32)
+        b.data.vertices.foreach_get("co", co)
+        mwb = np.array(b.matrix_world)
+        world = (co.reshape(n, 3) @ mwb[:3, :3].T + mwb[:3, 3]) * mm
+        local = (world_mm_to_body(world) - state.joint_origin[j]) @ state.dof_frame[d]
+        b.data.calc_loop_triangles()
+        tris = np.empty(3 * len(b.data.loop_triangles), dtype=np.int32)
+        b.data.loop_triangles.foreach_get("vertices", tris)
+        file = bpy.path.clean_name(b.name) + ".obj"
+        N.write_obj(os.path.join(base, file), local, tris.reshape(-1, 3))
+        instances.append(inst("bone", 100 + k, [field("name", f'"{b.name}"'), field("parent", "joint", sk.dof_names[d]),
+                                                field("file", f'"{file}"')]))
+    for k, m in enumerate(muscles):
+        ms = m.musclerig_muscle
+        rest = runtime.rest_local(m).astype(np.float64)  # the sculpt where the muscle object is now
+        mwm = np.array(m.matrix_world)
+        world = (rest @ mwm[:3, :3].T + mwm[:3, 3]) * mm
+        m.data.calc_loop_triangles()
+        tris = np.empty(3 * len(m.data.loop_triangles), dtype=np.int32)
+        m.data.loop_triangles.foreach_get("vertices", tris)
+        file = bpy.path.clean_name(m.name) + ".obj"
+        N.write_obj(os.path.join(base, file), world_mm_to_body(world), tris.reshape(-1, 3))
+        mms_id = k + 1
+        fields = [field("name", f'"{m.name}"'), field("type", "muscle")]
+        for li, line in enumerate(ms.lines):
+            pts = [p.target for p in line.points]
+            if any(p is None or p.parent_type != "BONE" for p in pts):
+                warnings.append(f"muscle '{m.name}': action line {li + 1} has a point not on a bone; skipped")
+                continue
+            fields.append(field("origin", *attach(pts[0])))
+            for c in pts[1:-1]:
+                fields.append(field("control", *attach(c)))
+            fields.append(field("insertion", *attach(pts[-1])))
+            fields += [field("tendon_origin", line.tendon_origin * mm),
+                       field("tendon_insertion", line.tendon_insertion * mm),
+                       field("mms", mms_id if li == 0 else -1), field("rotation", math.degrees(line.rotation))]
+        instances.append(inst("model", 200 + k, fields))
+        # One field per row of the parameter table: Figure 4.19's always, MuscleRig's where they
+        # differ from the thesis's model (what a missing key means when the file is read back).
+        p = params.to_native(ms, mm)
+        fields = [field("file", f'"{file}"')]
+        for row in params.table():
+            value = getattr(p, row["name"])
+            if row["kind"] == "enum":
+                value = int(value)
+            if not params.flag(row, "figure") and float(value) == row["thesis"]:
+                continue
+            fields.append(field(row["model_key"], row["choices"][value] if row["kind"] == "enum" else value))
+        instances.append(inst("mms", mms_id, fields))
+    mf = N.ModelFile()
+    mf.file = path
+    mf.instances = instances
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(mf.to_text())
+    return warnings

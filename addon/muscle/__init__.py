@@ -1,0 +1,1 @@
+"""Muscles on Blender objects: parameters, the native runtime, the frame stage, bakes."""

@@ -1,0 +1,127 @@
+"""Bakes: a muscle's frames simulated ahead, outside any handler, and kept next to the .blend.
+
+A bake runs the same native frame step as live playback, for every baking muscle at once (one
+frame_set per frame), and saves exactly the states the native frame cache kept
+(`<bake folder>/<object>.npz`: frames, states, drive keys, the set-up's signature). Loaded, it sits
+in the native system ahead of live frames. A bake made with another set-up, or whose drive at a
+frame no longer matches, is shown and reported stale; a bake from an earlier version (which kept
+no states) is reported by name and not used.
+"""
+
+from __future__ import annotations
+
+import os
+
+import bpy
+import numpy as np
+
+from .. import status
+from . import runtime, stage
+
+FORMAT = 2  # bake files with states (1: the first version's world nodes)
+
+
+def bake_path(obj) -> str:
+    folder = bpy.path.abspath(obj.musclerig_muscle.bake_directory)
+    if obj.musclerig_muscle.bake_directory.startswith("//") and not bpy.data.filepath:
+        raise runtime.MuscleError("save the .blend first: the bake is stored next to it")
+    return os.path.join(folder, bpy.path.clean_name(obj.name) + ".npz")
+
+
+def load_into(obj, rt) -> None:
+    """Puts the object's bake, if any, into its native runtime (called when the runtime is built)."""
+    s = obj.musclerig_muscle
+    rt.extra.pop("bake_warning", None)
+    if not s.baked:
+        return
+    try:
+        path = bake_path(obj)
+    except runtime.MuscleError:
+        return
+    if not os.path.exists(path):
+        rt.extra["bake_warning"] = f"the bake of '{obj.name}' is missing ({path}); bake it again"
+        return
+    with np.load(path) as data:
+        if "states" not in data:
+            rt.extra["bake_warning"] = (f"the bake of '{obj.name}' was made by an earlier version of MuscleRig and "
+                                        f"holds no states; bake it again")
+            rt.bake_stale = True
+            return
+        frames, states, keys, sig = data["frames"], data["states"], data["keys"], str(data["signature"])
+    system = runtime.system()
+    if states.shape[1] != system.muscle(rt.handle).state_size:
+        rt.extra["bake_warning"] = f"the bake of '{obj.name}' was made on another grid; bake it again"
+        return
+    system.set_bake(rt.handle, frames, states, keys)
+    rt.extra["bake_signature"] = sig
+    rt.bake_stale = sig != rt.signature
+
+
+def bake(objects, scene, frame_start: int, frame_end: int, progress=None) -> list[str]:
+    """Simulates frames start..end of these muscles together and stores each next to the .blend.
+    A muscle that fails stops with its message and writes nothing; the others are baked."""
+    if frame_end < frame_start:
+        raise runtime.MuscleError(f"bake range {frame_start}..{frame_end} is empty")
+    paths = {obj.name: bake_path(obj) for obj in objects}
+    kept = {obj.name: ([], [], []) for obj in objects}
+    failed = {}
+
+    def on_error(obj, message):
+        failed[obj.name] = message
+
+    start = scene.frame_start
+    for obj in objects:  # a fresh chain from the bake's first frame, nothing else ahead of it
+        obj.musclerig_muscle.baked = False
+        runtime.drop(obj.name)
+    try:
+        scene.frame_start = frame_start
+        with status.suspended():
+            for i, f in enumerate(range(frame_start, frame_end + 1)):
+                scene.frame_set(f)
+                alive = [o for o in objects if o.name not in failed]
+                stage.evaluate(alive, scene, bpy.context.evaluated_depsgraph_get(), on_error, write=False)
+                system = runtime.system()
+                for obj in alive:
+                    rt = runtime.RUNTIME.get(obj.name)
+                    if obj.name in failed or rt is None:
+                        continue
+                    got = system.cached_state(rt.handle, f)
+                    if got is None:
+                        on_error(obj, f"muscle '{obj.name}': frame {f} was not simulated")
+                        continue
+                    for store, value in zip(kept[obj.name], (f, got[0], got[1])):
+                        store.append(value)
+                if progress:
+                    progress(i + 1, frame_end - frame_start + 1)
+    finally:
+        scene.frame_start = start
+    written = []
+    for obj in objects:
+        if obj.name in failed:
+            continue
+        frames, states, keys = kept[obj.name]
+        rt = runtime.RUNTIME[obj.name]
+        path = paths[obj.name]
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        np.savez(path, format=np.array(FORMAT), frames=np.array(frames), states=np.stack(states),
+                 keys=np.stack(keys), signature=np.array(rt.signature))
+        s = obj.musclerig_muscle
+        s.baked = True
+        s.bake_start, s.bake_end = frame_start, frame_end
+        runtime.drop(obj.name)  # rebuilt with the bake loaded and the scene's own start frame
+        written.append(path)
+    for name, message in failed.items():
+        status.ERRORS[name] = message
+    return written, failed
+
+
+def free_bake(obj) -> None:
+    settings = obj.musclerig_muscle
+    try:
+        path = bake_path(obj)
+        if os.path.exists(path):
+            os.remove(path)
+    except runtime.MuscleError:
+        pass
+    settings.baked = False
+    runtime.drop(obj.name)

@@ -1,0 +1,322 @@
+"""Making and editing muscles on a rig: the library the operators and importers call (never
+bpy.ops). Each function raises MuscleError with a message for the artist, naming the object and
+bone, and changes nothing when it does.
+
+A muscle's action-line points and wrap surfaces are empties parented to bones, tagged
+`musclerig_point`: they are the user's handles (move one to move the point on its bone).
+"""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Vector
+
+from .. import native, units
+from . import runtime
+from .runtime import MuscleError
+
+
+def find_armature(context, name: str = ""):
+    """The armature named `name`, or else the first selected one; a MuscleError when there is none."""
+    if name:
+        arm = bpy.data.objects.get(name)
+        if arm is None or arm.type != "ARMATURE":
+            raise MuscleError(f"no armature object named '{name}' (give the name of an armature in this file)")
+        return arm
+    arm = next((o for o in context.selected_objects if o.type == "ARMATURE"), None)
+    if arm is None:
+        raise MuscleError("choose an armature: select one with the mesh, or give its name")
+    return arm
+
+
+def check_bone(arm, bone: str) -> None:
+    if not bone:
+        raise MuscleError(f"name a bone of armature '{arm.name}'")
+    if bone not in arm.data.bones:
+        raise MuscleError(f"armature '{arm.name}' has no bone '{bone}'")
+
+
+def point_empty(context, name: str, arm, bone: str, world: Vector) -> bpy.types.Object:
+    """A new action-line point: an empty at `world` parented to the bone."""
+    empty = bpy.data.objects.new(name, None)
+    empty.empty_display_type = "SPHERE"
+    empty.empty_display_size = 0.01 / max(units.mm_per_unit(context.scene) / 1000.0, 1e-9)
+    empty[runtime.HELPER_TAG] = True
+    context.collection.objects.link(empty)
+    empty.parent = arm
+    empty.parent_type = "BONE"
+    empty.parent_bone = bone
+    context.view_layer.update()
+    empty.matrix_world = Matrix.Translation(world)
+    return empty
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    d = b - a
+    t = float(np.clip(np.dot(p - a, d) / max(float(np.dot(d, d)), 1e-18), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * d)))
+
+
+def bone_segment(arm, bone: str) -> tuple[np.ndarray, np.ndarray]:
+    """The bone's head and tail in the world, as posed now (Blender units)."""
+    pb = arm.pose.bones[bone]
+    mw = arm.matrix_world
+    return np.array(mw @ pb.head), np.array(mw @ pb.tail)
+
+
+def ends_by_bones(ends, arm, origin_bone: str, insertion_bone: str):
+    """The two ends of a sculpt's axis ordered (origin, insertion): the pairing that puts each end
+    nearest its own bone, so a sculpt laid either way round binds the same way."""
+    a, b = (np.asarray(e, dtype=np.float64) for e in ends)
+    o_seg, i_seg = bone_segment(arm, origin_bone), bone_segment(arm, insertion_bone)
+    straight = _segment_distance(a, *o_seg) + _segment_distance(b, *i_seg)
+    swapped = _segment_distance(b, *o_seg) + _segment_distance(a, *i_seg)
+    return (a, b) if straight <= swapped else (b, a)
+
+
+def helper_points(obj) -> list:
+    """The empties MuscleRig made for this muscle's action lines and wraps."""
+    out = []
+    for line in obj.musclerig_muscle.lines:
+        out += [p.target for p in line.points if p.target is not None and p.target.get(runtime.HELPER_TAG)]
+        out += [w.target for w in line.wraps if w.target is not None and w.target.get(runtime.HELPER_TAG)]
+    return out
+
+
+def orphan_points(scene) -> list:
+    """MuscleRig's action-line empties in `scene` that no muscle uses any more."""
+    used = set()
+    for o in scene.objects:
+        if o.type == "MESH" and o.musclerig_muscle.bound_vertices:
+            used.update(p.name for p in helper_points(o))
+    return [o for o in scene.objects if o.type == "EMPTY" and o.get(runtime.HELPER_TAG) and o.name not in used]
+
+
+def remove_points(points) -> int:
+    n = 0
+    for p in points:
+        if p is not None and p.name in bpy.data.objects:
+            bpy.data.objects.remove(p)
+            n += 1
+    return n
+
+
+def _world_mm(obj, mm: float):
+    co = runtime.mesh_positions(obj.data)
+    return runtime.to_world_mm(co, obj.matrix_world, mm), co.ravel()
+
+
+def _closed_faces(obj, world_mm):
+    try:
+        return native.native.validate_closed_mesh(world_mm, runtime.mesh_triangles(obj.data),
+                                                  f"the mesh of '{obj.name}'")
+    except native.native.MuscleRigError as exc:
+        raise MuscleError(str(exc)) from None
+
+
+def _keep_rest_shape(obj, co) -> None:
+    attr = obj.data.attributes.get(runtime.REST_ATTRIBUTE)
+    if attr is not None and len(attr.data) != len(co) // 3:  # a changed vertex count: a new attribute
+        obj.data.attributes.remove(attr)
+        attr = None
+    if attr is None:
+        attr = obj.data.attributes.new(runtime.REST_ATTRIBUTE, "FLOAT_VECTOR", "POINT")
+    attr.data.foreach_set("vector", co)
+    obj.musclerig_muscle.bound_vertices = len(obj.data.vertices)
+
+
+def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin=None, insertion=None) -> None:
+    """Binds `obj`'s mesh as a muscle on the line origin -> insertion (world units; default: the
+    mesh's principal axis end to end, its origin the end nearest the origin bone), its ends fixed
+    to the two bones. The rig's current pose is the rest."""
+    for bone in (origin_bone, insertion_bone):
+        check_bone(arm, bone)
+    if obj.data.shape_keys is not None:
+        raise MuscleError(f"'{obj.name}' has shape keys: MuscleRig writes the mesh's vertex positions; apply or "
+                          f"remove them")
+    runtime.check_object(obj)
+    mm = units.mm_per_unit(context.scene)
+    world_mm, co = _world_mm(obj, mm)
+    faces = _closed_faces(obj, world_mm)
+    if origin is None or insertion is None:
+        axis = [np.asarray(e, dtype=np.float64).reshape(3) / mm for e in native.native.principal_axis(world_mm, faces)]
+        a, b = ends_by_bones(axis, arm, origin_bone, insertion_bone)
+        origin = Vector(a) if origin is None else origin
+        insertion = Vector(b) if insertion is None else insertion
+    settings = obj.musclerig_muscle
+    remove_points(helper_points(obj))  # a muscle made again: its old points go with its old lines
+    if obj.parent is None:  # rides with its rig: the object moves with the armature
+        mw = obj.matrix_world.copy()
+        obj.parent = arm
+        obj.matrix_world = mw
+        context.view_layer.update()
+    _keep_rest_shape(obj, co)
+    settings.armature = arm
+    settings.lines.clear()
+    line = settings.lines.add()
+    for label, bone, where in (("origin", origin_bone, origin), ("insertion", insertion_bone, insertion)):
+        p = line.points.add()
+        p.target = point_empty(context, f"{obj.name}.{label}", arm, bone, Vector(where))
+    settings.rest_origin = tuple(np.asarray(origin) * mm)
+    settings.rest_insertion = tuple(np.asarray(insertion) * mm)
+    runtime.save_rest_frame(obj, arm, line.points[0].target)
+    settings.error = ""
+    settings.enabled = True
+    # UI renders (F12) run in a job thread: keep the interface locked so handlers may write meshes.
+    context.scene.render.use_lock_interface = True
+    runtime.params_changed(obj)
+    runtime.EDIT_SNAPSHOTS.pop(obj.name, None)
+
+
+def add_ellipsoid_muscle(context, arm, origin_bone: str, insertion_bone: str, radius: float,
+                         origin_along: float = 0.15, insertion_along: float = 0.2, offset: float = 0.0,
+                         name: str = "Muscle") -> bpy.types.Object:
+    """An ellipsoid muscle (thesis 4.4.2) between points along two bones (lengths in scene units)."""
+    for bone in (origin_bone, insertion_bone):
+        check_bone(arm, bone)
+    context.view_layer.update()
+    pose, mw = arm.pose.bones, arm.matrix_world
+    ob, ib = pose[origin_bone], pose[insertion_bone]
+    side = (mw.to_3x3() @ (ob.matrix.to_3x3() @ Vector((0, 0, 1)))).normalized() * offset
+    a = mw @ ob.head.lerp(ob.tail, origin_along) + side
+    b = mw @ ib.head.lerp(ib.tail, insertion_along) + side
+    length = (b - a).length
+    if length < 1e-4 * arm.matrix_world.median_scale:
+        raise MuscleError(f"the two attachment points on '{origin_bone}' and '{insertion_bone}' coincide")
+    mm = units.mm_per_unit(context.scene)
+    V, F = native.native.ellipsoid(radius * mm, radius * mm, 0.5 * length * mm, 16, 24)
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata((V / mm).tolist(), [], F.tolist())
+    mesh.update()
+    obj = bpy.data.objects.new(name, mesh)
+    context.collection.objects.link(obj)
+    rot = Vector((0, 0, 1)).rotation_difference((b - a).normalized()).to_matrix().to_4x4()
+    obj.matrix_world = Matrix.Translation((a + b) / 2) @ rot
+    context.view_layer.update()
+    try:
+        make_muscle(context, obj, arm, origin_bone, insertion_bone, a, b)
+    except MuscleError:
+        bpy.data.objects.remove(obj)
+        raise
+    return obj
+
+
+def rebind(context, obj) -> None:
+    """Makes the mesh as it is now the muscle's rest shape, on its lines as they are now (the rig's
+    current pose becomes the rest)."""
+    s = obj.musclerig_muscle
+    if not len(s.lines) or len(s.lines[0].points) < 2 or None in (s.lines[0].points[0].target,
+                                                                   s.lines[0].points[-1].target):
+        raise MuscleError(f"muscle '{obj.name}': its first action line lost its origin or insertion; make the muscle "
+                          f"again")
+    if s.armature is None:
+        raise MuscleError(f"muscle '{obj.name}': its armature was removed; make the muscle again")
+    mm = units.mm_per_unit(context.scene)
+    runtime.check_object(obj)
+    world_mm, co = _world_mm(obj, mm)
+    _closed_faces(obj, world_mm)
+    context.view_layer.update()
+    _keep_rest_shape(obj, co)
+    s.rest_origin = tuple(np.array(s.lines[0].points[0].target.matrix_world.translation) * mm)
+    s.rest_insertion = tuple(np.array(s.lines[0].points[-1].target.matrix_world.translation) * mm)
+    for line in list(s.lines)[1:]:
+        if len(line.points) >= 2 and None not in (line.points[0].target, line.points[-1].target):
+            line.rest_origin = tuple(np.array(line.points[0].target.matrix_world.translation) * mm)
+            line.rest_insertion = tuple(np.array(line.points[-1].target.matrix_world.translation) * mm)
+    runtime.save_rest_frame(obj, s.armature, s.lines[0].points[0].target)
+    s.error = ""
+    s.baked = False
+    runtime.params_changed(obj)
+    runtime.EDIT_SNAPSHOTS.pop(obj.name, None)
+
+
+def line_tag(index: int) -> str:
+    """The name part of a line's empties: none for the first line, ".headN" for the others."""
+    return "" if index == 0 else f".head{index + 1}"
+
+
+def _line(obj, number: int):
+    """Action line `number`, counted from 1 as messages count."""
+    s = obj.musclerig_muscle
+    if not 1 <= number <= len(s.lines):
+        raise MuscleError(f"the muscle has {len(s.lines)} action line(s); there is no line {number}")
+    return s.lines[number - 1]
+
+
+def add_control_point(context, obj, bone: str, number: int = 1, location=None) -> bpy.types.Object:
+    """A control point on a bone before the insertion of line `number`: the line becomes a polyline
+    and the belly bends through it (default place: midway along the line's last segment)."""
+    s = obj.musclerig_muscle
+    check_bone(s.armature, bone)
+    line = _line(obj, number)
+    pts = [p.target.matrix_world.translation for p in line.points if p.target is not None]
+    if location is None and len(pts) < 2:
+        raise MuscleError(f"action line {number} lost a point; give the control point a location")
+    where = Vector(location) if location is not None else (pts[-2] + pts[-1]) / 2
+    p = line.points.add()
+    p.target = point_empty(context, f"{obj.name}{line_tag(number - 1)}.control{len(line.points) - 2}", s.armature,
+                           bone, where)
+    line.points.move(len(line.points) - 1, len(line.points) - 2)  # keep the insertion last
+    runtime.params_changed(obj)
+    return p.target
+
+
+def add_wrap_surface(context, obj, bone: str, kind: str, radius: float, location, axis,
+                     number: int = 1) -> bpy.types.Object:
+    """A wrap surface (an empty on a bone; a cylinder along its local Z, or a sphere) that line
+    `number` wraps around. Radius in scene units."""
+    s = obj.musclerig_muscle
+    check_bone(s.armature, bone)
+    line = _line(obj, number)
+    if Vector(axis).length < 1e-9:
+        raise MuscleError("the wrap axis must not be zero")
+    empty = point_empty(context, f"{obj.name}{line_tag(number - 1)}.wrap{len(line.wraps) + 1}", s.armature, bone,
+                        Vector(location))
+    empty.empty_display_type = "CIRCLE" if kind == "CYLINDER" else "SPHERE"
+    empty.empty_display_size = radius
+    rot = Vector((0, 0, 1)).rotation_difference(Vector(axis).normalized()).to_matrix().to_4x4()
+    empty.matrix_world = Matrix.Translation(Vector(location)) @ rot
+    w = line.wraps.add()
+    w.target, w.kind, w.radius = empty, kind, radius
+    runtime.params_changed(obj)
+    return empty
+
+
+def add_head(context, obj, origin_bone: str = "", insertion_bone: str = "", origin=None, insertion=None,
+             drives_shape: bool = True):
+    """Another head: an action line between two bones (default: the first line's bones and ends).
+    Add heads with the rig in its rest pose: where a head is made is its rest."""
+    s = obj.musclerig_muscle
+    first = s.lines[0] if len(s.lines) else None
+    ends = [first.points[0].target, first.points[-1].target] if first is not None and len(first.points) >= 2 else []
+    if len(ends) < 2 or None in ends:
+        raise MuscleError(f"muscle '{obj.name}': its first action line lost its origin or insertion")
+    bones = [origin_bone or ends[0].parent_bone, insertion_bone or ends[1].parent_bone]
+    for bone in bones:
+        check_bone(s.armature, bone)
+    where = ([Vector(origin), Vector(insertion)] if origin is not None and insertion is not None
+             else [e.matrix_world.translation.copy() for e in ends])
+    if (where[1] - where[0]).length < 1e-9:
+        raise MuscleError("the head's origin and insertion must not coincide")
+    line = s.lines.add()
+    tag = line_tag(len(s.lines) - 1)
+    for label, bone, w in zip(("origin", "insertion"), bones, where):
+        p = line.points.add()
+        p.target = point_empty(context, f"{obj.name}{tag}.{label}", s.armature, bone, w)
+    mm = units.mm_per_unit(context.scene)
+    line.rest_origin = tuple(np.asarray(where[0]) * mm)
+    line.rest_insertion = tuple(np.asarray(where[1]) * mm)
+    line.drives_shape = drives_shape
+    runtime.params_changed(obj)
+    return line
+
+
+def delete_muscle(obj) -> int:
+    """Deletes the muscle object with the empties MuscleRig made for it; returns how many went."""
+    from . import bake
+    points = helper_points(obj)
+    bake.free_bake(obj)
+    runtime.drop(obj.name)
+    bpy.data.objects.remove(obj)
+    return remove_points(points)

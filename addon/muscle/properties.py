@@ -1,0 +1,117 @@
+"""What MuscleRig saves on a muscle's mesh object (`object.musclerig_muscle`): its action lines,
+its rest frame and its parameters, which come from the one parameter table (params.py)."""
+
+import bpy
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
+                       IntProperty, PointerProperty, StringProperty)
+
+from . import params
+
+
+def _display_changed(self, context):
+    obj = self.id_data
+    obj.display_type = "WIRE" if self.display in ("WIRE", "PARTICLES") else "SOLID"
+    obj.hide_viewport = self.display == "HIDDEN"
+
+
+def _mark_params_changed(self, context):
+    # Parameters are part of what a cached frame was made with: drop the live cache.
+    from . import runtime
+    runtime.params_changed(self.id_data)
+
+
+def _error_changed(self, context):
+    # Clearing the message starts the muscle again (the handler also remembers stops it could not
+    # write, e.g. under a render's locked interface).
+    if not self.error:
+        from .. import status
+        status.resume(self.id_data.name)
+
+
+class MuscleRigLinePoint(bpy.types.PropertyGroup):
+    """An action-line point: an object (normally an empty parented to a bone) whose location it follows."""
+    target: PointerProperty(name="Point", type=bpy.types.Object)
+
+
+class MuscleRigWrap(bpy.types.PropertyGroup):
+    """A wrap surface: an object (normally an empty on a bone); a cylinder along its local Z, or a sphere."""
+    target: PointerProperty(name="Surface", type=bpy.types.Object)
+    kind: EnumProperty(name="Kind", items=[("CYLINDER", "Cylinder", ""), ("SPHERE", "Sphere", "")],
+                       default="CYLINDER", update=_mark_params_changed)
+    radius: FloatProperty(name="Radius", default=0.015, min=1e-6, soft_max=1.0, unit="LENGTH", precision=4,
+                          update=_mark_params_changed, description="Radius of the cylinder or sphere")
+
+
+class MuscleRigActionLine(bpy.types.PropertyGroup):
+    points: CollectionProperty(type=MuscleRigLinePoint)
+    wraps: CollectionProperty(type=MuscleRigWrap)
+    tendon_origin: FloatProperty(name="Tendon at Origin", min=0.0, soft_max=1.0, unit="LENGTH", precision=4,
+                                 update=_mark_params_changed,
+                                 description="Length of line kept as tendon at the origin end (not belly)")
+    tendon_insertion: FloatProperty(name="Tendon at Insertion", min=0.0, soft_max=1.0, unit="LENGTH", precision=4,
+                                    update=_mark_params_changed,
+                                    description="Length of line kept as tendon at the insertion end (not belly)")
+    rotation: FloatProperty(name="Rotation", subtype="ANGLE", description="Turns the muscle shape about its line",
+                            update=_mark_params_changed)
+    # Heads after the first: whether this line moves the shape, and where it was at rest.
+    drives_shape: BoolProperty(name="Moves the Shape", default=False, update=_mark_params_changed,
+                               description="The belly follows the mean of the first line and every line with "
+                                           "this set; other lines only pull (moment arms, forces)")
+    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3, update=_mark_params_changed)
+    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3, update=_mark_params_changed)
+
+
+# What muscles saved by earlier versions of the add-on need converted when a file loads
+# (handlers.musclerig_load_post): 1 = lengths in mm, 2 = lengths in Blender units, rest frame saved.
+MUSCLE_DATA_VERSION = 2
+
+class MuscleRigMuscle(bpy.types.PropertyGroup):
+    """A simulated muscle on this mesh (thesis chapter 4). Its parameters are added from the
+    parameter table when the add-on registers (see register)."""
+    enabled: BoolProperty(name="Simulate", default=False, update=_mark_params_changed,
+                          description="Simulate this muscle on frame changes")
+    error: StringProperty(name="Error", description="Why the simulation stopped (empty: running)",
+                          update=_error_changed)
+    armature: PointerProperty(name="Armature", type=bpy.types.Object)
+    lines: CollectionProperty(type=MuscleRigActionLine)
+    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3)
+    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3)
+    bound_vertices: IntProperty(name="Bound Vertices")
+    data_version: IntProperty(name="Data Version", default=1,
+                              description="Layout of these settings (converted on load when older)")
+    # The rest frame at binding: the object's transform, the first line's origin point's world
+    # rotation (quaternion) and the armature's uniform scale.
+    rest_matrix: FloatVectorProperty(name="Rest Matrix", size=16)
+    rest_basis: FloatVectorProperty(name="Rest Transform", size=16,
+                                    description="The object's own transform when bound (matrix_basis)")
+    rest_turn: FloatVectorProperty(name="Rest Turn", size=4, default=(1.0, 0.0, 0.0, 0.0))
+    rest_scale: FloatProperty(name="Rest Scale", default=1.0)
+    display: EnumProperty(name="Display", items=[("SHADED", "Shaded", ""), ("WIRE", "Wireframe", ""),
+                                                 ("PARTICLES", "Particles", "Only the simulated particles"),
+                                                 ("HIDDEN", "Hidden", "")], default="SHADED",
+                          update=_display_changed)
+    show_action_lines: BoolProperty(name="Action Lines", default=True)
+    show_forces: EnumProperty(name="Forces", items=[("NONE", "None", ""), ("ELASTIC", "Elastic", ""),
+                                                    ("CURVATURE", "Curvature", ""), ("RESULTANT", "Resultant", "")],
+                              default="NONE")
+    bake_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//musclerig_cache")
+    baked: BoolProperty(name="Baked")
+    bake_start: IntProperty(name="Bake Start")
+    bake_end: IntProperty(name="Bake End")
+
+
+CLASSES = (MuscleRigLinePoint, MuscleRigWrap, MuscleRigActionLine, MuscleRigMuscle)
+
+
+def register():
+    # One property per row of the parameter table, declared there once.
+    MuscleRigMuscle.__annotations__.update(params.blender_properties(_mark_params_changed))
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Object.musclerig_muscle = PointerProperty(type=MuscleRigMuscle)
+
+
+def unregister():
+    del bpy.types.Object.musclerig_muscle
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

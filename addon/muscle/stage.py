@@ -1,0 +1,149 @@
+"""The muscle stage of the frame pipeline: brings every simulated muscle to the scene's frame.
+
+One frame, one way (live playback, bakes and renders alike):
+1. read: per muscle the set-up checks; per armature its pose bones in one bulk read; per muscle
+   its points' places in their bones, its activation and its object's transform;
+2. native: one call runs every muscle in parallel (the drive on the pose, the time rules, the
+   step or solve, the bound mesh deformed into the muscle's vertex buffer);
+3. write: each buffer handed to its mesh with one `foreach_set`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from .. import native, status, units
+from . import drive, runtime
+
+
+@dataclass
+class Timing:
+    """Where a frame's time went (ms): reading the rig, the native step, writing meshes."""
+    read: float = 0.0
+    solve: float = 0.0
+    write: float = 0.0
+    muscles: int = 0
+
+    @property
+    def total(self) -> float:
+        return self.read + self.solve + self.write
+
+
+LAST_TIMING = Timing()
+
+
+def split_frame(frame_float: float) -> tuple[int, float]:
+    """A (sub)frame as (integer frame, fraction toward the next) for motion-blur subframes."""
+    base = int(np.floor(frame_float + 1e-9))
+    return base, max(0.0, frame_float - base)
+
+
+def _checked(obj, scene, dupes, on_error):
+    """The muscle's runtime if it can run this frame, else None (stopped or skipped, and said why)."""
+    try:
+        if obj in dupes:
+            raise runtime.MuscleError(f"muscle '{obj.name}' shares its mesh '{obj.data.name}' with muscle "
+                                      f"'{dupes[obj]}' (a linked duplicate), so both would write the same vertices; "
+                                      f"make it single-user (Object > Relations > Make Single User > Object & Data)")
+        if obj.mode == "EDIT":
+            runtime.note_edit_mode(obj)
+            status.warn(obj.name, "in Edit Mode: not simulated until you leave it")
+            return None
+        runtime.check_edits(obj)
+        rt = runtime.runtime_for(obj, scene)
+        status.unwarn(obj.name)
+        if rt.extra.get("bake_warning"):
+            status.warn(obj.name, rt.extra["bake_warning"])
+        if runtime.moved_since_binding(obj):
+            status.warn(obj.name, f"'{obj.name}' was moved after binding; it stays on its bones. Move its "
+                                  f"action-line points to move it on the rig, or Rebind where it is now")
+        if not drive.still_valid(rt.structure):
+            rt.structure = drive.structure(obj)
+            rt.drive_layout = ()
+        return rt
+    except (runtime.MuscleError, drive.DriveError, native.native.MuscleRigError) as exc:
+        on_error(obj, str(exc))
+        return None
+
+
+def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
+    """Brings these muscles to the scene's current (sub)frame; `on_error(obj, message)` stops one.
+    With write=False the meshes are left alone (a bake keeps the states only)."""
+    timing = Timing()
+    t0 = time.perf_counter()
+    frame, frac = split_frame(scene.frame_current + scene.frame_subframe)
+    dt = 1.0 / (scene.render.fps / scene.render.fps_base)
+    mm = units.mm_per_unit(scene)
+    dupes = runtime.linked_duplicates(objects)
+    running = []
+    for obj in objects:
+        rt = _checked(obj, scene, dupes, on_error)
+        if rt is not None:
+            running.append((obj, rt))
+    if not running:
+        return timing
+    by_name = bpy.data.objects
+    lay = drive.layout(by_name, [rt.structure for _, rt in running])
+    key = lay.key()
+    system = runtime.system()
+    attach, activations, to_object, outputs, handles, ready = [], [], [], [], [], []
+    for obj, rt in running:
+        try:
+            if rt.drive_layout != key:
+                system.replace_drive(rt.handle, drive.build(obj, rt.structure, lay, mm))
+                rt.drive_layout = key
+            ev = obj.evaluated_get(depsgraph) if depsgraph is not None else obj
+            mine = []
+            drive.attachments(rt.structure, mm, mine)
+            inv = ev.matrix_world.inverted()
+            to_object.extend(v / (mm if c < 3 else 1.0) if r < 3 else v
+                             for r, row in enumerate(inv) for c, v in enumerate(row))
+            attach.extend(mine)
+            activations.append(ev.musclerig_muscle.activation)
+            outputs.append(rt.scratch if write else None)
+            handles.append(rt.handle)
+            ready.append((obj, rt))
+        except (runtime.MuscleError, drive.DriveError, native.native.MuscleRigError) as exc:
+            on_error(obj, str(exc))
+    pose = drive.rig_pose(lay, depsgraph, mm)
+    t1 = time.perf_counter()
+    results = system.evaluate(frame, frac, dt, pose, handles, np.array(activations, dtype=np.float64),
+                              np.array(to_object, dtype=np.float64), outputs, np.array(attach, dtype=np.float64))
+    t2 = time.perf_counter()
+    for (obj, rt), (decision, error, stale) in zip(ready, results):
+        if error:
+            on_error(obj, error)
+            continue
+        rt.last_decision, rt.bake_stale = decision, stale
+        count = rt.muscle.instability_count
+        rt.status = f"instabilities recovered: {count}" if count else ""
+        if write:
+            try:
+                obj.data.attributes["position"].data.foreach_set("vector", rt.scratch.ravel())
+                obj.data.update()
+            except (KeyError, RuntimeError) as exc:
+                on_error(obj, f"muscle '{obj.name}': its mesh could not be written ({exc})")
+    t3 = time.perf_counter()
+    timing.read, timing.solve, timing.write = 1000 * (t1 - t0), 1000 * (t2 - t1), 1000 * (t3 - t2)
+    timing.muscles = len(ready)
+    share = timing.total / max(1, len(ready))
+    for _, rt in ready:
+        rt.last_ms = share
+    global LAST_TIMING
+    LAST_TIMING = timing
+    return timing
+
+
+class MuscleStage:
+    """The pipeline's muscle stage (pipeline.py)."""
+    name = "muscles"
+
+    def objects(self, scene) -> list:
+        return [o for o in runtime.muscle_objects(scene) if not o.musclerig_muscle.error and not status.stopped(o.name)]
+
+    def run(self, scene, depsgraph, on_error) -> Timing:
+        return evaluate(self.objects(scene), scene, depsgraph, on_error)

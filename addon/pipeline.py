@@ -1,0 +1,38 @@
+"""The frame pipeline: the ordered stages that bring the scene to a frame (muscles now; the skin
+next, after them). Every stage runs the same way live, in bakes and in renders; errors stop the one
+object concerned (status.py) and never escape into Blender."""
+
+from __future__ import annotations
+
+import traceback
+
+from . import status
+from .muscle.stage import MuscleStage
+
+STAGES = [MuscleStage()]
+
+
+def stop(obj, message: str) -> None:
+    """Stops one object with a message for the artist (kept even where writing it is refused)."""
+    from .muscle import runtime
+    runtime.drop(obj.name)
+    status.ERRORS[obj.name] = message
+    try:
+        obj.musclerig_muscle.error = message
+    except Exception:  # writing ID data is refused in some contexts (e.g. a render's locked interface)
+        pass
+    print(f"MuscleRig: {message}")
+
+
+def evaluate(scene, depsgraph) -> dict:
+    """Runs every stage at the scene's current frame; returns each stage's timing by name. A stage
+    that fails unexpectedly stops the objects it was handling and says so."""
+    timings = {}
+    for stage in STAGES:
+        try:
+            timings[stage.name] = stage.run(scene, depsgraph, stop)
+        except Exception as exc:  # a bug must not take Blender down: stop these objects, say why
+            traceback.print_exc()
+            for obj in stage.objects(scene):
+                stop(obj, f"internal error in the {stage.name} stage: {exc}")
+    return timings

@@ -1,0 +1,56 @@
+"""What MuscleRig saves on an Armature datablock: the BODY skeleton's settings, its DOF channels
+and the mapping of BODY joints to the bones of any rig (`armature.data.musclerig`)."""
+
+import bpy
+from bpy.props import BoolProperty, CollectionProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+
+
+class MuscleRigDof(bpy.types.PropertyGroup):
+    """One BODY DOF as a channel of a pose bone (name = the DOF name)."""
+    bone: StringProperty(name="Bone", description="Pose bone that carries this DOF")
+    channel: IntProperty(name="Channel", min=0, max=2, description="Bone-local X, Y or Z")
+    sign: FloatProperty(name="Sign", default=1.0, description="Channel value = sign x DOF value")
+    translation: BoolProperty(name="Slide", description="A location channel (mm in BODY, scene units here)")
+
+
+class MuscleRigJointMap(bpy.types.PropertyGroup):
+    """Which bone of this armature plays a BODY joint (name = the joint name)."""
+    bone: StringProperty(name="Bone", description="Bone that plays this BODY joint (empty: unmapped)")
+
+
+class MuscleRigArmature(bpy.types.PropertyGroup):
+    is_body_skeleton: BoolProperty(name="BODY Skeleton", description="Built from a BODY template")
+    template_path: StringProperty(name="Template", subtype="FILE_PATH", description="The .tpl it was built from")
+    joint_limits_path: StringProperty(name="Joint Limits", subtype="FILE_PATH", description="The .jts of its limits")
+    total_height: FloatProperty(name="Total Height", unit="LENGTH", description="Normalization: the instance's height")
+    frontal_ratio: FloatProperty(name="Frontal Ratio", default=1.0, description="Normalization: front-back scale")
+    high_lateral_scale: FloatProperty(name="High Lateral Scale", default=1.0,
+                                      description="Normalization: width of the upper body")
+    low_lateral_scale: FloatProperty(name="Low Lateral Scale", default=1.0,
+                                     description="Normalization: width of the lower body")
+    spine_ratio: FloatProperty(name="Spine Ratio", default=1.0, description="Normalization: spine length")
+    dofs: CollectionProperty(type=MuscleRigDof)
+    joint_map: CollectionProperty(type=MuscleRigJointMap)
+    joint_map_index: IntProperty()
+
+    def joint_bone(self, joint: str) -> str:
+        item = self.joint_map.get(joint)
+        return item.bone if item else ""
+
+    def unmapped(self) -> list[str]:
+        return [item.name for item in self.joint_map if not item.bone]
+
+
+CLASSES = (MuscleRigDof, MuscleRigJointMap, MuscleRigArmature)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Armature.musclerig = PointerProperty(type=MuscleRigArmature)
+
+
+def unregister():
+    del bpy.types.Armature.musclerig
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,1 @@
+"""What the user sees: the sidebar panels, the viewport overlay and the preset menu."""

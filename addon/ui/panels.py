@@ -1,0 +1,178 @@
+"""The MuscleRig sidebar tab in the 3D viewport."""
+
+import bpy
+
+from .. import native, status
+
+
+class MUSCLERIG_UL_joint_map(bpy.types.UIList):
+    def draw_item(self, context, layout, data, item, icon, active_data, active_property, index):
+        obj = context.active_object
+        row = layout.row(align=True)
+        row.label(text=item.name, icon="BONE_DATA" if item.bone else "ERROR")
+        row.prop_search(item, "bone", obj.data, "bones", text="")
+
+
+class _Sidebar:
+    """Panels in the 3D viewport's sidebar, MuscleRig tab."""
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "MuscleRig"
+
+
+class MUSCLERIG_PT_main(_Sidebar, bpy.types.Panel):
+    bl_label = "MuscleRig"
+    bl_idname = "MUSCLERIG_PT_main"
+
+    def draw(self, context):
+        layout = self.layout
+        if not native.available():
+            box = layout.box()
+            box.alert = True
+            box.label(text="Native module not loaded", icon="ERROR")
+            for line in _wrap(native.problem(), 48):
+                box.label(text=line)
+        layout.operator("musclerig.add_body_skeleton", icon="ARMATURE_DATA")
+        if native.available() and context.mode == "OBJECT":
+            from ..muscle.binding import orphan_points
+            orphans = orphan_points(context.scene)
+            if orphans:
+                box = layout.box()
+                box.label(text=f"{len(orphans)} action-line point(s) belong to no muscle", icon="INFO")
+                box.operator("musclerig.remove_orphan_points", icon="TRASH")
+
+
+class MUSCLERIG_PT_mapping(_Sidebar, bpy.types.Panel):
+    bl_label = "BODY Mapping"
+    bl_idname = "MUSCLERIG_PT_mapping"
+    bl_parent_id = "MUSCLERIG_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "ARMATURE"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.active_object.data.musclerig
+        layout.operator("musclerig.map_armature", icon="AUTOMERGE_ON")
+        if settings.is_body_skeleton:
+            layout.label(text="BODY skeleton: " + bpy.path.basename(settings.template_path), icon="CHECKMARK")
+        if len(settings.joint_map):
+            layout.template_list("MUSCLERIG_UL_joint_map", "", settings, "joint_map", settings, "joint_map_index",
+                                 rows=6)
+            missing = settings.unmapped()
+            if missing:
+                col = layout.column(align=True)
+                col.label(text=f"Unmapped ({len(missing)}):", icon="INFO")
+                for line in _wrap(", ".join(missing), 48):
+                    col.label(text=line)
+
+
+class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
+    bl_label = "Muscle"
+    bl_idname = "MUSCLERIG_PT_muscle"
+    bl_parent_id = "MUSCLERIG_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "MESH"
+
+    def draw(self, context):
+        from ..muscle import params, runtime
+        layout = self.layout
+        obj = context.active_object
+        s = obj.musclerig_muscle
+        if not s.bound_vertices:
+            layout.operator("musclerig.make_muscle", icon="MOD_SOFT")
+            layout.operator("musclerig.add_ellipsoid_muscle", icon="MESH_UVSPHERE")
+            return
+        row = layout.row()
+        row.prop(s, "enabled")
+        row.prop(s, "display", text="")
+        message = s.error or status.ERRORS.get(obj.name, "")
+        if message:
+            box = layout.box()
+            box.alert = True
+            for k, line in enumerate(_wrap(message, 44)):
+                box.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
+            row = box.row(align=True)
+            row.operator("musclerig.retry", icon="FILE_REFRESH")
+            row.operator("musclerig.rebind", icon="MOD_SOFT")
+        warning = status.WARNINGS.get(obj.name, "")
+        if warning:
+            box = layout.box()
+            for k, line in enumerate(_wrap(warning, 44)):
+                box.label(text=line, icon="INFO" if k == 0 else "BLANK1")
+            box.operator("musclerig.rebind", icon="FILE_REFRESH")
+        rt = runtime.RUNTIME.get(obj.name)
+        if rt is not None:
+            layout.label(text=f"Solver: {rt.last_ms:.2f} ms per frame ({rt.last_decision})", icon="TIME")
+            if rt.status:
+                layout.label(text=rt.status, icon="INFO")
+        col = layout.column(align=True)
+        col.label(text="Action lines")
+        for i, line in enumerate(s.lines):
+            box = col.box()
+            if i:
+                row = box.row()
+                row.label(text=f"Head {i + 1}")
+                row.prop(line, "drives_shape")
+            for j, p in enumerate(line.points):
+                box.prop(p, "target", text="Origin" if j == 0 else ("Insertion" if j == len(line.points) - 1 else f"Control {j}"))
+            box.prop(line, "tendon_origin")
+            box.prop(line, "tendon_insertion")
+            box.prop(line, "rotation")
+            for w in line.wraps:
+                row = box.row(align=True)
+                row.prop(w, "target", text="Wrap")
+                row.prop(w, "kind", text="")
+                row.prop(w, "radius", text="")
+        row = col.row(align=True)
+        row.operator("musclerig.add_control_point", icon="ADD")
+        row.operator("musclerig.add_wrap_surface", icon="MESH_CYLINDER")
+        row.operator("musclerig.add_head", icon="FORCE_MAGNETIC")
+        col = layout.column(align=True)
+        col.label(text="Parameters")
+        row = col.row(align=True)
+        row.menu("MUSCLERIG_MT_muscle_presets", text=bpy.types.MUSCLERIG_MT_muscle_presets.bl_label)
+        row.operator("musclerig.add_muscle_preset", text="", icon="ADD")
+        row.operator("musclerig.add_muscle_preset", text="", icon="REMOVE").remove_active = True
+        for key, dynamic_only in params.panel_rows():  # every row of the parameter table
+            row = col.row()
+            row.enabled = not (dynamic_only and s.mode == "QUASI_STATIC")
+            row.prop(s, key)
+        row = layout.row(align=True)
+        row.operator("musclerig.load_mms", icon="FILEBROWSER")
+        row.operator("musclerig.save_mms", icon="FILE_TICK")
+        row = layout.row(align=True)
+        row.prop(s, "show_action_lines")
+        row.prop(s, "show_forces", text="")
+        box = layout.box()
+        box.prop(s, "bake_directory")
+        if s.baked:
+            stale = rt is not None and rt.bake_stale
+            box.label(text=f"Baked {s.bake_start}-{s.bake_end}" + (" (stale: rig or parameters changed)" if stale else ""),
+                      icon="ERROR" if stale else "CHECKMARK")
+            box.operator("musclerig.free_bake", icon="TRASH")
+        box.operator("musclerig.bake", icon="RENDER_ANIMATION")
+        row = layout.row(align=True)
+        row.operator("musclerig.restore_rest", icon="LOOP_BACK")
+        row.operator("musclerig.delete_muscle", icon="TRASH")
+
+
+def _wrap(text: str, width: int) -> list[str]:
+    words, lines, line = text.split(), [], ""
+    for w in words:
+        if line and len(line) + 1 + len(w) > width:
+            lines.append(line)
+            line = w
+        else:
+            line = f"{line} {w}".strip()
+    return lines + ([line] if line else [])
+
+
+CLASSES = (MUSCLERIG_UL_joint_map, MUSCLERIG_PT_main, MUSCLERIG_PT_mapping, MUSCLERIG_PT_muscle)
+
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -1,0 +1,126 @@
+"""The sidebar panels drawn against the real add-on data: every property, operator, menu and icon
+they name exists, for the states an artist meets (no muscle yet, a running muscle with two heads,
+a stopped one, a baked one, a mapped armature).
+
+bpy has no window in these tests, so no real UILayout: a recording layout stands in for it and
+checks each name against the real RNA of the data and the registered operators."""
+
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
+
+from muscle_scenes import rigify_biceps  # noqa: E402
+
+ICONS = set(bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items.keys())
+
+
+class _OperatorProps:
+    def __init__(self, idname):
+        module, name = idname.split(".")
+        self.__dict__["_props"] = getattr(getattr(bpy.ops, module), name).get_rna_type().properties
+
+    def __setattr__(self, key, value):
+        assert key in self._props, f"operator has no property {key!r}"
+
+
+class RecordingLayout:
+    def __init__(self, log):
+        self.log = log
+        self.alert = False
+        self.enabled = True
+
+    def _icon(self, kw):
+        assert kw.get("icon", "NONE") in ICONS, kw["icon"]
+
+    def row(self, **kw):
+        return RecordingLayout(self.log)
+
+    column = box = row
+
+    def label(self, text="", icon="NONE", **kw):
+        self._icon({"icon": icon})
+        self.log.append(("label", text))
+        self.log.append(("icon", icon))
+
+    def prop(self, data, name, **kw):
+        assert name in data.bl_rna.properties, f"{data.bl_rna.identifier} has no property {name!r}"
+        self._icon(kw)
+        self.log.append(("prop", name))
+
+    def prop_search(self, data, name, search_data, search_name, **kw):
+        assert name in data.bl_rna.properties and search_name in search_data.bl_rna.properties
+        self.log.append(("prop_search", name))
+
+    def operator(self, idname, **kw):
+        self._icon(kw)
+        self.log.append(("operator", idname))
+        return _OperatorProps(idname)
+
+    def menu(self, idname, **kw):
+        assert hasattr(bpy.types, idname), idname
+        self.log.append(("menu", idname))
+
+    def template_list(self, list_type, list_id, data, prop, active_data, active_prop, **kw):
+        assert hasattr(bpy.types, list_type)
+        assert prop in data.bl_rna.properties and active_prop in active_data.bl_rna.properties
+        self.log.append(("list", prop))
+
+
+def draw(panel, context=None):
+    context = context or bpy.context
+    log = []
+    panel_self = type("PanelSelf", (), {"layout": RecordingLayout(log)})()
+    if hasattr(panel, "poll"):
+        assert panel.poll(context)
+    panel.draw(panel_self, context)
+    return log
+
+
+def test_muscle_panel_in_every_state(addon):
+    from addon.ui import panels
+    from addon.muscle import runtime
+    bpy.ops.mesh.primitive_uv_sphere_add()
+    log = draw(panels.MUSCLERIG_PT_muscle)  # a mesh that is no muscle yet
+    assert ("operator", "musclerig.make_muscle") in log and ("operator", "musclerig.add_ellipsoid_muscle") in log
+
+    arm, obj = rigify_biceps()
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.add_head() == {"FINISHED"}
+    bpy.context.scene.frame_set(1)
+    bpy.context.scene.frame_set(2)
+    log = draw(panels.MUSCLERIG_PT_muscle)
+    assert ("label", "Head 2") in log and ("prop", "drives_shape") in log
+    assert any(kind == "label" and text.startswith("Solver: ") for kind, text in log)
+    assert ("menu", "MUSCLERIG_MT_muscle_presets") in log and ("operator", "musclerig.bake") in log
+
+    message = "muscle 'biceps', action line 1, point 2: bone 'forearm.R' of armature 'metarig' is missing"
+    obj.musclerig_muscle.error = message
+    log = draw(panels.MUSCLERIG_PT_muscle)
+    first = log.index(("label", "muscle 'biceps', action line 1, point 2:"))
+    shown = [text for kind, text in log[first:first + 6:2]]
+    assert " ".join(shown) == message and all(len(t) <= 44 for t in shown)  # wrapped to the sidebar
+    assert log[first + 1] == ("icon", "ERROR") and log[first + 3] == ("icon", "BLANK1")
+    assert ("operator", "musclerig.retry") in log
+
+    obj.musclerig_muscle.error = ""
+    obj.musclerig_muscle.baked, obj.musclerig_muscle.bake_start, obj.musclerig_muscle.bake_end = True, 1, 9
+    runtime.RUNTIME[obj.name].bake_stale = True
+    log = draw(panels.MUSCLERIG_PT_muscle)
+    assert ("label", "Baked 1-9 (stale: rig or parameters changed)") in log
+    assert ("operator", "musclerig.free_bake") in log
+
+
+def test_main_and_mapping_panels(addon):
+    from addon.ui import panels
+    log = draw(panels.MUSCLERIG_PT_main)
+    assert log == [("operator", "musclerig.add_body_skeleton")]  # the native module is loaded
+    arm, obj = rigify_biceps()
+    bpy.context.view_layer.objects.active = arm
+    assert bpy.ops.musclerig.map_armature() == {"FINISHED"}
+    log = draw(panels.MUSCLERIG_PT_mapping)
+    assert ("operator", "musclerig.map_armature") in log and ("list", "joint_map") in log
+    item = arm.data.musclerig.joint_map[0]
+    row_log = []
+    panels.MUSCLERIG_UL_joint_map.draw_item(None, bpy.context, RecordingLayout(row_log), arm.data.musclerig, item,
+                                            0, None, "", 0)
+    assert row_log == [("label", item.name), ("icon", "BONE_DATA" if item.bone else "ERROR"), ("prop_search", "bone")]
