@@ -194,6 +194,7 @@ def import_model(context, path: str) -> list[str]:
                 p = s.lines[0].points.add()
                 p.target = binding.point_empty(context, f"{obj.name}.control{len(s.lines[0].points) - 2}", arm,
                                                joint_bone(c.dof), _attach_world(arm, sk, state, c, mm))
+                runtime.keep_rest_place(p, p.target.matrix_world.translation, mm)
                 s.lines[0].points.move(len(s.lines[0].points) - 1, len(s.lines[0].points) - 2)
             obj["musclerig_groups"] = m.groups
             obj["musclerig_model_id"] = m.id
@@ -212,7 +213,7 @@ def import_model(context, path: str) -> list[str]:
                 where = _attach_world(arm, sk, state, a, mm)
                 p.target = binding.point_empty(context, f"{first_obj.name}.line{k + 1}.{label}", arm,
                                                joint_bone(a.dof), where)
-                setattr(extra, f"rest_{label}", tuple(np.asarray(where) * mm))
+                runtime.keep_rest_place(p, where, mm)
             extra.drives_shape = False  # as in the thesis: a line without a shape only pulls
     return warnings
 

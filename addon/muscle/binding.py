@@ -158,8 +158,8 @@ def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin
     for label, bone, where in (("origin", origin_bone, origin), ("insertion", insertion_bone, insertion)):
         p = line.points.add()
         p.target = point_empty(context, f"{obj.name}.{label}", arm, bone, Vector(where))
-    settings.rest_origin = tuple(np.asarray(origin) * mm)
-    settings.rest_insertion = tuple(np.asarray(insertion) * mm)
+    for p, where in zip(line.points, (origin, insertion)):
+        runtime.keep_rest_place(p, where, mm)
     runtime.save_rest_frame(obj, arm, line.points[0].target)
     settings.error = ""
     settings.enabled = True
@@ -218,17 +218,29 @@ def rebind(context, obj) -> None:
     _closed_faces(obj, world_mm)
     context.view_layer.update()
     _keep_rest_shape(obj, co)
-    s.rest_origin = tuple(np.array(s.lines[0].points[0].target.matrix_world.translation) * mm)
-    s.rest_insertion = tuple(np.array(s.lines[0].points[-1].target.matrix_world.translation) * mm)
-    for line in list(s.lines)[1:]:
-        if len(line.points) >= 2 and None not in (line.points[0].target, line.points[-1].target):
-            line.rest_origin = tuple(np.array(line.points[0].target.matrix_world.translation) * mm)
-            line.rest_insertion = tuple(np.array(line.points[-1].target.matrix_world.translation) * mm)
+    keep_rest_places(s, mm)  # the lines as they are now are the rest lines
     runtime.save_rest_frame(obj, s.armature, s.lines[0].points[0].target)
     s.error = ""
     s.baked = False
     runtime.params_changed(obj)
     runtime.EDIT_SNAPSHOTS.pop(obj.name, None)
+
+
+def keep_rest_places(settings, mm: float) -> None:
+    """Every point's and wrap's place now becomes its rest place (the rig is in its rest pose)."""
+    for line in settings.lines:
+        for p in line.points:
+            if p.target is not None:
+                runtime.keep_rest_place(p, p.target.matrix_world.translation, mm)
+        for w in line.wraps:
+            if w.target is not None:
+                runtime.keep_rest_place(w, w.target.matrix_world.translation, mm)
+                w.rest_axis = w.target.matrix_world.to_quaternion() @ Vector((0.0, 0.0, 1.0))
+
+
+def _rest_mm(obj) -> float:
+    """The mm per unit a muscle's rest places are kept in (those of its binding)."""
+    return obj.musclerig_muscle.rest_mm_per_unit or units.mm_per_unit(bpy.context.scene)
 
 
 def line_tag(index: int) -> str:
@@ -257,9 +269,10 @@ def add_control_point(context, obj, bone: str, number: int = 1, location=None) -
     p = line.points.add()
     p.target = point_empty(context, f"{obj.name}{line_tag(number - 1)}.control{len(line.points) - 2}", s.armature,
                            bone, where)
+    runtime.keep_rest_place(p, where, _rest_mm(obj))  # made at the rest pose, as heads are
     line.points.move(len(line.points) - 1, len(line.points) - 2)  # keep the insertion last
     runtime.params_changed(obj)
-    return p.target
+    return line.points[len(line.points) - 2].target
 
 
 def add_wrap_surface(context, obj, bone: str, kind: str, radius: float, location, axis,
@@ -279,6 +292,8 @@ def add_wrap_surface(context, obj, bone: str, kind: str, radius: float, location
     empty.matrix_world = Matrix.Translation(Vector(location)) @ rot
     w = line.wraps.add()
     w.target, w.kind, w.radius = empty, kind, radius
+    runtime.keep_rest_place(w, location, _rest_mm(obj))
+    w.rest_axis = Vector(axis).normalized()
     runtime.params_changed(obj)
     return empty
 
@@ -304,9 +319,7 @@ def add_head(context, obj, origin_bone: str = "", insertion_bone: str = "", orig
     for label, bone, w in zip(("origin", "insertion"), bones, where):
         p = line.points.add()
         p.target = point_empty(context, f"{obj.name}{tag}.{label}", s.armature, bone, w)
-    mm = units.mm_per_unit(context.scene)
-    line.rest_origin = tuple(np.asarray(where[0]) * mm)
-    line.rest_insertion = tuple(np.asarray(where[1]) * mm)
+        runtime.keep_rest_place(p, w, _rest_mm(obj))
     line.drives_shape = drives_shape
     runtime.params_changed(obj)
     return line

@@ -30,7 +30,11 @@ def _error_changed(self, context):
 
 class MuscleRigLinePoint(bpy.types.PropertyGroup):
     """An action-line point: an object (normally an empty parented to a bone) whose location it follows."""
-    target: PointerProperty(name="Point", type=bpy.types.Object)
+    target: PointerProperty(name="Point", type=bpy.types.Object, update=_mark_params_changed,
+                            description="The object the point follows (normally an empty on a bone)")
+    rest_mm: FloatVectorProperty(name="Rest Place (mm)", size=3, update=_mark_params_changed,
+                                 description="Where the point is in the rig's rest pose (world, mm at the unit scale "
+                                             "of binding): the rest shape is laid along the line through these")
 
 
 class MuscleRigWrap(bpy.types.PropertyGroup):
@@ -40,6 +44,11 @@ class MuscleRigWrap(bpy.types.PropertyGroup):
                        default="CYLINDER", update=_mark_params_changed)
     radius: FloatProperty(name="Radius", default=0.015, min=1e-6, soft_max=1.0, unit="LENGTH", precision=4,
                           update=_mark_params_changed, description="Radius of the cylinder or sphere")
+    rest_mm: FloatVectorProperty(name="Rest Place (mm)", size=3, update=_mark_params_changed,
+                                 description="The centre in the rig's rest pose (world, mm at the unit scale of "
+                                             "binding)")
+    rest_axis: FloatVectorProperty(name="Rest Axis", size=3, default=(0.0, 0.0, 1.0), update=_mark_params_changed,
+                                   description="A cylinder's axis in the rig's rest pose (world)")
 
 
 class MuscleRigActionLine(bpy.types.PropertyGroup):
@@ -57,13 +66,15 @@ class MuscleRigActionLine(bpy.types.PropertyGroup):
     drives_shape: BoolProperty(name="Moves the Shape", default=False, update=_mark_params_changed,
                                description="The belly follows the mean of the first line and every line with "
                                            "this set; other lines only pull (moment arms, forces)")
-    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3, update=_mark_params_changed)
-    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3, update=_mark_params_changed)
+    # Version 2 kept a head's rest ends here (mm); version 3 keeps them on its points.
+    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3)
+    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3)
 
 
 # What muscles saved by earlier versions of the add-on need converted when a file loads
-# (handlers.musclerig_load_post): 1 = lengths in mm, 2 = lengths in Blender units, rest frame saved.
-MUSCLE_DATA_VERSION = 2
+# (handlers.musclerig_load_post): 1 = lengths in mm; 2 = lengths in Blender units, rest frame saved;
+# 3 = every point and wrap keeps its rest place (Blender units).
+MUSCLE_DATA_VERSION = 3
 
 class MuscleRigMuscle(bpy.types.PropertyGroup):
     """A simulated muscle on this mesh (thesis chapter 4). Its parameters are added from the
@@ -74,9 +85,9 @@ class MuscleRigMuscle(bpy.types.PropertyGroup):
                           update=_error_changed)
     armature: PointerProperty(name="Armature", type=bpy.types.Object)
     lines: CollectionProperty(type=MuscleRigActionLine)
-    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3)
-    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3)
-    bound_vertices: IntProperty(name="Bound Vertices")
+    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3)        # version 2 (see the points)
+    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3)  # version 2
+    bound_vertices: IntProperty(name="Bound Vertices", description="Vertices of the mesh when it was bound")
     data_version: IntProperty(name="Data Version", default=1,
                               description="Layout of these settings (converted on load when older)")
     # The rest frame at binding: the object's transform, the first line's origin point's world
@@ -85,7 +96,9 @@ class MuscleRigMuscle(bpy.types.PropertyGroup):
     rest_basis: FloatVectorProperty(name="Rest Transform", size=16,
                                     description="The object's own transform when bound (matrix_basis)")
     rest_turn: FloatVectorProperty(name="Rest Turn", size=4, default=(1.0, 0.0, 0.0, 0.0))
-    rest_scale: FloatProperty(name="Rest Scale", default=1.0)
+    rest_scale: FloatProperty(name="Rest Scale", default=1.0, description="The armature's scale when bound")
+    rest_mm_per_unit: FloatProperty(name="Rest Unit (mm)", default=1000.0,
+                                    description="mm per Blender unit when bound: the rest places are in these mm")
     display: EnumProperty(name="Display", items=[("SHADED", "Shaded", ""), ("WIRE", "Wireframe", ""),
                                                  ("PARTICLES", "Particles", "Only the simulated particles"),
                                                  ("HIDDEN", "Hidden", "")], default="SHADED",

@@ -13,6 +13,7 @@ import hashlib
 import math
 from dataclasses import dataclass, field
 
+import bpy
 import numpy as np
 
 from .. import native, status, units
@@ -222,22 +223,38 @@ def linked_duplicates(objects) -> dict:
 
 # ---- building -----------------------------------------------------------------------------------------
 
-def rest_belly(settings, mm: float) -> tuple[np.ndarray, np.ndarray]:
-    """The rest belly (world mm at binding): the mean over the shape-driving lines of each rest line
-    less its tendons. The first line's rest is the muscle's rest_origin/rest_insertion."""
-    starts, ends = [], []
+def keep_rest_place(item, world, mm: float) -> None:
+    """Records a point's (or wrap's) rest place: `world` in Blender units, kept in mm."""
+    item.rest_mm = tuple(np.asarray(world, dtype=np.float64) * mm)
+
+
+def rest_place(item, settings, mm: float) -> np.ndarray:
+    """A point's (or wrap's) rest place in mm now (the unit scale may have changed since binding)."""
+    return np.array(item.rest_mm, dtype=np.float64) * (mm / (settings.rest_mm_per_unit or mm))
+
+
+def rest_spine(settings, mm: float) -> np.ndarray:
+    """The belly's path at rest (world mm at binding, float64 [SPINE_POINTS, 3]): the shape-driving
+    lines through their points' and wraps' rest places, each less its tendons, averaged point by
+    point. The rest shape is laid along it, so a line that bends at rest keeps the sculpt as it is."""
+    N = native.native
+    paths = []
     for k, line in drive.shape_lines(settings):
-        o = np.array(settings.rest_origin if k == 0 else line.rest_origin, dtype=np.float64)
-        i = np.array(settings.rest_insertion if k == 0 else line.rest_insertion, dtype=np.float64)
-        length = float(np.linalg.norm(i - o))
-        t_o, t_i = line.tendon_origin * mm, line.tendon_insertion * mm
-        if length <= 0 or t_o + t_i >= length:
-            raise MuscleError(f"action line {k + 1}: its tendons ({t_o:g} + {t_i:g} mm) leave no belly on a "
-                              f"{length:.1f} mm line")
-        u = (i - o) / length
-        starts.append(o + t_o * u)
-        ends.append(i - t_i * u)
-    return np.mean(starts, axis=0), np.mean(ends, axis=0)
+        pts = [rest_place(p, settings, mm) for p in line.points]
+        nl = N.ActionLine()
+        for i in range(len(pts)):
+            nl.add_point(i, [0.0, 0.0, 0.0])
+        nl.wraps = [N.WrapSurface("cylinder" if w.kind == "CYLINDER" else "sphere", len(pts) + j, [0.0, 0.0, 0.0],
+                                  w.radius * mm, np.array(w.rest_axis, dtype=np.float64))
+                    for j, w in enumerate(line.wraps)]
+        nl.tendon_origin, nl.tendon_insertion = line.tendon_origin * mm, line.tendon_insertion * mm
+        origins = np.array(pts + [rest_place(w, settings, mm) for w in line.wraps])
+        pose = N.evaluate_line(nl, origins, np.tile(np.eye(3), (len(origins), 1, 1)))
+        if pose.length <= 0 or nl.tendon_origin + nl.tendon_insertion >= pose.length:
+            raise MuscleError(f"action line {k + 1}: its tendons ({nl.tendon_origin:g} + {nl.tendon_insertion:g} mm) "
+                              f"leave no belly on a {pose.length:.1f} mm line")
+        paths.append(pose.belly_path(nl, drive.SPINE_POINTS))
+    return np.ascontiguousarray(np.mean(paths, axis=0))
 
 
 # Rough solver rates (particle-steps per second on one core) and the most a frame may ask for:
@@ -266,13 +283,14 @@ def signature(obj) -> str:
     s = obj.musclerig_muscle
     p = params.to_native(s)
     p.activation = 0.0  # animatable: part of each frame's drive instead
-    parts = [p.to_text(), str(s.bound_vertices), repr(tuple(s.rest_origin)), repr(tuple(s.rest_insertion)),
-             repr(tuple(s.rest_matrix)), repr(tuple(s.rest_turn)), repr(s.rest_scale)]
+    parts = [p.to_text(), str(s.bound_vertices), repr(tuple(s.rest_matrix)), repr(tuple(s.rest_turn)),
+             repr(s.rest_scale)]
     for k, line in enumerate(s.lines):
         parts.append(f"{line.tendon_origin:.9f}/{line.tendon_insertion:.9f}/{line.rotation:.6f}/{len(line.points)}")
-        parts += [f"{w.kind}/{w.radius:.9f}" for w in line.wraps]
+        parts += [repr(tuple(p.rest_mm)) for p in line.points]
+        parts += [f"{w.kind}/{w.radius:.9f}/{tuple(w.rest_mm)!r}/{tuple(w.rest_axis)!r}" for w in line.wraps]
         if k:
-            parts.append(f"{line.drives_shape}/{tuple(line.rest_origin)!r}/{tuple(line.rest_insertion)!r}")
+            parts.append(str(line.drives_shape))
     return hashlib.sha1("|".join(parts).encode()).hexdigest()
 
 
@@ -292,11 +310,12 @@ def build(obj, scene) -> Runtime:
         p.validate(f"muscle '{obj.name}'")
         check_work(obj.name, p, scene.render.fps / scene.render.fps_base)
         try:
-            start, end = rest_belly(settings, mm)
+            spine = rest_spine(settings, mm)
         except MuscleError as exc:
             raise MuscleError(f"muscle '{obj.name}', {exc}") from None
-        grid = N.resample(rest_world, faces, p.slices, p.points, start, end, settings.lines[0].rotation, obj.name)
-        muscle = N.Muscle(grid, p, obj.name)
+        grid = N.resample(rest_world, faces, p.slices, p.points, spine[0], spine[-1], settings.lines[0].rotation,
+                          obj.name)
+        muscle = N.Muscle(grid, p, obj.name, spine)
         binding = N.bind_surface(grid, rest_world)
     except drive.DriveError as exc:
         raise MuscleError(str(exc)) from None
@@ -344,4 +363,6 @@ def save_rest_frame(obj, arm, origin_point) -> None:
                           f"muscles scale with their rig only uniformly; apply the scale (Object > Apply > Scale) "
                           f"or make it uniform")
     s.rest_scale = float(arm.matrix_world.median_scale)
-    s.data_version = 2
+    s.rest_mm_per_unit = units.mm_per_unit(bpy.context.scene)
+    from .properties import MUSCLE_DATA_VERSION
+    s.data_version = MUSCLE_DATA_VERSION

@@ -40,8 +40,15 @@ std::string simd_kernel_name() { return best_grid_kernels().isa; }
 py::array_t<float> grid_nodes(const MuscleGrid& g) { return xyz_f32(g.nodes.data(), g.nodes.rows()); }
 py::array_t<int> grid_face_array(const MuscleGrid& g) { return faces_i32(grid_faces(g.slices, g.points)); }
 
-std::shared_ptr<Muscle> make_muscle(const MuscleGrid& g, const MuscleParams& p, const std::string& name) {
-  return std::make_shared<Muscle>(g, p, name);
+std::shared_ptr<Muscle> make_muscle(const MuscleGrid& g, const MuscleParams& p, const std::string& name,
+                                    const py::object& rest_spine) {
+  std::vector<double> spine;
+  if (!rest_spine.is_none()) {
+    const ArrayD a = rest_spine.cast<ArrayD>();
+    check_shape(a, 3, "rest spine");
+    spine.assign(a.data(), a.data() + a.size());
+  }
+  return std::make_shared<Muscle>(g, p, name, spine);
 }
 
 void set_belly_arrays(Muscle& m, const ArrayD& a, const ArrayD& b) {
@@ -261,7 +268,10 @@ void bind_muscle(py::module_& m) {
         "(MUSCLERIG_SIMD=generic|avx2|avx512 narrows the choice)");
 
   py::class_<Muscle, std::shared_ptr<Muscle>>(m, "Muscle", "A deformable muscle on a resampled grid")
-      .def(py::init(&make_muscle), py::arg("grid"), py::arg("params"), py::arg("name") = "muscle")
+      .def(py::init(&make_muscle), py::arg("grid"), py::arg("params"), py::arg("name") = "muscle",
+           py::arg("rest_spine") = py::none(),
+           "rest_spine: float64 [k, 3] mm, the belly's path at rest from the grid's origin to its insertion "
+           "(None: the straight chord); the rest shape is laid along it, so a line that bends at rest keeps it")
       .def_property_readonly("name", &Muscle::name)
       .def_property_readonly("params", &Muscle::params)
       .def("set_params", &Muscle::set_params, py::arg("params"))

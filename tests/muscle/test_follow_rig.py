@@ -99,17 +99,13 @@ def _flex_and_hold(obj, last=120):
 @pytest.mark.parametrize("control_point", [False, True], ids=["straight", "bent_by_a_control_point"])
 def test_a_held_pose_settles_on_its_line_whatever_the_path(addon, control_point):
     from blender_env import reset_scene
-    from mathutils import Vector
     ends = {}
     for path, keys in (("direct", FLEX), ("overshoot", [(1, 0.0), (30, 2.4), (48, 2.0)])):
         reset_scene()
         arm, obj = body_arm(keys, mode="DYNAMIC")  # the defaults new muscles get, simulated through time
-        if control_point:  # 15 mm off the middle of the line: the belly bends through it
-            pts = [p.target.matrix_world.translation for p in obj.musclerig_muscle.lines[0].points]
+        if control_point:  # midway on the line, riding on the upper arm: the elbow bends the line there
             bpy.context.view_layer.objects.active = obj
-            assert bpy.ops.musclerig.add_control_point(bone="r_shoulder", use_location=True,
-                                                       location=(pts[0] + pts[1]) / 2 + Vector((0, -0.015, 0))
-                                                       ) == {"FINISHED"}
+            assert bpy.ops.musclerig.add_control_point(bone="r_shoulder") == {"FINISHED"}
         rows, ends[path] = _flex_and_hold(obj)
         assert obj.musclerig_muscle.error == ""
         motion, offset = zip(*rows)
@@ -117,6 +113,33 @@ def test_a_held_pose_settles_on_its_line_whatever_the_path(addon, control_point)
         assert max(offset[40:]) < 0.1, f"{path}: a slice centroid is {max(offset[40:]):.2f} radii off the line"
     radius = _line_offsets(obj)[1]
     assert np.abs(ends["direct"] - ends["overshoot"]).max() < 0.01 * radius
+
+
+def test_points_added_off_the_line_keep_the_rest_shape_and_rebind_keeps_it_too(addon):
+    """A control point or a wrap placed at rest where the straight line would not pass changes the
+    line, not the sculpt: the rest shape is laid along the line as it is at rest."""
+    from mathutils import Vector
+    arm, obj = body_arm(FLEX, frames=48, mode="QUASI_STATIC")
+    bpy.context.scene.frame_set(1)
+    sculpt = world_vertices(obj)
+    pts = [p.target.matrix_world.translation.copy() for p in obj.musclerig_muscle.lines[0].points]
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.add_control_point(bone="r_shoulder", use_location=True,
+                                               location=(pts[0] + pts[1]) / 2 + Vector((0, -0.025, 0))) == {"FINISHED"}
+    across = (pts[1] - pts[0]).cross(Vector((0, 0, 1))).normalized()
+    assert bpy.ops.musclerig.add_wrap_surface(bone="r_shoulder", kind="CYLINDER", radius=0.02,
+                                              location=pts[0].lerp(pts[1], 0.7) + Vector((0, 0.012, 0)),
+                                              axis=across) == {"FINISHED"}
+    bpy.context.scene.frame_set(1)
+    assert obj.musclerig_muscle.error == ""
+    assert np.abs(world_vertices(obj) - sculpt).max() < 1e-5  # metres: the sculpt as it was
+    for _ in range(2):  # Rebind at rest changes nothing either, however often
+        assert bpy.ops.musclerig.rebind() == {"FINISHED"}
+        bpy.context.scene.frame_set(1)
+        assert obj.musclerig_muscle.error == ""
+        assert np.abs(world_vertices(obj) - sculpt).max() < 1e-5
+    bpy.context.scene.frame_set(48)
+    assert obj.musclerig_muscle.error == "" and np.abs(world_vertices(obj) - sculpt).max() > 1e-3  # and it moves
 
 
 def test_a_rigify_arm_bends_without_kinks(addon):
@@ -375,14 +398,27 @@ def test_lengths_follow_the_scene_units(addon):
 
 
 def test_muscles_saved_with_lengths_in_mm_are_converted_on_load(addon, tmp_path):
+    from addon.muscle.properties import MUSCLE_DATA_VERSION
     arm, obj = rigify_biceps()
     s = obj.musclerig_muscle
-    s.data_version = 1  # as an earlier version saved it: lengths in mm
+    bpy.context.scene.frame_set(1)
+    before = world_vertices(obj)
+    # As the first version saved it: lengths in mm, the rest ends in mm on the muscle, none on the points.
+    s.data_version = 1
     s.lines[0].tendon_insertion = 36.0
     s.length_stepsize = 5.0
+    ends = [p.target.matrix_world.translation.copy() for p in s.lines[0].points]
+    s.rest_origin, s.rest_insertion = tuple(ends[0] * 1000), tuple(ends[1] * 1000)
+    for p in s.lines[0].points:
+        p.rest_mm = (0.0, 0.0, 0.0)
     path = tmp_path / "old.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     bpy.ops.wm.open_mainfile(filepath=str(path))
-    s = bpy.data.objects["biceps"].musclerig_muscle
-    assert s.data_version == 2
+    obj = bpy.data.objects["biceps"]
+    s = obj.musclerig_muscle
+    assert s.data_version == MUSCLE_DATA_VERSION
     assert s.lines[0].tendon_insertion == pytest.approx(0.036) and s.length_stepsize == pytest.approx(0.005)
+    assert [tuple(p.rest_mm) for p in s.lines[0].points] == [pytest.approx(tuple(e * 1000), abs=1e-3) for e in ends]
+    s.lines[0].tendon_insertion = 0.0
+    bpy.context.scene.frame_set(1)
+    assert s.error == "" and np.abs(world_vertices(obj) - before).max() < 1e-5

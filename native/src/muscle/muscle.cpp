@@ -71,7 +71,7 @@ constexpr int kStaticIterations = 200;
 }  // namespace
 
 std::shared_ptr<const MuscleModel> build_muscle_model(const MuscleGrid& rest, const MuscleParams& params,
-                                                      const std::string& name) {
+                                                      const std::string& name, const double* rest_spine, int count) {
   auto model = std::make_shared<MuscleModel>();
   MuscleModel& M = *model;
   M.name = name;
@@ -100,6 +100,16 @@ std::shared_ptr<const MuscleModel> build_muscle_model(const MuscleGrid& rest, co
   if (!(M.rest_belly_length > 0)) throw ValidationError(who + ": the rest belly has no length");
   M.c0 = 0.5 * (rest.origin + rest.insertion);
   M.u0 = (rest.insertion - rest.origin) / M.rest_belly_length;
+  if (rest_spine && count >= 2) {
+    for (int i = 0; i < 3 * count; ++i)
+      if (!std::isfinite(rest_spine[i])) throw ValidationError(who + ": the rest line has points that are not finite");
+    M.rest_spine.set(rest_spine, count, M.u0);
+  } else {
+    const double chord[6] = {rest.origin[0], rest.origin[1], rest.origin[2],
+                             rest.insertion[0], rest.insertion[1], rest.insertion[2]};
+    M.rest_spine.set(chord, 2, M.u0);
+  }
+  if (!(M.rest_spine.length() > 0)) throw ValidationError(who + ": the rest line has no length");
   M.fiber_fraction.resize(n);
   M.along.resize(n);
   M.radial.resize(3 * n);
@@ -108,8 +118,11 @@ std::shared_ptr<const MuscleModel> build_muscle_model(const MuscleGrid& rest, co
     M.fiber_fraction[i] = (p - rest.origin).dot(M.u0) / M.rest_belly_length;
     const bool end = i == 0 || i == rest.last();
     M.along[i] = i == 0 ? 0.0 : (i == rest.last() ? 1.0 : std::clamp(M.fiber_fraction[i], 0.0, 1.0));
-    const Eigen::Vector3d q = p - M.c0;
-    put(M.radial.data(), i, end ? Eigen::Vector3d::Zero() : Eigen::Vector3d(q - q.dot(M.u0) * M.u0));
+    // The node's offset from the rest spine at its place along the belly, turned as if the spine
+    // ran along u0 there (on a straight spine: its offset from the axis).
+    Eigen::Vector3d at, tangent;
+    M.rest_spine.at(M.along[i] * M.rest_spine.length(), at, tangent, M.u0);
+    put(M.radial.data(), i, end ? Eigen::Vector3d::Zero() : swing(tangent, M.u0, p - at));
   }
   const MuscleGrid& g = rest;
   for (int s = 0; s < g.slices; ++s)
@@ -131,8 +144,10 @@ std::shared_ptr<const MuscleModel> build_muscle_model(const MuscleGrid& rest, co
   return model;
 }
 
-Muscle::Muscle(const MuscleGrid& rest, const MuscleParams& params, std::string name)
-    : Muscle(build_muscle_model(rest, params, name)) {}
+Muscle::Muscle(const MuscleGrid& rest, const MuscleParams& params, std::string name,
+               const std::vector<double>& rest_spine)
+    : Muscle(build_muscle_model(rest, params, name, rest_spine.empty() ? nullptr : rest_spine.data(),
+                                static_cast<int>(rest_spine.size() / 3))) {}
 
 Muscle::Muscle(std::shared_ptr<const MuscleModel> model) : model_(std::move(model)), params_(model_->params) {
   const MuscleModel& M = *model_;
@@ -155,11 +170,7 @@ void Muscle::init_workspace() {
   frame_ = LineFrame();
   frame_.origin = M.c0;
   state_.frame = frame_;
-  spine_count_ = 2;
-  const Eigen::Vector3d &o = M.grid.origin, &e = M.grid.insertion;
-  spine_ = {o[0], o[1], o[2], e[0], e[1], e[2]};
-  spine_s_ = {0.0, M.rest_belly_length};
-  spine_t_ = {M.u0[0], M.u0[1], M.u0[2], M.u0[0], M.u0[1], M.u0[2]};
+  spine_ = M.rest_spine;  // at rest the line is the rest line
   elastic_ = M.elastic;
   angular_ = M.angular;
   applied_activation_ = -1.0;
@@ -197,27 +208,19 @@ void Muscle::rebuild_goal_stiffness() {
 }
 
 void Muscle::map_to_spine(double* goals) const {
-  if (spine_count_ < 2) {  // restored from a state and no line given since: the goals hold
+  if (spine_.count < 2) {  // restored from a state and no line given since: the goals hold
     std::copy(state_.goal.begin(), state_.goal.end(), goals);
     return;
   }
-  const int K = spine_count_;
-  const double L = spine_s_[K - 1];
+  const MuscleModel& M = *model_;
+  const double L = spine_.length(), L0 = M.rest_spine.length();
   const double lambda = 1.0 - params_.max_contraction * params_.activation;
   // Volume-preserving: the (activated) belly thickens by 1/sqrt of its length change.
-  const double rho = std::min(10.0, std::sqrt(model_->rest_belly_length / std::max(lambda * L, 1e-3 * model_->rest_belly_length)));
-  const double* S = spine_s_.data();
+  const double rho = std::min(10.0, std::sqrt(L0 / std::max(lambda * L, 1e-3 * L0)));
+  Eigen::Vector3d p, t;
   for (int i = 0; i < n_; ++i) {
-    const double s = std::clamp(0.5 * L + (model_->along[i] - 0.5) * lambda * L, 0.0, L);
-    int k = static_cast<int>(std::upper_bound(S, S + K, s) - S) - 1;
-    k = std::clamp(k, 0, K - 2);
-    const double span = S[k + 1] - S[k];
-    const double f = span > 0 ? (s - S[k]) / span : 0.0;
-    const Eigen::Vector3d p = (1 - f) * node(spine_.data(), k) + f * node(spine_.data(), k + 1);
-    Eigen::Vector3d t = (1 - f) * node(spine_t_.data(), k) + f * node(spine_t_.data(), k + 1);
-    const double tn = t.norm();
-    t = tn > 1e-12 ? Eigen::Vector3d(t / tn) : model_->u0;
-    put(goals, i, p + rho * swing(model_->u0, t, node(model_->radial.data(), i)));
+    spine_.at(0.5 * L + (M.along[i] - 0.5) * lambda * L, p, t, M.u0);
+    put(goals, i, p + rho * swing(M.u0, t, node(M.radial.data(), i)));
   }
 }
 
@@ -238,21 +241,11 @@ void Muscle::set_line(const double* points, int count, const Eigen::Matrix3d& tu
   frame_.rotation = Eigen::Quaterniond::FromTwoVectors(v, u).toRotationMatrix() * turn;
   frame_.origin = 0.5 * (a + b);
   frame_.scale = scale;
-  if (spine_count_ != count) {  // allocates only when the number of points changes
-    spine_.resize(3 * count);
-    spine_s_.resize(count);
-    spine_t_.resize(3 * count);
-    spine_count_ = count;
-  }
+  thread_local std::vector<double> local;  // the spine in the rest frame; sized once per thread
+  local.resize(3 * count);
   const Eigen::Matrix3d Rt = frame_.rotation.transpose();
-  for (int k = 0; k < count; ++k) put(spine_.data(), k, model_->c0 + Rt * (node(points, k) - frame_.origin) / scale);
-  spine_s_[0] = 0.0;
-  for (int k = 1; k < count; ++k)
-    spine_s_[k] = spine_s_[k - 1] + (node(spine_.data(), k) - node(spine_.data(), k - 1)).norm();
-  for (int k = 0; k < count; ++k) {
-    const Eigen::Vector3d d = node(spine_.data(), std::min(k + 1, count - 1)) - node(spine_.data(), std::max(k - 1, 0));
-    put(spine_t_.data(), k, d.norm() > 1e-12 ? Eigen::Vector3d(d.normalized()) : model_->u0);
-  }
+  for (int k = 0; k < count; ++k) put(local.data(), k, model_->c0 + Rt * (node(points, k) - frame_.origin) / scale);
+  spine_.set(local.data(), count, model_->u0);
   update_world();
 }
 
@@ -457,7 +450,7 @@ void Muscle::set_state(const MuscleState& s) {
   moved_ = false;
   frame_ = state_.frame;
   goal_to_ = state_.goal;
-  spine_count_ = 0;  // until set_line: the goals hold where the state left them
+  spine_.count = 0;  // until set_line: the goals hold where the state left them
   update_world();
 }
 

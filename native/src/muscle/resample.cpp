@@ -9,28 +9,12 @@
 #include <Eigen/Geometry>
 
 #include "musclerig/core/errors.h"
+#include "musclerig/mesh/raycast.h"
 
 namespace musclerig::muscle {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-// Möller-Trumbore; returns the ray parameter or -1.
-double ray_triangle(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& a,
-                    const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
-  const Eigen::Vector3d e1 = b - a, e2 = c - a;
-  const Eigen::Vector3d p = d.cross(e2);
-  const double det = e1.dot(p);
-  if (std::abs(det) < 1e-14 * e1.norm() * e2.norm()) return -1.0;
-  const double inv = 1.0 / det;
-  const Eigen::Vector3d s = o - a;
-  const double u = s.dot(p) * inv;
-  if (u < -1e-12 || u > 1 + 1e-12) return -1.0;
-  const Eigen::Vector3d q = s.cross(e1);
-  const double v = d.dot(q) * inv;
-  if (v < -1e-12 || u + v > 1 + 1e-12) return -1.0;
-  return e2.dot(q) * inv;
-}
 
 }  // namespace
 
@@ -116,17 +100,19 @@ MuscleGrid resample(const mesh::TriMesh& m, int slices, int points, const Eigen:
   slice_basis(axis, rotation, e1, e2);
   const double scale = std::max((m.V.colwise().maxCoeff() - m.V.colwise().minCoeff()).norm(), 1e-12);
   std::vector<double> hit_t;
+  std::vector<mesh::RayHit> hits_found;
+  mesh::TriangleBVH bvh;
+  bvh.build(m.V.data(), static_cast<int>(m.V.rows()), m.F.data(), static_cast<int>(m.F.rows()));
   for (int s = 0; s < slices; ++s) {
     const Eigen::Vector3d c = origin + axis * (static_cast<double>(s + 1) / (slices + 1));
     for (int k = 0; k < points; ++k) {
       const double th = 2 * kPi * k / points;
       const Eigen::Vector3d d = std::cos(th) * e1 + std::sin(th) * e2;
       // Hits through a shared edge or vertex are found once per triangle: merge coincident ones.
+      hits_found.clear();
+      bvh.all_hits(c, d, 1e-9 * scale, hits_found);
       hit_t.clear();
-      for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
-        const double t = ray_triangle(c, d, m.V.row(m.F(f, 0)), m.V.row(m.F(f, 1)), m.V.row(m.F(f, 2)));
-        if (t > 1e-9 * scale) hit_t.push_back(t);
-      }
+      for (const mesh::RayHit& h : hits_found) hit_t.push_back(h.t);
       std::sort(hit_t.begin(), hit_t.end());
       int hits = 0;
       double best = -1.0, last = -1e300;

@@ -33,6 +33,7 @@
 #include "musclerig/muscle/integrators.h"
 #include "musclerig/muscle/params.h"
 #include "musclerig/muscle/resample.h"
+#include "musclerig/muscle/spine.h"
 #include "musclerig/muscle/springs.h"
 
 namespace musclerig::muscle {
@@ -64,17 +65,23 @@ struct MuscleModel {
   std::vector<unsigned char> kinematic, free;  // [n] 1 for the two extremities / for the others
   std::vector<double> rest_x;                  // [n*3] the rest shape, mm
   std::vector<double> fiber_fraction;          // [n] each node's rest fraction of the belly length
-  // The rest shape relative to its axis: c0 the rest chord's midpoint, u0 its direction; per node
-  // its fraction along the belly (0 at the origin end, clamped) and its offset from the axis.
+  // The rest shape relative to its line: c0 the rest chord's midpoint, u0 its direction; the rest
+  // spine (the belly's path at rest, through control points and around wraps: straight if none);
+  // per node its fraction along the belly (0 at the origin end, clamped) and its offset from the
+  // spine there, turned as if the spine ran along u0.
   Eigen::Vector3d c0 = Eigen::Vector3d::Zero(), u0 = Eigen::Vector3d::UnitZ();
+  Spine rest_spine;
   std::vector<double> along;                   // [n]
   std::vector<double> radial;                  // [n*3] mm
   double rest_volume = 0, rest_mid_area = 0, rest_max_radius = 0, rest_belly_length = 0, rest_extent = 0;
 };
 
 // Builds a model; throws ValidationError naming the muscle for bad parameters or shapes.
+// `rest_spine` [count*3] (mm): the belly's path at rest, from the grid's origin to its insertion
+// (null: the straight chord).
 std::shared_ptr<const MuscleModel> build_muscle_model(const MuscleGrid& rest, const MuscleParams& params,
-                                                      const std::string& name);
+                                                      const std::string& name, const double* rest_spine = nullptr,
+                                                      int count = 0);
 
 // Where a muscle is: one plain value that carries from one step to the next. Saved, cached and
 // restored whole; its flat form (to_flat/from_flat) is 9n + 20 doubles in this order.
@@ -96,8 +103,10 @@ struct MuscleState {
 
 class Muscle {
  public:
-  // The grid is the rest shape; its extremities are the belly's rest ends.
-  Muscle(const MuscleGrid& rest, const MuscleParams& params, std::string name = "muscle");
+  // The grid is the rest shape; its extremities are the belly's rest ends (and rest_spine, if
+  // given, its path at rest: see build_muscle_model).
+  Muscle(const MuscleGrid& rest, const MuscleParams& params, std::string name = "muscle",
+         const std::vector<double>& rest_spine = {});
 
   // A muscle on a model built elsewhere (shared with other muscles), at rest.
   explicit Muscle(std::shared_ptr<const MuscleModel> model);
@@ -200,8 +209,7 @@ class Muscle {
 
   // This step's input: the line's frame and its spine in the rest frame, user goals.
   LineFrame frame_;
-  std::vector<double> spine_, spine_s_, spine_t_;  // [K*3] points, [K] arclengths, [K*3] unit tangents
-  int spine_count_ = 0;
+  Spine spine_;                 // in the rest frame; count 0: restored from a state, no line given since
   std::vector<double> user_k_, user_goal_;        // [n], [n*3] world
 
   // Workspace: derived from the model and the input, sized once, never saved.
