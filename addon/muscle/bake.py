@@ -21,11 +21,15 @@ from . import runtime, stage
 FORMAT = 2  # bake files with states (1: the first version's world nodes)
 
 
-def bake_path(obj) -> str:
-    folder = bpy.path.abspath(obj.musclerig_muscle.bake_directory)
-    if obj.musclerig_muscle.bake_directory.startswith("//") and not bpy.data.filepath:
+def bake_path(obj, new: bool = False) -> str:
+    """The bake's file: the one recorded when it was made (so a renamed object keeps it), or for a
+    new bake one named after the object."""
+    s = obj.musclerig_muscle
+    folder = bpy.path.abspath(s.bake_directory)
+    if s.bake_directory.startswith("//") and not bpy.data.filepath:
         raise runtime.MuscleError("save the .blend first: the bake is stored next to it")
-    return os.path.join(folder, bpy.path.clean_name(obj.name) + ".npz")
+    name = s.bake_file if s.bake_file and not new else bpy.path.clean_name(obj.name) + ".npz"
+    return os.path.join(folder, name)
 
 
 def load_into(obj, rt) -> None:
@@ -62,7 +66,7 @@ def bake(objects, scene, frame_start: int, frame_end: int, progress=None) -> lis
     A muscle that fails stops with its message and writes nothing; the others are baked."""
     if frame_end < frame_start:
         raise runtime.MuscleError(f"bake range {frame_start}..{frame_end} is empty")
-    paths = {obj.name: bake_path(obj) for obj in objects}
+    paths = {obj.name: bake_path(obj, new=True) for obj in objects}
     kept = {obj.name: ([], [], []) for obj in objects}
     failed = {}
 
@@ -107,6 +111,7 @@ def bake(objects, scene, frame_start: int, frame_end: int, progress=None) -> lis
                  keys=np.stack(keys), signature=np.array(rt.signature))
         s = obj.musclerig_muscle
         s.baked = True
+        s.bake_file = os.path.basename(path)
         s.bake_start, s.bake_end = frame_start, frame_end
         runtime.drop(obj.name)  # rebuilt with the bake loaded and the scene's own start frame
         written.append(path)
@@ -124,4 +129,5 @@ def free_bake(obj) -> None:
     except runtime.MuscleError:
         pass
     settings.baked = False
+    settings.bake_file = ""
     runtime.drop(obj.name)

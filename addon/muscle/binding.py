@@ -13,7 +13,7 @@ import numpy as np
 from mathutils import Matrix, Vector
 
 from .. import native, units
-from . import runtime
+from . import params, runtime
 from .runtime import MuscleError
 
 
@@ -161,6 +161,9 @@ def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin
     for p, where in zip(line.points, (origin, insertion)):
         runtime.keep_rest_place(p, where, mm)
     runtime.save_rest_frame(obj, arm, line.points[0].target)
+    for r in params.table():  # lengths the user has not set: their defaults in this scene's units
+        if r["unit"] == "mm" and not settings.is_property_set(r["name"]):
+            setattr(settings, r["name"], r["default"] / mm)
     settings.error = ""
     settings.enabled = True
     # UI renders (F12) run in a job thread: keep the interface locked so handlers may write meshes.
@@ -284,6 +287,11 @@ def add_wrap_surface(context, obj, bone: str, kind: str, radius: float, location
     line = _line(obj, number)
     if Vector(axis).length < 1e-9:
         raise MuscleError("the wrap axis must not be zero")
+    if location is None:  # midway along the line's last segment
+        pts = [p.target.matrix_world.translation for p in line.points if p.target is not None]
+        if len(pts) < 2:
+            raise MuscleError(f"action line {number} lost a point; give the wrap surface a location")
+        location = (pts[-2] + pts[-1]) / 2
     empty = point_empty(context, f"{obj.name}{line_tag(number - 1)}.wrap{len(line.wraps) + 1}", s.armature, bone,
                         Vector(location))
     empty.empty_display_type = "CIRCLE" if kind == "CYLINDER" else "SPHERE"
@@ -325,10 +333,61 @@ def add_head(context, obj, origin_bone: str = "", insertion_bone: str = "", orig
     return line
 
 
+def _used_elsewhere(obj) -> set:
+    names = set()
+    for o in bpy.data.objects:
+        if o != obj and o.type == "MESH" and o.musclerig_muscle.bound_vertices:
+            names.update(p.name for p in helper_points(o))
+    return names
+
+
+def remove_control_point(obj, number: int, index: int) -> None:
+    """Removes control point `index` (counted from 1) of line `number`, with its empty."""
+    line = _line(obj, number)
+    controls = len(line.points) - 2
+    if not 1 <= index <= controls:
+        raise MuscleError(f"action line {number} of muscle '{obj.name}' has {controls} control point(s); there is "
+                          f"no control point {index}")
+    target = line.points[index].target
+    line.points.remove(index)
+    if target is not None and target.get(runtime.HELPER_TAG) and target.name not in _used_elsewhere(obj):
+        remove_points([target])
+    runtime.params_changed(obj)
+
+
+def remove_wrap_surface(obj, number: int, index: int) -> None:
+    """Removes wrap surface `index` (counted from 1) of line `number`, with its empty."""
+    line = _line(obj, number)
+    if not 1 <= index <= len(line.wraps):
+        raise MuscleError(f"action line {number} of muscle '{obj.name}' has {len(line.wraps)} wrap surface(s); there "
+                          f"is no wrap surface {index}")
+    target = line.wraps[index - 1].target
+    line.wraps.remove(index - 1)
+    if target is not None and target.get(runtime.HELPER_TAG) and target.name not in _used_elsewhere(obj):
+        remove_points([target])
+    runtime.params_changed(obj)
+
+
+def remove_head(obj, number: int) -> None:
+    """Removes action line `number` (a head after the first), with its empties."""
+    s = obj.musclerig_muscle
+    line = _line(obj, number)
+    if number == 1:
+        raise MuscleError(f"muscle '{obj.name}': the first action line is the muscle's own; make the muscle again "
+                          f"to change it")
+    used = _used_elsewhere(obj)
+    targets = [p.target for p in line.points] + [w.target for w in line.wraps]
+    s.lines.remove(number - 1)
+    remove_points([t for t in targets if t is not None and t.get(runtime.HELPER_TAG) and t.name not in used])
+    runtime.params_changed(obj)
+
+
 def delete_muscle(obj) -> int:
-    """Deletes the muscle object with the empties MuscleRig made for it; returns how many went."""
+    """Deletes the muscle object with the empties MuscleRig made for it that no other muscle uses
+    (a duplicate shares its original's); returns how many went."""
     from . import bake
-    points = helper_points(obj)
+    others = _used_elsewhere(obj)
+    points = [p for p in helper_points(obj) if p.name not in others]
     bake.free_bake(obj)
     runtime.drop(obj.name)
     bpy.data.objects.remove(obj)

@@ -20,6 +20,16 @@ def _mark_params_changed(self, context):
     runtime.params_changed(self.id_data)
 
 
+def _enabled_changed(self, context):
+    from . import runtime
+    runtime.params_changed(self.id_data)
+    if not self.enabled and self.bound_vertices:  # off: the mesh shows the artist's sculpt again
+        try:
+            runtime.restore_rest(self.id_data)
+        except runtime.MuscleError:
+            pass
+
+
 def _error_changed(self, context):
     # Clearing the message starts the muscle again (the handler also remembers stops it could not
     # write, e.g. under a render's locked interface).
@@ -79,11 +89,13 @@ MUSCLE_DATA_VERSION = 3
 class MuscleRigMuscle(bpy.types.PropertyGroup):
     """A simulated muscle on this mesh (thesis chapter 4). Its parameters are added from the
     parameter table when the add-on registers (see register)."""
-    enabled: BoolProperty(name="Simulate", default=False, update=_mark_params_changed,
-                          description="Simulate this muscle on frame changes")
+    enabled: BoolProperty(name="Simulate", default=False, update=_enabled_changed,
+                          description="Simulate this muscle on frame changes (off: the mesh shows its sculpt)")
     error: StringProperty(name="Error", description="Why the simulation stopped (empty: running)",
                           update=_error_changed)
-    armature: PointerProperty(name="Armature", type=bpy.types.Object)
+    armature: PointerProperty(name="Armature", type=bpy.types.Object, poll=lambda self, o: o.type == "ARMATURE",
+                              update=_mark_params_changed,
+                              description="The rig the muscle rides with (its scale is the muscle's scale)")
     lines: CollectionProperty(type=MuscleRigActionLine)
     rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3)        # version 2 (see the points)
     rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3)  # version 2
@@ -107,7 +119,10 @@ class MuscleRigMuscle(bpy.types.PropertyGroup):
     show_forces: EnumProperty(name="Forces", items=[("NONE", "None", ""), ("ELASTIC", "Elastic", ""),
                                                     ("CURVATURE", "Curvature", ""), ("RESULTANT", "Resultant", "")],
                               default="NONE")
-    bake_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//musclerig_cache")
+    bake_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//musclerig_cache",
+                                   description="Where bakes are kept (// = next to the .blend)")
+    bake_file: StringProperty(name="Bake File", description="The bake's file in the bake folder (kept when the "
+                                                            "object is renamed)")
     baked: BoolProperty(name="Baked")
     bake_start: IntProperty(name="Bake Start")
     bake_end: IntProperty(name="Bake End")

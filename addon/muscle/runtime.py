@@ -211,13 +211,25 @@ def moved_since_binding(obj) -> bool:
     return max(abs(a - b) for a, b in zip(now, bound)) > MOVED_TOLERANCE
 
 
+def _made_here(obj) -> bool:
+    """The muscle whose action-line points bear its name (the original of a duplicate)."""
+    pts = [p.target for line in obj.musclerig_muscle.lines[:1] for p in line.points if p.target is not None]
+    return bool(pts) and pts[0].name.startswith(obj.name + ".")
+
+
 def linked_duplicates(objects) -> dict:
-    """Muscles sharing their mesh with an earlier one (by name): {object: the first one's name}."""
-    first, dupes = {}, {}
-    for obj in sorted(objects, key=lambda o: o.name):
-        owner = first.setdefault(obj.data.name, obj.name)
-        if owner != obj.name:
-            dupes[obj] = owner
+    """Muscles sharing their mesh with another: {duplicate: the original's name}. The original is the
+    one its points are named after, else the first by name."""
+    by_mesh: dict = {}
+    for obj in objects:
+        by_mesh.setdefault(obj.data.name, []).append(obj)
+    dupes = {}
+    for group in by_mesh.values():
+        if len(group) < 2:
+            continue
+        group.sort(key=lambda o: (not _made_here(o), o.name))
+        for obj in group[1:]:
+            dupes[obj] = group[0].name
     return dupes
 
 
@@ -360,8 +372,8 @@ def save_rest_frame(obj, arm, origin_point) -> None:
     scale = arm.matrix_world.to_scale()
     if max(scale) / max(min(scale), 1e-30) > 1.001:
         raise MuscleError(f"armature '{arm.name}' has a non-uniform scale {tuple(round(v, 4) for v in scale)}: "
-                          f"muscles scale with their rig only uniformly; apply the scale (Object > Apply > Scale) "
-                          f"or make it uniform")
+                          f"muscles scale with their rig only uniformly; give it the same scale on X, Y and Z "
+                          f"(Object > Transform > Scale)")
     s.rest_scale = float(arm.matrix_world.median_scale)
     s.rest_mm_per_unit = units.mm_per_unit(bpy.context.scene)
     from .properties import MUSCLE_DATA_VERSION

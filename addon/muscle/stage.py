@@ -119,6 +119,11 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
             on_error(obj, error)
             continue
         rt.last_decision, rt.bake_stale = decision, stale
+        if decision == "rest" and obj.name not in status.WARNINGS:  # off its chain: say why nothing moves
+            status.warn(obj.name, f"showing its rest shape: a dynamic muscle is simulated from the start frame "
+                                  f"({scene.frame_start}) on; play from there, or bake it")
+        elif status.WARNINGS.get(obj.name, "").startswith("showing its rest shape"):
+            status.unwarn(obj.name)
         count = rt.muscle.instability_count
         rt.status = f"instabilities recovered: {count}" if count else ""
         if write:

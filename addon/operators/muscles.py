@@ -23,12 +23,46 @@ class MuscleOperator:
 
     @classmethod
     def poll(cls, context):
-        if not native.poll_native(cls):
+        if not native.poll_object_mode(cls, context):
+            if native.available():
+                cls.poll_message_set("Works in Object Mode")
             return False
         if active_muscle(context) is None:
             cls.poll_message_set("Select a muscle: a mesh bound with Make Muscle or Add Ellipsoid Muscle")
             return False
         return True
+
+
+def _scene_length(op, name: str, context, metres: float) -> float:
+    """A length property's value, or when the caller left it unset its default for this scene's
+    unit scale (the default `metres` in Blender units at 1 unit = 1 m)."""
+    if op.properties.is_property_set(name):
+        return getattr(op, name)
+    return metres * 1000.0 / units.mm_per_unit(context.scene)
+
+
+def _guess_armature(context, name: str):
+    if name:
+        return bpy.data.objects.get(name)
+    return next((o for o in context.selected_objects if o.type == "ARMATURE"), None)
+
+
+def _draw_bones(layout, op, context, arm, *names):
+    """The operator's bone fields, searched in the armature's bones."""
+    for n in names:
+        if arm is not None and arm.type == "ARMATURE":
+            layout.prop_search(op, n, arm.data, "bones")
+        else:
+            layout.prop(op, n)
+
+
+def _first_bone(obj, line: int) -> str:
+    """The bone a line's origin rides on: the default for points added to it."""
+    s = obj.musclerig_muscle if obj is not None else None
+    if s is None or not 1 <= line <= len(s.lines) or not len(s.lines[line - 1].points):
+        return ""
+    target = s.lines[line - 1].points[0].target
+    return target.parent_bone if target is not None and target.parent_type == "BONE" else ""
 
 
 def _run(op, fn, *args, **kwargs):
@@ -60,6 +94,16 @@ class MUSCLERIG_OT_make_muscle(bpy.types.Operator):
             cls.poll_message_set("Select the closed mesh to make a muscle of")
             return False
         return True
+
+    def invoke(self, context, event):
+        arm = _guess_armature(context, self.armature)
+        if arm is not None and not self.armature:
+            self.armature = arm.name
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw(self, context):
+        self.layout.prop_search(self, "armature", context.scene, "objects")
+        _draw_bones(self.layout, self, context, bpy.data.objects.get(self.armature), "origin_bone", "insertion_bone")
 
     def execute(self, context):
         obj = context.active_object
@@ -96,11 +140,28 @@ class MUSCLERIG_OT_add_ellipsoid_muscle(bpy.types.Operator):
     def poll(cls, context):
         return native.poll_object_mode(cls, context)
 
+    def invoke(self, context, event):
+        arm = _guess_armature(context, self.armature)
+        if arm is not None and not self.armature:
+            self.armature = arm.name
+        if not self.properties.is_property_set("radius"):
+            self.radius = _scene_length(self, "radius", context, 0.025)
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.prop(self, "name")
+        layout.prop_search(self, "armature", context.scene, "objects")
+        _draw_bones(layout, self, context, bpy.data.objects.get(self.armature), "origin_bone", "insertion_bone")
+        for n in ("origin_along", "insertion_along", "radius", "offset"):
+            layout.prop(self, n)
+
     def execute(self, context):
         arm, ok = _run(self, binding.find_armature, context, self.armature)
         if ok:
             obj, ok = _run(self, binding.add_ellipsoid_muscle, context, arm, self.origin_bone, self.insertion_bone,
-                           self.radius, self.origin_along, self.insertion_along, self.offset, self.name)
+                           _scene_length(self, "radius", context, 0.025), self.origin_along, self.insertion_along,
+                           self.offset, self.name)
         if not ok:
             return {"CANCELLED"}
         for o in context.selected_objects:
@@ -123,6 +184,16 @@ class MUSCLERIG_OT_add_control_point(MuscleOperator, bpy.types.Operator):
                                   description="World position (default: midway along the line)")
     use_location: BoolProperty(name="Use Location", default=False, description="Place it at Location instead of midway")
 
+    def invoke(self, context, event):
+        if not self.bone:
+            self.bone = _first_bone(context.active_object, self.line)
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw(self, context):
+        _draw_bones(self.layout, self, context, context.active_object.musclerig_muscle.armature, "bone")
+        for n in ("line", "use_location", "location"):
+            self.layout.prop(self, n)
+
     def execute(self, context):
         _, ok = _run(self, binding.add_control_point, context, context.active_object, self.bone, self.line,
                      Vector(self.location) if self.use_location else None)
@@ -142,14 +213,30 @@ class MUSCLERIG_OT_add_wrap_surface(MuscleOperator, bpy.types.Operator):
     radius: FloatProperty(name="Radius", default=0.015, min=1e-6, soft_max=1.0, unit="LENGTH",
                           description="Radius of the cylinder or sphere")
     location: FloatVectorProperty(name="Location", size=3, subtype="TRANSLATION",
-                                  description="World position of the centre")
+                                  description="World position of the centre (default: midway along the line)")
+    use_location: BoolProperty(name="Use Location", default=False,
+                               description="Place it at Location instead of midway along the line")
     axis: FloatVectorProperty(name="Axis", size=3, default=(1.0, 0.0, 0.0),
                               description="World direction of a cylinder's axis")
     line: IntProperty(name="Action Line", default=1, min=1, description="1: the first line, 2: the second head, ...")
 
+    def invoke(self, context, event):
+        if not self.bone:
+            self.bone = _first_bone(context.active_object, self.line)
+        if not self.properties.is_property_set("radius"):
+            self.radius = _scene_length(self, "radius", context, 0.015)
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw(self, context):
+        _draw_bones(self.layout, self, context, context.active_object.musclerig_muscle.armature, "bone")
+        for n in ("kind", "radius", "line", "use_location", "location", "axis"):
+            self.layout.prop(self, n)
+
     def execute(self, context):
-        _, ok = _run(self, binding.add_wrap_surface, context, context.active_object, self.bone, self.kind,
-                     self.radius, self.location, self.axis, self.line)
+        obj = context.active_object
+        where = Vector(self.location) if self.use_location or self.properties.is_property_set("location") else None
+        _, ok = _run(self, binding.add_wrap_surface, context, obj, self.bone, self.kind,
+                     _scene_length(self, "radius", context, 0.015), where, self.axis, self.line)
         return {"FINISHED"} if ok else {"CANCELLED"}
 
 
@@ -293,6 +380,28 @@ class MUSCLERIG_OT_save_mms(MuscleOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
+class MUSCLERIG_OT_remove_from_line(MuscleOperator, bpy.types.Operator):
+    """Remove a control point, a wrap surface or a head (with the empties MuscleRig made for it)"""
+
+    bl_idname = "musclerig.remove_from_line"
+    bl_label = "Remove"
+    bl_options = {"REGISTER", "UNDO"}
+
+    item: EnumProperty(name="Item", items=[("CONTROL", "Control Point", ""), ("WRAP", "Wrap Surface", ""),
+                                           ("HEAD", "Head", "The whole action line")],
+                       description="What to remove")
+    line: IntProperty(name="Action Line", default=1, min=1, description="1: the first line, 2: the second head, ...")
+    index: IntProperty(name="Index", default=1, min=1, description="Which control point or wrap surface, from 1")
+
+    def execute(self, context):
+        obj = active_muscle(context)
+        fn = {"CONTROL": lambda: binding.remove_control_point(obj, self.line, self.index),
+              "WRAP": lambda: binding.remove_wrap_surface(obj, self.line, self.index),
+              "HEAD": lambda: binding.remove_head(obj, self.line)}[self.item]
+        _, ok = _run(self, fn)
+        return {"FINISHED"} if ok else {"CANCELLED"}
+
+
 class MUSCLERIG_OT_rebind(MuscleOperator, bpy.types.Operator):
     """Make the mesh as it is now the muscle's rest shape, with the rig's current pose as the rest
     (after editing the sculpt, or moving the muscle)"""
@@ -347,6 +456,7 @@ class MUSCLERIG_OT_remove_orphan_points(bpy.types.Operator):
 CLASSES = (MUSCLERIG_OT_make_muscle, MUSCLERIG_OT_add_ellipsoid_muscle, MUSCLERIG_OT_add_control_point,
            MUSCLERIG_OT_add_wrap_surface, MUSCLERIG_OT_add_head, MUSCLERIG_OT_bake, MUSCLERIG_OT_free_bake,
            MUSCLERIG_OT_retry, MUSCLERIG_OT_restore_rest, MUSCLERIG_OT_load_mms, MUSCLERIG_OT_save_mms,
-           MUSCLERIG_OT_rebind, MUSCLERIG_OT_delete_muscle, MUSCLERIG_OT_remove_orphan_points)
+           MUSCLERIG_OT_rebind, MUSCLERIG_OT_delete_muscle, MUSCLERIG_OT_remove_orphan_points,
+           MUSCLERIG_OT_remove_from_line)
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)

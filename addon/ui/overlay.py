@@ -9,7 +9,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from ..muscle import runtime
+from ..muscle import drive, runtime
 
 _handle = {"draw": None}
 FORCE_KINDS = {"ELASTIC": 0, "CURVATURE": 1, "RESULTANT": 2}
@@ -17,7 +17,7 @@ FORCE_LENGTH = 0.02  # metres: the longest force vector drawn
 
 
 def overlay_geometry(scene) -> dict[str, list]:
-    """World metres: "lines" (segment end pairs along every action line), "particles" (the grid
+    """World units: "lines" (segment end pairs along every action line, round its wraps), "particles" (the grid
     nodes of muscles displayed as particles) and "forces" (pairs node, node + force, the largest
     FORCE_LENGTH long, for muscles showing forces)."""
     lines, points, forces = [], [], []
@@ -25,8 +25,13 @@ def overlay_geometry(scene) -> dict[str, list]:
         s = obj.musclerig_muscle
         rt = runtime.RUNTIME.get(obj.name)
         if s.show_action_lines:
-            for line in s.lines:
-                pts = [tuple(p.target.matrix_world.translation) for p in line.points if p.target is not None]
+            paths = runtime.system().shown_paths(rt.handle) if rt is not None and rt.last_decision else []
+            shape = [k for k, _ in drive.shape_lines(s)]
+            for k, line in enumerate(s.lines):
+                if line.wraps and k in shape and shape.index(k) < len(paths):  # round the wraps, as simulated
+                    pts = [tuple(p) for p in paths[shape.index(k)] / rt.mm]
+                else:
+                    pts = [tuple(p.target.matrix_world.translation) for p in line.points if p.target is not None]
                 lines += [v for a, b in zip(pts, pts[1:]) for v in (a, b)]
         if rt is None or rt.shown_nodes is None:
             continue

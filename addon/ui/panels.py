@@ -91,6 +91,7 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
         row = layout.row()
         row.prop(s, "enabled")
         row.prop(s, "display", text="")
+        layout.prop(s, "armature")
         message = s.error or status.ERRORS.get(obj.name, "")
         if message:
             box = layout.box()
@@ -105,10 +106,12 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
             box = layout.box()
             for k, line in enumerate(_wrap(warning, 44)):
                 box.label(text=line, icon="INFO" if k == 0 else "BLANK1")
-            box.operator("musclerig.rebind", icon="FILE_REFRESH")
+            if "moved" in warning or "Edit Mode" in warning:
+                box.operator("musclerig.rebind", icon="FILE_REFRESH")
         rt = runtime.RUNTIME.get(obj.name)
-        if rt is not None:
-            layout.label(text=f"Solver: {rt.last_ms:.2f} ms per frame ({rt.last_decision})", icon="TIME")
+        if rt is not None and rt.last_decision:
+            layout.label(text=f"Solver: {rt.last_ms:.2f} ms per frame "
+                              f"({DECISIONS.get(rt.last_decision, rt.last_decision)})", icon="TIME")
             if rt.status:
                 layout.label(text=rt.status, icon="INFO")
         col = layout.column(align=True)
@@ -119,16 +122,26 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
                 row = box.row()
                 row.label(text=f"Head {i + 1}")
                 row.prop(line, "drives_shape")
+            if i:
+                op = row.operator("musclerig.remove_from_line", text="", icon="X")
+                op.item, op.line = "HEAD", i + 1
             for j, p in enumerate(line.points):
-                box.prop(p, "target", text="Origin" if j == 0 else ("Insertion" if j == len(line.points) - 1 else f"Control {j}"))
+                control = 0 < j < len(line.points) - 1
+                row = box.row(align=True)
+                row.prop(p, "target", text="Origin" if j == 0 else (f"Control {j}" if control else "Insertion"))
+                if control:
+                    op = row.operator("musclerig.remove_from_line", text="", icon="X")
+                    op.item, op.line, op.index = "CONTROL", i + 1, j
             box.prop(line, "tendon_origin")
             box.prop(line, "tendon_insertion")
             box.prop(line, "rotation")
-            for w in line.wraps:
+            for k, w in enumerate(line.wraps):
                 row = box.row(align=True)
                 row.prop(w, "target", text="Wrap")
                 row.prop(w, "kind", text="")
                 row.prop(w, "radius", text="")
+                op = row.operator("musclerig.remove_from_line", text="", icon="X")
+                op.item, op.line, op.index = "WRAP", i + 1, k + 1
         row = col.row(align=True)
         row.operator("musclerig.add_control_point", icon="ADD")
         row.operator("musclerig.add_wrap_surface", icon="MESH_CYLINDER")
@@ -160,6 +173,12 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("musclerig.restore_rest", icon="LOOP_BACK")
         row.operator("musclerig.delete_muscle", icon="TRASH")
+
+
+# What the panel says of the last frame, per decision of the time rules (muscle/frame_cache.h).
+DECISIONS = {"static": "Solved on this frame", "step": "Simulated from the frame before", "seed": "Start frame",
+             "rest": "Rest shape (not simulated: play from the start frame)", "cached": "Kept frame",
+             "baked": "Baked frame"}
 
 
 def _wrap(text: str, width: int) -> list[str]:

@@ -270,6 +270,11 @@ void bind_system(py::module_& m) {
              const auto& x = s.shown_nodes(h);
              return xyz_f64(x.data(), static_cast<py::ssize_t>(x.size() / 3));
            }, py::arg("handle"), "float64 [n, 3]: the grid nodes shown at the last evaluation, rest frame mm")
+      .def("shown_paths", [](const MuscleSystem& s, int h) {
+             py::list out;
+             for (const auto& p : s.shown_paths(h)) out.append(xyz_f64(p.data(), static_cast<py::ssize_t>(p.size() / 3)));
+             return out;
+           }, py::arg("handle"), "each shape-driving line's path at the last evaluation, float64 [k, 3] world mm")
       .def("shown_matrix", &shown_matrix, py::arg("handle"), "4x4: world mm from rest-frame mm at the last evaluation")
       .def("shown_world", &shown_world, py::arg("handle"), "float64 [n, 3]: the nodes shown, world mm")
       .def("deform_batch", &deform_batch, py::arg("jobs"),

@@ -292,7 +292,7 @@ def test_a_scaled_armature_scales_its_muscles(addon):
     arm.scale = (1.0, 1.0, 2.0)
     bpy.context.scene.frame_set(10)
     msg = obj.musclerig_muscle.error
-    assert "armature 'BODY' has a non-uniform scale (1.0, 1.0, 2.0)" in msg and "Apply > Scale" in msg, msg
+    assert "armature 'BODY' has a non-uniform scale (1.0, 1.0, 2.0)" in msg and "same scale on X, Y and Z" in msg, msg
 
 
 def _world_volume(obj):
@@ -363,7 +363,8 @@ def test_remaking_or_deleting_a_muscle_leaves_no_points_behind(addon):
 def test_a_muscle_object_moved_off_its_bones_stays_on_them_and_says_so(addon):
     from addon import status
     arm, obj = rigify_biceps()
-    bpy.context.scene.frame_set(5)
+    for f in range(1, 6):
+        bpy.context.scene.frame_set(f)
     before = world_vertices(obj)
     obj.location.x += 0.3
     bpy.context.scene.frame_set(4)
@@ -422,3 +423,138 @@ def test_muscles_saved_with_lengths_in_mm_are_converted_on_load(addon, tmp_path)
     s.lines[0].tendon_insertion = 0.0
     bpy.context.scene.frame_set(1)
     assert s.error == "" and np.abs(world_vertices(obj) - before).max() < 1e-5
+
+
+# ---- found by trying it as a new user ---------------------------------------------------------------
+
+def test_a_cut_in_the_animation_swings_a_jiggling_muscle_a_bounded_way(addon):
+    arm, obj = body_arm([(1, 1.0)], frames=80, mode="DYNAMIC", jiggle=1.0)
+    for v, f in ((0.0, 30), (5.0, 31)):  # the rig jumps 5 m and turns 90 degrees between two frames
+        arm.location.x, arm.rotation_euler.z = v, math.pi + (math.pi / 2 if v else 0.0)
+        arm.keyframe_insert("location", frame=f)
+        arm.keyframe_insert("rotation_euler", frame=f)
+    for fc in arm.animation_data.action.fcurves:
+        for k in fc.keyframe_points:
+            k.interpolation = "CONSTANT"
+    rows, _ = _flex_and_hold(obj, last=80)
+    offsets = [r[1] for r in rows]
+    assert max(offsets) < 0.6, f"a slice centroid swung {max(offsets):.2f} radii off its line"
+    assert max(offsets[31:]) > 0.02  # it did swing
+    assert max(r[0] for r in rows[31 + FPS:]) < 0.01  # and came to rest within a second
+
+
+def test_a_renamed_baked_muscle_keeps_its_bake(addon, tmp_path):
+    arm, obj = rigify_biceps(frames=12)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.bake() == {"FINISHED"}
+    bpy.context.scene.frame_set(8)
+    baked = mesh_coords(obj).copy()
+    obj.name = "biceps_brachii"
+    bpy.context.scene.frame_set(1)
+    bpy.context.scene.frame_set(8)
+    from addon.muscle import runtime
+    assert runtime.RUNTIME["biceps_brachii"].last_decision == "baked"
+    assert np.array_equal(mesh_coords(obj), baked)
+    assert bpy.ops.musclerig.free_bake() == {"FINISHED"} and not (tmp_path / "musclerig_cache" / "biceps.npz").exists()
+
+
+def test_changing_the_unit_scale_after_binding_rescales_instead_of_breaking(addon):
+    arm, obj = body_arm(FLEX, frames=30, mode="QUASI_STATIC")
+    bpy.context.scene.frame_set(30)
+    before = mesh_coords(obj).copy()
+    bpy.context.scene.unit_settings.scale_length = 0.01  # the same scene, now in centimetres
+    bpy.context.scene.frame_set(29)
+    bpy.context.scene.frame_set(30)
+    assert obj.musclerig_muscle.error == ""
+    assert np.abs(mesh_coords(obj) - before).max() < 1e-5  # the same shape, in scene units
+
+
+def test_muscle_buttons_wait_for_object_mode(addon):
+    arm, obj = rigify_biceps()
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    for op in ("rebind", "restore_rest", "bake", "add_control_point"):
+        assert not getattr(bpy.ops.musclerig, op).poll(), op
+    with pytest.raises(RuntimeError, match="Works in Object Mode"):
+        bpy.ops.musclerig.rebind()
+    bpy.ops.object.mode_set(mode="OBJECT")
+    assert bpy.ops.musclerig.rebind.poll()
+
+
+def test_switching_simulation_off_shows_the_sculpt(addon):
+    arm, obj = rigify_biceps()
+    for f in range(1, 41):
+        bpy.context.scene.frame_set(f)
+    from addon.muscle import runtime
+    sculpt = runtime.rest_local(obj).copy()
+    assert np.abs(mesh_coords(obj) - sculpt).max() > 1e-3
+    obj.musclerig_muscle.enabled = False
+    assert np.array_equal(mesh_coords(obj), sculpt)
+
+
+def test_deleting_a_duplicate_keeps_the_originals_points(addon):
+    arm, obj = rigify_biceps()
+    dup = obj.copy()
+    dup.data = obj.data.copy()  # Shift+D: its own mesh, the same points
+    bpy.context.collection.objects.link(dup)
+    bpy.context.view_layer.objects.active = dup
+    assert bpy.ops.musclerig.delete_muscle() == {"FINISHED"}
+    assert all(p.target is not None for p in obj.musclerig_muscle.lines[0].points)
+    bpy.context.scene.frame_set(2)
+    assert obj.musclerig_muscle.error == ""
+
+
+def test_the_original_of_a_linked_duplicate_keeps_working_whatever_the_names(addon):
+    arm, obj = rigify_biceps()
+    dup = obj.copy()
+    dup.name = "a_biceps"  # sorts before the original
+    bpy.context.collection.objects.link(dup)
+    for f in range(1, 4):
+        bpy.context.scene.frame_set(f)
+    assert obj.musclerig_muscle.error == "" and "shares its mesh" in dup.musclerig_muscle.error
+
+
+def test_control_points_wraps_and_heads_can_be_removed(addon):
+    arm, obj = rigify_biceps()
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.add_control_point(bone="upper_arm.R") == {"FINISHED"}
+    assert bpy.ops.musclerig.add_wrap_surface(bone="upper_arm.R", radius=0.01) == {"FINISHED"}
+    s = obj.musclerig_muscle
+    line, points = s.lines[0], [p.target.matrix_world.translation.copy() for p in s.lines[0].points]
+    assert (line.wraps[0].target.matrix_world.translation - (points[-2] + points[-1]) / 2).length < 1e-6  # midway
+    assert bpy.ops.musclerig.add_head() == {"FINISHED"}
+    names = {o.name for o in bpy.data.objects}
+    assert bpy.ops.musclerig.remove_from_line(item="CONTROL", line=1, index=1) == {"FINISHED"}
+    assert bpy.ops.musclerig.remove_from_line(item="WRAP", line=1, index=1) == {"FINISHED"}
+    assert bpy.ops.musclerig.remove_from_line(item="HEAD", line=2) == {"FINISHED"}
+    assert len(s.lines) == 1 and len(s.lines[0].points) == 2 and not len(s.lines[0].wraps)
+    gone = names - {o.name for o in bpy.data.objects}
+    assert gone == {"biceps.control1", "biceps.wrap1", "biceps.head2.origin", "biceps.head2.insertion"}
+    with pytest.raises(RuntimeError, match="no control point 1"):
+        bpy.ops.musclerig.remove_from_line(item="CONTROL", line=1, index=1)
+    bpy.context.scene.frame_set(2)
+    assert s.error == ""
+
+
+def test_a_dynamic_muscle_showing_its_rest_shape_says_why(addon):
+    from addon import status
+    arm, obj = rigify_biceps()
+    bpy.context.scene.frame_set(30)  # a jump ahead of the chain
+    assert "simulated from the start frame (1)" in status.WARNINGS["biceps"]
+    for f in range(1, 4):
+        bpy.context.scene.frame_set(f)
+    assert "biceps" not in status.WARNINGS
+
+
+def test_lengths_left_unset_take_this_scenes_units(addon):
+    bpy.context.scene.unit_settings.scale_length = 0.01  # 1 unit = 1 cm
+    assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+    arm = bpy.context.active_object
+    assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder",
+                                                  insertion_bone="r_elbow", name="b") == {"FINISHED"}
+    obj = bpy.data.objects["b"]
+    v = world_vertices(obj)
+    radius = np.linalg.norm(v - v.mean(axis=0), axis=1).min()
+    assert radius == pytest.approx(2.5, rel=0.05)  # 25 mm in centimetres
+    assert obj.musclerig_muscle.length_stepsize == pytest.approx(0.5)  # 5 mm

@@ -124,3 +124,44 @@ def test_main_and_mapping_panels(addon):
     panels.MUSCLERIG_UL_joint_map.draw_item(None, bpy.context, RecordingLayout(row_log), arm.data.musclerig, item,
                                             0, None, "", 0)
     assert row_log == [("label", item.name), ("icon", "BONE_DATA" if item.bone else "ERROR"), ("prop_search", "bone")]
+
+
+def _dialog(op_class, context, **values):
+    """Draws an operator's dialog (its draw()) with a recording layout; returns the log."""
+    log = []
+    rna = getattr(bpy.ops.musclerig, op_class.bl_idname.split(".")[1]).get_rna_type()
+    fields = {p.identifier: getattr(p, "default", "") for p in rna.properties if p.identifier != "rna_type"}
+    fields.update(values)
+    fake = type("Dialog", (), {"layout": RecordingLayout(log), "bl_rna": rna, **fields})()
+    op_class.draw(fake, context)
+    return log
+
+
+def test_operator_dialogs_search_the_armatures_bones(addon):
+    from addon.operators import muscles as ops
+    arm, obj = rigify_biceps()
+    bpy.context.view_layer.objects.active = obj
+    for cls, values in ((ops.MUSCLERIG_OT_make_muscle, {"armature": arm.name}),
+                        (ops.MUSCLERIG_OT_add_ellipsoid_muscle, {"armature": arm.name}),
+                        (ops.MUSCLERIG_OT_add_control_point, {}), (ops.MUSCLERIG_OT_add_wrap_surface, {})):
+        assert hasattr(cls, "invoke"), cls.bl_idname  # a click opens the dialog instead of failing at once
+        log = _dialog(cls, bpy.context, **values)
+        searched = [name for kind, name in log if kind == "prop_search"]
+        assert searched and all(n in ("armature", "origin_bone", "insertion_bone", "bone") for n in searched), log
+
+
+def test_the_overlay_draws_lines_round_their_wraps(addon):
+    from addon.ui import overlay
+    from mathutils import Vector
+    arm, obj = rigify_biceps()
+    bpy.context.view_layer.objects.active = obj
+    ends = [p.target.matrix_world.translation.copy() for p in obj.musclerig_muscle.lines[0].points]
+    across = (ends[1] - ends[0]).cross(Vector((0, 0, 1))).normalized()
+    assert bpy.ops.musclerig.add_wrap_surface(bone="upper_arm.R", kind="CYLINDER", radius=0.03, use_location=True,
+                                              location=(ends[0] + ends[1]) / 2, axis=across) == {"FINISHED"}
+    bpy.context.scene.frame_set(1)
+    lines = overlay.overlay_geometry(bpy.context.scene)["lines"]
+    assert len(lines) > 4  # several segments: the arc round the cylinder
+    mid = (ends[0] + ends[1]) / 2
+    assert max((Vector(p) - mid).length for p in lines) < (ends[1] - ends[0]).length  # near the line
+    assert min((Vector(p) - mid).length for p in lines) == pytest.approx(0.03, abs=2e-3)  # on the cylinder

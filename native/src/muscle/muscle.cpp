@@ -470,8 +470,17 @@ void Muscle::jiggle_forces(double dt) {
     const Eigen::Matrix3d Rt = frame_.rotation.transpose();
     acc = Rt * (velocity - state_.velocity) / (dt * frame_.scale);
     alpha = Rt * (omega - state_.omega) / dt;
-    if (acc.norm() > kMaxJiggleAcceleration) acc *= kMaxJiggleAcceleration / acc.norm();
-    if (alpha.norm() > kMaxJiggleAngularAcceleration) alpha *= kMaxJiggleAngularAcceleration / alpha.norm();
+    // Bounded: a sustained acceleration holds the muscle at most kJiggleReach of its rest radius off
+    // its shape goals (their stiffness over the mass is omega^2), so a cut in the animation or a
+    // teleport swings it by about twice that at most, and damping brings it back.
+    double a_max = kMaxJiggleAcceleration, alpha_max = kMaxJiggleAngularAcceleration;
+    if (params_.shape_stiffness > 0) {
+      const double reach = kJiggleReach * model_->rest_max_radius, omega2 = params_.shape_stiffness / model_->mass;
+      a_max = std::min(a_max, reach * omega2);
+      alpha_max = std::min(alpha_max, reach * omega2 / std::max(0.5 * model_->rest_extent, 1e-9));
+    }
+    if (acc.norm() > a_max) acc *= a_max / acc.norm();
+    if (alpha.norm() > alpha_max) alpha *= alpha_max / alpha.norm();
   }
   state_.velocity = velocity;
   state_.omega = omega;

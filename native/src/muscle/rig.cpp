@@ -46,8 +46,8 @@ int RigPose::add_armature(const std::string& name, const double* world, const fl
       return std::string(buf);
     };
     error = "armature '" + name + "' has a non-uniform scale (" + axis(0) + ", " + axis(1) + ", " + axis(2) +
-            "): muscles scale with their rig only uniformly; apply the scale (Object > Apply > Scale) or make it "
-            "uniform";
+            "): muscles scale with their rig only uniformly; give it the same scale on X, Y and Z (Object > "
+            "Transform > Scale)";
   }
   armature_scale.push_back(std::cbrt(std::abs(W.topLeftCorner<3, 3>().determinant())));
   armature_error.push_back(error);
@@ -113,7 +113,8 @@ void MuscleDrive::set_attachments(const double* a) {
     for (int c = 0; c < 3; ++c) turn_local(r, c) = a[3 * r + c];
 }
 
-void evaluate_drive(const MuscleDrive& d, const RigPose& pose, double activation, DriveValue& out, LinePose& scratch) {
+void evaluate_drive(const MuscleDrive& d, const RigPose& pose, double activation, DriveValue& out, LinePose& scratch,
+                    std::vector<std::vector<double>>* paths) {
   const std::string& arm_error = pose.armature_error.at(d.armature);
   if (!arm_error.empty()) throw ValidationError(arm_error);
   const int K = d.spine_points;
@@ -122,8 +123,16 @@ void evaluate_drive(const MuscleDrive& d, const RigPose& pose, double activation
   thread_local std::vector<double> path;
   path.resize(3 * K);
   const Frames frames = pose.frames();
-  for (const ActionLine& line : d.lines) {
+  if (paths) paths->resize(d.lines.size());
+  for (size_t l = 0; l < d.lines.size(); ++l) {
+    const ActionLine& line = d.lines[l];
     evaluate(line, frames, scratch);
+    if (paths) {
+      std::vector<double>& p = (*paths)[l];
+      p.resize(3 * scratch.path.size());
+      for (size_t k = 0; k < scratch.path.size(); ++k)
+        for (int c = 0; c < 3; ++c) p[3 * k + c] = scratch.path[k][c];
+    }
     scratch.belly_path(line, K, path.data());
     for (int i = 0; i < 3 * K; ++i) spine[i] += path[i];
   }

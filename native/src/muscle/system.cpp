@@ -20,6 +20,7 @@ struct MuscleSystem::Slot {
   // Scratch, sized once.
   DriveValue value;
   LinePose line;
+  std::vector<std::vector<double>> paths;  // each shape line's path this frame (drawing)
   std::vector<double> state, shown, next;  // a flat state; the shown rest-frame nodes [n*3]; the next baked frame's
   double matrix[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
 };
@@ -132,6 +133,7 @@ const std::vector<double>& MuscleSystem::shown_nodes(int h) const { return slot(
 const double* MuscleSystem::shown_matrix(int h) const { return slot(h).matrix; }
 void MuscleSystem::replace_drive(int h, MuscleDrive drive) { slot(h).drive = std::move(drive); }
 int MuscleSystem::vertex_count(int h) const { return slot(h).binding.vertex_count; }
+const std::vector<std::vector<double>>& MuscleSystem::shown_paths(int h) const { return slot(h).paths; }
 int MuscleSystem::attachment_size(int h) const { return slot(h).drive.attachment_size(); }
 
 void MuscleSystem::evaluate_one(Slot& s, int frame, double frac, double dt, const RigPose& pose, const FrameInput& in,
@@ -140,7 +142,7 @@ void MuscleSystem::evaluate_one(Slot& s, int frame, double frac, double dt, cons
   const MuscleModel& M = m.model();
   if (in.attachments) s.drive.set_attachments(in.attachments);
   s.drive.validate(pose);
-  evaluate_drive(s.drive, pose, in.activation, s.value, s.line);
+  evaluate_drive(s.drive, pose, in.activation, s.value, s.line, &s.paths);
   const auto baked = s.bake.find(frame);
   out.decision = s.cache.decide(frame, s.value.key, baked != s.bake.end());
   const auto place = [&] {

@@ -46,10 +46,12 @@ struct LineFrame {
   double scale = 1.0;
 };
 
-// The largest frame accelerations jiggle responds to (mm/s^2 in rest units, rad/s^2): a cut in
-// the animation or a teleport would otherwise throw the muscle off its line.
+// The largest frame accelerations jiggle responds to (mm/s^2 in rest units, rad/s^2), and, with
+// shape goals, the most a sustained acceleration may hold the muscle off them: kJiggleReach of its
+// rest radius. A cut in the animation or a teleport would otherwise throw the muscle off its line.
 constexpr double kMaxJiggleAcceleration = 2e5;
 constexpr double kMaxJiggleAngularAcceleration = 2e3;
+constexpr double kJiggleReach = 0.25;
 
 // What a muscle is: built once from its rest grid and parameters and never changed while it steps
 // (changing the parameters builds a new one). Shared, read-only, between a muscle and its copies.

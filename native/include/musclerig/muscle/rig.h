@@ -67,7 +67,9 @@ struct DriveValue {
 
 // Evaluates a drive on a pose (scratch: a LinePose reused between calls). Throws ValidationError
 // naming the muscle (and the armature) when it cannot be followed.
-void evaluate_drive(const MuscleDrive& d, const RigPose& pose, double activation, DriveValue& out, LinePose& scratch);
+// `paths`, if given, receives each line's sampled path (mm, [k*3] per line) for drawing.
+void evaluate_drive(const MuscleDrive& d, const RigPose& pose, double activation, DriveValue& out, LinePose& scratch,
+                    std::vector<std::vector<double>>* paths = nullptr);
 
 // The rotation of a 3x3 matrix that may carry scale or shear (polar decomposition).
 Eigen::Matrix3d rotation_part(const Eigen::Matrix3d& m);

@@ -83,6 +83,8 @@ class MuscleSystem {
   const double* shown_matrix(int handle) const;
   void replace_drive(int handle, MuscleDrive drive);
   int vertex_count(int handle) const;     // of a driven muscle's bound mesh
+  // Each shape-driving line's path at the last evaluation (mm, [k*3] per line), for drawing.
+  const std::vector<std::vector<double>>& shown_paths(int handle) const;
   int attachment_size(int handle) const;  // of its drive (MuscleDrive::set_attachments)
 
   // ---- by hand ----
