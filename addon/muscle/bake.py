@@ -55,6 +55,7 @@ def load_into(obj, rt) -> None:
     system = runtime.system()
     if states.shape[1] != system.muscle(rt.handle).state_size:
         rt.extra["bake_warning"] = f"the bake of '{obj.name}' was made on another grid; bake it again"
+        rt.extra["bake_signature"] = ""  # stale, and not shown
         return
     system.set_bake(rt.handle, frames, states, keys)
     rt.extra["bake_signature"] = sig

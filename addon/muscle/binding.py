@@ -109,8 +109,7 @@ def _world_mm(obj, mm: float):
 
 def _closed_faces(obj, world_mm):
     try:
-        return native.native.validate_closed_mesh(world_mm, runtime.mesh_triangles(obj.data),
-                                                  f"the mesh of '{obj.name}'")
+        return native.native.validate_closed_mesh(world_mm, runtime.mesh_triangles(obj.data), obj.name)
     except native.native.MuscleRigError as exc:
         raise MuscleError(str(exc)) from None
 

@@ -49,9 +49,11 @@ class MuscleRigLinePoint(bpy.types.PropertyGroup):
 
 class MuscleRigWrap(bpy.types.PropertyGroup):
     """A wrap surface: an object (normally an empty on a bone); a cylinder along its local Z, or a sphere."""
-    target: PointerProperty(name="Surface", type=bpy.types.Object)
-    kind: EnumProperty(name="Kind", items=[("CYLINDER", "Cylinder", ""), ("SPHERE", "Sphere", "")],
-                       default="CYLINDER", update=_mark_params_changed)
+    target: PointerProperty(name="Surface", type=bpy.types.Object, update=_mark_params_changed,
+                            description="The object the surface rides on (normally an empty on a bone)")
+    kind: EnumProperty(name="Kind", items=[("CYLINDER", "Cylinder", "Along the object's local Z axis"),
+                                           ("SPHERE", "Sphere", "")],
+                       default="CYLINDER", update=_mark_params_changed, description="The surface's shape")
     radius: FloatProperty(name="Radius", default=0.015, min=1e-6, soft_max=1.0, unit="LENGTH", precision=4,
                           update=_mark_params_changed, description="Radius of the cylinder or sphere")
     rest_mm: FloatVectorProperty(name="Rest Place (mm)", size=3, update=_mark_params_changed,
@@ -62,8 +64,8 @@ class MuscleRigWrap(bpy.types.PropertyGroup):
 
 
 class MuscleRigActionLine(bpy.types.PropertyGroup):
-    points: CollectionProperty(type=MuscleRigLinePoint)
-    wraps: CollectionProperty(type=MuscleRigWrap)
+    points: CollectionProperty(type=MuscleRigLinePoint, description="Origin, control points and insertion")
+    wraps: CollectionProperty(type=MuscleRigWrap, description="Surfaces the line wraps around")
     tendon_origin: FloatProperty(name="Tendon at Origin", min=0.0, soft_max=1.0, unit="LENGTH", precision=4,
                                  update=_mark_params_changed,
                                  description="Length of line kept as tendon at the origin end (not belly)")
@@ -77,8 +79,8 @@ class MuscleRigActionLine(bpy.types.PropertyGroup):
                                description="The belly follows the mean of the first line and every line with "
                                            "this set; other lines only pull (moment arms, forces)")
     # Version 2 kept a head's rest ends here (mm); version 3 keeps them on its points.
-    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3)
-    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3)
+    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3, description="Version 2's rest origin")
+    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3, description="Version 2's rest insertion")
 
 
 # What muscles saved by earlier versions of the add-on need converted when a file loads
@@ -96,36 +98,39 @@ class MuscleRigMuscle(bpy.types.PropertyGroup):
     armature: PointerProperty(name="Armature", type=bpy.types.Object, poll=lambda self, o: o.type == "ARMATURE",
                               update=_mark_params_changed,
                               description="The rig the muscle rides with (its scale is the muscle's scale)")
-    lines: CollectionProperty(type=MuscleRigActionLine)
-    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3)        # version 2 (see the points)
-    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3)  # version 2
+    lines: CollectionProperty(type=MuscleRigActionLine, description="The muscle's action lines: the first, then "
+                                                                     "its other heads")
+    rest_origin: FloatVectorProperty(name="Rest Origin (mm)", size=3, description="Version 2's rest origin")
+    rest_insertion: FloatVectorProperty(name="Rest Insertion (mm)", size=3, description="Version 2's rest insertion")
     bound_vertices: IntProperty(name="Bound Vertices", description="Vertices of the mesh when it was bound")
     data_version: IntProperty(name="Data Version", default=1,
                               description="Layout of these settings (converted on load when older)")
     # The rest frame at binding: the object's transform, the first line's origin point's world
     # rotation (quaternion) and the armature's uniform scale.
-    rest_matrix: FloatVectorProperty(name="Rest Matrix", size=16)
+    rest_matrix: FloatVectorProperty(name="Rest Matrix", size=16, description="The object's world transform when bound")
     rest_basis: FloatVectorProperty(name="Rest Transform", size=16,
                                     description="The object's own transform when bound (matrix_basis)")
-    rest_turn: FloatVectorProperty(name="Rest Turn", size=4, default=(1.0, 0.0, 0.0, 0.0))
+    rest_turn: FloatVectorProperty(name="Rest Turn", size=4, default=(1.0, 0.0, 0.0, 0.0),
+                                   description="The first line's origin point's world rotation when bound")
     rest_scale: FloatProperty(name="Rest Scale", default=1.0, description="The armature's scale when bound")
     rest_mm_per_unit: FloatProperty(name="Rest Unit (mm)", default=1000.0,
                                     description="mm per Blender unit when bound: the rest places are in these mm")
     display: EnumProperty(name="Display", items=[("SHADED", "Shaded", ""), ("WIRE", "Wireframe", ""),
                                                  ("PARTICLES", "Particles", "Only the simulated particles"),
                                                  ("HIDDEN", "Hidden", "")], default="SHADED",
-                          update=_display_changed)
-    show_action_lines: BoolProperty(name="Action Lines", default=True)
+                          update=_display_changed, description="How the muscle shows in the viewport")
+    show_action_lines: BoolProperty(name="Action Lines", default=True,
+                                    description="Draw the muscle's action lines in the viewport")
     show_forces: EnumProperty(name="Forces", items=[("NONE", "None", ""), ("ELASTIC", "Elastic", ""),
                                                     ("CURVATURE", "Curvature", ""), ("RESULTANT", "Resultant", "")],
-                              default="NONE")
+                              default="NONE", description="Draw each particle's force of this kind in the viewport")
     bake_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//musclerig_cache",
                                    description="Where bakes are kept (// = next to the .blend)")
     bake_file: StringProperty(name="Bake File", description="The bake's file in the bake folder (kept when the "
                                                             "object is renamed)")
-    baked: BoolProperty(name="Baked")
-    bake_start: IntProperty(name="Bake Start")
-    bake_end: IntProperty(name="Bake End")
+    baked: BoolProperty(name="Baked", description="A bake is on disk and shown ahead of live frames")
+    bake_start: IntProperty(name="Bake Start", description="The bake's first frame")
+    bake_end: IntProperty(name="Bake End", description="The bake's last frame")
 
 
 CLASSES = (MuscleRigLinePoint, MuscleRigWrap, MuscleRigActionLine, MuscleRigMuscle)

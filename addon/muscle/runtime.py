@@ -317,7 +317,7 @@ def build(obj, scene) -> Runtime:
     N = native.native
     try:
         st = drive.structure(obj)
-        faces = N.validate_closed_mesh(rest_world, mesh_triangles(obj.data), f"the mesh of muscle '{obj.name}'")
+        faces = N.validate_closed_mesh(rest_world, mesh_triangles(obj.data), obj.name)
         p = params.to_native(settings, mm)
         p.validate(f"muscle '{obj.name}'")
         check_work(obj.name, p, scene.render.fps / scene.render.fps_base)

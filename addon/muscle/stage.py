@@ -118,7 +118,8 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
         if error:
             on_error(obj, error)
             continue
-        rt.last_decision, rt.bake_stale = decision, stale
+        rt.last_decision = decision
+        rt.bake_stale = stale or rt.extra.get("bake_signature", rt.signature) != rt.signature
         if decision == "rest" and obj.name not in status.WARNINGS:  # off its chain: say why nothing moves
             status.warn(obj.name, f"showing its rest shape: a dynamic muscle is simulated from the start frame "
                                   f"({scene.frame_start}) on; play from there, or bake it")

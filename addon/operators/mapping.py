@@ -53,12 +53,15 @@ class MUSCLERIG_OT_set_joint_bone(bpy.types.Operator):
     bl_label = "Set BODY Joint Bone"
     bl_options = {"REGISTER", "UNDO"}
 
-    joint: StringProperty(name="Joint")
-    bone: StringProperty(name="Bone")
+    joint: StringProperty(name="Joint", description="The BODY joint (see the BODY Mapping list)")
+    bone: StringProperty(name="Bone", description="The bone that plays it (empty: unmapped)")
 
     @classmethod
     def poll(cls, context):
-        return active_armature(context) is not None
+        if active_armature(context) is None:
+            cls.poll_message_set("Select an armature")
+            return False
+        return True
 
     def execute(self, context):
         obj = active_armature(context)

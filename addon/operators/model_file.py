@@ -45,7 +45,7 @@ class MUSCLERIG_OT_export_model(bpy.types.Operator, ExportHelper):
 
     @classmethod
     def poll(cls, context):
-        return native.available()
+        return native.poll_native(cls)
 
     def execute(self, context):
         try:

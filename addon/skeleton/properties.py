@@ -29,9 +29,9 @@ class MuscleRigArmature(bpy.types.PropertyGroup):
     low_lateral_scale: FloatProperty(name="Low Lateral Scale", default=1.0,
                                      description="Normalization: width of the lower body")
     spine_ratio: FloatProperty(name="Spine Ratio", default=1.0, description="Normalization: spine length")
-    dofs: CollectionProperty(type=MuscleRigDof)
-    joint_map: CollectionProperty(type=MuscleRigJointMap)
-    joint_map_index: IntProperty()
+    dofs: CollectionProperty(type=MuscleRigDof, description="Each BODY DOF as a channel of a pose bone")
+    joint_map: CollectionProperty(type=MuscleRigJointMap, description="Which bone plays each BODY joint")
+    joint_map_index: IntProperty(description="The joint selected in the mapping list")
 
     def joint_bone(self, joint: str) -> str:
         item = self.joint_map.get(joint)

@@ -1,7 +1,11 @@
 """Bone-name to BODY-joint mapping for rigs the user already has. No bpy: plain pytest covers it.
 
 Recognised conventions: Rigify's human metarig and Rigify-generated rigs (DEF-/ORG- bones),
-Mixamo (``mixamorig:`` prefixes), and common side markings (``.L``/``_l``/``-L``, ``Left``/``left_``).
+Mixamo (``mixamorig:`` prefixes), Unreal's mannequin (``spine_01``, ``neck_01``, ``thigh_l``, ...),
+and common side markings (``.L``/``_l``/``-L``, ``Left``/``left_``).
+
+One rule for the neck in every convention: vc7 is the neck's (lowest) bone, vc8 the head's, the
+bone that turns the head, since in BODY the head hangs from vc8.
 """
 
 from __future__ import annotations
@@ -29,10 +33,16 @@ SIDED_ALIASES = {
 
 # Spine chains by convention: bone base name -> joint.
 RIGIFY_SPINE = {"spine": "pelvic", "spine001": "vl1", "spine002": "vt4", "spine003": "vt5",
-                "spine004": "vc7", "spine005": "vc8"}
+                "spine004": "vc7", "spine006": "vc8"}
 MIXAMO_SPINE = {"hips": "pelvic", "spine": "vl1", "spine1": "vt4", "spine2": "vt5", "neck": "vc7", "head": "vc8"}
+UNREAL_SPINE = {"pelvis": "pelvic", "spine01": "vl1", "spine02": "vt4", "spine03": "vt5", "spine04": "vt6",
+                "neck01": "vc7", "head": "vc8"}
 GENERIC_SPINE = {"pelvis": "pelvic", "hips": "pelvic", "hip": "pelvic", "lumbar": "vl1", "spine": "vl1",
                  "chest": "vt5", "thorax": "vt5", "neck": "vc7", "head": "vc8"}
+
+# What a joint left without a bone costs (the panel says it): nothing rides on it.
+UNMAPPED_COST = ("muscles and action-line points on these joints have no bone to ride on: a .M model or "
+                 "another rig's muscles placed on them cannot be built; give each one you need a bone")
 
 _PREFIX = re.compile(r"^(?:(DEF|ORG|MCH)-|mixamorig\d*:)", re.IGNORECASE)
 _SUFFIX_SIDE = re.compile(r"^(?P<base>.+?)[._\- ](?P<side>[LRlr]|left|right|Left|Right)$")
@@ -84,6 +94,8 @@ def detect_mapping(bone_names) -> dict[str, str]:
         spine_table = MIXAMO_SPINE
     elif "spine001" in bases:
         spine_table = RIGIFY_SPINE
+    elif "spine01" in bases or "neck01" in bases:
+        spine_table = UNREAL_SPINE
     else:
         spine_table = GENERIC_SPINE
 

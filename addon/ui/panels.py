@@ -63,9 +63,12 @@ class MUSCLERIG_PT_mapping(_Sidebar, bpy.types.Panel):
                                  rows=6)
             missing = settings.unmapped()
             if missing:
+                from ..skeleton.rigmap import UNMAPPED_COST
                 col = layout.column(align=True)
                 col.label(text=f"Unmapped ({len(missing)}):", icon="INFO")
                 for line in _wrap(", ".join(missing), 48):
+                    col.label(text=line)
+                for line in _wrap(UNMAPPED_COST, 48):
                     col.label(text=line)
 
 

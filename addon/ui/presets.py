@@ -72,7 +72,7 @@ class MUSCLERIG_OT_apply_preset(MuscleOperator, bpy.types.Operator):
     bl_label = "Apply Muscle Preset"
     bl_options = {"REGISTER", "UNDO"}
 
-    preset: EnumProperty(name="Preset", items=_preset_items)
+    preset: EnumProperty(name="Preset", items=_preset_items, description="The preset's file name, without .py")
 
     def execute(self, context):
         path = preset_files().get(self.preset)

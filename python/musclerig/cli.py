@@ -28,7 +28,7 @@ def _cmd_skeleton(args) -> int:
     loaded = load_skeleton(args.template, args.jts, total_height=args.height, frontal_ratio=args.frontal_ratio,
                            high_lateral_scale=args.high_lateral_scale, low_lateral_scale=args.low_lateral_scale,
                            spine_ratio=args.spine_ratio)
-    pose = dict(args.pose or [])
+    pose = _poses(args.pose)
     state, clamped = pose_state(loaded.skeleton, pose, clamp=not args.no_clamp)
     data = describe(loaded.skeleton, state)
     data["clamped"] = clamped
@@ -108,7 +108,7 @@ def _cmd_simulate(args) -> int:
 def _cmd_line(args) -> int:
     loaded = load_skeleton(args.template, args.jts)
     sk = loaded.skeleton
-    state, clamped = pose_state(sk, dict(args.pose or []), clamp=not args.no_clamp)
+    state, clamped = pose_state(sk, _poses(args.pose), clamp=not args.no_clamp)
     line = native.ActionLine()
     line.name = args.name
     try:
@@ -156,7 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
     sk = sub.add_parser("skeleton", help="build a BODY skeleton from a .tpl template, pose it, print it")
     sk.add_argument("template", help="the .tpl template")
     sk.add_argument("--jts", help="joint limits (default: the template's jointfile beside it)")
-    sk.add_argument("--pose", nargs="+", type=_pose_item, metavar="DOF=RADIANS", help="DOF values")
+    sk.add_argument("--pose", nargs="+", action="extend", type=_pose_item, metavar="DOF=RADIANS",
+                    help="DOF values (repeat the flag or list several after it: they accumulate)")
     sk.add_argument("--no-clamp", action="store_true", help="do not clamp the pose into the limits")
     sk.add_argument("--height", type=float, help="total height in mm (normalization)")
     sk.add_argument("--frontal-ratio", type=float)
@@ -174,7 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
     ln.add_argument("--wrap", action="append", metavar="KIND:JOINT:cx,cy,cz:RADIUS[:ax,ay,az]",
                     help="a cylinder or sphere the line wraps around")
     ln.add_argument("--tendons", type=_tendons, default=(0.0, 0.0), metavar="ORIGIN,INSERTION")
-    ln.add_argument("--pose", nargs="+", type=_pose_item, metavar="DOF=RADIANS")
+    ln.add_argument("--pose", nargs="+", action="extend", type=_pose_item, metavar="DOF=RADIANS",
+                    help="DOF values (repeat the flag or list several after it: they accumulate)")
     ln.add_argument("--no-clamp", action="store_true")
     ln.add_argument("--dof", action="append", help="report the moment arm about this DOF")
     ln.add_argument("--name", default="line")
@@ -213,10 +215,26 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _poses(pairs) -> dict:
+    """DOF=value pairs as a dict; a DOF given twice with different values is refused."""
+    out = {}
+    for name, value in pairs or []:
+        if name in out and out[name] != value:
+            raise native.ValidationError(f"--pose {name} is given twice ({out[name]:g} and {value:g}); give it once")
+        out[name] = value
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
+    except BrokenPipeError:
+        # The reader went away (`musclerig ... | head`): stop quietly, as command-line tools do.
+        import os
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     except (native.MuscleRigError, OSError) as e:
         print(f"musclerig: error: {e}", file=sys.stderr)
         return 2

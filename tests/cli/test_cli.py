@@ -81,3 +81,21 @@ def test_convert_round_trips(tmp_path):
     out = tmp_path / "n.tpl"
     run("convert", str(SAMPLES / "newton.tpl"), "-o", str(out))
     assert out.read_text() == (SAMPLES / "newton.tpl").read_text()
+
+
+def test_repeated_pose_flags_accumulate():
+    data = skeleton_json("--pose", "r_knee_flexion=-1.0", "--pose", "l_hip_flexion=0.5", "r_elbow_flexion=1.0")
+    dofs = by_name(data["dofs"])
+    assert dofs["r_knee_flexion"]["value"] == pytest.approx(-1.0)
+    assert dofs["l_hip_flexion"]["value"] == pytest.approx(0.5)
+    assert dofs["r_elbow_flexion"]["value"] == pytest.approx(1.0)
+    proc = run("skeleton", str(SAMPLES / "newton.tpl"), "--pose", "r_knee_flexion=-1", "--pose",
+               "r_knee_flexion=-2", check=False)
+    assert proc.returncode == 2 and "r_knee_flexion is given twice" in proc.stderr
+
+
+def test_a_reader_that_goes_away_ends_the_output_quietly():
+    proc = subprocess.run(f"'{EXE}' skeleton '{SAMPLES / 'newton.tpl'}' --json | head -c 20", shell=True,
+                          capture_output=True, text=True)
+    assert proc.stdout.startswith("{") and "Broken pipe" not in proc.stderr and "Traceback" not in proc.stderr, \
+        proc.stderr

@@ -7,24 +7,12 @@ import pytest
 import musclerig_native as native
 from addon.io.model_schema import ModelFileError, interpret
 
+from thesis_text import thesis_extracts
 from conftest import SAMPLES, SHARED
 
 def dofs():
     from musclerig.skeleton import load_skeleton
     return load_skeleton(str(SAMPLES / "newton.tpl")).skeleton.dof_names
-
-
-def thesis_extracts():
-    seed = SHARED / "seed" / "000_4124414fad4814a3.txt"
-    if not seed.exists():
-        pytest.skip("the thesis text is not beside this checkout")
-    t = seed.read_text()
-    parts = []
-    for start, end in (("inst skeleton 1 {", "Figure 5.8"), ("inst bone 5", "Figure 5.9"),
-                       ("inst model 297", "Figure 5.10")):
-        a = t.index(start)
-        parts.append(t[a:t.index(end, a)])
-    return "\n".join(parts)
 
 
 def test_the_thesis_figures_parse_and_mean_what_they_say():

@@ -327,7 +327,7 @@ def test_model_file_export_then_import_round_trips(addon, tmp_path):
 
 
 def test_importing_the_thesis_figures(addon, tmp_path):
-    from test_model_file import thesis_extracts
+    from thesis_text import thesis_extracts
     path = tmp_path / "fig.M"
     path.write_text(thesis_extracts())
     assert bpy.ops.musclerig.import_model(filepath=str(path)) == {"FINISHED"}
@@ -468,3 +468,111 @@ def test_overlay_draws_lines_particles_and_forces(addon):
     assert np.all(cos > 0.999)  # each vector along its node's force
     s.display, s.show_forces, s.show_action_lines = "SHADED", "NONE", False
     assert overlay.overlay_geometry(bpy.context.scene) == {"lines": [], "particles": [], "forces": []}
+
+
+def test_messages_name_things_once_and_clearly(addon):
+    arm, obj = rigify_biceps()
+    with pytest.raises(RuntimeError, match="no armature object named 'Nope'"):
+        bpy.ops.musclerig.add_ellipsoid_muscle(armature="Nope", origin_bone="upper_arm.R", insertion_bone="forearm.R")
+    with pytest.raises(RuntimeError, match="name a bone of armature 'metarig'"):
+        bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="", insertion_bone="forearm.R")
+    bpy.ops.mesh.primitive_plane_add()  # an open mesh cannot be a muscle
+    plane = bpy.context.active_object
+    with pytest.raises(RuntimeError) as err:
+        bpy.ops.musclerig.make_muscle(armature=arm.name, origin_bone="upper_arm.R", insertion_bone="forearm.R")
+    assert f"mesh '{plane.name}'" in str(err.value) and "''" not in str(err.value), str(err.value)
+
+
+def test_every_property_and_operator_option_has_a_tooltip(addon):
+    from addon.muscle import properties as muscle_props
+    from addon.skeleton import properties as skeleton_props
+    missing = []
+    for cls in muscle_props.CLASSES + skeleton_props.CLASSES:
+        for p in cls.bl_rna.properties:
+            if p.identifier not in ("rna_type", "name") and not p.is_hidden and not p.description:
+                missing.append(f"{cls.__name__}.{p.identifier}")
+    for name in dir(bpy.ops.musclerig):
+        rna = getattr(bpy.ops.musclerig, name).get_rna_type()
+        for p in rna.properties:
+            if p.identifier not in ("rna_type",) and not p.is_hidden and not p.description:
+                missing.append(f"musclerig.{name}({p.identifier})")
+    assert not missing, missing
+
+
+def test_rotation_and_subdivisions_rebuild_the_muscle_and_stale_its_bake(addon, tmp_path):
+    from addon.muscle import runtime
+    arm, obj = rigify_biceps(frames=8)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.bake() == {"FINISHED"}
+    from addon import status
+    s = obj.musclerig_muscle
+    for change, shown in ((lambda: setattr(s.lines[0], "rotation", 0.4), True), (lambda: setattr(s, "slices", 9), False),
+                          (lambda: setattr(s, "points", 10), False)):
+        bpy.context.scene.frame_set(4)
+        assert obj.name in runtime.RUNTIME and not runtime.RUNTIME[obj.name].bake_stale
+        change()
+        assert obj.name not in runtime.RUNTIME  # the set-up changed: rebuilt on the next frame
+        bpy.context.scene.frame_set(5)
+        rt = runtime.RUNTIME[obj.name]
+        assert s.error == "" and rt.bake_stale  # said to be stale
+        if shown:  # still shown, as Blender shows a protected cache
+            assert rt.last_decision == "baked"
+        else:  # a bake of another grid cannot be shown: bake again
+            assert rt.last_decision != "baked" and "bake it again" in status.WARNINGS[obj.name]
+        assert bpy.ops.musclerig.bake() == {"FINISHED"}
+
+
+def test_a_stop_that_cannot_be_written_still_stops_the_muscle(addon):
+    """Under a render's locked interface writing the error can be refused: the muscle must stay
+    stopped (not rebuilt and failed again on every frame)."""
+    from addon import status
+    from addon.muscle import runtime
+    arm, obj = rigify_biceps()
+    bpy.context.scene.frame_set(1)
+    status.ERRORS[obj.name] = "stopped where the message could not be written"  # as pipeline.stop leaves it
+    runtime.drop(obj.name)
+    for f in (2, 3):
+        bpy.context.scene.frame_set(f)
+        assert obj.name not in runtime.RUNTIME
+    obj.musclerig_muscle.error = "x"
+    obj.musclerig_muscle.error = ""  # clearing the message (Retry) starts it again
+    bpy.context.scene.frame_set(1)
+    assert obj.name in runtime.RUNTIME
+
+
+def test_importing_a_model_reads_its_template_once(addon, tmp_path, monkeypatch):
+    from addon import native
+    from thesis_text import thesis_extracts
+    path = tmp_path / "fig.M"
+    path.write_text(thesis_extracts())
+    calls = []
+    load = native.skeleton_loader.load_skeleton
+    monkeypatch.setattr(native.skeleton_loader, "load_skeleton", lambda *a, **k: calls.append(a) or load(*a, **k))
+    assert bpy.ops.musclerig.import_model(filepath=str(path)) == {"FINISHED"}
+    assert len(calls) == 1, calls
+
+
+def test_reload_scripts_reloads_every_module():
+    import pathlib
+    import addon
+    root = pathlib.Path(addon.__file__).parent
+    found = {".".join(p.relative_to(root).with_suffix("").parts) for p in root.rglob("*.py")}
+    found = {m[:-len(".__init__")] if m.endswith(".__init__") else m for m in found} - {"__init__"}
+    found -= {m for m in found if m.startswith("presets")}  # preset files are data, run by the preset menu
+    packages = {"skeleton", "muscle", "io", "ui"}
+    assert found - packages <= set(addon.MODULES), sorted(found - packages - set(addon.MODULES))
+
+
+def test_a_bake_from_an_earlier_version_is_reported_by_name(addon, tmp_path):
+    from addon import status
+    arm, obj = rigify_biceps(frames=8)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    (tmp_path / "musclerig_cache").mkdir()
+    np.savez(tmp_path / "musclerig_cache" / "biceps.npz", frames=np.arange(1, 9), nodes=np.zeros((8, 10, 3)),
+             drives=np.zeros((8, 3, 3)), signature=np.array("old"))  # the first version's format: no states
+    obj.musclerig_muscle.baked = True
+    bpy.context.scene.frame_set(1)
+    assert obj.musclerig_muscle.error == ""
+    assert "bake of 'biceps' was made by an earlier version" in status.WARNINGS["biceps"]
+    assert "bake it again" in status.WARNINGS["biceps"]

@@ -234,3 +234,41 @@ def test_zonal_constraint_from_python():
         m.step(0.05)
     moved = m.positions() - before
     assert np.allclose(moved[region, 1], 4.0, atol=0.4)
+
+
+def test_every_output_buffer_must_be_the_callers_own_writable_float32_array():
+    V, F = native.ellipsoid(10, 12, 40)
+    grid = native.resample(V, F, 7, 8, [0, 0, -40], [0, 0, 40])
+    m = native.Muscle(grid, native.thesis_params(), "e")
+    binding = native.bind_surface(grid, V)
+    frozen = np.zeros((58, 3), np.float32)
+    frozen.flags.writeable = False
+    with pytest.raises(native.ValidationError, match="writable"):
+        m.positions_into(frozen)
+    out = np.zeros((len(V), 3), np.float32)
+    out.flags.writeable = False
+    with pytest.raises(native.ValidationError, match="writable"):
+        binding.deform_into(m, out)
+    with pytest.raises(native.ValidationError, match="float32"):
+        binding.deform_into(m, np.zeros((len(V), 3)))  # float64: a converted copy would be written and dropped
+    mine = np.zeros((len(V), 3), np.float32)
+    binding.deform_into(m, mine)
+    assert np.abs(mine - V).max() < 1e-4  # at rest the binding reproduces the mesh
+
+
+def test_the_parameter_table_is_complete_and_consistent():
+    rows = native.muscle_parameters()
+    names = [r["name"] for r in rows]
+    p, thesis = native.MuscleParams(), native.thesis_params()
+    assert len(set(names)) == len(names) and len({r["mms_key"] for r in rows}) == len(rows)
+    for r in rows:
+        value = getattr(p, r["name"])
+        value = int(value) if r["kind"] == "enum" else value
+        assert value == pytest.approx(r["default"]), r["name"]  # MuscleParams() holds the table's defaults
+        t = getattr(thesis, r["name"])
+        assert (int(t) if r["kind"] == "enum" else t) == pytest.approx(r["thesis"]), r["name"]
+        assert r["min"] <= r["default"] <= r["max"] and r["doc"] and r["label"], r["name"]
+        if r["kind"] == "enum":
+            assert len(r["choices"]) == len(r["choice_docs"]) == int(r["max"]) + 1 and all(r["choice_docs"])
+    p.validate("defaults")
+    thesis.validate("thesis")

@@ -116,7 +116,7 @@ def test_bad_template_is_reported_not_raised(addon, tmp_path):
 
 RIGIFY_EXPECTED = {
     "pelvic": "spine", "vl1": "spine.001", "vt4": "spine.002", "vt5": "spine.003", "vc7": "spine.004",
-    "vc8": "spine.005",
+    "vc8": "spine.006",  # the head's bone, as for every convention (rigmap.py)
     **{f"{s}_{j}": f"{b}.{s.upper()}" for s in "rl" for j, b in (
         ("hip", "thigh"), ("knee", "shin"), ("ankle", "foot"), ("toe", "toe"), ("clav", "shoulder"),
         ("shoulder", "upper_arm"), ("elbow", "forearm"), ("wrist", "hand"))},

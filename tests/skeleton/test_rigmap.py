@@ -47,7 +47,8 @@ def test_rigify_generated_rig_prefers_deform_bones():
               "DEF-spine.005", "DEF-spine.006", "ORG-spine.001", "torso", "root", "MCH-spine.001"]
     m = detect_mapping(bones)
     assert m["l_hip"] == "DEF-thigh.L" and m["r_knee"] == "DEF-shin.R" and m["l_clav"] == "DEF-shoulder.L"
-    assert m["pelvic"] == "DEF-spine" and m["vt5"] == "DEF-spine.003" and m["vc8"] == "DEF-spine.005"
+    assert m["pelvic"] == "DEF-spine" and m["vt5"] == "DEF-spine.003"
+    assert m["vc7"] == "DEF-spine.004" and m["vc8"] == "DEF-spine.006"  # the neck's bone and the head's, as Mixamo's
 
 
 def test_common_suffix_conventions():
@@ -63,3 +64,27 @@ def test_unmapped_lists_every_body_joint_without_a_bone():
     assert unmapped_joints({}) == list(BODY_JOINTS)
     assert len(BODY_JOINTS) == 31
     assert "r_hip" not in unmapped_joints({"r_hip": "thigh.R"})
+
+
+UNREAL = ["root", "pelvis", "spine_01", "spine_02", "spine_03", "neck_01", "head"] + [
+    f"{part}_{side}" for side in "lr" for part in (
+        "clavicle", "upperarm", "lowerarm", "hand", "thigh", "calf", "foot", "ball", "index_01")]
+
+
+def test_unreal_mannequin():
+    m = detect_mapping(UNREAL)
+    assert (m["pelvic"], m["vl1"], m["vt4"], m["vt5"], m["vc7"], m["vc8"]) == (
+        "pelvis", "spine_01", "spine_02", "spine_03", "neck_01", "head")
+    for s in "lr":
+        assert (m[f"{s}_clav"], m[f"{s}_shoulder"], m[f"{s}_elbow"], m[f"{s}_wrist"]) == (
+            f"clavicle_{s}", f"upperarm_{s}", f"lowerarm_{s}", f"hand_{s}")
+        assert (m[f"{s}_hip"], m[f"{s}_knee"], m[f"{s}_ankle"], m[f"{s}_toe"]) == (
+            f"thigh_{s}", f"calf_{s}", f"foot_{s}", f"ball_{s}")
+    assert len(m) == 22
+
+
+def test_the_neck_and_head_follow_one_rule_in_every_convention():
+    rigify = detect_mapping([f"spine.{k:03d}" for k in range(1, 7)] + ["spine"])
+    mixamo = detect_mapping(MIXAMO)
+    assert rigify["vc8"] == "spine.006" and mixamo["vc8"] == "mixamorig:Head"  # the bone that turns the head
+    assert rigify["vc7"] == "spine.004" and mixamo["vc7"] == "mixamorig:Neck"  # the neck's lowest bone

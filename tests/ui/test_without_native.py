@@ -24,6 +24,17 @@ def test_addon_registers_and_explains_without_the_native_module():
             ok = False
         except RuntimeError as e:            # poll() refuses, with the reason
             ok = ok and "could not be loaded" in str(e)
+        # Every button that needs the native module says why it is disabled.
+        bpy.ops.mesh.primitive_cube_add()
+        for name in ("make_muscle", "add_ellipsoid_muscle", "add_control_point", "bake", "rebind", "load_mms",
+                     "export_model", "import_model"):
+            try:
+                getattr(bpy.ops.musclerig, name)()
+                ok = False
+            except RuntimeError as e:
+                ok = ok and "could not be loaded" in str(e)
+                if "could not be loaded" not in str(e):
+                    print("NO REASON", name, e)
         bpy.ops.mesh.primitive_cube_add()    # the rest of Blender is unaffected
         ok = ok and bpy.context.active_object.type == "MESH"
         addon.unregister()
