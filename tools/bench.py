@@ -72,6 +72,37 @@ def full_body(integrator, frames: int = 30, passes: int = 3, mode=native.SolveMo
             "frame_ms": 1000 * median, "particle_steps_per_s": system.total_particles * 10 / median}
 
 
+def scaling(sizes=(1_000, 10_000, 100_000, 1_000_000), substeps: int = 10) -> list[tuple[int, float]]:
+    """Many 194-particle muscles stepped together (10 RK4 substeps a frame, all threads), for each
+    total particle count: nanoseconds per particle-step, the best of three frames. Flat is good."""
+    V, F = native.ellipsoid(20, 18, 60, 24, 32)
+    grid = native.resample(V, F, 16, 12, [0, 0, -60], [0, 0, 60])
+    p = native.thesis_params()
+    p.slices, p.points = 16, 12
+    p.elasticity_h, p.curvature_h = 1.0, 1.0
+    p.time_step, p.substeps = 1 / 240, substeps
+    rows = []
+    for n in sizes:
+        count = max(1, round(n / grid.node_count))
+        system = native.MuscleSystem(0)
+        muscles = [native.Muscle(grid, p, f"m{k}") for k in range(count)]
+        for m in muscles:
+            system.add(m)
+        best = float("inf")
+        for f in range(4):
+            d = 3.0 * np.sin(0.4 * f)
+            for m in muscles:
+                m.set_belly([0, 0, -60 + d], [0, 0, 60 - d])
+            t = time.perf_counter()
+            system.step(1 / 24)
+            if f:  # the first frame warms the caches
+                best = min(best, time.perf_counter() - t)
+        particles = system.total_particles
+        rows.append((particles, 1e9 * best / (particles * substeps)))
+        del muscles, system
+    return rows
+
+
 def kernel_builds() -> dict:
     """The 82-particle RK4 rate of each kernel build this CPU runs (each in its own process, since
     the build is chosen once per process)."""
@@ -109,6 +140,8 @@ def main() -> int:
     results["full_body_quasi_static"] = r
     print(f"  full body ({r['muscles']} muscles, {r['particles']} particles, {r['threads']} threads), quasi-static: "
           f"{r['frame_ms']:8.2f} ms per frame (each muscle's equilibrium on its line, solved from its rest shape)")
+    for particles, ns in scaling():
+        print(f"  scaling: {particles} particles: {ns:.2f} ns per particle-step")
     ratio = results["single_rk4"] / results["single_implicit"]
     print(f"  RK4 / implicit (82 particles): {ratio:.1f}x")
     per_core = results["single_rk4"]
