@@ -15,7 +15,8 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-HANDLER_TARGET_MS = 16.0
+HANDLER_TARGET_MS = 8.0     # the handler's share of a frame
+FRAME_SET_TARGET_MS = 14.0  # the whole frame_set, Blender's own evaluation included
 ANIMATED = ("r_elbow_flexion", "l_elbow_flexion", "r_knee_flexion", "l_knee_flexion", "r_hip_flexion",
             "l_hip_flexion", "r_shoulder_flexion", "l_shoulder_flexion", "vt5_torsion", "vl2_tilt")
 
@@ -115,6 +116,13 @@ def time_soft_body(muscles, arm, frames: int):
     return statistics.median(times)
 
 
+def _targets(handler_ms: float, wall_ms: float) -> None:
+    print(f"  target: handler <= {HANDLER_TARGET_MS:.0f} ms per frame: "
+          f"{'met' if handler_ms <= HANDLER_TARGET_MS else 'NOT met'} ({handler_ms:.2f} ms); "
+          f"frame_set <= {FRAME_SET_TARGET_MS:.0f} ms: {'met' if wall_ms <= FRAME_SET_TARGET_MS else 'NOT met'} "
+          f"({wall_ms:.2f} ms)")
+
+
 def main() -> int:
     import bpy
     import addon
@@ -129,16 +137,14 @@ def main() -> int:
         print(f"Blender frame handler, {count} muscles, {particles} particles, 10 substeps (set-up {setup:.1f}s):")
         print(f"  per frame (median over frames of each frame's best of 3 passes): pose read {read:.2f} ms, solve {solve:.2f} ms, "
               f"mesh write {write:.2f} ms; handler {total:.2f} ms (frame_set wall time {wall:.2f} ms)")
-        print(f"  target: handler <= {HANDLER_TARGET_MS:.0f} ms per frame: "
-              f"{'met' if total <= HANDLER_TARGET_MS else 'NOT met'} ({total:.2f} ms)")
+        _targets(total, wall)
         for obj in muscles:
             obj.musclerig_muscle.mode = "QUASI_STATIC"
         (read, solve, write, total, wall), count, particles = time_handler(frames)
         print(f"Blender frame handler, quasi-static (each frame solved on its own), {count} muscles, {particles} particles:")
         print(f"  per frame (median over frames of each frame's best of 3 passes): pose read {read:.2f} ms, solve {solve:.2f} ms, "
               f"mesh write {write:.2f} ms; handler {total:.2f} ms (frame_set wall time {wall:.2f} ms)")
-        print(f"  target: handler <= {HANDLER_TARGET_MS:.0f} ms per frame: "
-              f"{'met' if total <= HANDLER_TARGET_MS else 'NOT met'} ({total:.2f} ms)")
+        _targets(total, wall)
         for obj in muscles:
             obj.musclerig_muscle.mode = "DYNAMIC"
         soft = time_soft_body(muscles, arm, 6)  # Soft Body is slow: a few frames suffice (no best-of)

@@ -241,8 +241,11 @@ def _local(h: Handle):
     return tail @ t.matrix_parent_inverse @ t.matrix_basis
 
 
-def still_valid(st: Structure) -> bool:
-    """False when a point was re-parented, retargeted or started to animate since `st` was read."""
+def still_valid(st: Structure, bone_names: dict | None = None) -> bool:
+    """False when a point was re-parented, retargeted or started to animate since `st` was read.
+    `bone_names` ({armature name: its pose bones' names}) is filled as armatures are met, to share
+    between the muscles of one frame."""
+    names_of = {} if bone_names is None else bone_names
     for _, points, wraps in st.lines:
         for h in points + wraps:
             t = h.target
@@ -250,8 +253,15 @@ def still_valid(st: Structure) -> bool:
                 if _free(t):
                     if h.armature:
                         return False
-                elif (t.parent is None or t.parent.name != h.armature or t.parent_bone != h.bone_name
-                      or t.parent.pose.bones.find(h.bone_name) != h.bone):  # renamed, deleted or reordered
+                    continue
+                parent = t.parent
+                name = parent.name
+                if name != h.armature or t.parent_bone != h.bone_name:
+                    return False
+                names = names_of.get(name)
+                if names is None:
+                    names = names_of[name] = parent.pose.bones.keys()
+                if not 0 <= h.bone < len(names) or names[h.bone] != h.bone_name:  # renamed, deleted or reordered
                     return False
             except ReferenceError:  # the object was deleted
                 return False

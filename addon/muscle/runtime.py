@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
+from mathutils import Matrix
 
 from .. import native, status, units
 from . import drive, params
@@ -203,12 +204,21 @@ def check_edits(obj) -> None:
 MOVED_TOLERANCE = 1e-6  # Blender units: an object transform closer than this to its bound one has not moved
 
 
-def moved_since_binding(obj) -> bool:
-    bound = obj.musclerig_muscle.rest_basis
-    now = [v for row in obj.matrix_basis for v in row]
-    if now == list(bound) or not any(bound):
+def moved_since_binding(obj, rt: "Runtime | None" = None) -> bool:
+    """Whether the muscle object's own transform left the one it was bound with. With its runtime,
+    the bound transform is read once (a Matrix compare per frame)."""
+    bound = rt.extra.get("bound_basis") if rt is not None else None
+    if bound is None:
+        values = list(obj.musclerig_muscle.rest_basis)
+        bound = Matrix([values[4 * r:4 * r + 4] for r in range(4)]) if any(values) else False
+        if rt is not None:
+            rt.extra["bound_basis"] = bound
+    if bound is False:
         return False
-    return max(abs(a - b) for a, b in zip(now, bound)) > MOVED_TOLERANCE
+    now = obj.matrix_basis
+    if now == bound:
+        return False
+    return max(abs(a - b) for ra, rb in zip(now, bound) for a, b in zip(ra, rb)) > MOVED_TOLERANCE
 
 
 def _made_here(obj) -> bool:
@@ -368,6 +378,9 @@ def save_rest_frame(obj, arm, origin_point) -> None:
     s = obj.musclerig_muscle
     s.rest_matrix = [v for row in obj.matrix_world for v in row]
     s.rest_basis = [v for row in obj.matrix_basis for v in row]
+    rt = RUNTIME.get(obj.name)
+    if rt is not None:
+        rt.extra.pop("bound_basis", None)
     s.rest_turn = tuple(origin_point.matrix_world.to_quaternion())
     scale = arm.matrix_world.to_scale()
     if max(scale) / max(min(scale), 1e-30) > 1.001:

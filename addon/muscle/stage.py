@@ -42,7 +42,7 @@ def split_frame(frame_float: float) -> tuple[int, float]:
     return base, max(0.0, frame_float - base)
 
 
-def _checked(obj, scene, dupes, on_error):
+def _checked(obj, scene, dupes, on_error, bone_names):
     """The muscle's runtime if it can run this frame, else None (stopped or skipped, and said why)."""
     try:
         if obj in dupes:
@@ -58,10 +58,10 @@ def _checked(obj, scene, dupes, on_error):
         status.unwarn(obj.name)
         if rt.extra.get("bake_warning"):
             status.warn(obj.name, rt.extra["bake_warning"])
-        if runtime.moved_since_binding(obj):
+        if runtime.moved_since_binding(obj, rt):
             status.warn(obj.name, f"'{obj.name}' was moved after binding; it stays on its bones. Move its "
                                   f"action-line points to move it on the rig, or Rebind where it is now")
-        if not drive.still_valid(rt.structure):
+        if not drive.still_valid(rt.structure, bone_names):
             rt.structure = drive.structure(obj)
             rt.drive_layout = ()
         return rt
@@ -79,9 +79,9 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
     dt = 1.0 / (scene.render.fps / scene.render.fps_base)
     mm = units.mm_per_unit(scene)
     dupes = runtime.linked_duplicates(objects)
-    running = []
+    running, bone_names = [], {}
     for obj in objects:
-        rt = _checked(obj, scene, dupes, on_error)
+        rt = _checked(obj, scene, dupes, on_error, bone_names)
         if rt is not None:
             running.append((obj, rt))
     if not running:
@@ -90,7 +90,7 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
     lay = drive.layout(by_name, [rt.structure for _, rt in running])
     key = lay.key()
     system = runtime.system()
-    attach, activations, to_object, outputs, handles, ready = [], [], [], [], [], []
+    attach, activations, object_world, outputs, handles, ready = [], [], [], [], [], []
     for obj, rt in running:
         try:
             if rt.drive_layout != key:
@@ -99,9 +99,8 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
             ev = obj.evaluated_get(depsgraph) if depsgraph is not None else obj
             mine = []
             drive.attachments(rt.structure, mm, mine)
-            inv = ev.matrix_world.inverted()
-            to_object.extend(v / (mm if c < 3 else 1.0) if r < 3 else v
-                             for r, row in enumerate(inv) for c, v in enumerate(row))
+            for row in ev.matrix_world:  # inverted natively
+                object_world.extend(row)
             attach.extend(mine)
             activations.append(ev.musclerig_muscle.activation)
             outputs.append(rt.scratch if write else None)
@@ -112,7 +111,8 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
     pose = drive.rig_pose(lay, depsgraph, mm)
     t1 = time.perf_counter()
     results = system.evaluate(frame, frac, dt, pose, handles, np.array(activations, dtype=np.float64),
-                              np.array(to_object, dtype=np.float64), outputs, np.array(attach, dtype=np.float64))
+                              np.array(object_world, dtype=np.float64), mm, outputs,
+                              np.array(attach, dtype=np.float64))
     t2 = time.perf_counter()
     for (obj, rt), (decision, error, stale) in zip(ready, results):
         if error:

@@ -1,6 +1,9 @@
 // The muscle system and its frame step: the rig's pose read in bulk (RigPose), each muscle's drive
 // (MuscleDrive), the per-frame caches and bakes. `evaluate` checks every array, then runs the whole
 // frame without the GIL.
+#include <cmath>
+
+#include <Eigen/Dense>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
@@ -75,17 +78,36 @@ int add_driven(MuscleSystem& s, std::shared_ptr<Muscle> m, const MuscleDrive& dr
   return s.add_driven(std::move(m), drive, b, start_frame);
 }
 
-// evaluate(frame, frac, dt, pose, handles, activations [m], to_object [m, 4, 4], outputs [m] of
-// float32 [vertices, 3] or None) -> [(decision, error, bake_stale)]
+// evaluate(frame, frac, dt, pose, handles, activations [m], object_world [m, 4, 4] row-major in
+// scene units, mm (per scene unit), outputs [m] of float32 [vertices, 3] or None, attachments)
+// -> [(decision, error, bake_stale)]
 py::list evaluate(MuscleSystem& s, int frame, double frac, double dt, const RigPose& pose,
-                  const std::vector<int>& handles, const ArrayD& activations, const ArrayD& to_object,
-                  const py::list& outputs, const py::object& attachments) {
+                  const std::vector<int>& handles, const ArrayD& activations, const ArrayD& object_world,
+                  double mm, const py::list& outputs, const py::object& attachments) {
   const size_t m = handles.size();
-  if (static_cast<size_t>(activations.size()) != m || static_cast<size_t>(to_object.size()) != 16 * m ||
+  if (static_cast<size_t>(activations.size()) != m || static_cast<size_t>(object_world.size()) != 16 * m ||
       outputs.size() != m)
     throw ValidationError("evaluate: " + std::to_string(m) + " muscles need as many activations, 4x4 object "
                           "matrices and outputs");
+  if (!(mm > 0) || !std::isfinite(mm)) throw ValidationError("evaluate: mm per scene unit must be positive");
   for (int h : handles) s.muscle(h).node_count();  // names a missing handle
+  // Each object's map of world mm to its local space: the inverse of its world matrix after mm to units.
+  // A muscle whose object cannot be inverted (a zero scale) is not evaluated; it gets its message.
+  std::vector<double> to_object(16 * m);
+  std::vector<std::string> refused(m);
+  for (size_t k = 0; k < m; ++k) {
+    const Eigen::Map<const Eigen::Matrix<double, 4, 4, Eigen::RowMajor>> W(object_world.data() + 16 * k);
+    Eigen::Matrix4d inv;
+    bool invertible = false;
+    if (W.allFinite()) W.computeInverseWithCheck(inv, invertible, 1e-300);
+    if (!invertible || !inv.allFinite()) {
+      refused[k] = "muscle '" + s.muscle(handles[k]).name() +
+                   "': its object's transform cannot be inverted (a scale of 0?); give it a non-zero scale";
+      inv.setIdentity();
+    }
+    inv.block<4, 3>(0, 0) /= mm;
+    Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(to_object.data() + 16 * k) = inv;
+  }
   ArrayD attach;
   size_t total = 0;
   if (!attachments.is_none()) {
@@ -110,13 +132,28 @@ py::list evaluate(MuscleSystem& s, int frame, double frac, double dt, const RigP
       inputs[k].out = out.mutable_data();
     }
   }
+  std::vector<int> live_handles;
+  std::vector<FrameInput> live_inputs;
+  for (size_t k = 0; k < m; ++k)
+    if (refused[k].empty()) {
+      live_handles.push_back(handles[k]);
+      live_inputs.push_back(inputs[k]);
+    }
   std::vector<FrameOutcome> result;
   {
     py::gil_scoped_release release;
-    result = s.evaluate(frame, frac, dt, pose, handles, inputs);
+    result = s.evaluate(frame, frac, dt, pose, live_handles, live_inputs);
   }
   py::list out;
-  for (const FrameOutcome& o : result) out.append(py::make_tuple(decision_name(o.decision), o.error, o.bake_stale));
+  size_t j = 0;
+  for (size_t k = 0; k < m; ++k) {
+    if (!refused[k].empty()) {
+      out.append(py::make_tuple(decision_name(Decision::Rest), refused[k], false));
+      continue;
+    }
+    const FrameOutcome& o = result[j++];
+    out.append(py::make_tuple(decision_name(o.decision), o.error, o.bake_stale));
+  }
   return out;
 }
 
@@ -247,7 +284,7 @@ void bind_system(py::module_& m) {
       .def_property_readonly("total_particles", &MuscleSystem::total_particles)
       .def_readwrite("unstable_frames", &MuscleSystem::unstable_frames)
       .def("evaluate", &evaluate, py::arg("frame"), py::arg("frac"), py::arg("dt"), py::arg("pose"),
-           py::arg("handles"), py::arg("activations"), py::arg("to_object"), py::arg("outputs"),
+           py::arg("handles"), py::arg("activations"), py::arg("object_world"), py::arg("mm"), py::arg("outputs"),
            py::arg("attachments") = py::none(),
            "the frame step for these driven muscles: [(decision, error, bake_stale)], one per handle; "
            "attachments: all their drives' attachment arrays one after the other (None: unchanged)")

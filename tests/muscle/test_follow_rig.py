@@ -558,3 +558,20 @@ def test_lengths_left_unset_take_this_scenes_units(addon):
     radius = np.linalg.norm(v - v.mean(axis=0), axis=1).min()
     assert radius == pytest.approx(2.5, rel=0.05)  # 25 mm in centimetres
     assert obj.musclerig_muscle.length_stepsize == pytest.approx(0.5)  # 5 mm
+
+
+def test_a_muscle_scaled_to_nothing_stops_alone(addon):
+    arm, obj = body_arm(FLEX, frames=30, mode="QUASI_STATIC")
+    assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder",
+                                                  insertion_bone="r_elbow", radius=0.02, name="other") == {"FINISHED"}
+    other = bpy.data.objects["other"]
+    other.musclerig_muscle.mode = "QUASI_STATIC"
+    obj.scale = (0.0, 0.0, 0.0)
+    before = mesh_coords(other).copy()
+    bpy.context.scene.frame_set(10)
+    msg = obj.musclerig_muscle.error
+    assert "muscle 'biceps': its object's transform cannot be inverted" in msg and "non-zero scale" in msg, msg
+    assert other.musclerig_muscle.error == ""
+    assert np.isfinite(mesh_coords(other)).all()
+    bpy.context.scene.frame_set(20)
+    assert other.musclerig_muscle.error == "" and np.abs(mesh_coords(other) - before).max() > 0

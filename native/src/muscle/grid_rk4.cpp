@@ -49,6 +49,13 @@ int GridRK4::node_at(int k, int c) const {
   return 1 + (c - 1) * X_ + ((k % X_) + X_) % X_;
 }
 
+void GridRK4::build_index() {
+  // Rows -1..X_ (ghost rows included), each R_ entries: the node each entry holds.
+  index_.assign(static_cast<size_t>(X_ + 2) * R_, 0);
+  for (int kk = -1; kk <= X_; ++kk)
+    for (int c = 0; c <= Y_ + 1; ++c) index_[static_cast<size_t>(kk + 1) * R_ + c] = node_at(kk, c);
+}
+
 void GridRK4::init(int slices, int points, const GridSpringConstants& k, const double* rest) {
   X_ = points;
   Y_ = slices;
@@ -58,6 +65,7 @@ void GridRK4::init(int slices, int points, const GridSpringConstants& k, const d
   stride_ = (T_ + kSlack + 15) / 16 * 16;
   buf_.assign(static_cast<size_t>(kSlots) * stride_, 0.0f);
   zero_nodes_.assign(3 * n_, 0.0);
+  build_index();
   if (!kern_) kern_ = &best_grid_kernels();
   p_ = slot(kPos);
   v_ = slot(kVel);
@@ -86,6 +94,7 @@ void GridRK4::init(int slices, int points, const GridSpringConstants& k, const d
     }
   has_goals_ = inertial_ = false;
   k_ = k;
+  update_stiffness();
   update_views();
   set_rest(rest);
 }
@@ -100,11 +109,7 @@ void GridRK4::update_views() {
   }
   view_.free = free_;
   const double kf[kGridFamilies] = {k_.elastic_h, k_.elastic_v, k_.curvature_h, k_.curvature_v};
-  for (int f = 0; f < kGridFamilies; ++f) {
-    view_.on[f] = kf[f] > 0;
-    const float kv = static_cast<float>(kf[f]);
-    for (int e = 0; e < stride_; ++e) stiff_[f][e] = kv * mask_[f][e];
-  }
+  for (int f = 0; f < kGridFamilies; ++f) view_.on[f] = kf[f] > 0;
   ext_.fiber_k = static_cast<float>(k_.fiber);
   ext_.frac = frac_;
   ext_.goal_k = has_goals_ ? goal_k_ : nullptr;
@@ -117,7 +122,16 @@ void GridRK4::update_views() {
 
 void GridRK4::set_constants(const GridSpringConstants& k) {
   k_ = k;
+  update_stiffness();
   update_views();
+}
+
+void GridRK4::update_stiffness() {
+  const double kf[kGridFamilies] = {k_.elastic_h, k_.elastic_v, k_.curvature_h, k_.curvature_v};
+  for (int f = 0; f < kGridFamilies; ++f) {
+    const float kv = static_cast<float>(kf[f]);
+    for (int e = 0; e < stride_; ++e) stiff_[f][e] = kv * mask_[f][e];
+  }
 }
 
 void GridRK4::set_goal_stiffness(const double* stiffness) {
@@ -133,14 +147,17 @@ void GridRK4::set_goal_stiffness(const double* stiffness) {
 }
 
 void GridRK4::set_goal_path(const double* from, const double* to) {
-  for (int kk = 0; kk < X_; ++kk)
-    for (int c = 0; c <= Y_ + 1; ++c) {
-      const int e = entry(kk, c), node = node_at(kk, c);
-      for (int d = 0; d < 3; ++d) {
-        goal_[d * stride_ + e] = static_cast<float>(from[3 * node + d]);
-        goal_d_[d * stride_ + e] = static_cast<float>(to[3 * node + d] - from[3 * node + d]);
-      }
+  const int e0 = entry(0, 0), count = X_ * R_;
+  const int* idx = index_.data() + R_;  // row 0
+  for (int d = 0; d < 3; ++d) {
+    float* g = goal_ + d * stride_ + e0;
+    float* gd = goal_d_ + d * stride_ + e0;
+    for (int j = 0; j < count; ++j) {
+      const int node = idx[j];
+      g[j] = static_cast<float>(from[3 * node + d]);
+      gd[j] = static_cast<float>(to[3 * node + d] - from[3 * node + d]);
     }
+  }
 }
 
 void GridRK4::set_inertia(const double* acc, const double* alpha, const double* centre) {
@@ -154,6 +171,7 @@ void GridRK4::set_inertia(const double* acc, const double* alpha, const double* 
 }
 
 void GridRK4::clear_inertia() {
+  if (!inertial_) return;
   inertial_ = false;
   update_views();
 }
@@ -168,14 +186,17 @@ void GridRK4::copy_ghost_rows(float* a3) const {
 }
 
 void GridRK4::load(const double* x, const double* v) {
-  for (int kk = -1; kk <= X_; ++kk)
-    for (int c = 0; c <= Y_ + 1; ++c) {
-      const int e = entry(kk, c), node = node_at(kk, c);
-      for (int d = 0; d < 3; ++d) {
-        p_[d * stride_ + e] = static_cast<float>(x[3 * node + d]);
-        v_[d * stride_ + e] = static_cast<float>(v[3 * node + d]);
-      }
+  const int e0 = entry(-1, 0), count = (X_ + 2) * R_;
+  const int* idx = index_.data();
+  for (int d = 0; d < 3; ++d) {
+    float* p = p_ + d * stride_ + e0;
+    float* q = v_ + d * stride_ + e0;
+    for (int j = 0; j < count; ++j) {
+      const int node = idx[j];
+      p[j] = static_cast<float>(x[3 * node + d]);
+      q[j] = static_cast<float>(v[3 * node + d]);
     }
+  }
 }
 
 void GridRK4::store(double* x, double* v) const {

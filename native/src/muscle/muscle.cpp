@@ -272,7 +272,7 @@ void Muscle::set_goal_stiffness(const std::vector<double>& k) {
     if (!(v >= 0) || !std::isfinite(v) || v > 1e9)
       throw ValidationError("muscle '" + model_->name + "': goal stiffness must be finite and non-negative");
   user_k_ = k;
-  std::copy(world_.begin(), world_.end(), user_goal_.begin());
+  std::copy(positions(), positions() + 3 * n_, user_goal_.begin());
   rebuild_goal_stiffness();
   moved_ = true;
   state_.at_rest = false;
@@ -340,6 +340,10 @@ Dynamics Muscle::dynamics() const {
   return d;
 }
 
+bool Muscle::has_user_goals() const {
+  return std::any_of(user_k_.begin(), user_k_.end(), [](double k) { return k > 0; });
+}
+
 void Muscle::combined_goals(const double* shape, double* out) const {
   // Two zero-length springs on a node act as one of their summed stiffness to the weighted mean.
   const Eigen::Matrix3d Rt = frame_.rotation.transpose();
@@ -362,9 +366,13 @@ void Muscle::world_from_local(double* out) const {
   }
 }
 
-void Muscle::update_world() {
-  const Eigen::Matrix3d R = frame_.scale * frame_.rotation;
-  for (int i = 0; i < n_; ++i) put(world_.data(), i, frame_.origin + R * (node(state_.x.data(), i) - model_->c0));
+const double* Muscle::positions() const {
+  if (world_stale_) {
+    const Eigen::Matrix3d R = frame_.scale * frame_.rotation;
+    for (int i = 0; i < n_; ++i) put(world_.data(), i, frame_.origin + R * (node(state_.x.data(), i) - model_->c0));
+    world_stale_ = false;
+  }
+  return world_.data();
 }
 
 bool Muscle::healthy() const {
@@ -429,9 +437,24 @@ void MuscleState::from_flat(const double* in, int n, const std::string& who) {
 void Muscle::get_state(double* out) const { state_.to_flat(out); }
 
 void Muscle::set_state(const double* flat) {
-  MuscleState s;
-  s.from_flat(flat, n_, "muscle '" + model_->name + "'");
-  set_state(s);
+  // Straight into the state's own vectors: restoring a cached state every frame allocates nothing.
+  const int m = 3 * n_;
+  for (int i = 0; i < MuscleState::flat_size(n_); ++i)
+    if (!std::isfinite(flat[i])) throw ValidationError("muscle '" + model_->name + "': the state has values that are not finite");
+  std::copy(flat, flat + m, state_.x.begin());
+  std::copy(flat + m, flat + 2 * m, state_.v.begin());
+  std::copy(flat + 2 * m, flat + 3 * m, state_.goal.begin());
+  const double* o = flat + 3 * m;
+  state_.frame.origin = Eigen::Vector3d(o[0], o[1], o[2]);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) state_.frame.rotation(r, c) = o[3 + 3 * r + c];
+  state_.frame.scale = o[12];
+  state_.velocity = Eigen::Vector3d(o[13], o[14], o[15]);
+  state_.omega = Eigen::Vector3d(o[16], o[17], o[18]);
+  const int flags = static_cast<int>(o[19]);
+  state_.velocity_known = flags & 1;
+  state_.at_rest = flags & 2;
+  restored();
 }
 
 void Muscle::set_state(const MuscleState& s) {
@@ -447,9 +470,13 @@ void Muscle::set_state(const MuscleState& s) {
   state_.omega = s.omega;
   state_.velocity_known = s.velocity_known;
   state_.at_rest = s.at_rest;
+  restored();
+}
+
+void Muscle::restored() {
   moved_ = false;
   frame_ = state_.frame;
-  goal_to_ = state_.goal;
+  std::copy(state_.goal.begin(), state_.goal.end(), goal_to_.begin());
   spine_.count = 0;  // until set_line: the goals hold where the state left them
   update_world();
 }
@@ -541,8 +568,14 @@ void Muscle::integrate(double dt, int nsub) {
     update_world();
     return;
   }
-  combined_goals(state_.goal.data(), combined_from_.data());
-  combined_goals(goal_to_.data(), combined_to_.data());
+  // The goals' path over the step: the shape goals, blended with user goals where there are any.
+  const bool user = has_user_goals();
+  if (user) {
+    combined_goals(state_.goal.data(), combined_from_.data());
+    combined_goals(goal_to_.data(), combined_to_.data());
+  }
+  const double* goal_from = user ? combined_from_.data() : state_.goal.data();
+  const double* goal_to = user ? combined_to_.data() : goal_to_.data();
   const double h = dt / nsub;
   const bool rk4 = params_.integrator == Integrator::RK4;
   const bool exact = params_.volume == VolumeMode::Exact;
@@ -550,15 +583,15 @@ void Muscle::integrate(double dt, int nsub) {
   d.external = params_.jiggle > 0 ? external_.data() : nullptr;
   if (!rk4 && !implicit_.ready_for(h)) implicit_.init(d, h);
   if (rk4) {
-    grid_rk4_.set_goal_path(combined_from_.data(), combined_to_.data());
+    grid_rk4_.set_goal_path(goal_from, goal_to);
     grid_rk4_.load(state_.x.data(), state_.v.data());
   }
   const double reach = 20.0 * model_->rest_extent + 2.0 * (node(goal_to_.data(), model_->grid.last()) - node(goal_to_.data(), 0)).norm();
   const Eigen::Vector3d centre = 0.5 * (node(goal_to_.data(), 0) + node(goal_to_.data(), model_->grid.last()));
-  const double* a0 = combined_from_.data();
-  const double* b0 = combined_from_.data() + 3 * model_->grid.last();
-  const double* a1 = combined_to_.data();
-  const double* b1 = combined_to_.data() + 3 * model_->grid.last();
+  const double* a0 = goal_from;
+  const double* b0 = goal_from + 3 * model_->grid.last();
+  const double* a1 = goal_to;
+  const double* b1 = goal_to + 3 * model_->grid.last();
   bool ok = true;
   for (int s = 0; s < nsub && ok; ++s) {
     const double f0 = static_cast<double>(s) / nsub, f1 = static_cast<double>(s + 1) / nsub;
@@ -566,8 +599,8 @@ void Muscle::integrate(double dt, int nsub) {
       grid_rk4_.step(h, a0, b0, a1, b1, f0, f1);
       if (exact) grid_rk4_.store(state_.x.data(), state_.v.data());
     } else {
-      for (int i = 0; i < 3 * n_; ++i) goal_now_[i] = combined_from_[i] + f1 * (combined_to_[i] - combined_from_[i]);
-      implicit_.step(d, KinematicPath{combined_from_.data(), combined_to_.data(), f0, f1}, h, state_.x.data(), state_.v.data());
+      for (int i = 0; i < 3 * n_; ++i) goal_now_[i] = goal_from[i] + f1 * (goal_to[i] - goal_from[i]);
+      implicit_.step(d, KinematicPath{goal_from, goal_to, f0, f1}, h, state_.x.data(), state_.v.data());
     }
     if (exact) {
       // Position-based: the correction also enters the velocity, so the dynamics do not fight it.

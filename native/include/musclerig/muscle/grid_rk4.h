@@ -55,7 +55,9 @@ class GridRK4 {
   int entry(int k, int c) const { return (k + 1) * R_ + c; }  // ring node k (any integer), column c
   int node_at(int k, int c) const;                            // node index of ring k, column c
   float* slot(int s) { return buf_.data() + static_cast<size_t>(s) * stride_; }
-  void update_views();
+  void update_views();      // kernel views and the external-force block (cheap)
+  void update_stiffness();  // per-entry stiffness from the constants and masks (when those change)
+  void build_index();       // index_ from the grid's dimensions
   void copy_ghost_rows(float* a3) const;
   void compute_forces(const float* x);
 
@@ -71,6 +73,7 @@ class GridRK4 {
   float *goal_ = nullptr, *goal_d_ = nullptr, *goal_k_ = nullptr, *frac_ = nullptr, *mask_[kGridFamilies] = {};
   float *stiff_[kGridFamilies] = {}, *rest_[kGridFamilies] = {}, *free_ = nullptr;
   std::vector<double> zero_nodes_;  // [n*3] zero velocities for set_rest
+  std::vector<int> index_;          // [(X+2)*R]: the node each entry holds, ghost rows included
 };
 
 }  // namespace musclerig::muscle

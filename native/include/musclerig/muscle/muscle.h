@@ -155,7 +155,7 @@ class Muscle {
   void reset();
 
   // ---- state ----
-  const double* positions() const { return world_.data(); }        // [n*3] world mm
+  const double* positions() const;                                   // [n*3] world mm (made when asked)
   const double* local_positions() const { return state_.x.data(); }  // [n*3] in the rest frame
   const double* velocities() const { return state_.v.data(); }       // [n*3] in the rest frame, mm/s
   const MuscleState& state() const { return state_; }
@@ -196,8 +196,10 @@ class Muscle {
   void apply_activation();
   void map_to_spine(double* goals) const;     // shape goals on the current spine, [n*3] local
   void combined_goals(const double* shape, double* out) const;
+  bool has_user_goals() const;
+  void restored();  // after the state was replaced: the frame and goals follow it
   void rebuild_goal_stiffness();
-  void update_world();
+  void update_world() { world_stale_ = true; }  // positions() maps the state to the world when asked
   void jiggle_forces(double dt);
   void solve_static();
   bool healthy() const;
@@ -219,7 +221,8 @@ class Muscle {
   AngularSpringSet angular_;
   std::vector<double> active_rest_x_;             // [n*3]
   std::vector<double> goal_k_;                    // [n] shape + user goal stiffness
-  std::vector<double> world_;                     // [n*3]
+  mutable std::vector<double> world_;             // [n*3], valid unless world_stale_
+  mutable bool world_stale_ = true;
   std::vector<double> goal_to_;                   // [n*3] this step's shape goals
   std::vector<double> combined_from_, combined_to_, goal_now_, external_;  // [n*3] scratch
   std::vector<double> scratch_, before_projection_;
