@@ -11,4 +11,5 @@ void bind_mesh(pybind11::module_& m);
 void bind_action_line(pybind11::module_& m);
 void bind_muscle(pybind11::module_& m);
 void bind_system(pybind11::module_& m);
+void bind_skin(pybind11::module_& m);
 }  // namespace musclerig::python

@@ -82,3 +82,38 @@ TEST(Raycast, ManyMeshesInOneTreeAndARefitAfterTheyMove) {
   EXPECT_NEAR(h.t, 260.0, 0.5);
   EXPECT_FALSE(bvh.nearest({-100, 0, 0}, {-1, 0, 0}, 0, h));  // pointing away
 }
+
+TEST(Raycast, BoundedFarthestKeepsTheHitInsideTheRangeAndSharesTheBest) {
+  // Two shells: a ray from the centre crosses the inner at 20 and the outer at 40.
+  TriMesh inner = ellipsoid(20, 20, 20, 24, 32), outer = ellipsoid(40, 40, 40, 24, 32);
+  TriangleBVH a, b;
+  a.build(inner.V.data(), static_cast<int>(inner.V.rows()), inner.F.data(), static_cast<int>(inner.F.rows()));
+  b.build(outer.V.data(), static_cast<int>(outer.V.rows()), outer.F.data(), static_cast<int>(outer.F.rows()));
+  const Eigen::Vector3d o(0.3, -0.2, 0.1), d = Eigen::Vector3d(1, 0.4, 0.2).normalized();
+  RayHit h;
+  double best = 0.0;
+  EXPECT_FALSE(b.farthest(o, d, 1e-9, 30.0, best, h));  // the outer shell is beyond the range
+  ASSERT_TRUE(a.farthest(o, d, 1e-9, 30.0, best, h));
+  EXPECT_NEAR(best, 20.0, 0.5);
+  // A shared best beyond a mesh's last hit skips it; the outer shell then raises it.
+  const double inner_hit = best;
+  EXPECT_FALSE(a.farthest(o, d, 1e-9, 100.0, best = 25.0, h));
+  best = inner_hit;
+  ASSERT_TRUE(b.farthest(o, d, 1e-9, 100.0, best, h));
+  EXPECT_NEAR(best, 40.0, 1.0);
+  // The same as brute force over many rays and ranges.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), len(5.0, 60.0);
+  for (int r = 0; r < 300; ++r) {
+    const Eigen::Vector3d ro(10 * u(rng), 10 * u(rng), 10 * u(rng));
+    const Eigen::Vector3d rd = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    const double tmax = len(rng);
+    double want = -1;
+    for (double t : brute_hits(outer, ro, rd))
+      if (t <= tmax) want = std::max(want, t);
+    double got = 0.0;
+    const bool found = b.farthest(ro, rd, 1e-9, tmax, got, h);
+    ASSERT_EQ(found, want > 0) << r;
+    if (found) EXPECT_NEAR(got, want, 1e-9);
+  }
+}

@@ -35,21 +35,26 @@ class TriangleBVH {
   // The nearest / farthest hit with t > tmin; false when the ray hits nothing.
   bool nearest(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double tmin, RayHit& hit) const;
   bool farthest(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double tmin, RayHit& hit) const;
+  // The farthest hit with tmin < t <= tmax and t > best, raising `best` (boxes that end before it are
+  // skipped, the child that ends farther is visited first): several meshes share one running best.
+  bool farthest(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double tmin, double tmax, double& best,
+                RayHit& hit) const;
 
  private:
+  // Depth-first: an inner node's left child is the next node, `a` its right child; a leaf's
+  // triangles are soup_[a, a + count) (leaf order).
   struct Node {
     double lo[3], hi[3];
-    int left = -1, right = -1;  // children (inner node), or -1
-    int first = 0, count = 0;   // the leaf's triangles: order_[first, first + count)
+    int a = 0;
+    int count = 0;  // leaf: its triangles; inner: 0
   };
-  int build_node(int first, int count, std::vector<double>& centroids);
-  void bounds_of(int first, int count, double* lo, double* hi) const;
-  template <typename Visit>
-  void traverse(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double tmin, double& tmax, Visit&& visit) const;
-  Eigen::Vector3d vertex(int i) const { return {verts_[3 * i], verts_[3 * i + 1], verts_[3 * i + 2]}; }
+  int build_node(std::vector<int>& order, int first, int count, const std::vector<double>& centroids);
+  void gather_leaves();
 
   std::vector<double> verts_;
-  std::vector<int> faces_, owner_, order_;
+  std::vector<int> faces_, owner_;
+  std::vector<int> tri_;      // leaf order -> face index
+  std::vector<double> soup_;  // [9 * faces] the triangles' corners in leaf order
   std::vector<Node> nodes_;
 };
 

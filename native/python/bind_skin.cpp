@@ -1,0 +1,414 @@
+// The skin layer for Python: groups, primitives, the layout built on a rig's landmarks, the skin
+// and its frame step (GIL released), and the mesh checks the tests use.
+//
+// Frames are given as origins float64 [n, 3] mm and rotations float64 [n, 3, 3] (row-major, the
+// rig's uniform scale included), or as a RigPose. A rig is a dict:
+//   {"spine": [(frame, (x, y, z)), ...], "spine_groups": [mask, ...], "crotch_groups": mask,
+//    "head_groups": mask, "head_top": (frame, xyz),
+//    "arms": [right, left] each {"shoulder", "elbow", "wrist", "hand_tip": (frame, xyz),
+//             "upper", "lower", "shoulder_groups": mask},
+//    "legs": [right, left] each {"hip", "knee", "ankle", "toe_tip": (frame, xyz),
+//             "upper", "lower", "foot": mask}}
+#include <cmath>
+#include <memory>
+
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "arrays.h"
+#include "bindings.h"
+#include "musclerig/core/thread_pool.h"
+#include "musclerig/mesh/checks.h"
+#include "musclerig/muscle/rig.h"
+#include "musclerig/skin/layout.h"
+#include "musclerig/skin/params.h"
+#include "musclerig/skin/primitive.h"
+#include "musclerig/skin/skin.h"
+
+namespace musclerig::python {
+
+using namespace musclerig::skin;
+
+namespace {
+
+ThreadPool& skin_pool() {
+  static ThreadPool pool(0);
+  return pool;
+}
+
+GroupMask mask_of(const py::handle& h, const std::string& what) {
+  if (py::isinstance<py::int_>(h)) return h.cast<GroupMask>();
+  GroupMask m = 0;
+  for (const auto& item : h) {
+    const std::string name = py::str(item);
+    const int g = group_index(name);
+    if (g < 0)
+      throw ValidationError(what + ": unknown skin group '" + name + "' (groups: " + describe_groups(kAllGroups) + ")");
+    m |= group_bit(g);
+  }
+  return m;
+}
+
+RigPoint point_of(const py::handle& h, const std::string& what) {
+  const auto t = h.cast<py::tuple>();
+  if (t.size() != 2) throw ValidationError("skin rig: " + what + " must be (frame, (x, y, z))");
+  RigPoint p;
+  p.frame = t[0].cast<int>();
+  const auto xyz = t[1].cast<std::vector<double>>();
+  if (xyz.size() != 3) throw ValidationError("skin rig: " + what + " needs 3 coordinates");
+  p.local = Eigen::Vector3d(xyz[0], xyz[1], xyz[2]);
+  return p;
+}
+
+SkinRig rig_of(const py::dict& d) {
+  SkinRig r;
+  const auto need = [&](const py::dict& x, const char* key, const std::string& where) -> py::handle {
+    if (!x.contains(key)) throw ValidationError("skin rig: " + where + " has no '" + key + "'");
+    return x[key];
+  };
+  for (const auto& p : need(d, "spine", "the rig")) r.spine.push_back(point_of(p, "a spine point"));
+  for (const auto& g : need(d, "spine_groups", "the rig")) r.spine_groups.push_back(mask_of(g, "spine_groups"));
+  r.crotch_groups = mask_of(need(d, "crotch_groups", "the rig"), "crotch_groups");
+  r.head_groups = mask_of(need(d, "head_groups", "the rig"), "head_groups");
+  r.head_top = point_of(need(d, "head_top", "the rig"), "head_top");
+  const auto arms = need(d, "arms", "the rig").cast<py::list>();
+  const auto legs = need(d, "legs", "the rig").cast<py::list>();
+  if (arms.size() != 2 || legs.size() != 2) throw ValidationError("skin rig: arms and legs are [right, left]");
+  const char* side[2] = {"right", "left"};
+  for (int s = 0; s < 2; ++s) {
+    const auto a = arms[s].cast<py::dict>();
+    const std::string wa = std::string("the ") + side[s] + " arm";
+    r.arms[s].shoulder = point_of(need(a, "shoulder", wa), wa + "'s shoulder");
+    r.arms[s].elbow = point_of(need(a, "elbow", wa), wa + "'s elbow");
+    r.arms[s].wrist = point_of(need(a, "wrist", wa), wa + "'s wrist");
+    r.arms[s].hand_tip = point_of(need(a, "hand_tip", wa), wa + "'s hand tip");
+    r.arms[s].upper = mask_of(need(a, "upper", wa), wa);
+    r.arms[s].lower = mask_of(need(a, "lower", wa), wa);
+    r.arms[s].shoulder_groups = mask_of(need(a, "shoulder_groups", wa), wa);
+    const auto l = legs[s].cast<py::dict>();
+    const std::string wl = std::string("the ") + side[s] + " leg";
+    r.legs[s].hip = point_of(need(l, "hip", wl), wl + "'s hip");
+    r.legs[s].knee = point_of(need(l, "knee", wl), wl + "'s knee");
+    r.legs[s].ankle = point_of(need(l, "ankle", wl), wl + "'s ankle");
+    r.legs[s].toe_tip = point_of(need(l, "toe_tip", wl), wl + "'s toe tip");
+    r.legs[s].upper = mask_of(need(l, "upper", wl), wl);
+    r.legs[s].lower = mask_of(need(l, "lower", wl), wl);
+    r.legs[s].foot = mask_of(need(l, "foot", wl), wl);
+  }
+  return r;
+}
+
+// Frames from origins [n, 3] and rotations [n, 3, 3]; the arrays must outlive the FrameSet.
+FrameSet frames_of(const ArrayD& origins, const ArrayD& rots) {
+  if (origins.ndim() != 2 || origins.shape(1) != 3) throw ValidationError("frames: origins must be (n, 3)");
+  if (rots.ndim() != 3 || rots.shape(1) != 3 || rots.shape(2) != 3 || rots.shape(0) != origins.shape(0))
+    throw ValidationError("frames: rotations must be (n, 3, 3), one per origin");
+  FrameSet f;
+  f.origin = origins.data();
+  f.rot = rots.data();
+  f.count = static_cast<int>(origins.shape(0));
+  return f;
+}
+
+py::array_t<double> vec(const Eigen::Vector3d& v) {
+  py::array_t<double> a(3);
+  std::copy(v.data(), v.data() + 3, a.mutable_data());
+  return a;
+}
+
+Eigen::Quaterniond quat_of(const ArrayD& q) {
+  if (q.size() != 4) throw ValidationError("rotation: expected a quaternion (w, x, y, z)");
+  return Eigen::Quaterniond(q.data()[0], q.data()[1], q.data()[2], q.data()[3]).normalized();
+}
+
+py::array_t<double> quat(const Eigen::Quaterniond& q) {
+  py::array_t<double> a(4);
+  double* o = a.mutable_data();
+  o[0] = q.w();
+  o[1] = q.x();
+  o[2] = q.y();
+  o[3] = q.z();
+  return a;
+}
+
+// The outermost hits of rays among primitives alone (tests: contours against analytic shapes).
+py::array_t<double> cast_rays(const std::vector<Primitive>& prims, const ArrayD& origins, const ArrayD& rots,
+                              double threshold, const ArrayD& ray_o, const ArrayD& ray_d, double tmax, GroupMask groups) {
+  const FrameSet f = frames_of(origins, rots);
+  check_shape(ray_o, 3, "ray origins");
+  check_shape(ray_d, 3, "ray directions");
+  std::vector<PlacedPrimitive> placed;
+  for (const Primitive& p : prims) {
+    p.validate(threshold);
+    if (p.frame < 0 || p.frame >= f.count) throw ValidationError("primitive '" + p.name + "': no such frame");
+    placed.push_back(place(p, p.shape, f.origin + 3 * p.frame, f.rot + 9 * p.frame, threshold));
+  }
+  const std::vector<TriangleSource> none;
+  const py::ssize_t n = ray_o.shape(0);
+  py::array_t<double> out(n);
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d o(ray_o.data() + 3 * i), d(ray_d.data() + 3 * i);
+    double t;
+    out.mutable_data()[i] = outermost_hit(prims, placed, none, none, threshold, o, d, tmax, groups, t) ? t : NAN;
+  }
+  return out;
+}
+
+py::list table_list() {
+  py::list out;
+  for (const SkinParamInfo& i : skin_param_table()) {
+    py::dict d;
+    d["name"] = i.name;
+    d["kind"] = i.kind == SkinParamKind::Real ? "real" : "int";
+    d["label"] = i.label;
+    d["model_key"] = i.model_key;
+    d["min"] = i.min;
+    d["max"] = i.max;
+    d["soft_max"] = i.soft_max;
+    d["default"] = i.default_value;
+    d["unit"] = i.unit;
+    d["doc"] = i.doc;
+    out.append(d);
+  }
+  return out;
+}
+
+struct PySkin {
+  std::shared_ptr<Skin> skin;
+};
+
+void evaluate_frames(Skin& s, const FrameSet& f, const py::object& angles, const py::list& deforming) {
+  std::vector<double> a(s.primitives().size());
+  for (size_t i = 0; i < a.size(); ++i) a[i] = s.primitives()[i].angle_default;
+  if (!angles.is_none()) {
+    const ArrayD arr = angles.cast<ArrayD>();
+    if (static_cast<size_t>(arr.size()) != a.size())
+      throw ValidationError("skin '" + s.name() + "': " + std::to_string(a.size()) + " primitives but " +
+                            std::to_string(arr.size()) + " angles");
+    std::copy(arr.data(), arr.data() + a.size(), a.begin());
+  }
+  if (static_cast<int>(deforming.size()) != s.deforming_count())
+    throw ValidationError("skin '" + s.name() + "': " + std::to_string(s.deforming_count()) + " muscles but " +
+                          std::to_string(deforming.size()) + " vertex arrays");
+  std::vector<ArrayD> keep;
+  std::vector<const double*> ptrs;
+  for (int i = 0; i < s.deforming_count(); ++i) {
+    keep.push_back(deforming[i].cast<ArrayD>());
+    if (keep.back().size() != 3 * s.deforming_vertex_count(i))
+      throw ValidationError("skin '" + s.name() + "': muscle " + std::to_string(i) + " has " +
+                            std::to_string(s.deforming_vertex_count(i)) + " vertices");
+    ptrs.push_back(keep.back().data());
+  }
+  py::gil_scoped_release release;
+  s.evaluate(f, a.data(), ptrs, skin_pool());
+}
+
+}  // namespace
+
+void bind_skin(py::module_& m) {
+  m.def("skin_group_names", &group_names, "the sixteen skin groups: root, then the thesis's fifteen");
+  m.def("skin_group_index", [](const std::string& n) { return group_index(n); }, py::arg("name"),
+        "the group's index (canonical name or the model file's spelling), -1 if none");
+  m.def("skin_groups_mask", [](const py::object& names) { return mask_of(names, "groups"); }, py::arg("names"),
+        "the bit mask of these group names (ValidationError naming an unknown one)");
+  m.def("skin_groups_text", &describe_groups, py::arg("mask"));
+
+  auto params = py::class_<SkinParams>(m, "SkinParams", "The skin's settings (skin_parameters() lists them)")
+                    .def(py::init<>())
+                    .def("validate", &SkinParams::validate, py::arg("who") = "skin");
+  const auto& table = skin_param_table();
+  for (size_t i = 0; i < table.size(); ++i) {
+    const int k = static_cast<int>(i);
+    if (table[i].kind == SkinParamKind::Real)
+      params.def_property(table[i].name, [k](const SkinParams& p) { return get_skin_param(p, k); },
+                          [k](SkinParams& p, double v) { set_skin_param(p, k, v); }, table[i].doc);
+    else
+      params.def_property(table[i].name, [k](const SkinParams& p) { return static_cast<int>(get_skin_param(p, k)); },
+                          [k](SkinParams& p, int v) { set_skin_param(p, k, v); }, table[i].doc);
+  }
+  m.def("skin_parameters", &table_list, "the skin settings table: one dict per setting, in order");
+
+  py::class_<EllipsoidShape>(m, "EllipsoidShape", "An ellipsoid in its frame: centre (mm), rotation, semi-axes (mm)")
+      .def(py::init([](const ArrayD& c, const ArrayD& q, const ArrayD& a) {
+             EllipsoidShape s;
+             s.centre = to_vec3(c, "centre");
+             s.rotation = quat_of(q);
+             s.axes = to_vec3(a, "axes");
+             return s;
+           }),
+           py::arg("centre"), py::arg("rotation") = std::vector<double>{1, 0, 0, 0}, py::arg("axes"))
+      .def_property("centre", [](const EllipsoidShape& s) { return vec(s.centre); },
+                    [](EllipsoidShape& s, const ArrayD& c) { s.centre = to_vec3(c, "centre"); })
+      .def_property("rotation", [](const EllipsoidShape& s) { return quat(s.rotation); },
+                    [](EllipsoidShape& s, const ArrayD& q) { s.rotation = quat_of(q); }, "quaternion (w, x, y, z)")
+      .def_property("axes", [](const EllipsoidShape& s) { return vec(s.axes); },
+                    [](EllipsoidShape& s, const ArrayD& a) { s.axes = to_vec3(a, "axes"); });
+
+  py::class_<Primitive>(m, "Primitive", "An ellipsoid or a metaball on a frame, in skin groups")
+      .def(py::init<>())
+      .def_readwrite("name", &Primitive::name)
+      .def_property("kind", [](const Primitive& p) { return std::string(kind_name(p.kind)); },
+                    [](Primitive& p, const std::string& k) {
+                      if (k == "ellipsoid") p.kind = PrimitiveKind::Ellipsoid;
+                      else if (k == "metaball") p.kind = PrimitiveKind::Metaball;
+                      else throw ValidationError("primitive '" + p.name + "': kind must be ellipsoid or metaball");
+                    })
+      .def_property("groups", [](const Primitive& p) { return p.groups; },
+                    [](Primitive& p, const py::object& g) { p.groups = mask_of(g, "primitive '" + p.name + "'"); })
+      .def_readwrite("frame", &Primitive::frame)
+      .def_readwrite("shape", &Primitive::shape)
+      .def_readwrite("deformable", &Primitive::deformable)
+      .def_readwrite("at_min", &Primitive::at_min)
+      .def_readwrite("at_max", &Primitive::at_max)
+      .def_readwrite("angle_min", &Primitive::angle_min)
+      .def_readwrite("angle_default", &Primitive::angle_default)
+      .def_readwrite("angle_max", &Primitive::angle_max)
+      .def_readwrite("stiffness", &Primitive::stiffness)
+      .def("validate", &Primitive::validate, py::arg("threshold") = 0.6);
+  m.def("primitive_shape_at", &shape_at, py::arg("primitive"), py::arg("angle"),
+        "the primitive's shape at its reference angle (the interpolation rule of skin/primitive.h)");
+  m.def("skin_cast_rays", &cast_rays, py::arg("primitives"), py::arg("origins"), py::arg("rotations"),
+        py::arg("threshold"), py::arg("ray_origins"), py::arg("ray_directions"), py::arg("tmax"),
+        py::arg("groups") = kAllGroups, "float64 [m]: each ray's outermost hit among the primitives (nan: none)");
+
+  py::class_<SkinLayout>(m, "SkinLayout", "Where the skin's rays are cast from and the fixed mesh they make")
+      .def_readonly("vertex_count", &SkinLayout::vertex_count)
+      .def_readonly("sample_count", &SkinLayout::sample_count)
+      .def_readonly("params", &SkinLayout::params)
+      .def_property_readonly("faces", [](const SkinLayout& L) {
+        py::array_t<int> f({static_cast<py::ssize_t>(L.faces.size() / 3), py::ssize_t(3)});
+        std::copy(L.faces.begin(), L.faces.end(), f.mutable_data());
+        return f;
+      }, "int32 [m, 3], outward")
+      .def_property_readonly("face_pieces", [](const SkinLayout& L) {
+        py::array_t<int> f(static_cast<py::ssize_t>(L.face_piece.size()));
+        std::copy(L.face_piece.begin(), L.face_piece.end(), f.mutable_data());
+        return f;
+      }, "int32 [m]: each face's piece (piece_names)")
+      .def_property_readonly("tube_names", [](const SkinLayout& L) {
+        std::vector<std::string> n;
+        for (const Tube& t : L.tubes) n.push_back(t.name);
+        return n;
+      })
+      .def("tube_rows", [](const SkinLayout& L, int t) { return static_cast<int>(L.tubes.at(t).rows.size()); })
+      .def("tube_vertices", [](const SkinLayout& L, int t) {
+        std::vector<int> v;
+        for (int x : L.tubes.at(t).vertex)
+          if (x >= 0) v.push_back(x);
+        v.push_back(L.tubes.at(t).pole_vertex);
+        return v;
+      }, py::arg("tube"), "the global vertices a tube's patch tessellates to")
+      .def("tube_row_groups", [](const SkinLayout& L, int t) {
+        std::vector<GroupMask> g;
+        for (const Row& r : L.tubes.at(t).rows) g.push_back(r.groups);
+        return g;
+      }, py::arg("tube"))
+      .def("tube_samples", [](const SkinLayout& L, int t) {
+        const Tube& tb = L.tubes.at(t);
+        return py::make_tuple(tb.first_sample, static_cast<int>(tb.rows.size()), tb.rays);
+      }, py::arg("tube"), "(first sample, rows, rays): the tube's samples are rows x rays from first");
+  m.def("skin_piece_names", [] {
+    std::vector<std::string> n;
+    for (int i = 0; i < static_cast<int>(Piece::Count); ++i) n.push_back(piece_name(static_cast<Piece>(i)));
+    return n;
+  });
+  m.def("build_skin_layout", [](const py::dict& rig, const ArrayD& origins, const ArrayD& rots, const SkinParams& p) {
+    return build_layout(rig_of(rig), frames_of(origins, rots), p);
+  }, py::arg("rig"), py::arg("origins"), py::arg("rotations"), py::arg("params") = SkinParams(),
+     "the skin's layout on the rig's landmarks at rest (frames at the rest pose)");
+
+  py::class_<PySkin>(m, "Skin", "A body's skin: its layout, primitives and the surfaces its rays hit")
+      .def(py::init([](const std::string& name, const SkinLayout& L, const std::vector<Primitive>& prims) {
+             return PySkin{std::make_shared<Skin>(name, L, prims)};
+           }),
+           py::arg("name"), py::arg("layout"), py::arg("primitives"))
+      .def_property_readonly("name", [](const PySkin& s) { return s.skin->name(); })
+      .def_property_readonly("vertex_count", [](const PySkin& s) { return s.skin->vertex_count(); })
+      .def_property_readonly("layout", [](const PySkin& s) { return s.skin->layout(); })
+      .def("add_rigid_source", [](PySkin& s, const std::string& name, const py::object& groups, int frame,
+                                  const ArrayD& V, const ArrayI& F) {
+             check_shape(V, 3, "vertices");
+             check_shape(F, 3, "faces");
+             return s.skin->add_rigid_source(name, mask_of(groups, "bone '" + name + "'"), frame, V.data(),
+                                             static_cast<int>(V.shape(0)), F.data(), static_cast<int>(F.shape(0)));
+           }, py::arg("name"), py::arg("groups"), py::arg("frame"), py::arg("vertices"), py::arg("faces"),
+           "a bone: its mesh in the frame's local mm, riding on the frame")
+      .def("add_deforming_source", [](PySkin& s, const std::string& name, const py::object& groups, const ArrayD& V,
+                                      const ArrayI& F) {
+             check_shape(V, 3, "vertices");
+             check_shape(F, 3, "faces");
+             return s.skin->add_deforming_source(name, mask_of(groups, "muscle '" + name + "'"), V.data(),
+                                                 static_cast<int>(V.shape(0)), F.data(), static_cast<int>(F.shape(0)));
+           }, py::arg("name"), py::arg("groups"), py::arg("vertices"), py::arg("faces"),
+           "a muscle: its surface, world vertices given every frame")
+      .def("validate", [](const PySkin& s, int frames) { s.skin->validate(frames); }, py::arg("frame_count"))
+      .def("evaluate", [](PySkin& s, const ArrayD& origins, const ArrayD& rots, const py::object& angles,
+                          const py::list& deforming) {
+             evaluate_frames(*s.skin, frames_of(origins, rots), angles, deforming);
+           }, py::arg("origins"), py::arg("rotations"), py::arg("angles") = py::none(), py::arg("deforming") = py::list(),
+           "the frame step: angles [primitives] (None: each at its default), deforming: one world vertex array per muscle")
+      .def("evaluate_pose", [](PySkin& s, const muscle::RigPose& pose, const py::object& angles, const py::list& deforming) {
+             FrameSet f;
+             f.origin = pose.origin.data();
+             f.rot = pose.rot.data();
+             f.count = pose.frame_count();
+             evaluate_frames(*s.skin, f, angles, deforming);
+           }, py::arg("pose"), py::arg("angles") = py::none(), py::arg("deforming") = py::list())
+      .def_property_readonly("vertices", [](const PySkin& s) {
+        return xyz_f64(s.skin->vertices().data(), s.skin->vertex_count());
+      }, "float64 [n, 3] world mm")
+      .def_property_readonly("samples", [](const PySkin& s) {
+        return xyz_f64(s.skin->samples().data(), static_cast<py::ssize_t>(s.skin->samples().size() / 3));
+      }, "float64 [k, 3]: the contour samples (B-spline control points) this frame")
+      .def("write", [](const PySkin& s, py::array out, const py::object& affine) {
+             ArrayD A;
+             const double* a = nullptr;
+             if (!affine.is_none()) {
+               A = affine.cast<ArrayD>();
+               if (A.size() != 12 && A.size() != 16) throw ValidationError("write: affine must be 3x4 or 4x4");
+               a = A.data();
+             }
+             if (!py::isinstance<py::array_t<float>>(out) || !out.writeable() ||
+                 !(out.flags() & py::array::c_style) || out.size() != 3 * s.skin->vertex_count())
+               throw ValidationError("skin '" + s.skin->name() + "': the vertex buffer must be a writable C-order "
+                                     "float32 array of " + std::to_string(s.skin->vertex_count()) + " x 3");
+             s.skin->write(static_cast<float*>(out.mutable_data()), a);
+           }, py::arg("out"), py::arg("affine") = py::none())
+      .def_property_readonly("misses", [](const PySkin& s) {
+        std::vector<std::tuple<int, int, int>> out;
+        for (const RowMiss& m : s.skin->misses()) out.emplace_back(m.tube, m.row, m.rays);
+        return out;
+      }, "[(tube, row, rays)]: the last frame's rays that hit nothing")
+      .def("miss_report", [](const PySkin& s) { return s.skin->miss_report(); });
+
+  m.def("mesh_edge_report", [](const ArrayI& F) {
+    check_shape(F, 3, "faces");
+    const mesh::EdgeReport r = mesh::edge_report(F.data(), static_cast<int>(F.shape(0)));
+    py::dict d;
+    d["edges"] = r.edges;
+    d["boundary"] = r.boundary;
+    d["non_manifold"] = r.non_manifold;
+    d["inconsistent"] = r.inconsistent;
+    d["degenerate_faces"] = r.degenerate_faces;
+    d["closed"] = r.closed();
+    return d;
+  }, py::arg("faces"), "edges used once, more than twice, or twice the same way, and degenerate faces");
+  m.def("mesh_self_intersections", [](const ArrayD& V, const ArrayI& F, int limit) {
+    check_shape(V, 3, "vertices");
+    check_shape(F, 3, "faces");
+    std::vector<std::pair<int, int>> p;
+    {
+      py::gil_scoped_release release;
+      p = mesh::self_intersections(V.data(), static_cast<int>(V.shape(0)), F.data(), static_cast<int>(F.shape(0)), limit);
+    }
+    py::array_t<int> out({static_cast<py::ssize_t>(p.size()), py::ssize_t(2)});
+    for (size_t i = 0; i < p.size(); ++i) {
+      out.mutable_data()[2 * i] = p[i].first;
+      out.mutable_data()[2 * i + 1] = p[i].second;
+    }
+    return out;
+  }, py::arg("vertices"), py::arg("faces"), py::arg("limit") = 100,
+     "int32 [k, 2]: pairs of faces sharing no vertex that cut each other");
+}
+
+}  // namespace musclerig::python
