@@ -1,7 +1,7 @@
 """MuscleRig: anatomical, physically based muscles for Blender (BODY skeleton, muscles, skin).
 
 Layers: skeleton/ (BODY armatures, rig mapping), muscle/ (parameters, runtime, the frame stage,
-bakes, binding), io/ (.M model files), ui/ (panels, overlay, presets), operators/ (thin wrappers
+bakes, binding), skin/ (primitives, groups, the skin and its stage), io/ (.M model files), ui/ (panels, overlay, presets), operators/ (thin wrappers
 over the library), pipeline.py (the frame's stages) and handlers.py (Blender's app handlers).
 """
 
@@ -18,9 +18,10 @@ bl_info = {
 # Every module of the add-on, in dependency order: Reload Scripts reloads them all, in this order.
 MODULES = ("native", "units", "paths", "status", "skeleton.bodyrig", "skeleton.rigmap", "skeleton.properties",
            "skeleton.armature", "muscle.params", "muscle.drive", "muscle.runtime", "muscle.properties",
-           "muscle.migrate", "muscle.stage", "muscle.bake", "muscle.binding", "io.model_schema", "io.model_io",
-           "pipeline", "handlers", "operators.skeleton", "operators.mapping", "operators.muscles",
-           "operators.model_file", "operators", "ui.presets", "ui.panels", "ui.overlay")
+           "muscle.migrate", "muscle.stage", "muscle.bake", "muscle.binding", "skin.params", "skin.properties",
+           "skin.rig", "skin.sources", "skin.runtime", "skin.stage", "skin.library", "io.model_schema",
+           "io.model_io", "pipeline", "handlers", "operators.skeleton", "operators.mapping", "operators.muscles",
+           "operators.skin", "operators.model_file", "operators", "ui.presets", "ui.panels", "ui.overlay")
 
 if "bpy" in locals():  # Reload Scripts: pick up edited modules
     import importlib
@@ -35,12 +36,14 @@ import bpy  # noqa: E402
 from . import handlers, native, operators  # noqa: E402
 from .muscle import properties as muscle_properties  # noqa: E402
 from .skeleton import properties as skeleton_properties  # noqa: E402
+from .skin import properties as skin_properties  # noqa: E402
 from .ui import overlay, panels, presets  # noqa: E402
 
 
 def register():
     skeleton_properties.register()
     muscle_properties.register()
+    skin_properties.register()
     operators.register()
     presets.register()
     panels.register()
@@ -56,5 +59,6 @@ def unregister():
     panels.unregister()
     presets.unregister()
     operators.unregister()
+    skin_properties.unregister()
     muscle_properties.unregister()
     skeleton_properties.unregister()

@@ -12,6 +12,7 @@ from bpy.app.handlers import persistent
 
 from . import pipeline, status
 from .muscle import migrate, runtime
+from .skin import runtime as skin_runtime
 
 
 @persistent
@@ -26,9 +27,12 @@ def musclerig_frame_change_post(scene, depsgraph=None):
 @persistent
 def musclerig_load_post(*_args):
     runtime.clear()
+    skin_runtime.clear()
     for obj in bpy.data.objects:  # errors are re-checked in the file as loaded
         if obj.type == "MESH" and obj.musclerig_muscle.error:
             obj.musclerig_muscle.error = ""
+        if obj.type == "MESH" and obj.musclerig_skin.error:
+            obj.musclerig_skin.error = ""
     for scene in bpy.data.scenes:
         for message in migrate.upgrade_scene(scene):
             print(f"MuscleRig: {message}")
@@ -37,6 +41,7 @@ def musclerig_load_post(*_args):
 @persistent
 def musclerig_undo_post(*_args):
     runtime.clear()
+    skin_runtime.clear()
 
 
 @persistent
@@ -101,3 +106,4 @@ def unregister():
     for handler_list, fn in HANDLERS:
         _remove_by_name(handler_list, fn.__name__)
     runtime.clear()
+    skin_runtime.clear()

@@ -1,5 +1,5 @@
-"""The frame pipeline: the ordered stages that bring the scene to a frame (muscles now; the skin
-next, after them). Every stage runs the same way live, in bakes and in renders; errors stop the one
+"""The frame pipeline: the ordered stages that bring the scene to a frame: the muscles, then the
+skin over them. Every stage runs the same way live, in bakes and in renders; errors stop the one
 object concerned (status.py) and never escape into Blender."""
 
 from __future__ import annotations
@@ -8,17 +8,26 @@ import traceback
 
 from . import status
 from .muscle.stage import MuscleStage
+from .skin.stage import SkinStage
 
-STAGES = [MuscleStage()]
+STAGES = [MuscleStage(), SkinStage()]
 
 
 def stop(obj, message: str) -> None:
     """Stops one object with a message for the artist (kept even where writing it is refused)."""
     from .muscle import runtime
-    runtime.drop(obj.name)
+    from .skin import runtime as skin_runtime
+    is_skin = obj.musclerig_skin.enabled
+    if is_skin:
+        skin_runtime.RUNTIME.pop(obj.name, None)
+    else:
+        runtime.drop(obj.name)
     status.ERRORS[obj.name] = message
     try:
-        obj.musclerig_muscle.error = message
+        if is_skin:
+            obj.musclerig_skin.error = message
+        else:
+            obj.musclerig_muscle.error = message
     except Exception:  # writing ID data is refused in some contexts (e.g. a render's locked interface)
         pass
     print(f"MuscleRig: {message}")

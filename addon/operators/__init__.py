@@ -1,8 +1,8 @@
 """Operators, one module per workflow."""
 
-from . import mapping, model_file, muscles, skeleton
+from . import mapping, model_file, muscles, skeleton, skin
 
-MODULES = (skeleton, mapping, muscles, model_file)
+MODULES = (skeleton, mapping, muscles, skin, model_file)
 
 
 def register():

@@ -20,6 +20,7 @@
 #include "musclerig/core/thread_pool.h"
 #include "musclerig/mesh/checks.h"
 #include "musclerig/muscle/rig.h"
+#include "musclerig/muscle/system.h"
 #include "musclerig/skin/layout.h"
 #include "musclerig/skin/params.h"
 #include "musclerig/skin/primitive.h"
@@ -175,7 +176,19 @@ py::list table_list() {
 
 struct PySkin {
   std::shared_ptr<Skin> skin;
+  std::vector<int> muscle_handles;                // per deforming source from a muscle system: its handle
+  std::vector<std::vector<double>> muscle_world;  // scratch: its world nodes this frame
 };
+
+// A driven muscle's surface this frame: its grid nodes shown, in world mm.
+void muscle_world_nodes(const muscle::MuscleSystem& sys, int h, std::vector<double>& out) {
+  const std::vector<double>& x = sys.shown_nodes(h);
+  const double* M = sys.shown_matrix(h);
+  out.resize(x.size());
+  for (size_t i = 0; i < x.size(); i += 3)
+    for (int r = 0; r < 3; ++r)
+      out[i + r] = M[4 * r] * x[i] + M[4 * r + 1] * x[i + 1] + M[4 * r + 2] * x[i + 2] + M[4 * r + 3];
+}
 
 void evaluate_frames(Skin& s, const FrameSet& f, const py::object& angles, const py::list& deforming) {
   std::vector<double> a(s.primitives().size());
@@ -341,6 +354,52 @@ void bind_skin(py::module_& m) {
                                                  static_cast<int>(V.shape(0)), F.data(), static_cast<int>(F.shape(0)));
            }, py::arg("name"), py::arg("groups"), py::arg("vertices"), py::arg("faces"),
            "a muscle: its surface, world vertices given every frame")
+      .def("add_muscle", [](PySkin& s, const std::string& name, const py::object& groups, const muscle::MuscleSystem& sys,
+                            int handle) {
+             const muscle::Muscle& m = sys.muscle(handle);
+             std::vector<double> V;
+             if (!sys.shown_nodes(handle).empty()) muscle_world_nodes(sys, handle, V);
+             else V.assign(m.positions(), m.positions() + 3 * m.node_count());
+             const mesh::Faces& F = m.faces();
+             const int i = s.skin->add_deforming_source(name, mask_of(groups, "muscle '" + name + "'"), V.data(),
+                                                        m.node_count(), F.data(), static_cast<int>(F.rows()));
+             s.muscle_handles.resize(i + 1, -1);
+             s.muscle_handles[i] = handle;
+             s.muscle_world.resize(i + 1);
+             return i;
+           }, py::arg("name"), py::arg("groups"), py::arg("system"), py::arg("handle"),
+           "a driven muscle of a MuscleSystem: its simulated surface, read from the system every frame")
+      .def("set_primitives", [](PySkin& s, const std::vector<Primitive>& p) { s.skin->set_primitives(p); },
+           py::arg("primitives"))
+      .def("evaluate_scene", [](PySkin& s, const muscle::RigPose& pose, const py::object& angles,
+                                const muscle::MuscleSystem& sys) {
+             Skin& k = *s.skin;
+             std::vector<double> a(k.primitives().size());
+             for (size_t i = 0; i < a.size(); ++i) a[i] = k.primitives()[i].angle_default;
+             if (!angles.is_none()) {
+               const ArrayD arr = angles.cast<ArrayD>();
+               if (static_cast<size_t>(arr.size()) != a.size())
+                 throw ValidationError("skin '" + k.name() + "': " + std::to_string(a.size()) + " primitives but " +
+                                       std::to_string(arr.size()) + " angles");
+               std::copy(arr.data(), arr.data() + a.size(), a.begin());
+             }
+             if (static_cast<int>(s.muscle_handles.size()) != k.deforming_count())
+               throw ValidationError("skin '" + k.name() + "': its muscles were not all added from the system");
+             FrameSet f;
+             f.origin = pose.origin.data();
+             f.rot = pose.rot.data();
+             f.count = pose.frame_count();
+             py::gil_scoped_release release;
+             std::vector<const double*> ptrs;
+             for (size_t i = 0; i < s.muscle_handles.size(); ++i) {
+               muscle_world_nodes(sys, s.muscle_handles[i], s.muscle_world[i]);
+               if (static_cast<int>(s.muscle_world[i].size()) != 3 * k.deforming_vertex_count(static_cast<int>(i)))
+                 throw ValidationError("skin '" + k.name() + "': a muscle's surface changed; rebuild the skin");
+               ptrs.push_back(s.muscle_world[i].data());
+             }
+             k.evaluate(f, a.data(), ptrs, skin_pool());
+           }, py::arg("pose"), py::arg("angles"), py::arg("system"),
+           "the frame step with the muscles' surfaces read from the system (after the muscle stage)")
       .def("validate", [](const PySkin& s, int frames) { s.skin->validate(frames); }, py::arg("frame_count"))
       .def("evaluate", [](PySkin& s, const ArrayD& origins, const ArrayD& rots, const py::object& angles,
                           const py::list& deforming) {

@@ -406,6 +406,7 @@ SkinLayout Builder::build() {
     torso_arc.push_back(s);
   }
   add_cap(torso, torso_arc, cap_s, torso_len);
+  for (int j = 0; j < torso.rays; ++j) torso.ray_angle.push_back(2 * M_PI * j / torso.rays);
   torso.first_sample = next_sample;
   next_sample += nt * torso.rays;
   torso.pole_sample = next_sample++;
@@ -587,7 +588,7 @@ SkinLayout Builder::build() {
       for (Row& r : t.rows)
         if (r.kind != Row::Kind::Loop) r.walls |= arm_bit;
       for (size_t r = 0; r < torso.rows.size(); ++r)
-        if (torso_arc[r] > waist_s && torso_arc[r] < holes[s].s_lo) torso.rows[r].walls |= torso_bit;
+        if (torso_arc[r] > waist_s && torso_arc[r] <= holes[s].s_hi) torso.rows[r].walls |= torso_bit;
     } else {
       Wall w;
       w.point = local_point(rest, rig.spine.front().frame, pelvis);
@@ -705,7 +706,9 @@ SkinLayout Builder::build() {
       }
     }
     std::rotate(loop.begin(), loop.begin() + best, loop.end());
+    std::rotate(pos.begin(), pos.begin() + best, pos.end());
     t.loop = loop;
+    for (int j = 0; j < t.rays; ++j) t.ray_angle.push_back(2 * M_PI * j / t.rays);
     // The limb's vertices: its first ring is the loop; the rest are its own.
     t.vertex.assign(t.tess_rows * t.tess_cols, -1);
     for (int j = 0; j < t.tess_cols; ++j) t.vertex[j] = t.loop[j];

@@ -15,6 +15,7 @@ using Eigen::Vector3d;
 namespace {
 
 constexpr double kWallGap = 0.5;  // mm (at rig scale 1) a surface keeps from its wall
+int kLoopSweeps = 0;
 
 Vector3d normalized_or(const Vector3d& v, const Vector3d& fallback) {
   const double n = v.norm();
@@ -84,6 +85,12 @@ Skin::Skin(std::string name, SkinLayout layout, std::vector<Primitive> primitive
   hit_t_.assign(layout_.sample_count, -1.0);
   hit_.assign(layout_.sample_count, 0);
   vertices_.assign(3 * layout_.vertex_count, 0.0);
+}
+
+void Skin::set_primitives(std::vector<Primitive> primitives) {
+  for (const Primitive& p : primitives) p.validate(layout_.params.threshold);
+  primitives_ = std::move(primitives);
+  placed_.resize(primitives_.size());
 }
 
 namespace {
@@ -304,7 +311,7 @@ void Skin::cast_row(int tube, int r, const FrameSet& frames) {
   const Vector3d side = c.normal.cross(c.ref);
   const double lat_c = cap ? std::cos(row.blend) : 1.0, lat_s = cap ? std::sin(row.blend) : 0.0;
   for (int j = 0; j < t.rays; ++j) {
-    const double th = 2 * M_PI * j / t.rays;
+    const double th = t.ray_angle[j];
     const Vector3d d = lat_c * (std::cos(th) * c.ref + std::sin(th) * side) + lat_s * c.normal;
     double tmax = wall_limit(row.walls, c.origin, d, reach);
     if (!cap) tmax = joint_limit(tube, row, c.origin, d, tmax);
@@ -377,8 +384,9 @@ void Skin::cast_transition(int tube, int r) {
   contours_[tube][r] = {o, f.normal, f.ref};
   const Vector3d side = f.normal.cross(f.ref);
   const double reach = layout_.params.ray_length * reach_scale_[tube];
+  // Rays from the root blending from toward the loop to around the first contour.
   for (int j = 0; j < t.rays; ++j) {
-    const double th = 2 * M_PI * j / t.rays;
+    const double th = t.ray_angle[j];
     const Vector3d D = std::cos(th) * f.ref + std::sin(th) * side;
     const Vector3d Q(&loop_scratch_[tube - 1][3 * j]);  // the loop, resampled
     const Vector3d toward = normalized_or(Q - root, D);
@@ -532,7 +540,7 @@ void Skin::evaluate(const FrameSet& frames, const double* angles, const std::vec
     // ((P[j-1] + 4 P[j] + P[j+1]) / 6 = Q[j], by Jacobi sweeps), so the limb starts on the loop.
     double* P = &samples_[3 * t.first_sample];
     std::copy(Q, Q + 3 * t.rays, P);
-    for (int sweep = 0; sweep < 12; ++sweep)
+    for (int sweep = 0; sweep < kLoopSweeps; ++sweep)
       for (int j = 0; j < t.rays; ++j) {
         const int jm = (j + t.rays - 1) % t.rays, jp = (j + 1) % t.rays;
         for (int k = 0; k < 3; ++k) P[3 * j + k] = (6 * Q[3 * j + k] - P[3 * jm + k] - P[3 * jp + k]) / 4.0;

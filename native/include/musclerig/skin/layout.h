@@ -108,6 +108,7 @@ struct Tube {
   std::string name;          // "torso", "right arm", ...
   Chain chain;
   int rays = 0;
+  std::vector<double> ray_angle;  // [rays] each ray's angle about its contour's normal from ray 0 (radians)
   std::vector<Row> rows;     // bottom/root first
   RigPoint root;             // limbs: the joint the transition rays start from
 

@@ -57,6 +57,8 @@ class Skin {
   const SkinLayout& layout() const { return layout_; }
   const std::vector<Primitive>& primitives() const { return primitives_; }
   int vertex_count() const { return layout_.vertex_count; }
+  // New shapes or settings for the same primitives (the artist edited one); validated first.
+  void set_primitives(std::vector<Primitive> primitives);
 
   // Adds a mesh (vertices [nv*3] mm, faces [nf*3]); returns its index among the deforming sources
   // (deforming) or the rigid ones. Throws ValidationError naming it for an empty or bad mesh.
