@@ -21,7 +21,7 @@ MODULES = ("native", "units", "paths", "status", "skeleton.bodyrig", "skeleton.r
            "muscle.migrate", "muscle.stage", "muscle.bake", "muscle.binding", "skin.params", "skin.properties",
            "skin.rig", "skin.sources", "skin.runtime", "skin.stage", "skin.library", "io.model_schema",
            "io.model_io", "pipeline", "handlers", "operators.skeleton", "operators.mapping", "operators.muscles",
-           "operators.skin", "operators.model_file", "operators", "ui.presets", "ui.panels", "ui.overlay")
+           "operators.skin", "operators.model_file", "operators", "ui.presets", "ui.panels", "ui.skin_panels", "ui.overlay")
 
 if "bpy" in locals():  # Reload Scripts: pick up edited modules
     import importlib
@@ -37,7 +37,7 @@ from . import handlers, native, operators  # noqa: E402
 from .muscle import properties as muscle_properties  # noqa: E402
 from .skeleton import properties as skeleton_properties  # noqa: E402
 from .skin import properties as skin_properties  # noqa: E402
-from .ui import overlay, panels, presets  # noqa: E402
+from .ui import overlay, panels, presets, skin_panels  # noqa: E402
 
 
 def register():
@@ -47,6 +47,7 @@ def register():
     operators.register()
     presets.register()
     panels.register()
+    skin_panels.register()
     handlers.register()
     overlay.register()
     if not native.available():
@@ -56,6 +57,7 @@ def register():
 def unregister():
     overlay.unregister()
     handlers.unregister()
+    skin_panels.unregister()
     panels.unregister()
     presets.unregister()
     operators.unregister()

@@ -80,7 +80,7 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
     @classmethod
     def poll(cls, context):
         obj = context.active_object
-        return obj is not None and obj.type == "MESH"
+        return obj is not None and obj.type == "MESH" and obj.musclerig_skin.armature is None
 
     def draw(self, context):
         from ..muscle import params, runtime

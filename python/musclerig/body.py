@@ -91,7 +91,7 @@ def skin_rig(point, spine: list[str]) -> dict:
     G = spine_groups(spine)
     rig = {
         "spine": [point(j) for j in spine], "spine_groups": G, "head_top": point("head_top"),
-        "crotch_groups": ["hip", "right_upper_leg", "left_upper_leg"], "head_groups": ["upper_torso"],
+        "crotch_groups": ["hip"], "head_groups": ["upper_torso"],
         "arms": [], "legs": [],
     }
     for s, side in (("r", "right"), ("l", "left")):
@@ -134,6 +134,8 @@ DEFAULT_PRIMITIVES = [
     PrimitiveSpec("pelvis", ("hip",), "pelvic", offset=(0, 5, -45), axes=(160, 105, 110)),
     PrimitiveSpec("abdomen", ("lower_torso",), "vl2", offset=(0, 40, 30), axes=(140, 100, 140)),
     PrimitiveSpec("chest", ("upper_torso",), "vt4", offset=(0, 85, 80), axes=(160, 110, 170)),
+    PrimitiveSpec("back", ("upper_torso",), "vt4", offset=(0, 0, 20), axes=(125, 75, 150)),
+    PrimitiveSpec("lower_back", ("lower_torso",), "vl2", offset=(0, -5, 40), axes=(115, 70, 120)),
     PrimitiveSpec("neck", ("upper_torso",), "vc7", offset=(0, 20, 25), axes=(50, 50, 70)),
     PrimitiveSpec("head", ("upper_torso",), "vc8", offset=(0, 35, 100), axes=(80, 95, 105)),
 ]

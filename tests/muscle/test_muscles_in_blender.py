@@ -560,7 +560,8 @@ def test_reload_scripts_reloads_every_module():
     found = {".".join(p.relative_to(root).with_suffix("").parts) for p in root.rglob("*.py")}
     found = {m[:-len(".__init__")] if m.endswith(".__init__") else m for m in found} - {"__init__"}
     found -= {m for m in found if m.startswith("presets")}  # preset files are data, run by the preset menu
-    packages = {"skeleton", "muscle", "io", "ui"}
+    packages = {m for m in found if (root / m.replace(".", "/") / "__init__.py").exists()} - {"operators"}
+    assert {"skeleton", "muscle", "skin", "io", "ui"} <= packages
     assert found - packages <= set(addon.MODULES), sorted(found - packages - set(addon.MODULES))
 
 

@@ -432,7 +432,7 @@ SkinLayout Builder::build() {
     const int spans_h = std::max(1, static_cast<int>(std::lround(static_cast<double>(std::max(r.r1 - r.r0, 1)) / tess)));
     r.r1 = r.r0 + spans_h * tess;
     if (r.r1 > TR - 4) throw ValidationError("skin: the torso is too short for the arms to join it; raise Torso Sections");
-    const double dth = 2 * M_PI / TC, half = 40.0 * M_PI / 180.0;
+    const double dth = 2 * M_PI / TC, half = 30.0 * M_PI / 180.0;
     const int mid = static_cast<int>(std::lround(holes[s].theta / dth));
     const int spans_w = std::max(1, static_cast<int>(std::lround(2 * half / dth / tess)));
     r.c0 = mid - spans_w * tess / 2;
@@ -611,6 +611,7 @@ SkinLayout Builder::build() {
     const Vector3d d = std::cos(phi) * forward - std::sin(phi) * up;
     out.seam_dir_local.push_back(rest.rotation(out.seam_frame).transpose() * d);
   }
+  out.seam_up_local = rest.rotation(out.seam_frame).transpose() * up;
   out.seam_groups = (rig.crotch_groups & ~(rig.legs[0].upper | rig.legs[1].upper)) | group_bit(kRoot);  // not the thighs: no web between them
   out.seam_first_sample = next_sample;
   next_sample += K;

@@ -394,8 +394,13 @@ void Skin::cast_transition(int tube, int r) {
     const int idx = t.first_sample + r * t.rays + j;
     // Near the loop a ray looks about as far as the loop (not through the torso to its far side).
     const double look = (1 - w) * 1.25 * (Q - o).norm() + w * reach;
+    double tmax = wall_limit(row.walls, o, d, std::min(reach, look));
+    // A junction's rays stay behind the limb's first contour: where the limb bends at its root
+    // (a hip flexed, an arm raised) the junction creases there rather than folding over it.
+    const double side_f = (f.origin - o).dot(f.normal), toward_f = d.dot(f.normal);
+    if (side_f > 0 && toward_f > 1e-9) tmax = std::min(tmax, 0.98 * side_f / toward_f);
     double hit;
-    const bool ok = outermost(o, d, wall_limit(row.walls, o, d, std::min(reach, look)), row.groups, hit);
+    const bool ok = outermost(o, d, tmax, row.groups, hit);
     hit_[idx] = ok;
     hit_t_[idx] = ok ? hit : -1.0;
     dir_[idx] = d;
@@ -482,6 +487,7 @@ void Skin::seam_step(const FrameSet& frames) {
   const int K = static_cast<int>(L.seam_dir_local.size());
   const Vector3d o = frames.point(L.seam_origin);
   const Matrix3d R = frames.rotation(L.seam_frame);
+  const Vector3d up = R * L.seam_up_local;
   const Vector3d F(&vertices_[3 * L.seam_front_vertex]), B(&vertices_[3 * L.seam_back_vertex]);
   const double reach = L.params.ray_length * reach_scale_[0];
   for (int k = 0; k < K; ++k) {
@@ -490,7 +496,12 @@ void Skin::seam_step(const FrameSet& frames) {
     const int idx = L.seam_first_sample + k;
     const bool ok = outermost(o, d, reach, L.seam_groups, hit);
     hit_[idx] = ok;
-    const Vector3d p = ok ? Vector3d(o + hit * d) : Vector3d(F + (B - F) * (k + 1.0) / (K + 1.0));
+    // Under the crotch the seam runs no higher than the line from the front to the back of the
+    // bottom ring (a little above it at most), so that each leg's loop stays one simple ring.
+    const Vector3d line = F + (B - F) * (k + 1.0) / (K + 1.0);
+    Vector3d p = ok ? Vector3d(o + hit * d) : line;
+    const double above = (p - line).dot(up) - 0.05 * (B - F).norm();
+    if (above > 0) p -= above * up;
     for (int c = 0; c < 3; ++c) samples_[3 * idx + c] = p[c];
   }
   const auto control = [&](int c) -> Vector3d {

@@ -135,6 +135,7 @@ struct SkinLayout {
   RigPoint seam_origin;
   int seam_frame = -1;                          // whose rotation turns the seam's directions
   std::vector<Eigen::Vector3d> seam_dir_local;  // per seam ray, in seam_frame
+  Eigen::Vector3d seam_up_local = Eigen::Vector3d::UnitZ();  // the body's up, in seam_frame
   GroupMask seam_groups = 0;
   int seam_first_sample = 0;
   int seam_front_vertex = -1, seam_back_vertex = -1;

@@ -1,0 +1,146 @@
+"""The skin's panels in the MuscleRig sidebar tab: the skin of the active body, the active volume
+primitive, and the skin groups of whatever the skin's rays hit."""
+
+import bpy
+
+from .. import native, status
+from .panels import _Sidebar, _wrap
+
+
+def _armature_of(obj):
+    if obj is None:
+        return None
+    if obj.type == "ARMATURE":
+        return obj
+    if obj.type == "MESH" and obj.musclerig_skin.armature is not None:
+        return obj.musclerig_skin.armature
+    if obj.type == "MESH" and obj.musclerig_muscle.armature is not None:
+        return obj.musclerig_muscle.armature
+    p = obj.parent
+    while p is not None and p.type != "ARMATURE":
+        p = p.parent
+    return p
+
+
+def _skin_of(context, arm):
+    obj = context.active_object
+    if obj is not None and obj.type == "MESH" and obj.musclerig_skin.armature is not None:
+        return obj
+    return next((o for o in context.scene.objects if o.type == "MESH" and o.musclerig_skin.armature == arm), None)
+
+
+def _message(layout, text: str, icon: str, alert: bool = False) -> None:
+    box = layout.box()
+    box.alert = alert
+    for k, line in enumerate(_wrap(text, 44)):
+        box.label(text=line, icon=icon if k == 0 else "BLANK1")
+
+
+class MUSCLERIG_PT_skin(_Sidebar, bpy.types.Panel):
+    bl_label = "Skin"
+    bl_idname = "MUSCLERIG_PT_skin"
+    bl_parent_id = "MUSCLERIG_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        return _armature_of(context.active_object) is not None
+
+    def draw(self, context):
+        from ..skin import params, stage
+        layout = self.layout
+        arm = _armature_of(context.active_object)
+        skin = _skin_of(context, arm)
+        row = layout.row(align=True)
+        row.operator("musclerig.add_body_primitives", icon="META_BALL")
+        row.operator("musclerig.add_primitive", icon="ADD")
+        if skin is None:
+            layout.operator("musclerig.make_skin", icon="MOD_SKIN")
+            return
+        s = skin.musclerig_skin
+        row = layout.row()
+        row.label(text=skin.name, icon="MOD_SKIN")
+        row.prop(s, "enabled")
+        layout.prop(s, "armature")
+        message = s.error or status.ERRORS.get(skin.name, "")
+        if message:
+            _message(layout, message, "ERROR", alert=True)
+        warning = status.WARNINGS.get(skin.name, "")
+        if warning:
+            _message(layout, warning, "INFO")
+        t = stage.LAST_TIMING
+        if t.skins:
+            layout.label(text=f"Skin: {t.total:.2f} ms per frame ({len(skin.data.vertices)} vertices)", icon="TIME")
+        col = layout.column(align=True)
+        col.label(text="Settings")
+        for name in params.panel_rows():  # every row of the skin settings table
+            col.prop(s, name)
+        layout.operator("musclerig.rebuild_skin", icon="FILE_REFRESH")
+
+
+class MUSCLERIG_PT_primitive(_Sidebar, bpy.types.Panel):
+    bl_label = "Volume Primitive"
+    bl_idname = "MUSCLERIG_PT_primitive"
+    bl_parent_id = "MUSCLERIG_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "META" and obj.musclerig_primitive.is_primitive
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.active_object
+        p = obj.musclerig_primitive
+        layout.prop(p, "kind")
+        col = layout.column(align=True)
+        col.label(text="Skin Groups (none: the bone's)")
+        col.prop(obj.musclerig_part, "groups")
+        layout.prop(obj.musclerig_part, "in_skin")
+        box = layout.box()
+        box.prop(p, "deformable")
+        row = box.row(align=True)
+        row.label(text=f"Reference: {p.reference_dof or p.reference_bone or 'none'}"
+                       + (f" ({p.reference_axis})" if p.reference_bone else ""))
+        row.operator("musclerig.set_primitive_reference", text="", icon="DRIVER")
+        row = box.row(align=True)
+        row.prop(p, "angle_min")
+        row.prop(p, "angle_default")
+        row.prop(p, "angle_max")
+        row = box.row(align=True)
+        for state, label in (("MIN", "Min"), ("DEFAULT", "Default"), ("MAX", "Max")):
+            st = getattr(p, {"MIN": "at_min", "DEFAULT": "at_default", "MAX": "at_max"}[state])
+            op = row.operator("musclerig.set_primitive_state", text=f"Set {label}",
+                              icon="CHECKMARK" if st.is_set else "DOT")
+            op.state = state
+
+
+class MUSCLERIG_PT_skin_part(_Sidebar, bpy.types.Panel):
+    """Skin groups of a muscle or a bone mesh."""
+    bl_label = "Skin Groups"
+    bl_idname = "MUSCLERIG_PT_skin_part"
+    bl_parent_id = "MUSCLERIG_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return (obj is not None and obj.type == "MESH" and not obj.musclerig_skin.armature
+                and (obj.musclerig_muscle.bound_vertices or obj.parent_type == "BONE"))
+
+    def draw(self, context):
+        obj = context.active_object
+        layout = self.layout
+        layout.prop(obj.musclerig_part, "in_skin")
+        col = layout.column(align=True)
+        arm = _armature_of(obj)
+        shown = ""
+        if native.available() and arm is not None and not obj.musclerig_part.groups:
+            from ..skin import sources
+            shown = ", ".join(sources.groups_of(obj, arm))
+        col.label(text=f"Groups (none set: from its bones{': ' + shown if shown else ''})")
+        col.prop(obj.musclerig_part, "groups")
+
+
+CLASSES = (MUSCLERIG_PT_skin, MUSCLERIG_PT_primitive, MUSCLERIG_PT_skin_part)
+
+register, unregister = bpy.utils.register_classes_factory(CLASSES)
