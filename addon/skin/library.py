@@ -135,7 +135,7 @@ def add_body_primitives(context, arm) -> list:
             return rest[name]
         raise SkinSetupError(f"armature '{arm.name}': the default body needs the landmark '{name}'")
 
-    specs = body.default_primitives(at)
+    specs = body.default_primitives(at, have=set(rest))
     coll = _collection(context, f"{arm.name} Primitives")
     made = []
     for p in specs:

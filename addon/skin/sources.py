@@ -125,6 +125,7 @@ def _native_shape(centre, rotation, axes, mm: float):
 def native_primitive(obj, arm, frame: int, mm: float, threshold: float, joints: dict | None = None):
     """The native Primitive of a metaball object riding on free frame `frame` (its object's space)."""
     s = obj.musclerig_primitive
+    check_bone(obj, arm, "primitive")
     e = _element(obj)
     p = native.native.Primitive()
     p.name = obj.name
@@ -152,6 +153,13 @@ def native_primitive(obj, arm, frame: int, mm: float, threshold: float, joints: 
     return p
 
 
+def check_bone(obj, arm, what: str) -> None:
+    """An object parented to a bone that is no longer there follows no bone: said, not guessed."""
+    if obj.parent == arm and obj.parent_type == "BONE" and obj.parent_bone not in arm.data.bones:
+        raise SourceError(f"{what} '{obj.name}': its bone '{obj.parent_bone}' is not in armature '{arm.name}' "
+                          f"(deleted or renamed); parent it to a bone again (Object > Parent > Bone)")
+
+
 def reference_angle(obj, arm) -> float:
     """A deformable primitive's reference DOF angle now (its bone's rotation about the axis)."""
     s = obj.musclerig_primitive
@@ -166,6 +174,7 @@ def reference_angle(obj, arm) -> float:
 def bone_mesh(obj, mm: float):
     """A bone mesh's triangles in its object's space (mm), for a rigid source on its own frame."""
     from ..muscle import runtime as muscle_runtime
+    check_bone(obj, obj.parent, "bone")
     me = obj.data
     V = np.empty(3 * len(me.vertices), dtype=np.float64)
     me.vertices.foreach_get("co", V)

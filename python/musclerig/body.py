@@ -131,7 +131,7 @@ NEWTON_HEIGHT = 1749.79
 
 DEFAULT_PRIMITIVES = [
     # BODY's spine runs along the back of the trunk: the trunk's volumes sit in front of it.
-    PrimitiveSpec("pelvis", ("hip",), "pelvic", offset=(0, 5, -45), axes=(160, 105, 110)),
+    PrimitiveSpec("pelvis", ("hip",), "pelvic", offset=(0, 5, -85), axes=(160, 105, 150)),
     PrimitiveSpec("abdomen", ("lower_torso",), "vl2", offset=(0, 40, 30), axes=(140, 100, 140)),
     PrimitiveSpec("chest", ("upper_torso",), "vt4", offset=(0, 85, 80), axes=(160, 110, 170)),
     PrimitiveSpec("back", ("upper_torso",), "vt4", offset=(0, 0, 20), axes=(125, 75, 150)),
@@ -173,10 +173,35 @@ def _quat_from_matrix(R: np.ndarray) -> tuple:
     return tuple(q / np.linalg.norm(q))
 
 
-def default_primitives(at, height: float | None = None) -> list[dict]:
+def spine_stand_in(joint: str, have) -> tuple[str, str, float]:
+    """For a spine joint a rig lacks (a mapped rig has fewer vertebrae than BODY): the joints
+    below and above it that the rig has, and how far between them it sits (by BODY's order). The
+    primitive rides on the one below."""
+    order = SPINE_JOINTS
+    i = order.index(joint)
+    below = next((j for j in reversed(order[:i]) if j in have), None)
+    above = next((j for j in order[i + 1:] if j in have), None)
+    if below is None and above is None:
+        raise KeyError(joint)
+    if below is None or above is None:
+        j = below or above
+        return j, j, 0.0
+    return below, above, (i - order.index(below)) / (order.index(above) - order.index(below))
+
+
+def default_primitives(at, height: float | None = None, have=None) -> list[dict]:
     """The default body's primitives placed on a body at rest: `at(name)` gives a landmark's rest
-    position (mm). Each: name, groups, joint (the landmark it rides on), centre (world mm),
-    rotation (world quaternion w, x, y, z: its axes' directions) and axes (semi-axes, mm)."""
+    position (mm); `have` the landmarks the rig has (None: all), a missing spine joint standing in
+    between its neighbours. Each: name, groups, joint (the landmark it rides on), centre (world
+    mm), rotation (world quaternion w, x, y, z: its axes' directions) and axes (semi-axes, mm)."""
+    if have is not None:
+        plain = at
+
+        def at(name):  # noqa: F811 - the rig's landmarks, missing spine joints between their neighbours
+            if name in have or name not in SPINE_JOINTS:
+                return plain(name)
+            lo, hi, f = spine_stand_in(name, have)
+            return (1 - f) * np.asarray(plain(lo), float) + f * np.asarray(plain(hi), float)
     right, front, up = body_axes(at)
     if height is None:
         feet = min(np.asarray(at(f"{s}_toe_tip"), float).dot(up) for s in "rl")
@@ -201,6 +226,9 @@ def default_primitives(at, height: float | None = None) -> list[dict]:
             R = np.column_stack([right, front, up])
             centre = A + k * (p.offset[0] * right + p.offset[1] * front + p.offset[2] * up)
             axes = tuple(a * k for a in p.axes)
-        out.append({"name": p.name, "groups": list(p.groups), "joint": p.joint, "kind": p.kind,
+        joint = p.joint
+        if have is not None and joint not in have and joint in SPINE_JOINTS:
+            joint = spine_stand_in(joint, have)[0]
+        out.append({"name": p.name, "groups": list(p.groups), "joint": joint, "kind": p.kind,
                     "centre": tuple(centre), "rotation": _quat_from_matrix(R), "axes": tuple(axes)})
     return out

@@ -1,0 +1,246 @@
+"""The skin in the real bpy: made over a BODY skeleton's default primitives (or a mapped Rigify rig),
+regenerated as the character walks, turns and bends, closed and clean, groups keeping a bent arm
+apart, pushed out by a bulging muscle; and the messages for set-ups it cannot use."""
+
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
+
+import musclerig_native as N  # noqa: E402
+
+from muscle_scenes import mesh_coords  # noqa: E402
+
+
+def body_with_skin(frames=48):
+    """BODY, its default primitives and a skin; the armature keyed at frame 1."""
+    assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+    arm = bpy.context.active_object
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, frames
+    assert bpy.ops.musclerig.add_body_primitives(armature=arm.name) == {"FINISHED"}
+    bpy.context.view_layer.objects.active = arm
+    assert bpy.ops.musclerig.make_skin(armature=arm.name) == {"FINISHED"}
+    return arm, bpy.data.objects["Skin"]
+
+
+def key_dofs(arm, frame, values):
+    from addon.skeleton.armature import set_dofs
+    set_dofs(arm, values)
+    for name in values:
+        item = arm.data.musclerig.dofs[name]
+        fc = arm.pose.bones[item.bone]
+        fc.keyframe_insert("rotation_euler", index=item.channel, frame=frame)
+
+
+def world_skin(skin):
+    V = mesh_coords(skin).astype(np.float64)
+    M = np.array(skin.matrix_world)
+    return V @ M[:3, :3].T + M[:3, 3]
+
+
+def faces(skin):
+    F = np.empty(3 * len(skin.data.polygons), dtype=np.int32)
+    skin.data.polygons.foreach_get("vertices", F)
+    return F.reshape(-1, 3)
+
+
+def volume(V, F):
+    return float(np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum() / 6)
+
+
+def winding(V, F, p):
+    a, b, c = V[F[:, 0]] - p, V[F[:, 1]] - p, V[F[:, 2]] - p
+    la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
+    num = np.einsum("ij,ij->i", a, np.cross(b, c))
+    den = la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", b, c) * la + \
+        np.einsum("ij,ij->i", c, a) * lb
+    return float(2 * np.arctan2(num, den).sum() / (4 * math.pi))
+
+
+def test_the_skin_is_closed_and_clean_as_the_body_walks_turns_and_bends(addon):
+    from addon import status
+    arm, skin = body_with_skin()
+    scene = bpy.context.scene
+    key_dofs(arm, 1, {"r_elbow_flexion": 0.0, "l_elbow_flexion": 0.0, "r_knee_flexion": 0.0, "l_knee_flexion": 0.0})
+    key_dofs(arm, 20, {"r_elbow_flexion": 2.5, "l_elbow_flexion": 2.5, "r_knee_flexion": 0.0, "l_knee_flexion": 0.0})
+    key_dofs(arm, 40, {"r_elbow_flexion": 0.0, "l_elbow_flexion": 0.0, "r_knee_flexion": -2.6, "l_knee_flexion": -2.6})
+    arm.keyframe_insert("location", frame=1)
+    arm.keyframe_insert("rotation_euler", frame=1)
+    arm.location.x += 2.0
+    arm.rotation_euler.z += math.pi / 2
+    arm.keyframe_insert("location", frame=40)
+    arm.keyframe_insert("rotation_euler", frame=40)
+    F = faces(skin)
+    report = N.mesh_edge_report(F)
+    assert report["closed"], report
+    for frame in (1, 20, 40):
+        scene.frame_set(frame)
+        assert skin.musclerig_skin.error == "", skin.musclerig_skin.error
+        assert "Skin" not in status.WARNINGS, status.WARNINGS.get("Skin")
+        V = world_skin(skin)
+        assert volume(V, F) > 0.03, frame  # tens of litres, outward (m^3)
+        cuts = N.mesh_self_intersections(V * 1000, F)
+        assert len(cuts) == 0, f"{len(cuts)} pairs of faces cut each other at frame {frame}"
+    # The skin rides with the rig: in the armature's frame the elbows' pose looks as it would standing still.
+    scene.frame_set(40)
+    moving = world_skin(skin) @ np.array(arm.matrix_world)[:3, :3] - \
+        np.array(arm.matrix_world)[:3, 3] @ np.array(arm.matrix_world)[:3, :3]
+    for fc in arm.animation_data.action.fcurves:
+        if fc.data_path in ("location", "rotation_euler"):
+            for k in fc.keyframe_points:
+                k.co.y = fc.keyframe_points[0].co.y
+    scene.frame_set(39)
+    scene.frame_set(40)
+    still = world_skin(skin) @ np.array(arm.matrix_world)[:3, :3] - \
+        np.array(arm.matrix_world)[:3, 3] @ np.array(arm.matrix_world)[:3, :3]
+    assert np.abs(moving - still).max() < 1e-6  # metres: a micron
+
+
+def test_a_frame_is_the_same_however_it_is_reached(addon):
+    arm, skin = body_with_skin()
+    scene = bpy.context.scene
+    key_dofs(arm, 1, {"r_elbow_flexion": 0.0})
+    key_dofs(arm, 30, {"r_elbow_flexion": 2.0})
+    scene.frame_set(12)
+    first = mesh_coords(skin).copy()
+    for f in (30, 3, 25, 1):
+        scene.frame_set(f)
+    scene.frame_set(12)
+    assert np.array_equal(mesh_coords(skin), first)
+    scene.frame_set(30)
+    assert np.abs(mesh_coords(skin) - first).max() > 0.01  # it moved with the elbow
+
+
+def test_groups_keep_a_bent_arm_from_being_bridged(addon):
+    from addon.skeleton.armature import set_dofs
+    arm, skin = body_with_skin()
+    set_dofs(arm, {"r_elbow_flexion": 2.0})
+    bpy.context.scene.frame_set(1)
+    bones = arm.pose.bones
+    mw = arm.matrix_world
+    S, E, W = (np.array(mw @ bones[b].head) for b in ("r_shoulder", "r_elbow", "r_wrist"))
+    gap = 0.5 * (0.5 * (S + E) + 0.5 * (E + W))  # in the bend, between the two halves' middles
+    V, F = world_skin(skin), faces(skin)
+    assert abs(winding(V, F, gap)) < 0.05
+    assert winding(V, F, 0.5 * (S + E)) > 0.9  # while the upper arm itself is inside
+
+
+def test_the_skin_over_a_bulging_biceps_moves_out_by_about_the_bulge(addon):
+    arm, skin = body_with_skin(frames=30)
+    scene = bpy.context.scene
+    # A slim upper arm, so that the biceps is what the front of the arm's contours meet.
+    upper = bpy.data.objects[f"{arm.name}_r_upper_arm"]
+    from addon.skin import sources
+    c, q, axes = sources.element_shape(upper)
+    sources.set_element_shape(upper, c, q, (0.028, 0.028, axes[2]))
+    scene.frame_set(1)
+    assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder",
+                                                  insertion_bone="r_elbow", radius=0.03, offset=0.0,
+                                                  name="biceps") == {"FINISHED"}
+    biceps = bpy.data.objects["biceps"]
+    s = biceps.musclerig_muscle
+    s.mode = "QUASI_STATIC"
+    biceps.musclerig_part.groups = {"RIGHT_UPPER_ARM"}
+    s.activation = 0.0
+    s.keyframe_insert("activation", frame=1)
+    s.activation = 1.0
+    s.keyframe_insert("activation", frame=30)
+    scene.frame_set(1)
+    assert skin.musclerig_skin.error == "", skin.musclerig_skin.error
+
+    bones = arm.pose.bones
+
+    def around(points):
+        """(axial fraction, angle, distance) of world points about the shoulder-elbow axis."""
+        a, b = (np.array(arm.matrix_world @ bones[n].head) for n in ("r_shoulder", "r_elbow"))
+        d = (b - a) / np.linalg.norm(b - a)
+        u = np.cross(d, (0.0, 1.0, 0.0))
+        u /= np.linalg.norm(u)
+        v = np.cross(d, u)
+        q = points - a
+        t = q @ d
+        return t / np.linalg.norm(b - a), np.arctan2(q @ v, q @ u), np.linalg.norm(q - np.outer(t, d), axis=1)
+
+    bins, slabs = 24, 20
+
+    def cells(points):
+        t, th, r = around(points)
+        k = ((th + np.pi) / (2 * np.pi) * bins).astype(int) % bins
+        return np.clip((t * slabs).astype(int), 0, slabs - 1) * bins + k, t, r
+
+    def muscle_extent():
+        """The biceps' radius about the axis per slab of the arm and direction round it."""
+        c, t, r = cells(np.array([biceps.matrix_world @ v.co for v in biceps.data.vertices]))
+        out = np.zeros(slabs * bins)
+        inside = (t > 0) & (t < 1)
+        np.maximum.at(out, c[inside], r[inside])
+        return out
+    m0, skin0 = muscle_extent(), world_skin(skin)
+    scene.frame_set(30)
+    m1, skin1 = muscle_extent(), world_skin(skin)
+    c0, t0, r0 = cells(skin0)
+    _, _, r1 = cells(skin1)
+    # Skin vertices along the biceps' belly that rest on it (within 2 mm of its surface) before it bulges.
+    over = (t0 > 0.35) & (t0 < 0.75) & (np.abs(r0 - m0[c0]) < 0.002)
+    assert over.sum() > 20, over.sum()
+    bulge = m1[c0[over]] - m0[c0[over]]
+    assert np.median(bulge) > 0.002, np.median(bulge)  # the activated biceps thickens by millimetres
+    out = r1[over] - r0[over]
+    assert 0.7 < np.median(out) / np.median(bulge) < 1.4, (np.median(out), np.median(bulge))
+    assert (out[bulge > 0.002] > 0.001).mean() > 0.9  # where it bulges the skin goes out with it
+    # Far from the arm nothing moved at all (the legs' contours never sample it).
+    left_foot = skin0[:, 2] < 0.3
+    assert np.array_equal(skin0[left_foot], skin1[left_foot])
+
+
+def test_set_ups_the_skin_cannot_use_are_said_by_name(addon):
+    from addon import status
+    arm, skin = body_with_skin()
+    scene = bpy.context.scene
+    # A ray that hits nothing: the right forearm's volume dragged away leaves a gap, said by name.
+    from addon.skin import sources
+    forearm = bpy.data.objects[f"{arm.name}_r_forearm"]
+    c, q, axes = sources.element_shape(forearm)
+    sources.set_element_shape(forearm, (c[0] + 1.0, c[1], c[2]), q, axes)
+    scene.frame_set(1)
+    assert skin.musclerig_skin.error == ""
+    warning = status.WARNINGS.get("Skin", "")
+    assert "hit nothing" in warning and "contour" in warning and "right_lower_arm" in warning, warning
+    assert "Ray Length" in warning, warning
+    sources.set_element_shape(forearm, c, q, axes)
+    scene.frame_set(2)
+    assert "Skin" not in status.WARNINGS
+    # A group with nothing in it: the left forearm's and hand's primitives deleted.
+    for name in ("l_forearm", "l_hand"):
+        bpy.data.objects.remove(bpy.data.objects[f"{arm.name}_{name}"])
+    scene.frame_set(3)
+    msg = skin.musclerig_skin.error
+    assert "skin 'Skin'" in msg and "left_lower_arm" in msg and "nothing in them" in msg, msg
+    # A primitive whose bone was deleted.
+    skin.musclerig_skin.error = ""
+    prim = bpy.data.objects[f"{arm.name}_r_thigh"]
+    prim.parent_bone = "no such bone"
+    scene.frame_set(4)
+    msg = skin.musclerig_skin.error
+    assert "primitive 'BODY_r_thigh'" in msg and "no such bone" in msg, msg
+
+
+def test_a_mapped_rigify_rig_gets_a_skin(addon):
+    from blender_env import enable_rigify
+    enable_rigify()
+    bpy.ops.object.armature_human_metarig_add()
+    arm = bpy.context.active_object
+    assert bpy.ops.musclerig.map_armature() == {"FINISHED"}
+    assert bpy.ops.musclerig.add_body_primitives(armature=arm.name) == {"FINISHED"}
+    assert bpy.ops.musclerig.make_skin(armature=arm.name) == {"FINISHED"}
+    skin = bpy.data.objects["Skin"]
+    bpy.context.scene.frame_set(1)
+    assert skin.musclerig_skin.error == "", skin.musclerig_skin.error
+    V, F = world_skin(skin), faces(skin)
+    assert N.mesh_edge_report(F)["closed"]
+    assert volume(V, F) > 0.02
+    lo, hi = V.min(0), V.max(0)
+    assert hi[2] - lo[2] > 1.5  # covers the rig from head to toes
