@@ -33,6 +33,8 @@ def musclerig_load_post(*_args):
             obj.musclerig_muscle.error = ""
         if obj.type == "MESH" and obj.musclerig_skin.error:
             obj.musclerig_skin.error = ""
+        if obj.type == "MESH" and obj.musclerig_bound.error:
+            obj.musclerig_bound.error = ""
     for scene in bpy.data.scenes:
         for message in migrate.upgrade_scene(scene):
             print(f"MuscleRig: {message}")

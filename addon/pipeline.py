@@ -1,5 +1,5 @@
 """The frame pipeline: the ordered stages that bring the scene to a frame: the muscles, then the
-skin over them. Every stage runs the same way live, in bakes and in renders; errors stop the one
+skin over them, then the character meshes bound to them. Every stage runs the same way live, in bakes and in renders; errors stop the one
 object concerned (status.py) and never escape into Blender."""
 
 from __future__ import annotations
@@ -8,26 +8,29 @@ import traceback
 
 from . import status
 from .muscle.stage import MuscleStage
+from .skin.bound_stage import BoundStage
 from .skin.stage import SkinStage
 
-STAGES = [MuscleStage(), SkinStage()]
+STAGES = [MuscleStage(), SkinStage(), BoundStage()]
 
 
 def stop(obj, message: str) -> None:
     """Stops one object with a message for the artist (kept even where writing it is refused)."""
     from .muscle import runtime
+    from .skin import bound_stage
     from .skin import runtime as skin_runtime
-    is_skin = obj.musclerig_skin.enabled
-    if is_skin:
+    if obj.musclerig_skin.enabled:
         skin_runtime.RUNTIME.pop(obj.name, None)
+        holder = obj.musclerig_skin
+    elif obj.musclerig_bound.enabled:
+        bound_stage.RUNTIME.pop(obj.name, None)
+        holder = obj.musclerig_bound
     else:
         runtime.drop(obj.name)
+        holder = obj.musclerig_muscle
     status.ERRORS[obj.name] = message
     try:
-        if is_skin:
-            obj.musclerig_skin.error = message
-        else:
-            obj.musclerig_muscle.error = message
+        holder.error = message
     except Exception:  # writing ID data is refused in some contexts (e.g. a render's locked interface)
         pass
     print(f"MuscleRig: {message}")

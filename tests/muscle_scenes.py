@@ -123,14 +123,16 @@ def stage_render(scene, tmp_path, engine="CYCLES"):
     scene.camera = cam
 
 
-def render_in_subprocess(blend, start, end, out, still=False):
+def render_in_subprocess(blend, start, end, out, still=False, extra=()):
     """Renders frames start..end of `blend` in a fresh process (tests/render_frames.py); returns
-    ({frame: muscle vertices}, the process's printed output)."""
+    ({frame: muscle vertices}, the process's printed output). `extra`: more of its flags
+    (--object NAME, --shape-key KEY)."""
     import subprocess
     import sys
     from conftest import ROOT
     proc = subprocess.run([sys.executable, str(ROOT / "tests" / "render_frames.py"), str(blend), str(start), str(end),
-                           str(out)] + (["--still"] if still else []), capture_output=True, text=True, timeout=600)
+                           str(out)] + (["--still"] if still else []) + list(extra), capture_output=True, text=True,
+                          timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     data = np.load(out)
     assert str(data["error"]) == ""

@@ -1,8 +1,9 @@
 """Renders a frame range of a .blend the way `blender -b file.blend -s S -e E -a` does, with the
-add-on registered before the file loads, and records the muscle's mesh vertices at every frame.
+add-on registered before the file loads, and records the muscle's mesh vertices at every frame
+(or another object's with --object NAME, or its shape key's with --shape-key KEY).
 With --still, renders the single frame START as F12 does (render.render with write_still).
 
-    python render_frames.py FILE.blend START END OUT.npz [--still]
+    python render_frames.py FILE.blend START END OUT.npz [--still] [--object NAME] [--shape-key KEY]
 """
 
 import os
@@ -23,10 +24,14 @@ def main():
     scene.frame_start, scene.frame_end = start, end
     recorded = {}
 
+    def option(flag, default):
+        return sys.argv[sys.argv.index(flag) + 1] if flag in sys.argv else default
+    name, key = option("--object", "biceps"), option("--shape-key", "")
+
     def record(scene, depsgraph=None):
-        obj = bpy.data.objects["biceps"]
+        obj = bpy.data.objects[name]
         co = np.empty(3 * len(obj.data.vertices), dtype=np.float32)
-        obj.data.vertices.foreach_get("co", co)
+        (obj.data.shape_keys.key_blocks[key].data if key else obj.data.vertices).foreach_get("co", co)
         recorded[scene.frame_current] = co.reshape(-1, 3).copy()
 
     bpy.app.handlers.render_post.append(record)  # after the frame is evaluated and rendered
@@ -37,7 +42,7 @@ def main():
         bpy.ops.render.render(animation=True)
     frames = sorted(recorded)
     np.savez(out, frames=np.array(frames), coords=np.stack([recorded[f] for f in frames]),
-             error=np.array(bpy.data.objects["biceps"].musclerig_muscle.error))
+             error=np.array(bpy.data.objects["biceps"].musclerig_muscle.error if "biceps" in bpy.data.objects else ""))
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ import bpy
 from bpy.props import EnumProperty, FloatProperty, StringProperty
 
 from .. import native, units
-from ..skin import library
+from ..skin import bind, library
 
 
 def _armature(context, name: str):
@@ -208,7 +208,67 @@ class MUSCLERIG_OT_set_primitive_state(PrimitiveOperator, bpy.types.Operator):
         return {"FINISHED"} if ok else {"CANCELLED"}
 
 
-CLASSES = (MUSCLERIG_OT_make_skin, MUSCLERIG_OT_rebuild_skin, MUSCLERIG_OT_add_body_primitives,
+class BoundMeshOperator:
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if not native.poll_object_mode(cls, context):
+            return False
+        if obj is None or obj.type != "MESH":
+            cls.poll_message_set("Select the character mesh (a mesh its armature deforms)")
+            return False
+        return True
+
+
+class MUSCLERIG_OT_bind_to_muscles(BoundMeshOperator, bpy.types.Operator):
+    """Push this character mesh out where the muscles of its armature bulge: a shape key under its
+    Armature modifier, rewritten every frame (weights and modifiers untouched)"""
+
+    bl_idname = "musclerig.bind_to_muscles"
+    bl_label = "Bind to Muscles"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        obj = context.active_object
+        try:
+            names = bind.bind(context, obj)
+        except bind.BindError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        anchored = ""
+        from ..skin import bound_stage
+        try:
+            rt = bound_stage.runtime_for(obj, context.scene)
+            anchored = f"; {rt.binding.anchored_count} of {rt.binding.vertex_count} vertices within reach"
+        except bound_stage.BoundError as exc:
+            self.report({"WARNING"}, str(exc))
+        context.scene.frame_set(context.scene.frame_current)
+        self.report({"INFO"}, f"'{obj.name}' bound to {len(names)} muscles{anchored}")
+        return {"FINISHED"}
+
+
+class MUSCLERIG_OT_unbind_from_muscles(BoundMeshOperator, bpy.types.Operator):
+    """Remove the muscles' push from this mesh: its bulge shape key goes, the mesh is as it was"""
+
+    bl_idname = "musclerig.unbind_from_muscles"
+    bl_label = "Unbind from Muscles"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if not super().poll(context):
+            return False
+        if not context.active_object.musclerig_bound.enabled:
+            cls.poll_message_set("This mesh is not bound to muscles")
+            return False
+        return True
+
+    def execute(self, context):
+        bind.unbind(context.active_object)
+        return {"FINISHED"}
+
+
+CLASSES = (MUSCLERIG_OT_bind_to_muscles, MUSCLERIG_OT_unbind_from_muscles, MUSCLERIG_OT_make_skin, MUSCLERIG_OT_rebuild_skin, MUSCLERIG_OT_add_body_primitives,
            MUSCLERIG_OT_add_primitive, MUSCLERIG_OT_set_primitive_reference, MUSCLERIG_OT_set_primitive_state)
 
 

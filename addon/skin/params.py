@@ -1,6 +1,7 @@
-"""The skin's settings table (declared once, natively: musclerig_native.skin_parameters()) as
-Blender sees it: the properties of MuscleRigSkin, the conversion to native SkinParams and the
-panel's rows. "mm" lengths are Blender lengths (unit="LENGTH") crossing multiplied by mm per unit."""
+"""The skin layer's settings tables (declared once, natively: musclerig_native.skin_parameters()
+for a skin, bulge_parameters() for a mesh bound to muscles) as Blender sees them: the properties
+of MuscleRigSkin and MuscleRigBound, the conversion to native SkinParams / BulgeParams and the
+panels' rows. "mm" lengths are Blender lengths (unit="LENGTH") crossing multiplied by mm per unit."""
 
 from __future__ import annotations
 
@@ -12,16 +13,20 @@ _cache: dict = {}
 TOPOLOGY = ("rays", "sections", "torso_sections", "transitions", "tessellation")
 
 
-def table() -> list[dict]:
-    if "rows" not in _cache:
-        _cache["rows"] = list(native.native.skin_parameters()) if native.native is not None else []
-    return _cache["rows"]
+_SOURCES = {"skin": ("skin_parameters", "SkinParams"), "bulge": ("bulge_parameters", "BulgeParams")}
 
 
-def blender_properties(update) -> dict:
+def table(which: str = "skin") -> list[dict]:
+    if which not in _cache:
+        rows = getattr(native.native, _SOURCES[which][0])() if native.native is not None else []
+        _cache[which] = list(rows)
+    return _cache[which]
+
+
+def blender_properties(update, which: str = "skin") -> dict:
     import bpy
     props = {}
-    for r in table():
+    for r in table(which):
         doc = f"{r['doc']} (.M key {r['model_key']}; valid: {r['min']:g} to {r['max']:g}{' mm' if r['unit'] == 'mm' else ''})"
         kw = {"name": r["label"], "description": doc, "update": update}
         if r["kind"] == "int":
@@ -37,23 +42,23 @@ def blender_properties(update) -> dict:
     return props
 
 
-def to_native(settings, mm: float = 1000.0):
-    p = native.native.SkinParams()
-    for r in table():
+def to_native(settings, mm: float = 1000.0, which: str = "skin"):
+    p = getattr(native.native, _SOURCES[which][1])()
+    for r in table(which):
         value = getattr(settings, r["name"])
         setattr(p, r["name"], value * mm if r["unit"] == "mm" else value)
     return p
 
 
-def from_native(settings, p, mm: float = 1000.0) -> None:
-    for r in table():
+def from_native(settings, p, mm: float = 1000.0, which: str = "skin") -> None:
+    for r in table(which):
         value = getattr(p, r["name"])
         setattr(settings, r["name"], value / mm if r["unit"] == "mm" else value)
 
 
-def signature(settings, names=None) -> tuple:
-    return tuple(getattr(settings, r["name"]) for r in table() if names is None or r["name"] in names)
+def signature(settings, names=None, which: str = "skin") -> tuple:
+    return tuple(getattr(settings, r["name"]) for r in table(which) if names is None or r["name"] in names)
 
 
-def panel_rows() -> list[str]:
-    return [r["name"] for r in table()]
+def panel_rows(which: str = "skin") -> list[str]:
+    return [r["name"] for r in table(which)]

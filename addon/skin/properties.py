@@ -4,6 +4,8 @@
 - `object.musclerig_primitive` on a volume primitive (a metaball object with one ellipsoid
   element, parented to a bone): its kind and, when deformable, its reference DOF and its states
   at the DOF's minimum, default and maximum angles;
+- `object.musclerig_bound` on an artist's character mesh bound to the muscles: its armature, the
+  shape key the bound stage rewrites, and its settings (the bulge settings table);
 - `object.musclerig_part` on anything a skin's rays hit (muscles, bone meshes, primitives): its
   skin groups (none set: taken from the bones it rides on) and whether the skin uses it.
 """
@@ -36,8 +38,9 @@ def _skin_error_changed(self, context):
     if not self.error:
         from .. import status
         status.resume(self.id_data.name)
-        from . import runtime
+        from . import bound_stage, runtime
         runtime.changed()
+        bound_stage.changed(self.id_data.name)
 
 
 class MuscleRigPart(bpy.types.PropertyGroup):
@@ -102,20 +105,42 @@ class MuscleRigSkin(bpy.types.PropertyGroup):
     data_version: IntProperty(name="Data Version", default=SKIN_DATA_VERSION)
 
 
-CLASSES = (MuscleRigPart, MuscleRigPrimitiveState, MuscleRigPrimitive, MuscleRigSkin)
+def _bound_changed(self, context):
+    from . import bound_stage
+    bound_stage.changed(self.id_data.name)
+
+
+class MuscleRigBound(bpy.types.PropertyGroup):
+    """A character mesh bound to the muscles: the bound stage rewrites one rest-space shape key
+    with the muscles' bulge every frame (its settings come from the bulge settings table)."""
+    enabled: BoolProperty(name="Bound to Muscles", default=False, update=_bound_changed,
+                          description="The muscles push this mesh out where they bulge")
+    armature: PointerProperty(name="Armature", type=bpy.types.Object, poll=lambda self, o: o.type == "ARMATURE",
+                              description="The armature whose muscles push the mesh (its Armature modifier's)")
+    key_name: StringProperty(name="Shape Key", default="MuscleRig Bulge",
+                             description="The shape key the muscles' bulge is written to every frame")
+    made_basis: BoolProperty(name="Made Basis", description="Binding added the Basis key (unbinding removes it)")
+    error: StringProperty(name="Error", update=_skin_error_changed, description="Why the binding stopped (empty: running)")
+
+
+CLASSES = (MuscleRigPart, MuscleRigPrimitiveState, MuscleRigPrimitive, MuscleRigSkin, MuscleRigBound)
 
 
 def register():
     for name, prop in params.blender_properties(_skin_changed).items():
         MuscleRigSkin.__annotations__[name] = prop
+    for name, prop in params.blender_properties(_bound_changed, "bulge").items():
+        MuscleRigBound.__annotations__[name] = prop
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Object.musclerig_part = PointerProperty(type=MuscleRigPart)
     bpy.types.Object.musclerig_primitive = PointerProperty(type=MuscleRigPrimitive)
     bpy.types.Object.musclerig_skin = PointerProperty(type=MuscleRigSkin)
+    bpy.types.Object.musclerig_bound = PointerProperty(type=MuscleRigBound)
 
 
 def unregister():
+    del bpy.types.Object.musclerig_bound
     del bpy.types.Object.musclerig_skin
     del bpy.types.Object.musclerig_primitive
     del bpy.types.Object.musclerig_part

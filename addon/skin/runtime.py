@@ -36,7 +36,10 @@ RUNTIME: dict = {}
 
 
 def clear() -> None:
+    """Every skin's and bound mesh's native side (a file loaded, an undo)."""
+    from . import bound_stage
     RUNTIME.clear()
+    bound_stage.changed()
 
 
 def changed() -> None:

@@ -1,5 +1,6 @@
 """The skin's panels in the MuscleRig sidebar tab: the skin of the active body, the active volume
-primitive, and the skin groups of whatever the skin's rays hit."""
+primitive, the skin groups of whatever the skin's rays hit, and a character mesh bound to the
+muscles."""
 
 import bpy
 
@@ -141,6 +142,52 @@ class MUSCLERIG_PT_skin_part(_Sidebar, bpy.types.Panel):
         col.prop(obj.musclerig_part, "groups")
 
 
-CLASSES = (MUSCLERIG_PT_skin, MUSCLERIG_PT_primitive, MUSCLERIG_PT_skin_part)
+class MUSCLERIG_PT_bound(_Sidebar, bpy.types.Panel):
+    """A character mesh deformed by an armature: bind it so that the muscles push it out."""
+    bl_label = "Character Mesh"
+    bl_idname = "MUSCLERIG_PT_bound"
+    bl_parent_id = "MUSCLERIG_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return (obj is not None and obj.type == "MESH" and not obj.musclerig_skin.armature
+                and not obj.musclerig_muscle.bound_vertices and not len(obj.musclerig_muscle.lines)
+                and (obj.musclerig_bound.enabled or any(m.type == "ARMATURE" for m in obj.modifiers)))
+
+    def draw(self, context):
+        from ..skin import bound_stage, params
+        obj = context.active_object
+        layout = self.layout
+        s = obj.musclerig_bound
+        if not s.enabled:
+            layout.operator("musclerig.bind_to_muscles", icon="MOD_ARMATURE")
+            col = layout.column(align=True)
+            for name in params.panel_rows("bulge"):
+                col.prop(s, name)
+            return
+        row = layout.row()
+        row.label(text=f"Bound to '{s.armature.name if s.armature else '?'}'", icon="LINKED")
+        row.operator("musclerig.unbind_from_muscles", text="Unbind", icon="UNLINKED")
+        message = s.error or status.ERRORS.get(obj.name, "")
+        if message:
+            _message(layout, message, "ERROR", alert=True)
+        warning = status.WARNINGS.get(obj.name, "")
+        if warning:
+            _message(layout, warning, "INFO")
+        rt = bound_stage.RUNTIME.get(obj.name)
+        if rt is not None:
+            layout.label(text=f"{rt.binding.anchored_count} of {rt.binding.vertex_count} vertices follow "
+                              f"{rt.binding.muscle_count} muscles", icon="MOD_DISPLACE")
+            t = bound_stage.LAST_TIMING
+            if t.meshes:
+                layout.label(text=f"Bound meshes: {t.total:.2f} ms per frame", icon="TIME")
+        layout.label(text=f"Shape key: {s.key_name}", icon="SHAPEKEY_DATA")
+        col = layout.column(align=True)
+        for name in params.panel_rows("bulge"):  # every row of the bulge settings table
+            col.prop(s, name)
+
+
+CLASSES = (MUSCLERIG_PT_skin, MUSCLERIG_PT_primitive, MUSCLERIG_PT_skin_part, MUSCLERIG_PT_bound)
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -21,6 +21,7 @@
 #include "musclerig/mesh/checks.h"
 #include "musclerig/muscle/rig.h"
 #include "musclerig/muscle/system.h"
+#include "musclerig/skin/bulge.h"
 #include "musclerig/skin/layout.h"
 #include "musclerig/skin/params.h"
 #include "musclerig/skin/primitive.h"
@@ -155,9 +156,9 @@ py::array_t<double> cast_rays(const std::vector<Primitive>& prims, const ArrayD&
   return out;
 }
 
-py::list table_list() {
+py::list table_list(const std::vector<SkinParamInfo>& table) {
   py::list out;
-  for (const SkinParamInfo& i : skin_param_table()) {
+  for (const SkinParamInfo& i : table) {
     py::dict d;
     d["name"] = i.name;
     d["kind"] = i.kind == SkinParamKind::Real ? "real" : "int";
@@ -173,6 +174,16 @@ py::list table_list() {
   }
   return out;
 }
+
+struct PyBulge {
+  std::string name;
+  std::unique_ptr<BulgeBinding> binding;
+  std::vector<int> handles;       // the muscles' system handles, in the binding's order
+  std::vector<double> basis;      // [n*3] rest (object) space, its units
+  std::vector<double> normals;    // [n*3] rest normals there
+  double units_per_mm = 0.001;
+  std::vector<double> shift;      // [n] the last frame's displacement, mm
+};
 
 struct PySkin {
   std::shared_ptr<Skin> skin;
@@ -239,7 +250,8 @@ void bind_skin(py::module_& m) {
       params.def_property(table[i].name, [k](const SkinParams& p) { return static_cast<int>(get_skin_param(p, k)); },
                           [k](SkinParams& p, int v) { set_skin_param(p, k, v); }, table[i].doc);
   }
-  m.def("skin_parameters", &table_list, "the skin settings table: one dict per setting, in order");
+  m.def("skin_parameters", [] { return table_list(skin_param_table()); },
+        "the skin settings table: one dict per setting, in order");
 
   py::class_<EllipsoidShape>(m, "EllipsoidShape", "An ellipsoid in its frame: centre (mm), rotation, semi-axes (mm)")
       .def(py::init([](const ArrayD& c, const ArrayD& q, const ArrayD& a) {
@@ -439,6 +451,110 @@ void bind_skin(py::module_& m) {
         return out;
       }, "[(tube, row, rays)]: the last frame's rays that hit nothing")
       .def("miss_report", [](const PySkin& s) { return s.skin->miss_report(); });
+
+  auto bparams = py::class_<BulgeParams>(m, "BulgeParams", "A bound mesh's settings (bulge_parameters() lists them)")
+                     .def(py::init<>())
+                     .def("validate", &BulgeParams::validate, py::arg("who") = "bound mesh");
+  const auto& btable = bulge_param_table();
+  for (size_t i = 0; i < btable.size(); ++i) {
+    const int k = static_cast<int>(i);
+    bparams.def_property(btable[i].name, [k](const BulgeParams& p) { return get_bulge_param(p, k); },
+                         [k](BulgeParams& p, double v) { set_bulge_param(p, k, v); }, btable[i].doc);
+  }
+  m.def("muscle_shown_nodes", [](const muscle::MuscleSystem& sys, int h) {
+    std::vector<double> V;
+    if (!sys.shown_nodes(h).empty()) muscle_world_nodes(sys, h, V);
+    else V.assign(sys.muscle(h).positions(), sys.muscle(h).positions() + 3 * sys.muscle(h).node_count());
+    return xyz_f64(V.data(), static_cast<py::ssize_t>(V.size() / 3));
+  }, py::arg("system"), py::arg("handle"), "float64 [nodes, 3]: a driven muscle's grid nodes as last shown, world mm");
+  m.def("bulge_parameters", [] { return table_list(bulge_param_table()); },
+        "a bound mesh's settings table: one dict per setting, in order");
+  py::class_<PyBulge>(m, "BulgeBinding",
+                      "A character mesh bound to muscles of a MuscleSystem: per frame, each vertex's displacement "
+                      "along its rest normal by the muscles' bulge (see skin/bulge.h)")
+      .def(py::init([](const std::string& name, const ArrayD& V, const ArrayD& N, const muscle::MuscleSystem& sys,
+                       const std::vector<int>& handles, const py::list& muscle_nodes, const BulgeParams& p,
+                       const ArrayD& basis, const ArrayD& rest_normals, double units_per_mm) {
+             check_shape(V, 3, "vertices");
+             check_shape(N, 3, "normals");
+             check_shape(basis, 3, "basis");
+             check_shape(rest_normals, 3, "rest_normals");
+             const int nv = static_cast<int>(V.shape(0));
+             const std::string who = "bound mesh '" + name + "'";
+             if (N.shape(0) != nv || basis.shape(0) != nv || rest_normals.shape(0) != nv)
+               throw ValidationError(who + ": vertices, normals, basis and rest normals differ in count");
+             if (muscle_nodes.size() != handles.size())
+               throw ValidationError(who + ": " + std::to_string(handles.size()) + " muscles but " +
+                                     std::to_string(muscle_nodes.size()) + " node arrays");
+             std::vector<BulgeMuscle> muscles;
+             for (size_t mi = 0; mi < handles.size(); ++mi) {
+               const int h = handles[mi];
+               const muscle::Muscle& mu = sys.muscle(h);
+               BulgeMuscle b;
+               b.name = mu.name();
+               b.slices = mu.rest_grid().slices;
+               b.points = mu.rest_grid().points;
+               const mesh::Faces& F = mu.faces();
+               b.faces.assign(F.data(), F.data() + F.size());
+               b.rest_local = mu.model().rest_x;
+               const ArrayD X = muscle_nodes[mi].cast<ArrayD>();
+               if (X.size() != 3 * mu.node_count())
+                 throw ValidationError(who + ": muscle '" + mu.name() + "' has " + std::to_string(mu.node_count()) +
+                                       " nodes but its bound nodes hold " + std::to_string(X.size() / 3));
+               b.bound.assign(X.data(), X.data() + X.size());
+               muscles.push_back(std::move(b));
+             }
+             auto out = std::make_unique<PyBulge>();
+             out->name = name;
+             out->handles = handles;
+             out->basis.assign(basis.data(), basis.data() + basis.size());
+             out->normals.assign(rest_normals.data(), rest_normals.data() + rest_normals.size());
+             out->units_per_mm = units_per_mm;
+             out->shift.assign(nv, 0.0);
+             py::gil_scoped_release release;
+             out->binding = std::make_unique<BulgeBinding>(who, V.data(), N.data(), nv, std::move(muscles), p, skin_pool());
+             return out;
+           }),
+           py::arg("name"), py::arg("vertices"), py::arg("normals"), py::arg("system"), py::arg("handles"),
+           py::arg("muscle_nodes"), py::arg("params"), py::arg("basis"), py::arg("rest_normals"),
+           py::arg("units_per_mm"),
+           "vertices/normals float64 [n, 3] and muscle_nodes (per muscle [nodes, 3]) in one space, mm, as they were "
+           "at binding (see muscle_shown_nodes); basis/rest_normals [n, 3] in the mesh's rest (object) space, its units")
+      .def("evaluate_scene", [](PyBulge& b, const muscle::MuscleSystem& sys) {
+             std::vector<const double*> local;
+             for (int h : b.handles) {
+               const std::vector<double>& x = sys.shown_nodes(h);
+               if (static_cast<int>(x.size()) != 3 * sys.muscle(h).node_count())
+                 throw ValidationError("bound mesh '" + b.name + "': muscle '" + sys.muscle(h).name() +
+                                       "' changed since the binding; bind again");
+               local.push_back(x.data());
+             }
+             py::gil_scoped_release release;
+             b.binding->evaluate(local, b.shift.data());
+           }, py::arg("system"), "the frame step: every vertex's displacement from the muscles as the muscle stage left them")
+      .def("write", [](const PyBulge& b, py::array out) {
+             const int nv = b.binding->vertex_count();
+             if (!py::isinstance<py::array_t<float>>(out) || !out.writeable() ||
+                 !(out.flags() & py::array::c_style) || out.size() != 3 * nv)
+               throw ValidationError("bound mesh '" + b.name + "': the buffer must be a writable C-order float32 array of " +
+                                     std::to_string(nv) + " x 3");
+             float* o = static_cast<float*>(out.mutable_data());
+             py::gil_scoped_release release;
+             for (int v = 0; v < nv; ++v) {
+               const double s = b.shift[v] * b.units_per_mm;
+               for (int k = 0; k < 3; ++k)
+                 o[3 * v + k] = static_cast<float>(b.basis[3 * v + k] + s * b.normals[3 * v + k]);
+             }
+           }, py::arg("out"), "the rest-space shape: basis + displacement x rest normal (object space, float32)")
+      .def_property_readonly("displacement", [](const PyBulge& b) {
+        py::array_t<double> out(static_cast<py::ssize_t>(b.shift.size()));
+        std::copy(b.shift.begin(), b.shift.end(), out.mutable_data());
+        return out;
+      }, "float64 [n]: the last frame's displacement along each rest normal, mm")
+      .def_property_readonly("vertex_count", [](const PyBulge& b) { return b.binding->vertex_count(); })
+      .def_property_readonly("anchored_count", [](const PyBulge& b) { return b.binding->anchored_count(); },
+                             "vertices some muscle can move")
+      .def_property_readonly("muscle_count", [](const PyBulge& b) { return b.binding->muscle_count(); });
 
   m.def("mesh_edge_report", [](const ArrayI& F) {
     check_shape(F, 3, "faces");

@@ -1,0 +1,150 @@
+"""Bind to Muscles: an artist's character mesh, deformed by its own Armature modifier, pushed out
+where the muscles bulge (library functions; the operators are thin wrappers).
+
+How it composes with the rig: binding adds one shape key ("MuscleRig Bulge", relative to the
+mesh's reference key, value 1) that the bound stage rewrites every frame as the reference shape
+plus the bulge along each vertex's rest normal. Shape keys act before modifiers, so the Armature
+modifier (and whatever follows it) carries the bulge with the skinning, weights and modifiers
+untouched. Unbinding removes the key (and the Basis key if binding made it): the mesh is as it
+was, bit for bit.
+
+What a binding remembers (so that a reopened file, or a bake, finds the same anchors): the mesh's
+vertices and normals and each muscle's grid nodes as they were when it was bound, in the
+armature's space (mm), in the object's ID properties.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import bpy
+
+from .. import native, units
+from ..muscle import runtime as muscle_runtime
+from . import bound_stage, sources
+
+DATA = "musclerig_binding"
+
+
+class BindError(Exception):
+    """A mesh that cannot be bound as things are; the message names it and what to change."""
+
+
+def armature_of(obj):
+    """The armature of the mesh's first Armature modifier (None if it has none)."""
+    for m in obj.modifiers:
+        if m.type == "ARMATURE" and m.object is not None and m.object.type == "ARMATURE":
+            return m.object
+    return None
+
+
+def _running_muscles(scene, arm) -> list:
+    return [m for m in sources.muscles_of(scene, arm) if m.name in muscle_runtime.RUNTIME]
+
+
+def _bind_pose(obj, depsgraph, arm, mm: float):
+    """The mesh's vertices and normals as its Armature modifier poses them now (its other
+    modifiers held off, so the vertices are the mesh's own), in the armature's space, mm."""
+    held = [m for m in obj.modifiers if m.type != "ARMATURE" and m.show_viewport]
+    for m in held:
+        m.show_viewport = False
+    try:
+        depsgraph.update()
+        ev = obj.evaluated_get(depsgraph)
+        me = ev.to_mesh()
+        try:
+            n = len(me.vertices)
+            if n != len(obj.data.vertices):
+                raise BindError(f"mesh '{obj.name}': its Armature modifier changes the vertex count; "
+                                "bind the mesh before modifiers that add vertices")
+            co = np.empty(3 * n, dtype=np.float32)
+            no = np.empty(3 * n, dtype=np.float32)
+            me.vertices.foreach_get("co", co)
+            me.vertex_normals.foreach_get("vector", no)
+        finally:
+            ev.to_mesh_clear()
+    finally:
+        for m in held:
+            m.show_viewport = True
+    A = np.linalg.inv(np.array(arm.matrix_world, dtype=np.float64)) @ np.array(obj.matrix_world, dtype=np.float64)
+    V = (co.reshape(-1, 3).astype(np.float64) @ A[:3, :3].T + A[:3, 3]) * mm
+    Nm = no.reshape(-1, 3).astype(np.float64) @ np.linalg.inv(A[:3, :3])
+    Nm /= np.maximum(np.linalg.norm(Nm, axis=1, keepdims=True), 1e-12)
+    return V, Nm
+
+
+def bind(context, obj) -> list[str]:
+    """Binds the mesh to the muscles of the armature its Armature modifier uses; returns the names
+    of the muscles it follows. Raises BindError naming the mesh and what to do."""
+    scene = context.scene
+    if obj is None or obj.type != "MESH":
+        raise BindError("select the character mesh to bind (a mesh object)")
+    if obj.musclerig_muscle.enabled or len(obj.musclerig_muscle.lines) or obj.musclerig_skin.enabled:
+        raise BindError(f"'{obj.name}' is a muscle or a skin; bind the character mesh that covers them")
+    arm = armature_of(obj)
+    if arm is None:
+        raise BindError(f"mesh '{obj.name}' has no Armature modifier with an armature: give it one "
+                        "(Object > Parent > With Automatic Weights) before binding it to the muscles")
+    if not len(obj.data.vertices):
+        raise BindError(f"mesh '{obj.name}' has no vertices")
+    if obj.musclerig_bound.enabled:
+        unbind(obj)
+    from .. import pipeline
+    depsgraph = context.evaluated_depsgraph_get()
+    pipeline.evaluate(scene, depsgraph)  # the muscles as this frame shows them
+    muscles = _running_muscles(scene, arm)
+    if not muscles:
+        raise BindError(f"mesh '{obj.name}': armature '{arm.name}' has no running muscles to bind to; "
+                        "add muscles (or turn Simulate on) first")
+    mm = units.mm_per_unit(scene)
+    V, Nm = _bind_pose(obj, depsgraph, arm, mm)
+    to_arm = np.linalg.inv(np.array(arm.matrix_world, dtype=np.float64))
+    nodes = {}
+    for m in muscles:
+        W = native.native.muscle_shown_nodes(muscle_runtime.system(), muscle_runtime.RUNTIME[m.name].handle)
+        nodes[m.name] = ((W / mm) @ to_arm[:3, :3].T + to_arm[:3, 3]) * mm
+    s = obj.musclerig_bound
+    made_basis = obj.data.shape_keys is None
+    if made_basis:
+        obj.shape_key_add(name="Basis", from_mix=False)
+    key = obj.shape_key_add(name=s.key_name or "MuscleRig Bulge", from_mix=False)
+    key.relative_key = obj.data.shape_keys.reference_key
+    key.value = 1.0
+    s.key_name = key.name
+    s.made_basis = made_basis
+    s.armature = arm
+    obj[DATA] = {"co": V.ravel().tolist(), "no": Nm.ravel().tolist(),
+                 "muscles": {name: X.ravel().tolist() for name, X in nodes.items()}}
+    s.error = ""
+    s.enabled = True
+    bound_stage.changed(obj.name)
+    return [m.name for m in muscles]
+
+
+def unbind(obj) -> None:
+    """Removes the binding: its shape key (and the Basis key binding made) and what it stored."""
+    s = obj.musclerig_bound
+    keys = obj.data.shape_keys
+    if keys is not None:
+        key = keys.key_blocks.get(s.key_name)
+        if key is not None and key != keys.reference_key:
+            obj.shape_key_remove(key)
+        keys = obj.data.shape_keys
+        if s.made_basis and keys is not None and len(keys.key_blocks) == 1:
+            obj.shape_key_remove(keys.key_blocks[0])
+    if DATA in obj:
+        del obj[DATA]
+    s.enabled = False
+    s.made_basis = False
+    s.error = ""
+    bound_stage.changed(obj.name)
+
+
+def stored(obj):
+    """(vertices [n, 3], normals [n, 3], {muscle: nodes [k, 3]}) as bound, armature space mm."""
+    d = obj.get(DATA)
+    if d is None:
+        return None
+    V = np.asarray(d["co"], dtype=np.float64).reshape(-1, 3)
+    Nm = np.asarray(d["no"], dtype=np.float64).reshape(-1, 3)
+    return V, Nm, {k: np.asarray(v, dtype=np.float64).reshape(-1, 3) for k, v in d["muscles"].items()}

@@ -1,0 +1,132 @@
+// Bind to Muscles on a tiny grid muscle: a cylinder of slices along z. Vertices over its middle
+// move out by its bulge, less farther off and beside it, nothing beyond the reach or behind.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "musclerig/core/errors.h"
+#include "musclerig/core/thread_pool.h"
+#include "musclerig/muscle/resample.h"
+#include "musclerig/skin/bulge.h"
+
+using namespace musclerig;
+using namespace musclerig::skin;
+
+namespace {
+
+constexpr int kSlices = 9, kPoints = 12;
+constexpr double kPi = 3.14159265358979323846;
+
+// Radius r(s) per slice s, along z from 0 to 100 mm.
+std::vector<double> cylinder(double (*radius)(int)) {
+  std::vector<double> x = {0, 0, 0};
+  for (int s = 0; s < kSlices; ++s)
+    for (int k = 0; k < kPoints; ++k) {
+      const double a = 2 * kPi * k / kPoints, z = 100.0 * (s + 1) / (kSlices + 1);
+      x.insert(x.end(), {radius(s) * std::cos(a), radius(s) * std::sin(a), z});
+    }
+  x.insert(x.end(), {0, 0, 100});
+  return x;
+}
+
+double rest_radius(int) { return 20.0; }
+double bulged_radius(int s) { return 20.0 + 3.0 * std::sin(kPi * (s + 1) / (kSlices + 1)); }
+
+BulgeMuscle belly() {
+  BulgeMuscle m;
+  m.name = "belly";
+  m.slices = kSlices;
+  m.points = kPoints;
+  const mesh::Faces F = muscle::grid_faces(kSlices, kPoints);
+  m.faces.assign(F.data(), F.data() + F.size());
+  m.rest_local = cylinder(rest_radius);
+  m.bound = m.rest_local;
+  return m;
+}
+
+struct Probe {
+  std::vector<double> V, N;
+  void add(double x, double y, double z, double nx, double ny, double nz) {
+    V.insert(V.end(), {x, y, z});
+    N.insert(N.end(), {nx, ny, nz});
+  }
+};
+
+}  // namespace
+
+TEST(Bulge, VerticesOverTheBellyMoveOutByItsBulgeAndNothingElseMoves) {
+  ThreadPool pool(2);
+  Probe p;
+  p.add(25, 0, 50, 1, 0, 0);     // 5 mm over the middle, facing out: full weight
+  p.add(0, 40, 50, 0, 1, 0);     // 20 mm over it: within half the reach, still full
+  p.add(0, -50, 50, 0, -1, 0);   // 30 mm: in the falloff
+  p.add(80, 0, 50, 1, 0, 0);     // 60 mm: beyond the reach
+  p.add(25, 0, 50, -1, 0, 0);    // over it but facing the other way
+  p.add(0, 0, 400, 0, 0, 1);     // far from everything
+  BulgeParams params;            // reach 40 mm
+  BulgeBinding b("bound mesh 'probe'", p.V.data(), p.N.data(), 6, {belly()}, params, pool);
+  EXPECT_EQ(b.anchored_count(), 3);
+  const std::vector<double> now = cylinder(bulged_radius);
+  std::vector<double> out(6, -1.0);
+  b.evaluate({now.data()}, out.data());
+  EXPECT_NEAR(out[0], 3.0, 0.05);   // the middle slice's bulge (sin(pi/2) = 1)
+  EXPECT_NEAR(out[1], 3.0, 0.05);
+  const double s = (30.0 - 20.0) / 20.0;
+  EXPECT_NEAR(out[2], 3.0 * (1 - s * s) * (1 - s * s), 0.05);
+  EXPECT_EQ(out[3], 0.0);
+  EXPECT_EQ(out[4], 0.0);
+  EXPECT_EQ(out[5], 0.0);
+  // At rest nothing moves at all, and strength scales.
+  const std::vector<double> rest = cylinder(rest_radius);
+  b.evaluate({rest.data()}, out.data());
+  for (double v : out) EXPECT_EQ(v, 0.0);
+  params.strength = 2;
+  BulgeBinding twice("bound mesh 'probe'", p.V.data(), p.N.data(), 6, {belly()}, params, pool);
+  twice.evaluate({now.data()}, out.data());
+  EXPECT_NEAR(out[0], 6.0, 0.1);
+}
+
+TEST(Bulge, TheRigsMotionIsNoBulge) {
+  // The same bulge carried by a rigid motion of the muscle's nodes gives the same displacement:
+  // slice radii do not see where the muscle is.
+  ThreadPool pool(1);
+  Probe p;
+  p.add(25, 0, 50, 1, 0, 0);
+  BulgeBinding b("bound mesh 'probe'", p.V.data(), p.N.data(), 1, {belly()}, BulgeParams(), pool);
+  std::vector<double> now = cylinder(bulged_radius), moved = now;
+  const double c = std::cos(0.7), sn = std::sin(0.7);
+  for (size_t i = 0; i < moved.size(); i += 3) {
+    const double x = now[i], y = now[i + 1];
+    moved[i] = c * x - sn * y + 300;
+    moved[i + 1] = sn * x + c * y - 40;
+    moved[i + 2] = now[i + 2] + 10;
+  }
+  double a = 0, bb = 0;
+  b.evaluate({now.data()}, &a);
+  b.evaluate({moved.data()}, &bb);
+  EXPECT_NEAR(a, bb, 1e-9);
+  EXPECT_GT(a, 2.5);
+}
+
+TEST(Bulge, BadSettingsAndShapesAreNamed) {
+  ThreadPool pool(1);
+  Probe p;
+  p.add(25, 0, 50, 1, 0, 0);
+  BulgeParams params;
+  params.reach = 0;
+  try {
+    BulgeBinding b("bound mesh 'Body'", p.V.data(), p.N.data(), 1, {belly()}, params, pool);
+    FAIL();
+  } catch (const ValidationError& e) {
+    EXPECT_NE(std::string(e.what()).find("bound mesh 'Body': Reach (reach)"), std::string::npos) << e.what();
+  }
+  BulgeMuscle bad = belly();
+  bad.rest_local.pop_back();
+  try {
+    BulgeBinding b("bound mesh 'Body'", p.V.data(), p.N.data(), 1, {bad}, BulgeParams(), pool);
+    FAIL();
+  } catch (const ValidationError& e) {
+    EXPECT_NE(std::string(e.what()).find("muscle 'belly'"), std::string::npos) << e.what();
+  }
+}
