@@ -44,6 +44,8 @@ if(MUSCLERIG_BUILD_PYTHON)
   set_target_properties(musclerig_native PROPERTIES INSTALL_RPATH "$ORIGIN" BUILD_WITH_INSTALL_RPATH ON)
   install(TARGETS musclerig_native LIBRARY DESTINATION .)
   install(FILES $<TARGET_FILE:OpenMeshCore> DESTINATION .)
+  # The bundled BODY template, for `musclerig skin` on a model file without its template beside it.
+  install(FILES samples/newton.tpl samples/newton.jts DESTINATION musclerig/data)
 endif()
 
 # ---- C++ unit tests ---------------------------------------------------------

@@ -19,7 +19,7 @@ bl_info = {
 MODULES = ("native", "units", "paths", "status", "skeleton.bodyrig", "skeleton.rigmap", "skeleton.properties",
            "skeleton.armature", "muscle.params", "muscle.drive", "muscle.runtime", "muscle.properties",
            "muscle.migrate", "muscle.stage", "muscle.bake", "muscle.binding", "skin.params", "skin.properties",
-           "skin.rig", "skin.sources", "skin.runtime", "skin.stage", "skin.library", "io.model_schema",
+           "skin.rig", "skin.sources", "skin.runtime", "skin.stage", "skin.bound_stage", "skin.bind", "skin.library",
            "io.model_io", "pipeline", "handlers", "operators.skeleton", "operators.mapping", "operators.muscles",
            "operators.skin", "operators.model_file", "operators", "ui.presets", "ui.panels", "ui.skin_panels", "ui.overlay")
 

@@ -21,6 +21,8 @@ import musclerig_native as native  # noqa: E402
 
 RK4_PER_CORE_TARGET = 30e6        # particle-steps per second per core
 FULL_BODY_FRAME_TARGET_MS = 8.0   # 10 RK4 substeps of the whole body
+SKIN_FRAME_TARGET_MS = 10.0       # the full-body skin regenerated at the default resolution
+BOUND_MESH_TARGET_MS = 5.0        # a 50k-vertex character mesh's displacement
 
 
 def _muscle(slices: int, points: int, integrator, time_step: float, substeps: int = 0,
@@ -70,6 +72,100 @@ def full_body(integrator, frames: int = 30, passes: int = 3, mode=native.SolveMo
         median = min(median, statistics.median(times[3:]))
     return {"muscles": len(muscles), "particles": system.total_particles, "threads": system.threads,
             "frame_ms": 1000 * median, "particle_steps_per_s": system.total_particles * 10 / median}
+
+
+# The limb links the skin bench's muscles lie along: (joint, child joint, skin group).
+SKIN_LINKS = [(f"{s}_{a}", f"{s}_{b}", f"{side}_{g}") for s, side in (("r", "right"), ("l", "left"))
+              for a, b, g in (("shoulder", "elbow", "upper_arm"), ("elbow", "wrist", "lower_arm"),
+                              ("hip", "knee", "upper_leg"), ("knee", "ankle", "lower_leg"))] + \
+    [("vl1", "vt4", "lower_torso"), ("vt4", "vc7", "upper_torso")]
+
+
+def skin_full_body(frames: int = 24, muscles: int = 105) -> dict:
+    """The BODY skeleton's skin at the default settings over the default body's primitives and
+    `muscles` deforming surfaces (ellipsoids of a muscle grid's size, 16 x 12, along the limbs,
+    breathing every frame) while the elbows and knees bend: the median frame time."""
+    from musclerig import skeleton as loader
+    from musclerig import skin as skin_mod
+    sk = loader.load_skeleton(os.path.join(ROOT, "samples", "newton.tpl")).skeleton
+    skin = skin_mod.skin_at_rest(sk, name="bench")
+    rest = sk.state()
+    sk.forward(rest)
+    names = list(sk.joint_names)
+    O0 = np.array(rest.joint_origin)
+    V, F = native.ellipsoid(14, 12, 60, 16, 12)
+    V = np.asarray(V, dtype=np.float64)
+    placed = []
+    for k in range(muscles):
+        j, c, g = SKIN_LINKS[k % len(SKIN_LINKS)]
+        a, b = O0[names.index(j)], O0[names.index(c)]
+        length = np.linalg.norm(b - a)
+        angle = 2 * np.pi * (k // len(SKIN_LINKS)) / 11
+        offset = np.array([np.cos(angle), np.sin(angle), 0.0]) * 18
+        local = V * [1, 1, 0.35 * length / 60] + [0, 0, 0] + offset
+        skin.add_deforming_source(f"m{k}", [g], np.zeros_like(local), np.asarray(F))
+        placed.append((names.index(j), names.index(c), local))
+    skin.validate(len(names))
+    times = []
+    for f in range(frames + 3):
+        state = sk.state()
+        bend = 1.2 * (1 - np.cos(0.5 * f))
+        for dof in ("r_elbow_flexion", "l_elbow_flexion"):
+            sk.set_dof(state, dof, bend)
+        for dof in ("r_knee_flexion", "l_knee_flexion"):
+            sk.set_dof(state, dof, -bend)
+        sk.forward(state)
+        O, R = skin_mod.joint_frames(sk, state)
+        breathe = 1 + 0.1 * np.sin(0.7 * f)
+        deforming = []
+        for j, c, local in placed:
+            axis = O[c] - O[j]
+            z = axis / np.linalg.norm(axis)
+            x = np.cross(z, R[j][:, 1])
+            x /= np.linalg.norm(x)
+            M = np.column_stack([x, np.cross(z, x), z])
+            deforming.append((local * [breathe, breathe, 1] + [0, 0, 0.5 * np.linalg.norm(axis)]) @ M.T + O[j])
+        t = time.perf_counter()
+        skin.evaluate(O, R, None, deforming)
+        times.append(time.perf_counter() - t)
+    return {"frame_ms": 1000 * statistics.median(times[3:]), "vertices": skin.vertices.shape[0],
+            "muscle_triangles": muscles * len(F), "rays": int(np.asarray(skin.samples).shape[0])}
+
+
+def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30) -> dict:
+    """A character mesh of `vertices` bound to `muscles` muscles (16 x 12 grids side by side, each
+    under a patch of the mesh 8 mm above it): the median time of a frame's displacement."""
+    system = native.MuscleSystem(0)
+    handles, nodes = [], []
+    for k in range(muscles):
+        m = _muscle(16, 12, native.Integrator.RK4, 1 / 240, substeps=1)
+        x0 = 150.0 * (k % 15)
+        y0 = 150.0 * (k // 15)
+        m.set_belly([x0, y0, -55], [x0, y0, 55])
+        handles.append(system.add(m))
+        nodes.append(np.asarray(m.positions(), dtype=np.float64))
+    per = vertices // muscles
+    V, N = [], []
+    for k in range(muscles):
+        x0, y0 = 150.0 * (k % 15), 150.0 * (k // 15)
+        th = np.linspace(0, 2 * np.pi, per, endpoint=False)
+        z = np.linspace(-50, 50, per)
+        np.random.default_rng(k).shuffle(z)
+        n = np.column_stack([np.cos(th), np.sin(th), np.zeros(per)])
+        V.append(np.column_stack([x0 + 28 * n[:, 0], y0 + 28 * n[:, 1], z]))
+        N.append(n)
+    V, N = np.vstack(V), np.vstack(N)
+    b = native.BulgeBinding("bench", V, N, system, handles, nodes, native.BulgeParams(), V / 1000, N, 0.001)
+    out = np.empty((len(V), 3), dtype=np.float32)
+    times = []
+    for f in range(frames + 3):
+        s = 1 + 0.1 * np.sin(0.5 * f)
+        local = [X * [s, s, 1] for X in nodes]
+        t = time.perf_counter()
+        b.evaluate_nodes(local)
+        b.write(out)
+        times.append(time.perf_counter() - t)
+    return {"frame_ms": 1000 * statistics.median(times[3:]), "vertices": len(V), "anchored": b.anchored_count}
 
 
 def scaling(sizes=(1_000, 10_000, 100_000, 1_000_000), substeps: int = 10) -> list[tuple[int, float]]:
@@ -140,6 +236,14 @@ def main() -> int:
     results["full_body_quasi_static"] = r
     print(f"  full body ({r['muscles']} muscles, {r['particles']} particles, {r['threads']} threads), quasi-static: "
           f"{r['frame_ms']:8.2f} ms per frame (each muscle's equilibrium on its line, solved from its rest shape)")
+    r = skin_full_body()
+    results["skin"] = r
+    print(f"  skin (BODY, default settings, {r['vertices']} vertices, {r['rays']} contour rays, "
+          f"{r['muscle_triangles']} muscle triangles): {r['frame_ms']:8.2f} ms per frame")
+    r = bound_mesh()
+    results["bound_mesh"] = r
+    print(f"  bound character mesh ({r['vertices']} vertices, {r['anchored']} within reach of a muscle): "
+          f"{r['frame_ms']:8.2f} ms per frame (displacement and the shape key's buffer)")
     for particles, ns in scaling():
         print(f"  scaling: {particles} particles: {ns:.2f} ns per particle-step")
     ratio = results["single_rk4"] / results["single_implicit"]
@@ -150,6 +254,11 @@ def main() -> int:
     fb = results["full_body_rk4"]["frame_ms"]
     print(f"  target: full-body RK4 frame <= {FULL_BODY_FRAME_TARGET_MS:.0f} ms on {cores} cores: "
           f"{'met' if fb <= FULL_BODY_FRAME_TARGET_MS else 'NOT met'} ({fb:.2f} ms)")
+    for label, key, target in (("skin frame", "skin", SKIN_FRAME_TARGET_MS),
+                               ("50k-vertex bound mesh", "bound_mesh", BOUND_MESH_TARGET_MS)):
+        ms = results[key]["frame_ms"]
+        print(f"  target: {label} <= {target:.0f} ms on {cores} cores: {'met' if ms <= target else 'NOT met'} "
+              f"({ms:.2f} ms)")
     thesis = 82 * 16  # 82 points at 16 frames per second, at least one step per frame (SGI Impact, 1998)
     print(f"  the thesis's simulator: >= {thesis} particle-steps/s; RK4 here: {per_core / thesis:,.0f}x that")
     if "--json" in sys.argv:

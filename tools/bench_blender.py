@@ -88,6 +88,85 @@ def time_handler(frames: int, passes: int = 3):
     return med, best[-1][5], sum(rt.muscle.node_count for rt in runtime.RUNTIME.values())
 
 
+def add_skin_and_character(arm, vertices: int = 50_000):
+    """The default body's primitives and a skin over the 105 muscles, and a character mesh of at
+    least `vertices` vertices (the skin at rest, subdivided; each vertex weighted to its nearest
+    bone) deformed by an Armature modifier and bound to the muscles."""
+    import bpy
+    import numpy as np
+    from addon.skin import bind
+    context = bpy.context
+    context.view_layer.objects.active = arm
+    assert bpy.ops.musclerig.add_body_primitives(armature=arm.name) == {"FINISHED"}
+    assert bpy.ops.musclerig.make_skin(armature=arm.name) == {"FINISHED"}
+    skin = bpy.data.objects["Skin"]
+    context.scene.frame_set(1)
+    # The character: the skin's shape at rest at the tessellation that gives `vertices` or more.
+    s = skin.musclerig_skin
+    tessellation = s.tessellation
+    context.view_layer.objects.active = skin
+    while len(skin.data.vertices) < vertices:
+        s.tessellation += 1
+        assert bpy.ops.musclerig.rebuild_skin() == {"FINISHED"}
+    me = skin.data.copy()
+    me.name = "Character"
+    s.tessellation = tessellation
+    context.view_layer.objects.active = skin
+    assert bpy.ops.musclerig.rebuild_skin() == {"FINISHED"}
+    obj = bpy.data.objects.new("Character", me)
+    context.scene.collection.objects.link(obj)
+    obj.matrix_world = skin.matrix_world
+    n = len(me.vertices)
+    co = np.empty(3 * n, dtype=np.float32)
+    me.vertices.foreach_get("co", co)
+    world = co.reshape(-1, 3) @ np.array(obj.matrix_world)[:3, :3].T + np.array(obj.matrix_world)[:3, 3]
+    bones = [b for b in arm.data.bones if b.length > 0.02]
+    heads = np.array([arm.matrix_world @ b.head_local for b in bones])
+    tails = np.array([arm.matrix_world @ b.tail_local for b in bones])
+    d = tails - heads
+    best = np.full(n, np.inf)
+    owner = np.zeros(n, dtype=int)
+    for i in range(len(bones)):
+        t = np.clip((world - heads[i]) @ d[i] / (d[i] @ d[i]), 0, 1)
+        dist = np.linalg.norm(world - (heads[i] + t[:, None] * d[i]), axis=1)
+        closer = dist < best
+        best[closer], owner[closer] = dist[closer], i
+    for i, b in enumerate(bones):
+        idx = np.flatnonzero(owner == i).tolist()
+        if idx:
+            obj.vertex_groups.new(name=b.name).add(idx, 1.0, "REPLACE")
+    obj.parent = arm
+    obj.matrix_parent_inverse = arm.matrix_world.inverted()
+    obj.modifiers.new("Armature", "ARMATURE").object = arm
+    bind.bind(context, obj)
+    return skin, obj
+
+
+def time_layers(frames: int, passes: int = 3):
+    """As time_handler, with the skin and the bound mesh: per frame the pass with the lowest sum
+    of the three stages; medians of (muscles, skin, bound mesh, frame_set wall time) in ms."""
+    import bpy
+    from addon.muscle import runtime, stage
+    from addon.skin import bound_stage
+    from addon.skin import stage as skin_stage
+    scene = bpy.context.scene
+    runs = []
+    for _ in range(passes):
+        runtime.clear()
+        scene.frame_set(1)
+        rows = []
+        for f in range(2, frames + 1):
+            t = time.perf_counter()
+            scene.frame_set(f)
+            wall = 1000 * (time.perf_counter() - t)
+            m = stage.LAST_TIMING
+            rows.append((m.total, skin_stage.LAST_TIMING.total, bound_stage.LAST_TIMING.total, wall, m.read, m.solve,
+                         m.write))
+        runs.append(rows)
+    best = [min(per_frame, key=lambda r: r[0] + r[1] + r[2]) for per_frame in zip(*runs)]
+    return [statistics.median(r[i] for r in best) for i in range(7)]
+
+
 def time_soft_body(muscles, arm, frames: int):
     """The same meshes (their rest shapes) parented to the same bones, deformed by Soft Body."""
     import bpy
@@ -147,6 +226,16 @@ def main() -> int:
         _targets(total, wall)
         for obj in muscles:
             obj.musclerig_muscle.mode = "DYNAMIC"
+        skin, character = add_skin_and_character(arm)
+        m_ms, s_ms, b_ms, wall, m_read, m_solve, m_write = time_layers(frames)
+        print(f"Blender frame with the skin ({len(skin.data.vertices)} vertices) and a bound character mesh "
+              f"({len(character.data.vertices)} vertices) over the {count} muscles:")
+        print(f"  per frame: muscles {m_ms:.2f} ms (read {m_read:.2f}, solve {m_solve:.2f}, write {m_write:.2f}), skin {s_ms:.2f} ms, bound mesh {b_ms:.2f} ms "
+              f"(frame_set wall time {wall:.2f} ms, Blender's own evaluation of the three meshes included)")
+        print(f"  target: skin <= 10 ms: {'met' if s_ms <= 10 else 'NOT met'} ({s_ms:.2f} ms); "
+              f"bound mesh <= 5 ms: {'met' if b_ms <= 5 else 'NOT met'} ({b_ms:.2f} ms)")
+        bpy.data.objects.remove(character)
+        skin.musclerig_skin.enabled = False
         soft = time_soft_body(muscles, arm, 6)  # Soft Body is slow: a few frames suffice (no best-of)
         print(f"  Blender Soft Body on the same {count} meshes: {soft:.2f} ms per frame (frame_set wall time); "
               f"Soft Body takes {soft / wall:.0f}x as long as MuscleRig's frame")

@@ -1,9 +1,13 @@
-"""Importing a `.M` model file into a scene and exporting a scene back (thesis 5.3-5.4). bpy side.
+"""Importing a `.M` model file into a scene and exporting a scene back (thesis 5.3-5.4). bpy side;
+what the file says is read and written by musclerig.model (no bpy).
 
 Conventions (the printed extracts leave them open): bone meshes are in their DOF node's frame (mm),
 as the thesis defines bones "locally in relation to their parent joint"; muscle shape files (the
 mms `file`) are in the BODY frame of the skeleton at its zero pose (mm, z = 0 at the floor).
-Files are relative to the .M file. Exported meshes are written as OBJ beside it.
+Files are relative to the .M file. Exported meshes are written as OBJ beside it. Volume
+primitives become metaball objects on their joint's bone (placed through their DOF node's frame
+at the armature's pose), skin groups go to `musclerig_part.groups`, and an `inst skin` makes a
+skin with those settings.
 """
 
 from __future__ import annotations
@@ -13,22 +17,24 @@ import os
 
 import bpy
 import numpy as np
-from mathutils import Vector
+from mathutils import Matrix, Quaternion, Vector
+
+from musclerig import model as model_file
+from musclerig.model import ModelFileError, Quoted, make_field, make_instance
 
 from .. import native, units
 from ..muscle import binding, params, runtime
 from ..muscle.runtime import MuscleError
 from ..paths import bundled
 from ..skeleton.armature import create_body_armature
-from .model_schema import ModelFileError, interpret
+from ..skin import library as skin_library
+from ..skin import params as skin_params
+from ..skin import sources as skin_sources
+from ..skin.properties import group_names
 
 
 class ModelImportError(Exception):
     pass
-
-
-def _resolve(base: str, name: str) -> str:
-    return name if os.path.isabs(name) else os.path.join(base, name)
 
 
 def _loaded_skeleton(arm):
@@ -73,6 +79,11 @@ def _mesh_object(name, world_vertices, faces, collection):
     return obj
 
 
+def _set_groups(obj, groups) -> None:
+    """Canonical group names (musclerig.model) as the object's skin groups (none: from its bones)."""
+    obj.musclerig_part.groups = {g.upper() for g in groups}
+
+
 def _checked_params(path: str, mms):
     """An `inst mms` instance's parameters as native MuscleParams, checked by the native rules
     (errors name the file, the instance and the .mms key). Keys the instance does not give take the
@@ -92,31 +103,89 @@ def _checked_params(path: str, mms):
     return p
 
 
+def _quat_matrix(q) -> np.ndarray:
+    return np.array(Quaternion(q).normalized().to_matrix())
+
+
+def _import_skin(context, path, arm, spec, mm, warnings):
+    """The file's `inst skin`: a skin over the armature with its settings (lengths to scene units)."""
+    try:
+        p = model_file.skin_params(spec.skin)
+        obj = skin_library.make_skin(context, arm)
+    except native.native.MuscleRigError as exc:
+        warnings.append(f"{path}: skin {spec.skin.id}: {exc}; no skin made")
+        return None
+    except skin_library.SkinSetupError as exc:
+        warnings.append(f"{path}: skin {spec.skin.id}: {exc}; no skin made")
+        return None
+    skin_params.from_native(obj.musclerig_skin, p, mm)
+    try:
+        skin_library.rebuild_mesh(obj, context.scene)
+    except skin_library.SkinSetupError as exc:
+        warnings.append(f"{path}: skin {spec.skin.id}: {exc}")
+    return obj
+
+
+def _import_primitives(context, path, arm, sk, state, spec, mm, warnings) -> list:
+    """The file's volume primitives as metaball objects on their joints' bones."""
+    if not spec.primitives:
+        return []
+    M = np.array(arm.matrix_world)
+    arm_rot = np.array(arm.matrix_world.to_3x3().normalized())
+    arm_scale = sum(arm.matrix_world.to_scale()) / 3.0
+    coll = skin_library._collection(context, f"{arm.name} Primitives")
+    made = []
+    for p in spec.primitives:
+        d = sk.dof_index(p.dof)
+        j = sk.dof_joint[d]
+        D = np.asarray(state.dof_frame[d], dtype=np.float64)
+        o = np.asarray(state.joint_origin[j], dtype=np.float64)
+
+        def world(shape):
+            c = (o + D @ np.asarray(shape.centre, dtype=np.float64)) / mm
+            c = M[:3, :3] @ c + M[:3, 3]
+            R = arm_rot @ D @ _quat_matrix(shape.rotation)
+            return Vector(c), Matrix(R.tolist()).to_quaternion(), [a / mm * arm_scale for a in shape.axes]
+
+        centre, rotation, axes = world(p.shape)
+        obj = skin_library._metaball(context, p.name, arm, sk.joint_names[j], centre, rotation, axes,
+                                     p.kind.upper(), p.groups, coll)
+        if p.stiffness != obj.data.elements[0].stiffness:  # the element shows the same surface
+            shown = skin_sources.element_shape(obj)
+            obj.data.elements[0].stiffness = p.stiffness
+            skin_sources.set_element_shape(obj, *shown)
+        if p.deformable:
+            try:
+                skin_library.set_reference_dof(obj, arm, p.reference)
+            except skin_library.SkinSetupError as exc:
+                warnings.append(f"{path}: primitive '{p.name}': {exc}; imported with its default shape only")
+                made.append(obj)
+                continue
+            s = obj.musclerig_primitive
+            inv = obj.matrix_world.inverted()
+            inv3 = obj.matrix_world.to_3x3().inverted()
+            obj_scale = sum(obj.matrix_world.to_scale()) / 3.0
+            for which, shape in (("at_min", p.at_min), ("at_default", p.shape), ("at_max", p.at_max)):
+                c, q, a = world(shape or p.shape)
+                st = getattr(s, which)
+                st.centre = tuple(inv @ c)
+                st.rotation = tuple((inv3 @ q.to_matrix()).to_quaternion().normalized())
+                st.axes = tuple(x / obj_scale for x in a)
+                st.is_set = True
+            s.angle_min, s.angle_default, s.angle_max = p.angle_min, p.angle_default, p.angle_max
+            s.deformable = True
+        made.append(obj)
+    return made
+
+
 def import_model(context, path: str) -> list[str]:
     """Builds the model in the scene; returns warnings. Raises ModelImportError with the reason."""
-    base = os.path.dirname(os.path.abspath(path))
     try:
-        mf = native.native.read_model_file(path)
-        first = interpret(mf)  # the skeleton instance: which template to load
-    except (native.native.MuscleRigError, ModelFileError) as exc:
+        m = model_file.load_model(path, fallback_template=bundled("newton.tpl"))
+    except (native.native.MuscleRigError, ModelFileError, OSError) as exc:
         raise ModelImportError(str(exc)) from None
-    sk_spec = first.skeleton or {}
-    template = sk_spec.get("template") or ""
-    tpl = _resolve(base, template) if template else bundled("newton.tpl")
-    warnings = []
-    if not os.path.exists(tpl):
-        warnings.append(f"{path}: template '{template}' not found beside it; using the bundled newton.tpl")
-        tpl = bundled("newton.tpl")
-    kwargs = {k: sk_spec[k] for k in ("total_height", "frontal_ratio", "high_lateral_scale", "low_lateral_scale",
-                                      "spine_ratio") if k in sk_spec}
-    try:
-        loaded = native.skeleton_loader.load_skeleton(tpl, None, **kwargs)  # the one read of the template
-        spec = interpret(mf, loaded.skeleton.dof_names)
-    except ModelFileError as exc:
-        raise ModelImportError(str(exc)) from None
-    except (native.native.MuscleRigError, OSError) as exc:
-        raise ModelImportError(f"{path}: the skeleton instance could not be built: {exc}") from None
-    warnings = list(spec.warnings) + [f"{path}: instance {i} is not imported" for i in spec.ignored] + warnings
+    base, spec, loaded = m.base, m.spec, m.loaded
+    warnings = list(m.warnings) + [f"{path}: instance {i} is not imported" for i in spec.ignored]
     name = os.path.splitext(os.path.basename(path))[0]
     arm = create_body_armature(context, loaded, name)
     for other in context.selected_objects:
@@ -136,7 +205,7 @@ def import_model(context, path: str) -> list[str]:
         return sk.joint_names[sk.dof_joint[sk.dof_index(dof)]]
 
     for b in spec.bones:
-        file = _resolve(base, b.file)
+        file = model_file.resolve(base, b.file)
         try:
             V, F = native.native.read_mesh(file)
         except native.native.MuscleRigError as exc:
@@ -148,7 +217,7 @@ def import_model(context, path: str) -> list[str]:
         mwo = obj.matrix_world.copy()
         obj.parent, obj.parent_type, obj.parent_bone = arm, "BONE", joint_bone(b.dof)
         obj.matrix_world = mwo
-        obj["musclerig_groups"] = b.groups
+        _set_groups(obj, b.groups)
 
     for m in spec.muscles:
         shaped = [line for line in m.lines if line.mms >= 0]
@@ -165,7 +234,7 @@ def import_model(context, path: str) -> list[str]:
             obj_name = m.name if len(shaped) == 1 else f"{m.name}.{k + 1}"
             o_world = _attach_world(arm, sk, state, line.origin, mm)
             i_world = _attach_world(arm, sk, state, line.insertion, mm)
-            file = _resolve(base, mms.file) if mms.file else ""
+            file = model_file.resolve(base, mms.file) if mms.file else ""
             try:
                 V, F = native.native.read_mesh(file)
                 world = body_to_world(V.astype(np.float64))
@@ -196,7 +265,7 @@ def import_model(context, path: str) -> list[str]:
                                                joint_bone(c.dof), _attach_world(arm, sk, state, c, mm))
                 runtime.keep_rest_place(p, p.target.matrix_world.translation, mm)
                 s.lines[0].points.move(len(s.lines[0].points) - 1, len(s.lines[0].points) - 2)
-            obj["musclerig_groups"] = m.groups
+            _set_groups(obj, m.groups)
             obj["musclerig_model_id"] = m.id
             first_obj = first_obj or obj
         for k, line in enumerate(m.lines):  # action lines without a shape: mechanical only
@@ -215,11 +284,34 @@ def import_model(context, path: str) -> list[str]:
                                                joint_bone(a.dof), where)
                 runtime.keep_rest_place(p, where, mm)
             extra.drives_shape = False  # as in the thesis: a line without a shape only pulls
+    if spec.skin is not None:  # before the primitives: they show alone as this skin's threshold makes them
+        _import_skin(context, path, arm, spec, mm, warnings)
+    if spec.primitives:
+        _import_primitives(context, path, arm, sk, state, spec, mm, warnings)
+        from ..skin import runtime as skin_runtime
+        skin_runtime.changed()
     return warnings
 
 
+def _last_node(sk, j: int) -> int:
+    """The DOF node a joint's frame is (its last DOF's; a joint without DOFs rides on its parent's)."""
+    while sk.joint_dof_num[j] == 0 and sk.joint_parent[j] >= 0:
+        j = sk.joint_parent[j]
+    return sk.joint_dof_adr[j] + sk.joint_dof_num[j] - 1
+
+
+def _bone_of(obj) -> str:
+    """The bone an object rides on: its parent bone, or its parent's."""
+    while obj is not None:
+        if obj.parent_type == "BONE" and obj.parent_bone:
+            return obj.parent_bone
+        obj = obj.parent
+    return ""
+
+
 def export_model(context, path: str) -> list[str]:
-    """Writes the scene's BODY skeleton, its bones and muscles as a .M file (meshes as OBJ beside it)."""
+    """Writes the scene's BODY skeleton, its bones, muscles, volume primitives and skin settings as
+    a .M file (meshes as OBJ beside it)."""
     warnings = []
     base = os.path.dirname(os.path.abspath(path))
     arms = [o for o in context.scene.objects if o.type == "ARMATURE" and o.data.musclerig.is_body_skeleton]
@@ -230,46 +322,30 @@ def export_model(context, path: str) -> list[str]:
     sk, state = _skeleton_state(arm, mm, _loaded_skeleton(arm))
     inv = np.linalg.inv(np.array(arm.matrix_world))
     N = native.native
-
-    def val(x):
-        v = N.ModelValue()
-        if isinstance(x, str) and x.startswith('"'):
-            v.kind, v.text = N.ModelValue.Kind.STRING, x.strip('"')
-        elif isinstance(x, (int, float)):
-            v.kind, v.number, v.text = N.ModelValue.Kind.NUMBER, float(x), repr(x)
-        else:
-            v.kind, v.text = N.ModelValue.Kind.WORD, str(x)
-        return v
-
-    def field(key, *values):
-        f = N.ModelField()
-        f.key = key
-        f.values = [val(x) for x in values]
-        return f
-
-    def inst(kind, ident, fields):
-        i = N.ModelInstance()
-        i.type, i.id, i.fields = kind, ident, fields
-        return i
+    field, inst = make_field, make_instance
 
     def attach(obj_point):
         bone = obj_point.parent_bone
         j = sk.joint_names.index(bone)
-        d = sk.joint_dof_adr[j] + sk.joint_dof_num[j] - 1  # the joint's last DOF node
+        d = _last_node(sk, j)
         p = (inv @ np.append(np.array(obj_point.matrix_world.translation), 1.0))[:3] * mm
-        local = state.dof_frame[d].T @ (p - state.joint_origin[j])
+        local = state.dof_frame[d].T @ (p - state.joint_origin[sk.dof_joint[d]])
         return ("joint", sk.dof_names[d], "position", *[round(float(c), 6) for c in local])
 
     def world_mm_to_body(points):
         h = np.c_[points / mm, np.ones(len(points))]
         return (h @ inv.T)[:, :3] * mm
 
+    def groups_field(obj):
+        g = group_names(obj.musclerig_part.groups)
+        return [field("group", *g)] if g else []
+
     s = arm.data.musclerig
     instances = [inst("skeleton", 1, [field("high", s.total_height), field("spine_ratio", s.spine_ratio),
                                        field("high_lateral_scale", s.high_lateral_scale),
                                        field("low_lateral_scale", s.low_lateral_scale),
                                        field("frontal_ratio", s.frontal_ratio),
-                                       field("template", f'"{bpy.path.basename(s.template_path)}"')])]
+                                       field("template", Quoted(bpy.path.basename(s.template_path)))])]
     muscles = [o for o in context.scene.objects if o.type == "MESH" and o.musclerig_muscle.bound_vertices
                and o.musclerig_muscle.armature == arm]
     bones = [o for o in context.scene.objects if o.type == "MESH" and o.parent == arm and o.parent_type == "BONE"
@@ -279,20 +355,20 @@ def export_model(context, path: str) -> list[str]:
         if j < 0:
             warnings.append(f"bone mesh '{b.name}': its parent bone '{b.parent_bone}' is not a BODY joint; skipped")
             continue
-        d = sk.joint_dof_adr[j] + sk.joint_dof_num[j] - 1
+        d = _last_node(sk, j)
         n = len(b.data.vertices)
         co = np.empty(3 * n, dtype=np.float32)
         b.data.vertices.foreach_get("co", co)
         mwb = np.array(b.matrix_world)
         world = (co.reshape(n, 3) @ mwb[:3, :3].T + mwb[:3, 3]) * mm
-        local = (world_mm_to_body(world) - state.joint_origin[j]) @ state.dof_frame[d]
+        local = (world_mm_to_body(world) - state.joint_origin[sk.dof_joint[d]]) @ state.dof_frame[d]
         b.data.calc_loop_triangles()
         tris = np.empty(3 * len(b.data.loop_triangles), dtype=np.int32)
         b.data.loop_triangles.foreach_get("vertices", tris)
         file = bpy.path.clean_name(b.name) + ".obj"
         N.write_obj(os.path.join(base, file), local, tris.reshape(-1, 3))
-        instances.append(inst("bone", 100 + k, [field("name", f'"{b.name}"'), field("parent", "joint", sk.dof_names[d]),
-                                                field("file", f'"{file}"')]))
+        instances.append(inst("bone", 100 + k, [field("name", Quoted(b.name)), field("parent", "joint", sk.dof_names[d]),
+                                                field("file", Quoted(file)), *groups_field(b)]))
     for k, m in enumerate(muscles):
         ms = m.musclerig_muscle
         rest = runtime.rest_local(m).astype(np.float64)  # the sculpt where the muscle object is now
@@ -304,7 +380,7 @@ def export_model(context, path: str) -> list[str]:
         file = bpy.path.clean_name(m.name) + ".obj"
         N.write_obj(os.path.join(base, file), world_mm_to_body(world), tris.reshape(-1, 3))
         mms_id = k + 1
-        fields = [field("name", f'"{m.name}"'), field("type", "muscle")]
+        fields = [field("name", Quoted(m.name)), field("type", "muscle"), *groups_field(m)]
         for li, line in enumerate(ms.lines):
             pts = [p.target for p in line.points]
             if any(p is None or p.parent_type != "BONE" for p in pts):
@@ -321,7 +397,7 @@ def export_model(context, path: str) -> list[str]:
         # One field per row of the parameter table: Figure 4.19's always, MuscleRig's where they
         # differ from the thesis's model (what a missing key means when the file is read back).
         p = params.to_native(ms, mm)
-        fields = [field("file", f'"{file}"')]
+        fields = [field("file", Quoted(file))]
         for row in params.table():
             value = getattr(p, row["name"])
             if row["kind"] == "enum":
@@ -330,9 +406,69 @@ def export_model(context, path: str) -> list[str]:
                 continue
             fields.append(field(row["model_key"], row["choices"][value] if row["kind"] == "enum" else value))
         instances.append(inst("mms", mms_id, fields))
-    mf = N.ModelFile()
-    mf.file = path
-    mf.instances = instances
+    instances += _export_primitives(context, arm, sk, state, mm, 200 + len(muscles), warnings)
+    skins = [o for o in context.scene.objects if o.type == "MESH" and o.musclerig_skin.armature == arm]
+    skins.sort(key=lambda o: (not o.musclerig_skin.enabled, o.name))
+    if skins:
+        if len(skins) > 1:
+            warnings.append(f"armature '{arm.name}' has {len(skins)} skins; the settings of '{skins[0].name}' "
+                            f"are written")
+        p = skin_params.to_native(skins[0].musclerig_skin, mm)
+        instances.append(model_file.skin_instance(model_file.skin_settings(p), 1))
     with open(path, "w", encoding="utf-8") as fh:
-        fh.write(mf.to_text())
+        fh.write(model_file.model_file_text(path, instances))
     return warnings
+
+
+def _export_primitives(context, arm, sk, state, mm, first_id, warnings) -> list:
+    """Every primitive (a metaball object marked as one) riding on the armature, in its bone's
+    joint's last DOF node's frame (mm) at the armature's pose."""
+    prims = sorted((o for o in context.scene.objects if o.type == "META" and o.musclerig_primitive.is_primitive
+                    and skin_sources.rides_on(o, arm)), key=lambda o: o.name)
+    inv = np.linalg.inv(np.array(arm.matrix_world))
+    arm_rot = np.array(arm.matrix_world.to_3x3().normalized())
+    arm_scale = sum(arm.matrix_world.to_scale()) / 3.0
+    out = []
+    for k, o in enumerate(prims):
+        bone = _bone_of(o)
+        if bone not in sk.joint_names:
+            warnings.append(f"primitive '{o.name}': its bone '{bone}' is not a BODY joint; skipped")
+            continue
+        s = o.musclerig_primitive
+        d = _last_node(sk, sk.joint_names.index(bone))
+        D = np.asarray(state.dof_frame[d], dtype=np.float64)
+        origin = np.asarray(state.joint_origin[sk.dof_joint[d]], dtype=np.float64)
+        mw = o.matrix_world
+        rot3 = mw.to_3x3().normalized()
+        obj_scale = sum(mw.to_scale()) / 3.0
+
+        def local(centre, rotation, axes):  # the object's space (scene units) -> the DOF node's frame (mm)
+            c = np.array(mw @ Vector(centre))
+            body = (inv @ np.append(c, 1.0))[:3] * mm
+            R = D.T @ arm_rot.T @ np.array(rot3 @ Quaternion(rotation).normalized().to_matrix())
+            q = Matrix(R.tolist()).to_quaternion().normalized()
+            return model_file.ShapeSpec(tuple(D.T @ (body - origin)), tuple(a * obj_scale / arm_scale * mm for a in axes),
+                                        tuple(q))
+
+        try:
+            shown = skin_sources.element_shape(o)
+            stiffness = o.data.elements[0].stiffness
+        except skin_sources.SourceError as exc:
+            warnings.append(f"{exc}; skipped")
+            continue
+        deformable = s.deformable and all(st.is_set for st in (s.at_min, s.at_default, s.at_max))
+        if deformable and s.reference_dof not in sk.dof_names:
+            warnings.append(f"primitive '{o.name}': its reference DOF '{s.reference_dof}' is not a BODY DOF; "
+                            f"written with its default shape only")
+            deformable = False
+        if deformable:
+            shapes = [local(st.centre, st.rotation, st.axes) for st in (s.at_min, s.at_default, s.at_max)]
+        else:
+            shapes = [None, local(*shown), None]
+        spec = model_file.PrimitiveSpec(
+            first_id + k, o.name, "ellipsoid" if s.kind == "ELLIPSOID" else "metaball", sk.dof_names[d],
+            group_names(o.musclerig_part.groups), shapes[1], stiffness=stiffness,
+            reference=s.reference_dof if deformable else "", angle_min=s.angle_min, angle_default=s.angle_default,
+            angle_max=s.angle_max, at_min=shapes[0], at_max=shapes[2])
+        out.append(model_file.primitive_instance(spec))
+    return out

@@ -141,7 +141,7 @@ def evaluate(objects, scene, on_error, write: bool = True) -> Timing:
         if write:
             try:
                 key = obj.data.shape_keys.key_blocks[obj.musclerig_bound.key_name]
-                key.data.foreach_set("co", rt.scratch.ravel())
+                key.points.foreach_set("co", rt.scratch.ravel())  # the bulk path (Blender 4.1+)
                 obj.data.shape_keys.update_tag()
                 obj.data.update_tag()
             except (RuntimeError, AttributeError, KeyError) as exc:

@@ -107,6 +107,7 @@ def _metaball(context, name: str, arm, bone: str, centre_world: Vector, rotation
     obj.musclerig_primitive.kind = kind
     obj.musclerig_part.groups = {g.upper() for g in groups}
     obj.display_type = "WIRE"
+    obj.hide_render = True  # a handle for the skin: the skin is what renders
     return obj
 
 

@@ -76,10 +76,10 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
             status.unwarn(obj.name)
         if write:
             try:
-                obj.data.vertices.foreach_set("co", rt.scratch.ravel())
+                obj.data.attributes["position"].data.foreach_set("vector", rt.scratch.ravel())
                 obj.data.update()
                 _show_deformed(rt, arm, angles)
-            except (RuntimeError, AttributeError) as exc:  # refused under a render's locked interface
+            except (RuntimeError, AttributeError, KeyError) as exc:  # refused under a render's locked interface
                 on_error(obj, f"skin '{obj.name}': its mesh could not be written ({exc})")
                 continue
         t3 = time.perf_counter()

@@ -179,6 +179,7 @@ struct PyBulge {
   std::string name;
   std::unique_ptr<BulgeBinding> binding;
   std::vector<int> handles;       // the muscles' system handles, in the binding's order
+  std::vector<int> node_counts;   // their node counts
   std::vector<double> basis;      // [n*3] rest (object) space, its units
   std::vector<double> normals;    // [n*3] rest normals there
   double units_per_mm = 0.001;
@@ -487,6 +488,7 @@ void bind_skin(py::module_& m) {
                throw ValidationError(who + ": " + std::to_string(handles.size()) + " muscles but " +
                                      std::to_string(muscle_nodes.size()) + " node arrays");
              std::vector<BulgeMuscle> muscles;
+             std::vector<int> node_counts;
              for (size_t mi = 0; mi < handles.size(); ++mi) {
                const int h = handles[mi];
                const muscle::Muscle& mu = sys.muscle(h);
@@ -502,11 +504,13 @@ void bind_skin(py::module_& m) {
                  throw ValidationError(who + ": muscle '" + mu.name() + "' has " + std::to_string(mu.node_count()) +
                                        " nodes but its bound nodes hold " + std::to_string(X.size() / 3));
                b.bound.assign(X.data(), X.data() + X.size());
+               node_counts.push_back(mu.node_count());
                muscles.push_back(std::move(b));
              }
              auto out = std::make_unique<PyBulge>();
              out->name = name;
              out->handles = handles;
+             out->node_counts = node_counts;
              out->basis.assign(basis.data(), basis.data() + basis.size());
              out->normals.assign(rest_normals.data(), rest_normals.data() + rest_normals.size());
              out->units_per_mm = units_per_mm;
@@ -532,6 +536,23 @@ void bind_skin(py::module_& m) {
              py::gil_scoped_release release;
              b.binding->evaluate(local, b.shift.data());
            }, py::arg("system"), "the frame step: every vertex's displacement from the muscles as the muscle stage left them")
+      .def("evaluate_nodes", [](PyBulge& b, const py::list& local) {
+             if (local.size() != b.handles.size())
+               throw ValidationError("bound mesh '" + b.name + "': " + std::to_string(b.handles.size()) +
+                                     " muscles but " + std::to_string(local.size()) + " node arrays");
+             std::vector<ArrayD> keep;
+             std::vector<const double*> ptrs;
+             for (size_t i = 0; i < local.size(); ++i) {
+               keep.push_back(local[i].cast<ArrayD>());
+               if (keep.back().size() != static_cast<py::ssize_t>(b.node_counts[i]) * 3)
+                 throw ValidationError("bound mesh '" + b.name + "': node array " + std::to_string(i) + " holds " +
+                                       std::to_string(keep.back().size() / 3) + " nodes, its muscle " +
+                                       std::to_string(b.node_counts[i]));
+               ptrs.push_back(keep.back().data());
+             }
+             py::gil_scoped_release release;
+             b.binding->evaluate(ptrs, b.shift.data());
+           }, py::arg("local_nodes"), "the frame step from given nodes: per muscle [nodes, 3] in its rest frame, mm")
       .def("write", [](const PyBulge& b, py::array out) {
              const int nv = b.binding->vertex_count();
              if (!py::isinstance<py::array_t<float>>(out) || !out.writeable() ||

@@ -9,6 +9,7 @@ import sys
 import musclerig_native as native
 
 from . import __version__
+from .model import ModelFileError
 from .muscles import (INTEGRATORS, VOLUME_MODES, describe_line, line_ends, load_mesh, load_mms_muscle,
                       parse_attachment, parse_point, simulate)
 from .skeleton import describe, load_skeleton, pose_state
@@ -140,6 +141,65 @@ def _cmd_line(args) -> int:
     return 0
 
 
+def _cmd_skin(args) -> int:
+    """A model file's skin at a pose, without Blender: its skeleton, primitives (or the default
+    body), bone meshes and skin settings; muscles are not simulated here."""
+    import os
+    import numpy as np
+    from . import body, model, skin
+    if not (np.isfinite(args.scale) and args.scale > 0):
+        raise native.ValidationError(f"--scale {args.scale:g}: must be a positive number")
+    m = model.load_model(args.model)
+    sk = m.loaded.skeleton
+    spec = m.spec
+    warnings = list(m.warnings)
+    pose = _poses(args.pose)
+    for name in pose:
+        if sk.dof_index(name) < 0:
+            raise native.ValidationError(f"--pose {name}: unknown DOF '{name}' (the DOFs of "
+                                         f"{os.path.basename(m.loaded.template_path)}, e.g. r_elbow_flexion; "
+                                         f"`musclerig skeleton TEMPLATE --json` lists them)")
+    state, clamped = pose_state(sk, pose, clamp=not args.no_clamp)
+    params = model.skin_params(spec.skin)
+    params.validate(f"{args.model}: skin")
+    if spec.primitives:
+        prims = skin.model_primitives(sk, state, spec.primitives)
+        angles = skin.primitive_angles(sk, state, spec.primitives)
+    else:
+        prims, angles = None, None
+    rigid = []
+    if spec.bones and not args.no_bones:
+        rigid, bone_warnings = skin.model_bones(sk, state, spec.bones, m.base)
+        warnings += bone_warnings
+    s = skin.skin_at_rest(sk, prims, params, name=os.path.splitext(os.path.basename(args.model))[0], rigid=rigid)
+    vertices = skin.evaluate(s, sk, state, angles)
+    faces = np.asarray(s.layout.faces)
+    skin.write_obj(args.out, vertices, faces, scale=args.scale)
+    tubes = s.layout.tube_names
+    misses = [{"piece": tubes[t], "contour": row, "rays": rays} for t, row, rays in s.misses]
+    missed = sum(x["rays"] for x in misses)
+    n_prims = len(spec.primitives) if spec.primitives else len(body.DEFAULT_PRIMITIVES)
+    data = {"model": args.model, "output": args.out, "scale": args.scale, "vertices": int(s.vertex_count),
+            "faces": int(len(faces)), "missed_rays": missed, "misses": misses, "miss_report": s.miss_report(),
+            "primitives": n_prims, "default_body": not spec.primitives, "bones": len(rigid),
+            "muscles": len(spec.muscles), "muscles_simulated": False, "pose": pose, "clamped": clamped,
+            "settings": model.skin_settings(params), "warnings": warnings}
+    if args.json:
+        json.dump(data, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        source = "the default body's" if not spec.primitives else "the model's"
+        print(f"{args.out}: {data['vertices']} vertices, {data['faces']} faces, {missed} rays missed "
+              f"({n_prims} primitives ({source}), {len(rigid)} bones; {len(spec.muscles)} muscles not simulated)")
+        if data["miss_report"]:
+            print(f"  missed: {data['miss_report']}")
+        if clamped:
+            print("  clamped to limits: " + ", ".join(clamped))
+        for w in warnings:
+            print(f"  warning: {w}")
+    return 0
+
+
 def _tendons(text: str):
     try:
         a, b = (float(v) for v in text.split(","))
@@ -208,6 +268,23 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--json", action="store_true")
     sm.set_defaults(func=_cmd_simulate)
 
+    sn = sub.add_parser(
+        "skin", help="a .M model's skin at a pose, as OBJ (muscles are not simulated)",
+        description="Builds the skin of a .M model file at a pose without Blender: the model's skeleton "
+                    "(its template beside the file, else the bundled newton.tpl), its volume primitives (the "
+                    "default body's when it has none), its bone meshes and its skin settings. Muscles are not "
+                    "simulated: the skin goes over the primitives and bones only.")
+    sn.add_argument("model", help="the .M model file")
+    sn.add_argument("--pose", nargs="+", action="extend", type=_pose_item, metavar="DOF=RADIANS",
+                    help="DOF values, radians (mm for slides); repeat the flag or list several: they accumulate")
+    sn.add_argument("--no-clamp", action="store_true", help="do not clamp the pose into the limits")
+    sn.add_argument("--out", "-o", default="skin.obj", help="the skin as OBJ (default: skin.obj)")
+    sn.add_argument("--scale", type=float, default=1.0,
+                    help="multiply the OBJ's coordinates (mm) by this, e.g. 0.001 for metres")
+    sn.add_argument("--no-bones", action="store_true", help="leave the model's bone meshes out of the skin")
+    sn.add_argument("--json", action="store_true", help="print JSON: counts, misses, settings, warnings")
+    sn.set_defaults(func=_cmd_skin)
+
     cv = sub.add_parser("convert", help="read a .tpl, .jts or .mms and write it in canonical form")
     cv.add_argument("input")
     cv.add_argument("-o", "--output", help="output file (default: standard output)")
@@ -235,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
-    except (native.MuscleRigError, OSError) as e:
+    except (native.MuscleRigError, OSError, ModelFileError) as e:
         print(f"musclerig: error: {e}", file=sys.stderr)
         return 2
 

@@ -2,7 +2,9 @@
 primitives (the default body, or a model file's), bone meshes and muscles. `musclerig skin` uses it.
 
 Frames: one per BODY joint (its frame after its DOFs, at the joint's origin), in the skeleton's
-joint order; a primitive or bone on a joint rides on that joint's frame.
+joint order; a primitive or bone on a joint rides on that joint's frame. A model file places
+primitives and bones in a DOF node's frame (musclerig.model): model_primitives and model_bones
+carry them into their joint's frame at a given pose.
 """
 
 from __future__ import annotations
@@ -79,21 +81,96 @@ def _matrix_quat(R) -> tuple:
     return body._quat_from_matrix(np.asarray(R))
 
 
-def skin_at_rest(sk, primitives=None, params=None, name: str = "skin"):
-    """A native Skin over the skeleton at its zero pose (the default body's primitives unless given)."""
+def dof_in_joint(sk, state, dof: str) -> tuple[int, np.ndarray]:
+    """(joint, M): the DOF node's joint and the rotation taking the DOF node's frame to the joint's
+    frame (L_J) at the state's pose; both frames sit at the joint's origin. Raises ValidationError
+    naming an unknown DOF."""
+    d = sk.dof_index(dof)
+    if d < 0:
+        raise native.ValidationError(f"unknown DOF '{dof}' (see the skeleton's dof names)")
+    j = sk.dof_joint[d]
+    return j, np.asarray(state.joint_frame[j], dtype=np.float64).T @ np.asarray(state.dof_frame[d], dtype=np.float64)
+
+
+def _joint_groups(spec_groups, sk, j) -> list:
+    return list(spec_groups) or [body.joint_group(sk.joint_names[j]) or "root"]
+
+
+def _shape_in_joint(M, s):
+    """A model.ShapeSpec in a DOF node's frame as a native EllipsoidShape in its joint's frame."""
+    q = _matrix_quat(M @ _quat_matrix(s.rotation))
+    return native.EllipsoidShape(M @ np.asarray(s.centre, dtype=np.float64), q, np.asarray(s.axes, dtype=np.float64))
+
+
+def model_primitives(sk, state, specs) -> list:
+    """A model file's primitives (model.PrimitiveSpec, in their DOF nodes' frames) as native
+    Primitives on their joints' frames. The DOF node's frame is taken at the state's pose: exact at
+    that pose (where a later DOF of the same joint has turned, the node and the joint frame differ);
+    at other poses the primitive rides on its joint. Groups: the spec's, else its joint's."""
+    out = []
+    for spec in specs:
+        j, M = dof_in_joint(sk, state, spec.dof)
+        p = native.Primitive()
+        p.name = spec.name
+        p.kind = spec.kind
+        p.groups = _joint_groups(spec.groups, sk, j)
+        p.frame = j
+        p.stiffness = spec.stiffness
+        p.shape = _shape_in_joint(M, spec.shape)
+        if spec.deformable:
+            p.deformable = True
+            p.at_min = _shape_in_joint(M, spec.at_min or spec.shape)
+            p.at_max = _shape_in_joint(M, spec.at_max or spec.shape)
+            p.angle_min, p.angle_default, p.angle_max = spec.angle_min, spec.angle_default, spec.angle_max
+        out.append(p)
+    return out
+
+
+def primitive_angles(sk, state, specs) -> np.ndarray:
+    """Each primitive's reference angle at the state's pose (radians; its default angle when it is
+    not deformable), in the order of model_primitives."""
+    q = np.asarray(state.q, dtype=np.float64)
+    return np.array([q[sk.dof_index(s.reference)] if s.deformable else s.angle_default for s in specs],
+                    dtype=np.float64)
+
+
+def model_bones(sk, state, bones, base: str) -> tuple[list, list]:
+    """A model file's bones (model.BoneSpec: meshes in their DOF nodes' frames, files relative to
+    `base`) as rigid sources (name, groups, joint, vertices [n, 3] mm in the joint's frame, faces),
+    placed as model_primitives places primitives; and a warning per mesh that could not be read."""
+    from .model import resolve
+    out, warnings = [], []
+    for b in bones:
+        j, M = dof_in_joint(sk, state, b.dof)
+        try:
+            V, F = native.read_mesh(resolve(base, b.file))
+        except native.MuscleRigError as exc:
+            warnings.append(f"bone '{b.name}': {exc}; left out of the skin")
+            continue
+        out.append((b.name, _joint_groups(b.groups, sk, j), j, np.asarray(V, dtype=np.float64) @ M.T,
+                    np.asarray(F, dtype=np.int32)))
+    return out, warnings
+
+
+def skin_at_rest(sk, primitives=None, params=None, name: str = "skin", rigid=()):
+    """A native Skin over the skeleton at its zero pose (the default body's primitives unless given),
+    with rigid sources (name, groups, joint, vertices in the joint's frame mm, faces), validated."""
     state = sk.state()
     sk.forward(state)
     O, R = joint_frames(sk, state)
     layout = native.build_skin_layout(rig(sk, state), O, R, params or native.SkinParams())
     s = native.Skin(name, layout, primitives if primitives is not None else default_primitives(sk, state))
+    for source_name, groups, frame, V, F in rigid:
+        s.add_rigid_source(source_name, groups, frame, V, F)
     s.validate(len(O))
     return s
 
 
-def evaluate(skin, sk, state) -> np.ndarray:
-    """The skin's vertices (mm) at the state's pose."""
+def evaluate(skin, sk, state, angles=None) -> np.ndarray:
+    """The skin's vertices (mm) at the state's pose (`angles`: the primitives' reference angles,
+    None: each at its default)."""
     O, R = joint_frames(sk, state)
-    skin.evaluate(O, R)
+    skin.evaluate(O, R, angles)
     return skin.vertices
 
 
