@@ -114,18 +114,22 @@ def test_a_frame_is_the_same_however_it_is_reached(addon):
     assert np.abs(mesh_coords(skin) - first).max() > 0.01  # it moved with the elbow
 
 
-def test_groups_keep_a_bent_arm_from_being_bridged(addon):
+def test_groups_keep_a_bent_arm_and_leg_from_being_bridged(addon):
     from addon.skeleton.armature import set_dofs
     arm, skin = body_with_skin()
-    set_dofs(arm, {"r_elbow_flexion": 2.0})
+    # Bent far enough that the flesh of the two halves no longer meets (at the limits, 2.5 and -2.6,
+    # it touches: there the walking test checks that the skin does not cut itself).
+    set_dofs(arm, {"r_elbow_flexion": 2.0, "l_knee_flexion": -2.0})
     bpy.context.scene.frame_set(1)
     bones = arm.pose.bones
     mw = arm.matrix_world
-    S, E, W = (np.array(mw @ bones[b].head) for b in ("r_shoulder", "r_elbow", "r_wrist"))
-    gap = 0.5 * (0.5 * (S + E) + 0.5 * (E + W))  # in the bend, between the two halves' middles
     V, F = world_skin(skin), faces(skin)
-    assert abs(winding(V, F, gap)) < 0.05
-    assert winding(V, F, 0.5 * (S + E)) > 0.9  # while the upper arm itself is inside
+    for a, b, c in (("r_shoulder", "r_elbow", "r_wrist"), ("l_hip", "l_knee", "l_ankle")):
+        S, E, W = (np.array(mw @ bones[n].head) for n in (a, b, c))
+        gap = 0.5 * (0.5 * (S + E) + 0.5 * (E + W))  # in the bend, between the two halves' middles
+        assert abs(winding(V, F, gap)) < 0.05, b
+        assert winding(V, F, 0.5 * (S + E)) > 0.9, a  # while the upper half itself is inside
+        assert winding(V, F, 0.5 * (E + W)) > 0.9, c
 
 
 def test_the_skin_over_a_bulging_biceps_moves_out_by_about_the_bulge(addon):
