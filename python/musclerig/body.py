@@ -87,9 +87,15 @@ LIMB_LANDMARKS = {"arm": ("shoulder", "elbow", "wrist", "hand_tip"), "leg": ("hi
 
 def skin_rig(point, spine: list[str]) -> dict:
     """The native skin rig dict (musclerig_native.build_skin_layout): `point(name)` gives (frame,
-    (x, y, z)) for a spine joint, "head_top", or a sided landmark such as "r_shoulder", "l_hand_tip"."""
+    (x, y, z)) for a spine joint, "head_top", a sided landmark such as "r_shoulder", "l_hand_tip",
+    or "girdle" (the joint the clavicles hang from; KeyError if unknown)."""
     G = spine_groups(spine)
+    try:
+        girdle = point("girdle")[0]
+    except KeyError:  # a rig whose clavicles' carrier is not known: the spine's own frames
+        girdle = None
     rig = {
+        "girdle": girdle,
         "spine": [point(j) for j in spine], "spine_groups": G, "head_top": point("head_top"),
         "crotch_groups": ["hip"], "head_groups": ["upper_torso"],
         "arms": [], "legs": [],
@@ -147,6 +153,7 @@ for _s, _side, _x in (("r", "right", 1), ("l", "left", -1)):
                       radii=(45, 48), pad=10),
         PrimitiveSpec(f"{_s}_forearm", (f"{_side}_lower_arm",), f"{_s}_elbow", to=f"{_s}_wrist", radii=(38, 40), pad=5),
         PrimitiveSpec(f"{_s}_hand", (f"{_side}_lower_arm",), f"{_s}_wrist", to=f"{_s}_hand_tip", radii=(22, 45)),
+        PrimitiveSpec(f"{_s}_hip", ("hip",), f"{_s}_hip", offset=(12 * _x, 0, -45), axes=(68, 80, 90)),
         PrimitiveSpec(f"{_s}_thigh", (f"{_side}_upper_leg",), f"{_s}_hip", to=f"{_s}_knee", radii=(75, 78), pad=20),
         PrimitiveSpec(f"{_s}_shank", (f"{_side}_lower_leg",), f"{_s}_knee", to=f"{_s}_ankle", radii=(52, 55), pad=10),
         PrimitiveSpec(f"{_s}_foot", (f"{_side}_ankle",), f"{_s}_ankle", to=f"{_s}_toe_tip", radii=(46, 32), pad=25),

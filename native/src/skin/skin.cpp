@@ -289,6 +289,11 @@ Skin::Contour Skin::section_contour(int tube, const Row& row) const {
   } else {
     ref = in_plane(ref, n);
   }
+  if (row.twist_frame >= 0 && now_ != nullptr && row.twist_frame < now_->count) {  // round the arm holes: with the girdle
+    const Matrix3d Q = now_->rotation(row.twist_frame) * row.twist_rest *
+                       now_->rotation(layout_.tubes[tube].chain.points[k].frame).transpose();
+    ref = in_plane((1 - row.twist_weight) * ref + row.twist_weight * (Q * ref), n);
+  }
   out.normal = n;
   out.ref = ref;
   return out;
@@ -369,6 +374,33 @@ double Skin::wall_limit(unsigned walls, const Vector3d& o, const Vector3d& d, do
     tmax = std::min(tmax, std::max(0.0, side - kWallGap * wall_scale_[w]) / -toward);
   }
   return tmax;
+}
+
+void Skin::order_transitions(int tube) {
+  const Tube& t = layout_.tubes[tube];
+  // Legs only: a leg's loop (its half of the torso's bottom ring) lies across the thigh, so "along
+  // the leg" orders its junction. An arm's loop (the hole in the torso's side) runs along the arm.
+  if (t.rows.empty() || (t.rows[0].piece != Piece::RightLeg && t.rows[0].piece != Piece::LeftLeg)) return;
+  int first = 0;
+  while (first < static_cast<int>(t.rows.size()) && t.rows[first].kind != Row::Kind::Section) ++first;
+  if (first >= static_cast<int>(t.rows.size()) || first < 2) return;
+  const Contour& f = contours_[tube][first];
+  for (int j = 0; j < t.rays; ++j) {
+    const auto at = [&](int r) { return &samples_[3 * (t.first_sample + r * t.rays + j)]; };
+    const auto height = [&](int r) { return f.normal.dot(Vector3d(at(r)) - f.origin); };
+    const double h0 = height(0), hf = height(first);
+    double prev = h0;
+    for (int r = 1; r < first; ++r) {
+      const double w = static_cast<double>(r) / first;
+      const double h = height(r);
+      const double want = std::min(hf, std::max({h, (1 - w) * h0 + w * hf, prev}));
+      if (want != h) {
+        double* p = at(r);
+        for (int k = 0; k < 3; ++k) p[k] += (want - h) * f.normal[k];
+      }
+      prev = want;
+    }
+  }
 }
 
 void Skin::cast_transition(int tube, int r) {
@@ -518,6 +550,7 @@ void Skin::seam_step(const FrameSet& frames) {
 
 void Skin::evaluate(const FrameSet& frames, const double* angles, const std::vector<const double*>& deforming,
                     ThreadPool& pool) {
+  now_ = &frames;
   place_primitives(frames, angles);
   update_sources(frames, deforming);
   for (size_t t = 0; t < layout_.tubes.size(); ++t) {
@@ -560,6 +593,7 @@ void Skin::evaluate(const FrameSet& frames, const double* angles, const std::vec
     for (size_t r = 0; r < t.rows.size(); ++r)
       if (t.rows[r].kind == Row::Kind::Transition) cast_transition(ti, static_cast<int>(r));
     fill_misses(ti);
+    order_transitions(ti);
     tessellate(ti);
   };
   pool.parallel_for(static_cast<int>(layout_.tubes.size()) - 1, limb);

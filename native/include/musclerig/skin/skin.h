@@ -88,6 +88,7 @@ class Skin {
   std::string miss_report() const;
 
  private:
+  const FrameSet* now_ = nullptr;  // the frames of the evaluation under way
   struct Contour {  // a row's rays this frame
     Eigen::Vector3d origin, normal, ref;
   };
@@ -97,6 +98,10 @@ class Skin {
   Contour section_contour(int tube, const Row& row) const;
   void cast_row(int tube, int row, const FrameSet& frames);
   void cast_transition(int tube, int row);
+  // Per ray, a leg's junction samples advance from the loop to its first contour along the leg
+  // (never behind the straight blend between them, never back): a flexed hip creases its
+  // junction instead of folding it over.
+  void order_transitions(int tube);
   double joint_limit(int tube, const Row& row, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double tmax) const;
   double wall_limit(unsigned walls, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double tmax) const;
   void fill_misses(int tube);
