@@ -10,6 +10,7 @@ import musclerig_native as native
 
 from . import __version__
 from .model import ModelFileError
+from .osim import OsimError
 from .muscles import (INTEGRATORS, VOLUME_MODES, describe_line, line_ends, load_mesh, load_mms_muscle,
                       parse_attachment, parse_point, simulate)
 from .skeleton import describe, load_skeleton, pose_state
@@ -208,6 +209,36 @@ def _tendons(text: str):
     return a, b
 
 
+def _cmd_osim(args) -> int:
+    from . import osim
+    model = osim.read_model(args.model)
+    values = osim.resolve(model, _poses(args.pose))
+    for c in args.moment_arms:
+        if c not in model.coordinates:
+            raise OsimError(f"--moment-arms {c}: {args.model} has no coordinate '{c}'")
+    paths = osim.Paths(model)
+    lengths = 1000.0 * paths.lengths(values)
+    arms = {c: 1000.0 * paths.moment_arms(c, values) for c in args.moment_arms}
+    muscles = [{"name": name, "length": float(lengths[i]), "moment_arms": {c: float(arms[c][i]) for c in arms}}
+               for i, name in enumerate(paths.names)]
+    out = {"model": model.name,
+           "coordinates": [{"name": c.name, "value": values[c.name], "range": list(c.range), "motion": c.motion}
+                           for c in model.coordinates.values()],
+           "muscles": muscles, "unsupported": model.unsupported}
+    if args.json:
+        json.dump(out, sys.stdout, indent=1)
+        print()
+    else:
+        print(f"{model.name}: {len(model.bodies) - 1} bodies, {len(model.coordinates)} coordinates, "
+              f"{len(muscles)} muscles (lengths in mm{', moment arms in mm' if args.moment_arms else ''})")
+        for e in muscles:
+            arms = "".join(f"  {c} {v:+8.2f}" for c, v in e["moment_arms"].items())
+            print(f"  {e['name']:20s} {e['length']:8.2f}{arms}")
+        for u in model.unsupported:
+            print(f"  not supported: {u}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="musclerig", description="MuscleRig native core tools")
     p.add_argument("--version", action="version", version=f"musclerig {__version__}")
@@ -285,6 +316,19 @@ def build_parser() -> argparse.ArgumentParser:
     sn.add_argument("--json", action="store_true", help="print JSON: counts, misses, settings, warnings")
     sn.set_defaults(func=_cmd_skin)
 
+    os_ = sub.add_parser(
+        "osim", help="an OpenSim model: coordinates, muscle lengths and moment arms at a pose",
+        description="Reads an OpenSim .osim model with MuscleRig's own reader (no opensim package) and prints "
+                    "its coordinates and each muscle's path length (mm) at a pose, with moment arms "
+                    "r = -dL/dq (mm per radian, or mm per metre for translations) about the coordinates asked.")
+    os_.add_argument("model", help="the .osim file")
+    os_.add_argument("--pose", action="append", default=[], type=_pose_item, metavar="COORD=VALUE",
+                     help="a coordinate's value in the model's units (radians, metres); repeat for more")
+    os_.add_argument("--moment-arms", nargs="*", default=[], metavar="COORD", help="coordinates to take moment "
+                     "arms about")
+    os_.add_argument("--json", action="store_true", help="print JSON")
+    os_.set_defaults(func=_cmd_osim)
+
     cv = sub.add_parser("convert", help="read a .tpl, .jts or .mms and write it in canonical form")
     cv.add_argument("input")
     cv.add_argument("-o", "--output", help="output file (default: standard output)")
@@ -312,7 +356,7 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
-    except (native.MuscleRigError, OSError, ModelFileError) as e:
+    except (native.MuscleRigError, OSError, ModelFileError, OsimError) as e:
         print(f"musclerig: error: {e}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,168 @@
+"""The OpenSim reader on small models written here: joint kinds, couplers, conditional and moving
+points, motions in degrees or radians, the command line, and the messages for bad files."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from musclerig import osim
+
+from conftest import ROOT, SHARED
+
+GAIT = SHARED / "data" / "opensim" / "gait2392_millard2012muscle.osim"
+
+
+def model_text(joint="PinJoint", coords=("q",), extra_joint="", constraint="", points=None, spline_points=3):
+    coord_xml = "".join(f"<Coordinate name='{c}'><default_value>0</default_value><range>-2 2</range>"
+                        f"<locked>false</locked></Coordinate>" for c in coords)
+    xs = " ".join(str(x) for x in np.linspace(-2, 2, spline_points))
+    ys = " ".join(str(0.1 + 0.01 * x) for x in np.linspace(-2, 2, spline_points))
+    points = points or f"""
+        <PathPoint name='a'><socket_parent_frame>/bodyset/upper</socket_parent_frame><location>0.02 -0.1 0</location></PathPoint>
+        <ConditionalPathPoint name='c'><socket_parent_frame>/bodyset/upper</socket_parent_frame>
+          <location>0.03 -0.25 0</location><socket_coordinate>/jointset/j/{coords[0]}</socket_coordinate><range>-2 -0.5</range></ConditionalPathPoint>
+        <MovingPathPoint name='m'><socket_parent_frame>/bodyset/lower</socket_parent_frame>
+          <socket_x_coordinate>/jointset/j/{coords[0]}</socket_x_coordinate><socket_y_coordinate>/jointset/j/{coords[0]}</socket_y_coordinate>
+          <socket_z_coordinate>/jointset/j/{coords[0]}</socket_z_coordinate>
+          <x_location><SimmSpline><x>{xs}</x><y>{ys}</y></SimmSpline></x_location>
+          <y_location><Constant><value>-0.05</value></Constant></y_location>
+          <z_location><LinearFunction><coefficients>0.01 0</coefficients></LinearFunction></z_location></MovingPathPoint>"""
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40000"><Model name="tiny">
+  <BodySet><objects><Body name="upper"><mass>1</mass></Body><Body name="lower"><mass>1</mass></Body></objects></BodySet>
+  <JointSet><objects>
+    <WeldJoint name="base"><socket_parent_frame>ground_offset</socket_parent_frame><socket_child_frame>upper_offset</socket_child_frame>
+      <frames><PhysicalOffsetFrame name="ground_offset"><socket_parent>/ground</socket_parent><translation>0 1 0</translation><orientation>0 0 0.3</orientation></PhysicalOffsetFrame>
+              <PhysicalOffsetFrame name="upper_offset"><socket_parent>/bodyset/upper</socket_parent><translation>0 0 0</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame></frames></WeldJoint>
+    <{joint} name="j"><socket_parent_frame>upper_offset</socket_parent_frame><socket_child_frame>lower_offset</socket_child_frame>
+      <coordinates>{coord_xml}</coordinates>
+      <frames><PhysicalOffsetFrame name="upper_offset"><socket_parent>/bodyset/upper</socket_parent><translation>0 -0.3 0</translation><orientation>0.1 0 0</orientation></PhysicalOffsetFrame>
+              <PhysicalOffsetFrame name="lower_offset"><socket_parent>/bodyset/lower</socket_parent><translation>0 0 0</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame></frames>
+      {extra_joint}</{joint}>
+  </objects></JointSet>
+  <ConstraintSet><objects>{constraint}</objects></ConstraintSet>
+  <ForceSet><objects><Millard2012EquilibriumMuscle name="flexor"><GeometryPath name="geometrypath"><PathPointSet><objects>{points}
+  </objects></PathPointSet></GeometryPath><max_isometric_force>100</max_isometric_force><optimal_fiber_length>0.1</optimal_fiber_length>
+  <tendon_slack_length>0.05</tendon_slack_length><pennation_angle_at_optimal>0</pennation_angle_at_optimal></Millard2012EquilibriumMuscle></objects></ForceSet>
+</Model></OpenSimDocument>"""
+
+
+def write(tmp_path, text, name="tiny.osim"):
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+def test_a_pin_joint_turns_about_its_offset_frames_z(tmp_path):
+    m = osim.read_model(write(tmp_path, model_text()))
+    X = osim.body_frames(m, {"q": 0.7})
+    base = osim.transform(osim.rot((0, 0, 1), 0.3), (0, 1, 0))
+    joint = osim.transform(osim.rot((1, 0, 0), 0.1), (0, -0.3, 0))
+    expected = base @ joint @ osim.transform(osim.rot((0, 0, 1), 0.7))
+    assert np.allclose(X["lower"], expected, atol=1e-12)
+
+
+def test_conditional_and_moving_points_follow_their_coordinate(tmp_path):
+    m = osim.read_model(write(tmp_path, model_text()))
+    mu = m.muscles[0]
+    for q in (-1.5, -0.2, 0.9):
+        frames = osim.body_frames(m, {"q": q})
+        P = osim.path_points(m, mu, frames, {"q": q})
+        assert len(P) == (3 if q <= -0.5 else 2)
+        lower = frames["lower"]
+        local = np.linalg.inv(lower) @ np.append(P[-1], 1)
+        assert local[:3] == pytest.approx([0.1 + 0.01 * q, -0.05, 0.01 * q], abs=1e-12)
+    # Moment arm = -dL/dq, by the definition, on either side of the switch.
+    for q in (-1.0, 0.5):
+        L = lambda v: osim.length(m, mu, {"q": v})  # noqa: E731
+        assert osim.moment_arm(m, mu, "q", {"q": q}) == pytest.approx(-(L(q + 1e-4) - L(q - 1e-4)) / 2e-4, abs=1e-7)
+
+
+def test_a_coupler_drives_its_dependent_coordinate(tmp_path):
+    coupler = ("<CoordinateCouplerConstraint name='k'><isEnforced>true</isEnforced>"
+               "<coupled_coordinates_function><LinearFunction><coefficients>0.5 0.1</coefficients></LinearFunction>"
+               "</coupled_coordinates_function><independent_coordinate_names>q</independent_coordinate_names>"
+               "<dependent_coordinate_name>r</dependent_coordinate_name></CoordinateCouplerConstraint>")
+    m = osim.read_model(write(tmp_path, model_text(joint="UniversalJoint", coords=("q", "r"), constraint=coupler)))
+    assert m.coordinates["r"].motion == "coupled"
+    q = osim.resolve(m, {"q": 0.8})
+    assert q["r"] == pytest.approx(0.5)
+    X = osim.body_frames(m, {"q": 0.8})["lower"]
+    R = osim.rotation_xyz((0, 0, 0.3)) @ osim.rotation_xyz((0.1, 0, 0)) @ osim.rot((1, 0, 0), 0.8) @ osim.rot((0, 1, 0), 0.5)
+    assert np.allclose(X[:3, :3], R, atol=1e-12)
+
+
+@pytest.mark.parametrize("joint,coords,check", [
+    ("BallJoint", ("a", "b", "c"), lambda v: osim.rot((1, 0, 0), v[0]) @ osim.rot((0, 1, 0), v[1]) @ osim.rot((0, 0, 1), v[2])),
+    ("WeldJoint", (), lambda v: np.eye(3)),
+])
+def test_ball_and_weld_joints(tmp_path, joint, coords, check):
+    pts = ("<PathPoint name='a'><socket_parent_frame>/bodyset/upper</socket_parent_frame><location>0 0 0</location></PathPoint>"
+           "<PathPoint name='b'><socket_parent_frame>/bodyset/lower</socket_parent_frame><location>0 -0.1 0</location></PathPoint>")
+    text = model_text(joint=joint, coords=coords or ("unused",), points=pts)
+    if not coords:
+        text = text.replace("<coordinates><Coordinate name='unused'><default_value>0</default_value><range>-2 2</range>"
+                            "<locked>false</locked></Coordinate></coordinates>", "")
+    m = osim.read_model(write(tmp_path, text))
+    values = dict(zip(coords, (0.3, -0.4, 0.5)))
+    X = osim.body_frames(m, values)["lower"]
+    parent = osim.rotation_xyz((0, 0, 0.3)) @ osim.rotation_xyz((0.1, 0, 0))
+    assert np.allclose(X[:3, :3], parent @ check([values.get(c, 0) for c in coords] + [0, 0, 0]), atol=1e-12)
+
+
+def test_bad_files_are_named_with_their_line(tmp_path):
+    with pytest.raises(osim.OsimError, match=r"bad.osim:2: malformed XML"):
+        osim.read_model(write(tmp_path, "<OpenSimDocument>\n<Model><oops></Model>", "bad.osim"))
+    text = model_text().replace("<socket_parent>/bodyset/lower</socket_parent>", "<socket_parent>/bodyset/shin</socket_parent>")
+    with pytest.raises(osim.OsimError, match=r"tiny.osim:\d+: joint 'j' names body 'shin', which the model lacks"):
+        osim.read_model(write(tmp_path, text))
+    with pytest.raises(osim.OsimError, match=r"tiny.osim:\d+: <SimmSpline> needs at least 2 points, has 1"):
+        osim.read_model(write(tmp_path, model_text(spline_points=1)))
+    text = model_text().replace("<socket_coordinate>/jointset/j/q</socket_coordinate>",
+                                "<socket_coordinate>/jointset/j/knee</socket_coordinate>")
+    with pytest.raises(osim.OsimError, match=r"conditional point 'c' names coordinate 'knee'"):
+        osim.read_model(write(tmp_path, text))
+
+
+def test_unsupported_elements_are_listed_by_name(tmp_path):
+    text = model_text().replace("<ConstraintSet><objects>", "<ConstraintSet><objects><PointConstraint name='pc'/>")
+    m = osim.read_model(write(tmp_path, text))
+    assert m.unsupported == ["constraint 'pc' (PointConstraint)"]
+
+
+def test_a_motion_in_degrees_keys_radians(tmp_path):
+    m = osim.read_model(write(tmp_path, model_text(joint="UniversalJoint", coords=("q", "t"))))
+    m.coordinates["t"].motion = "translational"
+    mot = tmp_path / "walk.mot"
+    mot.write_text("Coordinates\nversion=1\nnRows=2\nnColumns=3\ninDegrees=yes\nendheader\n"
+                   "time\tq\tt\n0.0\t90\t0.5\n0.1\t45\t0.25\n")
+    motion = osim.read_motion(str(mot), m)
+    assert motion.columns == ["q", "t"]
+    assert motion.values[:, 0] == pytest.approx([math.pi / 2, math.pi / 4])
+    assert motion.values[:, 1] == pytest.approx([0.5, 0.25])  # metres stay metres
+    mot.write_text("Coordinates\ninDegrees=no\nendheader\ntime q\n0 1.0\n0.1 x\n")
+    with pytest.raises(osim.OsimError, match=r"walk.mot:6: not numbers"):
+        osim.read_motion(str(mot), m)
+
+
+@pytest.mark.skipif(not GAIT.exists(), reason="the OpenSim test data is not beside this checkout")
+def test_the_command_line_prints_lengths_and_moment_arms_in_mm():
+    ref = json.loads((ROOT / "tests" / "data" / "opensim" / "gait2392_reference.json").read_text())
+    pose = next(p for p in ref["poses"] if p["name"].startswith("knee_angle_r"))
+    cmd = [sys.executable, "-m", "musclerig.cli", "osim", str(GAIT), "--json", "--moment-arms", "knee_angle_r",
+           "hip_flexion_r"]
+    for k, v in pose["values"].items():
+        cmd += ["--pose", f"{k}={v!r}"]
+    out = json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout)
+    assert out["unsupported"] == []
+    by_name = {m["name"]: m for m in out["muscles"]}
+    for name, r in pose["muscles"].items():
+        assert by_name[name]["length"] == pytest.approx(r["length_mm"], abs=0.5)
+        assert by_name[name]["moment_arms"]["knee_angle_r"] == pytest.approx(r["moment_arms_mm"]["knee_angle_r"], abs=0.5)
+    bad = subprocess.run([sys.executable, "-m", "musclerig.cli", "osim", str(GAIT), "--pose", "knee=1"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "no coordinate 'knee'" in bad.stderr
