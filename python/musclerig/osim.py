@@ -183,6 +183,35 @@ class PathPoint:
 
 
 @dataclass
+class WrapObject:
+    """A wrap surface on a body (or ground): its pose in the body, quadrant and dimensions."""
+    name: str
+    kind: str                # WrapSphere, WrapCylinder, WrapEllipsoid, WrapTorus
+    body: str
+    X: np.ndarray            # 4x4: the wrap frame in its body
+    axis: int = 0            # quadrant: 0/1/2 for x/y/z with sign +-1, or sign 0 for all
+    sign: int = 0
+    active: bool = True
+    radius: float = 0.0
+    length: float = 0.0
+    dimensions: tuple = ()
+    inner_radius: float = 0.0
+    outer_radius: float = 0.0
+
+
+@dataclass
+class PathWrap:
+    object: str
+    start: int = -1          # 1-based path point indices; -1: the path's ends
+    end: int = -1
+    method: str = "hybrid"
+
+
+WRAP_KINDS = ("WrapSphere", "WrapCylinder", "WrapEllipsoid", "WrapTorus")
+WRAPS_SUPPORTED = ("WrapSphere", "WrapCylinder")
+
+
+@dataclass
 class Muscle:
     name: str
     kind: str
@@ -203,8 +232,9 @@ class OsimModel:
     coordinates: dict                  # name -> Coordinate (model order)
     couplers: list
     muscles: list
-    meshes: dict                       # body -> [(file, scale [3], X_BG 4x4 of the geometry's frame)]
+    meshes: dict                       # body -> [(file, scale [3])]
     unsupported: list = field(default_factory=list)
+    wrap_objects: dict = field(default_factory=dict)  # name -> WrapObject
 
     def default_values(self) -> dict:
         return {c.name: c.default for c in self.coordinates.values()}
@@ -335,7 +365,9 @@ def _function(file, el) -> Function:
             raise OsimError(f"{_where(file, f)}: <{f.tag}>'s x values must increase")
         if f.tag == "PiecewiseLinearFunction":
             return PiecewiseLinear(x, y)
-        return CubicSpline(x, y, "simm" if f.tag == "SimmSpline" else "natural")
+        # OpenSim 4 reads a NaturalCubicSpline element as a SimmSpline (the old class name maps to
+        # it), so both evaluate the same here.
+        return CubicSpline(x, y, "simm")
     if f.tag == "MultiplierFunction":
         inner = f.find("function")
         return Multiplier(_function(file, inner if inner is not None else f), float(_floats(file, f, "scale", 1)[0]))
@@ -425,12 +457,51 @@ def read_model(path: str) -> OsimModel:
             if file:
                 scale = _floats(path, mesh, "scale_factors", 3, default=(1, 1, 1))
                 meshes.setdefault(name, []).append((file, scale))
-        for w in bel.iter("WrapObjectSet"):
+
+    wraps = {}
+    owners = [("ground", m.find("Ground"))] + list(body_els.items())
+    for name, bel in owners:
+        if bel is None:
+            continue
+        for w in bel.findall("WrapObjectSet"):
             objs = w.find("objects")
             for o in (objs if objs is not None else []):
-                unsupported.append(f"wrap object '{o.get('name')}' ({o.tag}) on body '{name}'")
+                wraps[o.get("name")] = _wrap_object(path, o, name)
+                if o.tag not in WRAPS_SUPPORTED:
+                    unsupported.append(f"wrap object '{o.get('name')}' ({o.tag}) on '{name}': paths over it are "
+                                       "computed without it")
+    for mu in muscles:
+        for pw in mu.wraps:
+            if pw.object not in wraps:
+                raise OsimError(f"{path}: muscle '{mu.name}' wraps over '{pw.object}', which no body has")
+    for pw_muscle in muscles:
+        pw_muscle.wraps = [pw for pw in pw_muscle.wraps if wraps[pw.object].kind in WRAPS_SUPPORTED]
     return OsimModel(path, m.get("name", os.path.basename(path)), order, joints, coords, couplers, muscles, meshes,
-                     unsupported)
+                     unsupported, wraps)
+
+
+def _wrap_object(file, o, body) -> WrapObject:
+    if o.tag not in WRAP_KINDS:
+        return WrapObject(o.get("name"), o.tag, body, np.eye(4))
+    X = transform(rotation_xyz(_floats(file, o, "xyz_body_rotation", 3, default=(0, 0, 0))),
+                  _floats(file, o, "translation", 3, default=(0, 0, 0)))
+    q = (_text(o, "quadrant", "all") or "all").lower()
+    if q in ("all", "unassigned"):
+        axis, sign = 0, 0
+    elif q.lstrip("+-") in ("x", "y", "z"):
+        axis, sign = "xyz".index(q.lstrip("+-")), -1 if q.startswith("-") else 1
+    else:
+        raise OsimError(f"{_where(file, o)}: wrap object '{o.get('name')}' has quadrant '{q}' (all, x, -x, y, -y, z, -z)")
+
+    def num(tag, default=0.0):
+        t = _text(o, tag)
+        return float(t) if t is not None else default
+    w = WrapObject(o.get("name"), o.tag, body, X, axis, sign, _text(o, "active", "true") != "false",
+                   num("radius"), num("length", 1.0), tuple(_floats(file, o, "dimensions", 3, default=(0, 0, 0))),
+                   num("inner_radius"), num("outer_radius"))
+    if o.tag in ("WrapSphere", "WrapCylinder") and w.radius <= 0:
+        raise OsimError(f"{_where(file, o)}: {o.tag} '{w.name}' needs a positive radius")
+    return w
 
 
 def _offset_frames(file, jel):
@@ -572,8 +643,9 @@ def _muscle(file, f, gp, body_els, coords, unsupported):
     pws = gp.find("PathWrapSet")
     wobjs = pws.find("objects") if pws is not None else None
     for w in (wobjs if wobjs is not None else []):
-        wraps.append(_text(w, "wrap_object") or w.get("name"))
-        unsupported.append(f"muscle '{f.get('name')}': wrap over '{wraps[-1]}' (lengths are without it)")
+        rng = _floats(file, w, "range", 2, default=(-1, -1))
+        wraps.append(PathWrap(_text(w, "wrap_object") or w.get("name"), int(rng[0]), int(rng[1]),
+                              _text(w, "method", "hybrid")))
 
     def num(tag):
         t = _text(f, tag)
@@ -652,8 +724,294 @@ def length(model: OsimModel, muscle: Muscle, values: dict | None = None, frames=
     """The muscle's path length (metres)."""
     q = q if q is not None else resolve(model, values)
     frames = frames if frames is not None else body_frames(model, q)
+    if muscle.wraps:
+        return wrapped_length(model, muscle, frames, q)
     P = path_points(model, muscle, frames, q)
     return float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+
+
+# ---- wrapping (OpenSim's WrapSphere and WrapCylinder, in the wrap object's frame) -------------
+
+NO_WRAP, INSIDE, WRAPPED, MANDATORY = 0, 1, 2, 3
+_EPS = np.finfo(float).eps
+
+
+def _unit(v):
+    n = float(np.linalg.norm(v))
+    return (v / n if n >= _EPS else np.zeros(3)), n
+
+
+def _sgn(x: float) -> int:
+    return 1 if x >= 0 else -1  # SIMM's DSIGN: zero counts as positive
+
+
+def _closest_on_line(pt, line_pt, line_dir):
+    """OpenSim's closest point on a line and its parameter in units of |line_dir|."""
+    v1, mag = _unit(pt - line_pt)
+    v2, mag2 = _unit(line_dir)
+    t = float(v1 @ v2) * mag
+    return line_pt + t * v2, (t / mag2 if mag2 > 0 else 0.0)
+
+
+def _intersect_lines(p1, p2, p3, p4):
+    """The closest points of two lines and their parameters along p1->p2 and p3->p4 (0..1 on the segments)."""
+    v1, m1 = _unit(p2 - p1)
+    v2, m2 = _unit(p4 - p3)
+    c = np.cross(v1, v2)
+    den = float(c @ c)
+    if abs(den) < 1e-12:
+        return None
+    t = float(np.linalg.det(np.array([p3 - p1, v1, c]))) / den
+    s_ = float(np.linalg.det(np.array([p3 - p1, v2, c]))) / den
+    return p1 + s_ * v1, s_ / m1, p3 + t * v2, t / m2
+
+
+def _sphere_wrap(p1, p2, w: WrapObject):
+    R = w.radius
+    if np.linalg.norm(p1) < R or np.linalg.norm(p2) < R:
+        return INSIDE, None, None, 0.0
+    ri, mp = p1 - p2, -p2
+    a, b, c = float(ri @ ri), float(-2.0 * mp @ ri), float(mp @ mp - R * R)
+    disc = b * b - 4 * a * c
+    if disc < 0:
+        return NO_WRAP, None, None, 0.0
+    l1, l2 = (-b + math.sqrt(disc)) / (2 * a), (-b - math.sqrt(disc)) / (2 * a)
+    if not (0 < l1 < 1) or not (0 < l2 < 1) or l1 < l2:
+        return NO_WRAP, None, None, 0.0
+    code = WRAPPED
+    p1p2, _ = _unit(p1 - p2)
+    hp2 = np.cross(p1p2, _unit(p2)[0])
+    if np.linalg.norm(hp2) < 1e-5:  # the line through the centre: any plane through it
+        hp2 = np.cross(p1p2, np.eye(3)[int(np.argmin(np.abs(p1p2)))])
+    n, _ = _unit(hp2)
+
+    def tangents(p):
+        y, _ = _unit(-p)
+        z = np.cross(n, y)
+        ang = math.asin(R / np.linalg.norm(p))
+        d = np.linalg.norm(p) * math.cos(ang)
+        return p + d * (math.cos(ang) * y + math.sin(ang) * z), p + d * (math.cos(ang) * y - math.sin(ang) * z)
+    r1a, r1b = tangents(p1)
+    r2a, r2b = tangents(p2)
+    u1a, u1b, u2a, u2b = (_unit(v)[0] for v in (r1a, r1b, r2a, r2b))
+    j1, j2, j3, j4 = u1a @ u2a, u1a @ u2b, u1b @ u2a, u1b @ u2b
+    if j1 > j2 and j1 > j3 and j1 > j4:
+        r1, r2, o1, o2 = r1a, r2a, r1b, r2b
+    elif j2 > j3 and j2 > j4:
+        r1, r2, o1, o2 = r1a, r2b, r1b, r2a
+    elif j3 > j4:
+        r1, r2, o1, o2 = r1b, r2a, r1a, r2b
+    else:
+        r1, r2, o1, o2 = r1b, r2b, r1a, r2a
+    far = False
+    if w.sign != 0:
+        ax, sg = w.axis, w.sign
+        if _sgn(p1[ax]) == sg or _sgn(p2[ax]) == sg:
+            mm, tt = _closest_on_line(np.zeros(3), p1, p1p2)
+            tt = -tt
+            if float(mm @ mm) < R * R and 0.0 < tt < 1.0:
+                code = MANDATORY
+            elif _sgn(p1[ax]) != _sgn(p2[ax]) and _sgn(mm[ax]) != sg:
+                code = WRAPPED
+            else:
+                return NO_WRAP, None, None, 0.0
+        if _sgn(p1[ax]) != sg or _sgn(p2[ax]) != sg:
+            axis_v = np.zeros(3)
+            axis_v[ax] = sg
+            toward, _ = _unit(-p1 - p2)
+            r1, o1 = (r1a, r1b) if u1a @ toward > u1b @ toward else (r1b, r1a)
+            r2, o2 = (r2a, r2b) if u2a @ toward > u2b @ toward else (r2b, r2a)
+            if _unit((r1 - p1) + (r2 - p2))[0] @ axis_v < 0.0:
+                r1, r2 = o1, o2
+            if float(((r1 + r2) @ ((r1 - p1) + (r2 - p2)))) < 0.0:
+                far = True
+    angle = math.acos(float(np.clip(_unit(r1)[0] @ _unit(r2)[0], -1.0, 1.0)))
+    if far:
+        angle = -(2 * math.pi - angle)  # as OpenSim (and SIMM before it) takes a far-side wrap
+    return code, r1, r2, R * angle
+
+
+def _cylinder_wrap(p1, p2, w: WrapObject):
+    R, L = w.radius, w.length
+    dn = np.array([0.0, 0.0, 1.0])
+    for p in (p1, p2):
+        if p[0] * p[0] + p[1] * p[1] < R * R:
+            return INSIDE, None, None, 0.0
+    hit = _intersect_lines(p1, p2, np.array([0, 0, -0.5 * L]), np.array([0, 0, 0.5 * L]))
+    constrained = w.sign != 0
+    code = WRAPPED
+    if hit is None:
+        return NO_WRAP, None, None, 0.0
+    near12, t12, near00, _ = hit
+    crosses = float((near12 - near00) @ (near12 - near00)) < R * R and 0.0 < t12 < 1.0
+    if not constrained:
+        if not crosses:
+            return NO_WRAP, None, None, 0.0
+        code = MANDATORY
+    p11, p22 = np.array([0, 0, p1[2]]), np.array([0, 0, p2[2]])
+
+    def tangents(p, pa):
+        vv, dist_p = _unit(p - pa)
+        sin_t = R / dist_p
+        d = R * sin_t
+        pp = pa + d * vv
+        d2 = math.sqrt(max(R * R - d * d, 0.0))
+        uu = np.cross(dn, vv)
+        return pp + d2 * uu, pp - d2 * uu, dist_p
+    r1a, r1b, d1 = tangents(p1, p11)
+    r2a, r2b, d2 = tangents(p2, p22)
+    long_wrap = far = False
+    if constrained:
+        ax, sg = w.axis, w.sign
+        if _sgn(p1[ax]) == sg or _sgn(p2[ax]) == sg:
+            if crosses:
+                code = MANDATORY
+            elif _sgn(p1[ax]) != _sgn(p2[ax]) and _sgn(near12[ax]) != sg:
+                code = WRAPPED
+            else:
+                return NO_WRAP, None, None, 0.0
+        m1a, m1b, m2a, m2b = r1a - p11, r1b - p11, r2a - p22, r2b - p22
+        alpha = math.acos(float(np.clip(m1a @ m2b / (np.linalg.norm(m1a) * np.linalg.norm(m2b)), -1, 1)))
+        beta = math.acos(float(np.clip(m1b @ m2a / (np.linalg.norm(m1b) * np.linalg.norm(m2a)), -1, 1)))
+        on = lambda v: _sgn(v[ax]) == sg  # noqa: E731
+        if on(r1a) and on(r1b):
+            if on(r2a):
+                r1, r2, far = r1b, r2a, not alpha > beta
+            else:
+                r1, r2, far = r1a, r2b, alpha > beta
+        elif on(r1a):
+            r1, r2, far = r1a, r2b, alpha > beta
+        elif on(r1b):
+            r1, r2, far = r1b, r2a, not alpha > beta
+        elif on(r2a):
+            r1, r2, far = r1b, r2a, not alpha > beta
+        elif on(r2b):
+            r1, r2, far = r1a, r2b, alpha > beta
+        else:
+            r1, r2, far = (r1a, r2b, True) if alpha > beta else (r1b, r2a, True)
+        if float(((r1 - p11) + (r2 - p22)) @ ((r1 - p1) + (r2 - p2))) < 0.0:
+            long_wrap = True
+    else:
+        u1a, u1b, u2a, u2b = (_unit(v)[0] for v in (r1a - p11, r1b - p11, r2a - p22, r2b - p22))
+        j1, j2, j3, j4 = u1a @ u2a, u1a @ u2b, u1b @ u2a, u1b @ u2b
+        if j1 > j2 and j1 > j3 and j1 > j4:
+            r1, r2 = r1a, r2a
+        elif j2 > j3 and j2 > j4:
+            r1, r2 = r1a, r2b
+        elif j3 > j4:
+            r1, r2 = r1b, r2a
+        else:
+            r1, r2 = r1b, r2b
+    # The apex of the wrap on the cylinder, between the two ends' axis points.
+    t = d1 / (d1 + d2)
+    mpt = p1 + t * (p2 - p1)
+    axispt, _ = _closest_on_line(mpt, np.zeros(3), dn)
+    normal, _ = _unit(np.cross(_unit(p1 - axispt)[0], _unit(p2 - axispt)[0]))
+    v1, _ = _unit(np.cross(dn, normal))
+    v2, _ = _unit(np.cross(normal, dn))
+    apex1, apex2 = axispt + R * v1, axispt + R * v2
+    nearer1 = float((mpt - apex1) @ (mpt - apex1)) < float((mpt - apex2) @ (mpt - apex2))
+    apex = (apex2 if nearer1 else apex1) if far else (apex1 if nearer1 else apex2)
+    # Slide the tangent points along the cylinder to the plane of p1, p2 and the apex.
+    plane, _ = _unit(np.cross(_unit(p1 - apex)[0], _unit(p2 - apex)[0]))
+    d = -float(p1 @ plane)
+
+    def slide(r, own_axis, other_axis):
+        a, b = r - 10.0 * dn, r + 10.0 * dn
+        vec = b - a
+        dp = float(vec @ plane)
+        if abs(dp) < 1e-5:
+            return r
+        tt = (-d - float(plane @ a)) / dp
+        if tt < -1e-5 or tt > 1 + 1e-5:
+            return r
+        rp = a + tt * vec
+        ra, _ = _closest_on_line(rp, own_axis, other_axis)
+        if float((ra - other_axis) @ (ra - other_axis)) < float((own_axis - other_axis) @ (own_axis - other_axis)):
+            return rp
+        return r
+    r1 = slide(r1, p11, p22)
+    r2 = slide(r2, p22, p11)
+    half = 0.5 * L
+    if (r1[2] < -half or r1[2] > half) and (r2[2] < -half or r2[2] > half):
+        return NO_WRAP, None, None, 0.0
+    # The spiral from r1 to r2 round the cylinder (a helix: Pythagoras on the unrolled surface).
+    a1, a2 = np.array([0, 0, r1[2]]), np.array([0, 0, r2[2]])
+    uu, vv = (r1 - a1) / R, (r2 - a2) / R
+    theta = math.acos(float(np.clip(uu @ vv / (np.linalg.norm(uu) * np.linalg.norm(vv)), -1, 1)))
+    if long_wrap:
+        theta = 2 * math.pi - theta
+    return code, r1, r2, math.hypot(R * theta, abs(r2[2] - r1[2]))
+
+
+_WRAPPERS = {"WrapSphere": _sphere_wrap, "WrapCylinder": _cylinder_wrap}
+
+
+def wrapped_length(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> float:
+    """A muscle's path length with its wrap objects (OpenSim's GeometryPath: each wrap takes the
+    segment its surface must take (the straight line crosses it), else the one it lengthens least;
+    with several wraps, up to 8 passes until the length settles within 0.5 mm)."""
+    pts = []  # [position in ground, index in the path point set (-1 for wrap points), wrap name, wrap length]
+    for i, p in enumerate(muscle.points):
+        if p.condition is not None:
+            c, lo, hi = p.condition
+            if not (lo <= q[c] <= hi):
+                continue
+        local = np.array([fn(q[c]) if c else fn(0.0) for c, fn in p.moving]) if p.moving is not None else p.location
+        X = frames[p.body]
+        pts.append([X[:3, :3] @ local + X[:3, 3], i, None, 0.0])
+    active = {e[1] for e in pts}
+    n_points = len(muscle.points)
+
+    def total(path):
+        out = 0.0
+        for a, b in zip(path, path[1:]):
+            if a[2] is not None and a[2] == b[2]:
+                out += b[3]
+            else:
+                out += float(np.linalg.norm(a[0] - b[0]))
+        return out
+    passes = 1 if len(muscle.wraps) < 2 else 8
+    last = math.inf
+    for _ in range(passes):
+        for pw in muscle.wraps:
+            w = model.wrap_objects[pw.object]
+            pts = [e for e in pts if e[2] != w.name]
+            if not w.active:
+                continue
+            lo = 0 if pw.start < 1 else pw.start - 1
+            hi = n_points - 1 if pw.end < 1 else pw.end - 1
+            first = next((i for i in range(lo, hi + 1) if i in active), None)
+            last_pt = next((i for i in range(hi, lo - 1, -1) if i in active), None)
+            if first is None or last_pt is None:
+                continue
+            start = next(k for k, e in enumerate(pts) if e[1] == first)
+            end = next(k for k, e in enumerate(pts) if e[1] == last_pt)
+            Xw = frames[w.body] @ w.X
+            Rw, tw = Xw[:3, :3], Xw[:3, 3]
+            best, best_change = None, math.inf
+            for k in range(start, end):
+                a, b = pts[k], pts[k + 1]
+                if a[2] is not None and a[2] == b[2]:
+                    continue
+                code, r1, r2, wl = _WRAPPERS[w.kind](Rw.T @ (a[0] - tw), Rw.T @ (b[0] - tw), w)
+                if code == MANDATORY:
+                    best = (k, r1, r2, wl)
+                    break
+                if code == WRAPPED:
+                    g1, g2 = Rw @ r1 + tw, Rw @ r2 + tw
+                    change = float(np.linalg.norm(a[0] - g1) + wl + np.linalg.norm(g2 - b[0]) -
+                                   np.linalg.norm(a[0] - b[0]))
+                    if change < best_change:
+                        best, best_change = (k, r1, r2, wl), change
+            if best is not None:
+                k, r1, r2, wl = best
+                pts[k + 1:k + 1] = [[Rw @ r1 + tw, -1, w.name, 0.0], [Rw @ r2 + tw, -1, w.name, wl]]
+        length = total(pts)
+        if abs(length - last) < 0.0005:
+            break
+        last = length
+    return total(pts)
 
 
 class Paths:
@@ -700,9 +1058,14 @@ class Paths:
     def lengths(self, values: dict | None = None) -> np.ndarray:
         """Every muscle's path length (metres) at these values."""
         q = resolve(self.model, values)
-        P, active = self.points(body_frames(self.model, q), q)
+        frames = body_frames(self.model, q)
+        P, active = self.points(frames, q)
         out = np.empty(len(self.names))
         for i, idx in enumerate(self.muscle_points):
+            m = self.model.muscles[i]
+            if m.wraps:
+                out[i] = wrapped_length(self.model, m, frames, q)
+                continue
             pts = P[[k for k in idx if active[k]]]
             out[i] = np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()
         return out

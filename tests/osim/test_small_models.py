@@ -1,0 +1,71 @@
+"""Small models built with the `opensim` package (tools/opensim_small_models.py) exercising what
+gait2392 lacks: every joint kind, a coordinate coupler, every function kind, and the wrap
+objects; MuscleRig's reader against OpenSim's own body frames and lengths over each sweep."""
+
+import json
+
+import numpy as np
+import pytest
+
+from musclerig import osim
+
+from conftest import ROOT
+
+SMALL = ROOT / "tests" / "data" / "opensim" / "small"
+
+
+def check(name, lengths=True):
+    ref = json.loads((SMALL / f"{name}.json").read_text())
+    model = osim.read_model(str(SMALL / f"{name}.osim"))
+    paths = osim.Paths(model)
+    worst_p = worst_r = worst_l = 0.0
+    for sample in ref["samples"]:
+        given = {k: v for k, v in sample["values"].items() if model.coordinates[k].motion != "coupled"}
+        q = osim.resolve(model, given)
+        for k, v in sample["values"].items():
+            assert q[k] == pytest.approx(v, abs=1e-6), k  # couplers give OpenSim's dependent values
+        frames = osim.body_frames(model, q)
+        for body, b in sample["bodies"].items():
+            worst_p = max(worst_p, np.abs(1000 * frames[body][:3, 3] - b["origin_mm"]).max())
+            worst_r = max(worst_r, np.abs(frames[body][:3, :3] - np.array(b["rotation"])).max())
+        if lengths:
+            L = dict(zip(paths.names, 1000 * paths.lengths(q)))
+            for m, r in sample["muscles"].items():
+                worst_l = max(worst_l, abs(L[m] - r["length_mm"]))
+    return worst_p, worst_r, worst_l, model
+
+
+def test_every_joint_kind_and_a_coupler():
+    p, r, l, model = check("joints")
+    assert {j.kind for j in model.joints.values()} >= {"FreeJoint", "PinJoint", "UniversalJoint", "BallJoint",
+                                                       "WeldJoint"}
+    assert model.couplers
+    assert p < 0.01 and r < 1e-6 and l < 0.5, (p, r, l)
+
+
+def test_every_function_kind():
+    p, r, l, _ = check("custom_functions")
+    assert p < 0.01 and r < 1e-6 and l < 0.5, (p, r, l)
+
+
+@pytest.mark.parametrize("name", ["wrap_sphere", "wrap_cylinder", "wrap_cylinder_range"])
+def test_wrap_lengths_and_moment_arms_over_a_sweep_that_engages_and_releases(name):
+    ref = json.loads((SMALL / f"{name}.json").read_text())
+    model = osim.read_model(str(SMALL / f"{name}.osim"))
+    assert model.unsupported == []
+    paths = osim.Paths(model)
+    wrapped = [s for s in ref["samples"] if next(iter(s["muscles"].values()))["wrapped"]]
+    assert 0 < len(wrapped) < len(ref["samples"])  # the sweep wraps and unwraps
+    worst_l = worst_r = 0.0
+    for s in ref["samples"]:
+        r = next(iter(s["muscles"].values()))
+        worst_l = max(worst_l, abs(1000 * paths.lengths(s["values"])[0] - r["length_mm"]))
+        for coord, arm in r["moment_arms_mm"].items():
+            worst_r = max(worst_r, abs(1000 * paths.moment_arms(coord, s["values"])[0] - arm))
+    assert worst_l < 0.5 and worst_r < 0.5, (worst_l, worst_r)
+
+
+@pytest.mark.parametrize("name,kind", [("wrap_ellipsoid", "WrapEllipsoid"), ("wrap_torus", "WrapTorus")])
+def test_wrap_kinds_not_yet_computed_are_listed_by_name(name, kind):
+    model = osim.read_model(str(SMALL / f"{name}.osim"))
+    assert any(kind in u and "computed without it" in u for u in model.unsupported), model.unsupported
