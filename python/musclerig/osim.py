@@ -132,6 +132,20 @@ class Multiplier(Function):
         return self.scale * self.function(x)
 
 
+class PiecewiseConstant(Function):
+    """y[k] for x[k] <= v < x[k+1]; y[0] below the first knot, the last y from the last knot on."""
+
+    def __init__(self, x, y):
+        self.x, self.y = np.asarray(x, float), np.asarray(y, float)
+
+    def __call__(self, v):
+        k = int(np.searchsorted(self.x, v, side="right")) - 1
+        return float(self.y[min(max(k, 0), len(self.y) - 1)])
+
+
+# A ConditionalPathPoint is active within its range widened by this much (as OpenSim).
+CONDITION_TOLERANCE = 1e-5
+
 # ---- the model ---------------------------------------------------------------------------------------
 
 @dataclass
@@ -340,8 +354,8 @@ def _inverse(X) -> np.ndarray:
     return transform(R.T, -R.T @ p)
 
 
-FUNCTIONS = ("Constant", "LinearFunction", "SimmSpline", "NaturalCubicSpline", "PiecewiseLinearFunction",
-             "MultiplierFunction")
+FUNCTIONS = ("Constant", "LinearFunction", "SimmSpline", "NaturalCubicSpline", "natCubicSpline",
+             "PiecewiseLinearFunction", "PiecewiseConstantFunction", "MultiplierFunction")
 
 
 def _function(file, el) -> Function:
@@ -355,7 +369,8 @@ def _function(file, el) -> Function:
     if f.tag == "LinearFunction":
         c = _floats(file, f, "coefficients", 2)
         return Linear(float(c[0]), float(c[1]))
-    if f.tag in ("SimmSpline", "NaturalCubicSpline", "PiecewiseLinearFunction"):
+    if f.tag in ("SimmSpline", "NaturalCubicSpline", "natCubicSpline", "PiecewiseLinearFunction",
+                 "PiecewiseConstantFunction"):
         x, y = _floats(file, f, "x"), _floats(file, f, "y")
         if len(x) != len(y):
             raise OsimError(f"{_where(file, f)}: <{f.tag}> has {len(x)} x values but {len(y)} y values")
@@ -365,6 +380,8 @@ def _function(file, el) -> Function:
             raise OsimError(f"{_where(file, f)}: <{f.tag}>'s x values must increase")
         if f.tag == "PiecewiseLinearFunction":
             return PiecewiseLinear(x, y)
+        if f.tag == "PiecewiseConstantFunction":
+            return PiecewiseConstant(x, y)
         # OpenSim 4 reads a NaturalCubicSpline element as a SimmSpline (the old class name maps to
         # it), so both evaluate the same here.
         return CubicSpline(x, y, "simm")
@@ -537,7 +554,7 @@ def _joint(file, jel, body_els, coords, unsupported):
     for c in (cs if cs is not None else []):
         if c.tag != "Coordinate":
             continue
-        rng = _floats(file, c, "range", 2, default=(-math.pi, math.pi))
+        rng = _floats(file, c, "range", 2, default=(-10.0, 10.0))  # OpenSim's default when omitted
         coords[c.get("name")] = Coordinate(c.get("name"), jel.get("name"), float(_text(c, "default_value", "0")),
                                            (float(rng[0]), float(rng[1])), "rotational",
                                            _text(c, "locked", "false") == "true")
@@ -709,7 +726,7 @@ def path_points(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> np.n
     for p in muscle.points:
         if p.condition is not None:
             c, lo, hi = p.condition
-            if not (lo <= q[c] <= hi):
+            if not (lo - CONDITION_TOLERANCE <= q[c] <= hi + CONDITION_TOLERANCE):
                 continue
         if p.moving is not None:
             local = np.array([fn(q[c]) if c else fn(0.0) for c, fn in p.moving])
@@ -955,7 +972,7 @@ def wrapped_length(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> f
     for i, p in enumerate(muscle.points):
         if p.condition is not None:
             c, lo, hi = p.condition
-            if not (lo <= q[c] <= hi):
+            if not (lo - CONDITION_TOLERANCE <= q[c] <= hi + CONDITION_TOLERANCE):
                 continue
         local = np.array([fn(q[c]) if c else fn(0.0) for c, fn in p.moving]) if p.moving is not None else p.location
         X = frames[p.body]
@@ -1052,7 +1069,7 @@ class Paths:
             local[k] = [fn(q[c]) if c else fn(0.0) for c, fn in parts]
         active = np.ones(len(local), dtype=bool)
         for k, c, lo, hi in self.conditions:
-            active[k] = lo <= q[c] <= hi
+            active[k] = lo - CONDITION_TOLERANCE <= q[c] <= hi + CONDITION_TOLERANCE
         return np.einsum("kij,kj->ki", R[self.body], local) + t[self.body], active
 
     def lengths(self, values: dict | None = None) -> np.ndarray:
