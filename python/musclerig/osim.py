@@ -222,7 +222,7 @@ class PathWrap:
 
 
 WRAP_KINDS = ("WrapSphere", "WrapCylinder", "WrapEllipsoid", "WrapTorus")
-WRAPS_SUPPORTED = ("WrapSphere", "WrapCylinder")
+WRAPS_SUPPORTED = ("WrapSphere", "WrapCylinder", "WrapTorus")
 
 
 @dataclass
@@ -518,6 +518,8 @@ def _wrap_object(file, o, body) -> WrapObject:
                    num("inner_radius"), num("outer_radius"))
     if o.tag in ("WrapSphere", "WrapCylinder") and w.radius <= 0:
         raise OsimError(f"{_where(file, o)}: {o.tag} '{w.name}' needs a positive radius")
+    if o.tag == "WrapTorus" and not 0 < w.inner_radius < w.outer_radius:
+        raise OsimError(f"{_where(file, o)}: WrapTorus '{w.name}' needs 0 < inner_radius < outer_radius")
     return w
 
 
@@ -961,7 +963,62 @@ def _cylinder_wrap(p1, p2, w: WrapObject):
     return code, r1, r2, math.hypot(R * theta, abs(r2[2] - r1[2]))
 
 
-_WRAPPERS = {"WrapSphere": _sphere_wrap, "WrapCylinder": _cylinder_wrap}
+def _circle_closest(R: float, a, b):
+    """The point on the line from a (toward b) nearest the circle of radius R round z in z = 0,
+    reached downhill from a (as OpenSim's solver, started there, reaches it)."""
+    d, mag = _unit(b - a)
+
+    def f(u):
+        x = a + u * d
+        return float(x @ x) + R * R - 2 * R * math.hypot(x[0], x[1])
+    step = 1e-3 * max(mag, 1e-6)
+    if f(step) > f(0.0):
+        step = -step
+    lo, mid = 0.0, step
+    while f(2 * mid - lo) < f(mid) and abs(mid) < 1e3:
+        lo, mid = mid, 2 * mid - lo
+    hi = 2 * mid - lo
+    lo, hi = min(lo, hi), max(lo, hi)
+    g = (math.sqrt(5) - 1) / 2
+    for _ in range(200):  # golden section to machine precision
+        x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        if f(x1) < f(x2):
+            hi = x2
+        else:
+            lo = x1
+        if hi - lo < 1e-13:
+            break
+    u = 0.5 * (lo + hi)
+    return a + u * d, math.sqrt(max(f(u), 0.0))
+
+
+def _torus_wrap(p1, p2, w: WrapObject):
+    """OpenSim's WrapTorus: a cylinder of the tube's radius, tangent to the ring at the ring's point
+    nearest the line, wrapping on the side facing the torus' centre."""
+    R = w.outer_radius
+    a1, d1 = _circle_closest(R, p1, p2)
+    a2, d2 = _circle_closest(R, p2, p1)
+    if w.sign != 0:
+        ok1, ok2 = _sgn(a1[w.axis]) == w.sign, _sgn(a2[w.axis]) == w.sign
+        if not ok1 and not ok2:
+            return NO_WRAP, None, None, 0.0
+        use_first = (d1 < d2) if (ok1 and ok2) else ok1
+    else:
+        use_first = d1 < d2
+    near = a1 if use_first else a2
+    c = np.array([near[0], near[1], 0.0]) * R / math.hypot(near[0], near[1])
+    x_axis, _ = _unit(-c)
+    y_axis = np.array([0.0, 0.0, -1.0])
+    Rm = np.array([x_axis, y_axis, np.cross(x_axis, y_axis)])  # rows: the cylinder's axes in the torus frame
+    cyl = WrapObject(w.name, "WrapCylinder", w.body, np.eye(4), axis=0, sign=1, radius=w.inner_radius,
+                     length=10000.0)
+    code, r1, r2, wl = _cylinder_wrap(Rm @ (p1 - c), Rm @ (p2 - c), cyl)
+    if code not in (WRAPPED, MANDATORY):
+        return NO_WRAP, None, None, 0.0
+    return WRAPPED, Rm.T @ r1 + c, Rm.T @ r2 + c, wl
+
+
+_WRAPPERS = {"WrapSphere": _sphere_wrap, "WrapCylinder": _cylinder_wrap, "WrapTorus": _torus_wrap}
 
 
 def wrapped_length(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> float:

@@ -48,7 +48,7 @@ def test_every_function_kind():
     assert p < 0.01 and r < 1e-6 and l < 0.5, (p, r, l)
 
 
-@pytest.mark.parametrize("name", ["wrap_sphere", "wrap_cylinder", "wrap_cylinder_range"])
+@pytest.mark.parametrize("name", ["wrap_sphere", "wrap_cylinder", "wrap_cylinder_range", "wrap_torus"])
 def test_wrap_lengths_and_moment_arms_over_a_sweep_that_engages_and_releases(name):
     ref = json.loads((SMALL / f"{name}.json").read_text())
     model = osim.read_model(str(SMALL / f"{name}.osim"))
@@ -65,7 +65,7 @@ def test_wrap_lengths_and_moment_arms_over_a_sweep_that_engages_and_releases(nam
     assert worst_l < 0.5 and worst_r < 0.5, (worst_l, worst_r)
 
 
-@pytest.mark.parametrize("name,kind", [("wrap_ellipsoid", "WrapEllipsoid"), ("wrap_torus", "WrapTorus")])
+@pytest.mark.parametrize("name,kind", [("wrap_ellipsoid", "WrapEllipsoid")])
 def test_wrap_kinds_not_yet_computed_are_listed_by_name(name, kind):
     model = osim.read_model(str(SMALL / f"{name}.osim"))
     assert any(kind in u and "computed without it" in u for u in model.unsupported), model.unsupported
