@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .osim_ellipsoid import ellipsoid_wrap
+
 
 class OsimError(ValueError):
     """A model or motion file MuscleRig cannot use; the message names the file, line and element."""
@@ -222,7 +224,7 @@ class PathWrap:
 
 
 WRAP_KINDS = ("WrapSphere", "WrapCylinder", "WrapEllipsoid", "WrapTorus")
-WRAPS_SUPPORTED = ("WrapSphere", "WrapCylinder", "WrapTorus")
+WRAPS_SUPPORTED = ("WrapSphere", "WrapCylinder", "WrapTorus", "WrapEllipsoid")
 
 
 @dataclass
@@ -749,7 +751,8 @@ def length(model: OsimModel, muscle: Muscle, values: dict | None = None, frames=
     return float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
 
 
-# ---- wrapping (OpenSim's WrapSphere and WrapCylinder, in the wrap object's frame) -------------
+# ---- wrapping (OpenSim's WrapSphere, WrapCylinder and WrapTorus, in the wrap object's frame;
+# WrapEllipsoid in osim_ellipsoid.py) ------------------------------------------------------------
 
 NO_WRAP, INSIDE, WRAPPED, MANDATORY = 0, 1, 2, 3
 _EPS = np.finfo(float).eps
@@ -785,7 +788,7 @@ def _intersect_lines(p1, p2, p3, p4):
     return p1 + s_ * v1, s_ / m1, p3 + t * v2, t / m2
 
 
-def _sphere_wrap(p1, p2, w: WrapObject):
+def _sphere_wrap(p1, p2, w: WrapObject, method: str = "hybrid"):
     R = w.radius
     if np.linalg.norm(p1) < R or np.linalg.norm(p2) < R:
         return INSIDE, None, None, 0.0
@@ -850,7 +853,7 @@ def _sphere_wrap(p1, p2, w: WrapObject):
     return code, r1, r2, R * angle
 
 
-def _cylinder_wrap(p1, p2, w: WrapObject):
+def _cylinder_wrap(p1, p2, w: WrapObject, method: str = "hybrid"):
     R, L = w.radius, w.length
     dn = np.array([0.0, 0.0, 1.0])
     for p in (p1, p2):
@@ -992,7 +995,7 @@ def _circle_closest(R: float, a, b):
     return a + u * d, math.sqrt(max(f(u), 0.0))
 
 
-def _torus_wrap(p1, p2, w: WrapObject):
+def _torus_wrap(p1, p2, w: WrapObject, method: str = "hybrid"):
     """OpenSim's WrapTorus: a cylinder of the tube's radius, tangent to the ring at the ring's point
     nearest the line, wrapping on the side facing the torus' centre."""
     R = w.outer_radius
@@ -1018,7 +1021,8 @@ def _torus_wrap(p1, p2, w: WrapObject):
     return WRAPPED, Rm.T @ r1 + c, Rm.T @ r2 + c, wl
 
 
-_WRAPPERS = {"WrapSphere": _sphere_wrap, "WrapCylinder": _cylinder_wrap, "WrapTorus": _torus_wrap}
+_WRAPPERS = {"WrapSphere": _sphere_wrap, "WrapCylinder": _cylinder_wrap, "WrapTorus": _torus_wrap,
+             "WrapEllipsoid": ellipsoid_wrap}
 
 
 def wrapped_length(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> float:
@@ -1068,7 +1072,7 @@ def wrapped_length(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> f
                 a, b = pts[k], pts[k + 1]
                 if a[2] is not None and a[2] == b[2]:
                     continue
-                code, r1, r2, wl = _WRAPPERS[w.kind](Rw.T @ (a[0] - tw), Rw.T @ (b[0] - tw), w)
+                code, r1, r2, wl = _WRAPPERS[w.kind](Rw.T @ (a[0] - tw), Rw.T @ (b[0] - tw), w, pw.method)
                 if code == MANDATORY:
                     best = (k, r1, r2, wl)
                     break

@@ -63,9 +63,3 @@ def test_wrap_lengths_and_moment_arms_over_a_sweep_that_engages_and_releases(nam
         for coord, arm in r["moment_arms_mm"].items():
             worst_r = max(worst_r, abs(1000 * paths.moment_arms(coord, s["values"])[0] - arm))
     assert worst_l < 0.5 and worst_r < 0.5, (worst_l, worst_r)
-
-
-@pytest.mark.parametrize("name,kind", [("wrap_ellipsoid", "WrapEllipsoid")])
-def test_wrap_kinds_not_yet_computed_are_listed_by_name(name, kind):
-    model = osim.read_model(str(SMALL / f"{name}.osim"))
-    assert any(kind in u and "computed without it" in u for u in model.unsupported), model.unsupported

@@ -1,0 +1,198 @@
+"""WrapEllipsoid (musclerig.osim_ellipsoid) against OpenSim 4.6: tests/data/opensim/small/wrap_ellipsoid
+(quadrant 'all', method hybrid, 25 samples of theta), and the same model with other quadrants and
+methods against OpenSim lengths given below.
+
+osim.py does not call the ellipsoid yet: the tests compute the path themselves (the muscle's active
+points in ground, the wrap in its object's frame, a mandatory wrap taking its segment), and for the
+moment arms through osim.Paths."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from musclerig import osim
+from musclerig.osim_ellipsoid import (INSIDE, MANDATORY, NO_WRAP, closest_point_on_ellipsoid,
+                                      ellipsoid_wrap)
+
+from conftest import ROOT
+
+SMALL = ROOT / "tests" / "data" / "opensim" / "small"
+MODEL = SMALL / "wrap_ellipsoid.osim"
+REF = json.loads((SMALL / "wrap_ellipsoid.json").read_text())
+SIDE_SWITCH_MARGIN = 0.02   # rad: moment arms are not compared this close to a length/moment-arm jump
+
+# OpenSim 4.6's own -dL/dq (mm per rad) at the wrapped samples of wrap_ellipsoid.osim: central
+# differences of Muscle.getLength with Coordinate.setValue(theta +- 1e-6). OpenSim's computeMomentArm
+# (the json's moment_arms_mm) is instead the torque of a unit tension along the path's segments with
+# the tangent points held fixed; for its ellipsoid heuristic that differs from -dL/dq by up to ~4 mm
+# here, because the wrap's tangent points are not where the length is stationary.
+OPENSIM_DL_DQ = {-0.6: -31.58, -0.5: -33.284, -0.4: -12.753, -0.3: 19.108, -0.2: 39.927, -0.1: 42.798,
+                 0.0: 43.64}
+
+# OpenSim 4.6's lengths (mm) of wrap_ellipsoid.osim with <quadrant> and <method> changed, at the
+# committed file's wrapped samples (theta -0.6, -0.5, ..., 0.0).
+THETAS = [-0.6, -0.5, -0.4, -0.3, -0.2, -0.1, 0.0]
+VARIANTS = {
+    ("-y", "hybrid"): [406.8209, 410.0411, 412.499, 412.1135, 409.1209, 404.8968, 400.5733],
+    ("+y", "hybrid"): [406.7772, 410.0081, 412.5332, 412.1061, 409.1209, 404.8968, 400.5733],
+    ("+x", "midpoint"): [424.5624, 421.0212, 413.705, 413.1587, 409.1359, 404.8969, 400.5733],
+    ("+z", "midpoint"): [407.0438, 410.1151, 413.0997, 413.1587, 409.1359, 404.8969, 400.5733],
+    ("all", "midpoint"): [406.777, 409.9933, 413.243, 413.1587, 409.1359, 404.8969, 400.5733],
+    ("-z", "axial"): [406.7786, 410.0432, 412.4903, 412.2446, 409.3247, 404.9893, 400.6896],
+    ("-x", "axial"): [406.7786, 410.0432, 412.4903, 412.8724, 418.2811, 423.4352, 427.0238],
+    ("all", "axial"): [406.7786, 410.0432, 412.4903, 412.1002, 409.1209, 404.8968, 400.5733],
+}
+
+
+@pytest.fixture
+def wired():
+    """osim, with the ellipsoid among its wrap kinds (read_model keeps the wrap)."""
+    assert "WrapEllipsoid" in osim.WRAPS_SUPPORTED and osim._WRAPPERS["WrapEllipsoid"] is ellipsoid_wrap
+    return osim
+
+
+def own_path(model, values):
+    """(length m, the wrap's tangent points in ground or None): the muscle's active points in ground
+    and each wrap over the first segment it wraps (the ellipsoid's wraps are all mandatory)."""
+    mu = model.muscles[0]
+    q = osim.resolve(model, values)
+    frames = osim.body_frames(model, q)
+    pts = list(osim.path_points(model, mu, frames, q))
+    tangents = None
+    for pw in mu.wraps:
+        w = model.wrap_objects[pw.object]
+        Xw = frames[w.body] @ w.X
+        R, t = Xw[:3, :3], Xw[:3, 3]
+        for k in range(len(pts) - 1):
+            code, r1, r2, wl = ellipsoid_wrap(R.T @ (pts[k] - t), R.T @ (pts[k + 1] - t), w, pw.method)
+            if code == MANDATORY:
+                g1, g2 = R @ r1 + t, R @ r2 + t
+                length = sum(np.linalg.norm(b - a) for a, b in zip(pts, pts[1:]))
+                length += (np.linalg.norm(g1 - pts[k]) + wl + np.linalg.norm(pts[k + 1] - g2)
+                           - np.linalg.norm(pts[k + 1] - pts[k]))
+                return float(length), (g1, g2)
+    return float(sum(np.linalg.norm(b - a) for a, b in zip(pts, pts[1:]))), tangents
+
+
+def opensim_style_moment_arm(model, values, r2, step=1e-6):
+    """OpenSim's computeMomentArm for this path: the insertion's segment from the (ground-fixed)
+    tangent point r2, r = -d|p - r2|/dq with r2 held still."""
+    mu = model.muscles[0]
+
+    def dist(v):
+        q = osim.resolve(model, {"theta": v})
+        return float(np.linalg.norm(osim.path_points(model, mu, osim.body_frames(model, q), q)[-1] - r2))
+    th = values["theta"]
+    return -(dist(th + step) - dist(th - step)) / (2 * step)
+
+
+def near_side_switch(theta):
+    return any(e["kind"] in ("length_jump", "moment_arm_jump") and abs(theta - e["theta"]) < SIDE_SWITCH_MARGIN
+               for e in REF["events"])
+
+
+def test_the_committed_file_is_quadrant_all_hybrid(wired):
+    model = osim.read_model(str(MODEL))
+    w = model.wrap_objects["ellipsoid"]
+    assert (w.kind, w.sign, model.muscles[0].wraps[0].method) == ("WrapEllipsoid", 0, "hybrid")
+    assert [pw.object for pw in model.muscles[0].wraps] == ["ellipsoid"]
+
+
+def test_lengths_match_opensim_on_every_sample(wired):
+    model = osim.read_model(str(MODEL))
+    paths = osim.Paths(model)
+    wrapped = 0
+    for s in REF["samples"]:
+        ref = s["muscles"]["muscle"]
+        L, tangents = own_path(model, s["values"])
+        assert (tangents is not None) == ref["wrapped"], s["values"]
+        wrapped += ref["wrapped"]
+        assert abs(1000 * L - ref["length_mm"]) < 0.5, (s["values"], 1000 * L, ref["length_mm"])
+        # osim.Paths, with the ellipsoid patched in, agrees with the path computed here
+        assert 1000 * paths.lengths(s["values"])[0] == pytest.approx(1000 * L, abs=1e-9)
+    assert 0 < wrapped < len(REF["samples"])
+
+
+def test_moment_arms(wired):
+    """Unwrapped samples: osim.Paths' -dL/dq is OpenSim's moment arm. Wrapped ones: OpenSim reports the
+    unit-tension torque of the segment from the tangent point (reproduced from our tangent point),
+    and osim.Paths' -dL/dq matches OpenSim's own -dL/dq (OPENSIM_DL_DQ). Skipped: samples whose
+    reference is missing or NaN, or within 0.02 rad of a length or moment-arm jump (none of the 25:
+    the jumps at -0.3535/-0.3525 are 0.047 rad from the nearest samples)."""
+    model = osim.read_model(str(MODEL))
+    paths = osim.Paths(model)
+    compared = 0
+    for s in REF["samples"]:
+        th = s["values"]["theta"]
+        ref = s["muscles"]["muscle"].get("moment_arms_mm", {}).get("theta")
+        if ref is None or not math.isfinite(ref) or near_side_switch(th):
+            continue
+        arm = 1000 * paths.moment_arms("theta", s["values"])[0]
+        _, tangents = own_path(model, s["values"])
+        if tangents is None:
+            assert abs(arm - ref) < 0.5, (th, arm, ref)
+        else:
+            assert abs(1000 * opensim_style_moment_arm(model, s["values"], tangents[1]) - ref) < 0.5, th
+            assert abs(arm - OPENSIM_DL_DQ[th]) < 0.5, (th, arm, OPENSIM_DL_DQ[th])
+        compared += 1
+    assert compared == len(REF["samples"])
+
+
+@pytest.mark.parametrize("quadrant,method", list(VARIANTS))
+def test_quadrants_and_methods(wired, tmp_path, quadrant, method):
+    text = MODEL.read_text().replace("<quadrant>all</quadrant>", f"<quadrant>{quadrant}</quadrant>")
+    text = text.replace("<method>hybrid</method>", f"<method>{method}</method>")
+    path = tmp_path / "variant.osim"
+    path.write_text(text)
+    model = osim.read_model(str(path))
+    for th, ref in zip(THETAS, VARIANTS[(quadrant, method)]):
+        L, tangents = own_path(model, {"theta": th})
+        assert tangents is not None
+        assert abs(1000 * L - ref) < 0.5, (th, 1000 * L, ref)
+
+
+def test_nan_where_opensim_gives_nan(wired, tmp_path):
+    """Quadrant -y, hybrid, theta -0.68: the wrapping plane barely cuts the ellipsoid and the long-way
+    path's sampling rays miss it; OpenSim 4.6 returns a NaN length, and so does this."""
+    path = tmp_path / "minus_y.osim"
+    path.write_text(MODEL.read_text().replace("<quadrant>all</quadrant>", "<quadrant>-y</quadrant>"))
+    model = osim.read_model(str(path))
+    assert math.isnan(own_path(model, {"theta": -0.68})[0])
+    assert 1000 * own_path(model, {"theta": -0.69})[0] == pytest.approx(403.9838, abs=0.01)
+
+
+def test_codes_and_contract():
+    w = osim.WrapObject("e", "WrapEllipsoid", "ground", np.eye(4), dimensions=(0.04, 0.025, 0.03))
+    assert ellipsoid_wrap(np.array([0.01, 0, 0]), np.array([0.1, 0.1, 0]), w)[0] == INSIDE
+    assert ellipsoid_wrap(np.array([0.1, 0.1, 0.0]), np.array([0.1, -0.1, 0.0]), w)[0] == NO_WRAP  # misses
+    assert ellipsoid_wrap(np.array([0.1, 0.0, 0.0]), np.array([0.2, 0.0, 0.0]), w)[0] == NO_WRAP  # one ray
+    code, r1, r2, wl = ellipsoid_wrap(np.array([0.01, 0.1, 0.005]), np.array([0.0, -0.1, -0.005]), w)
+    assert code == MANDATORY
+    for r in (r1, r2):
+        assert np.sum((r / np.array(w.dimensions)) ** 2) == pytest.approx(1.0, abs=1e-3)
+    assert np.linalg.norm(r2 - r1) < wl < 0.5 * math.pi * 0.04
+    # stateless: the same answer whatever came before
+    again = ellipsoid_wrap(np.array([0.01, 0.1, 0.005]), np.array([0.0, -0.1, -0.005]), w)
+    assert again[3] == wl and np.array_equal(again[1], r1)
+    with pytest.raises(ValueError, match="method"):
+        ellipsoid_wrap(np.array([0.01, 0.1, 0.005]), np.array([0.0, -0.1, -0.005]), w, "geodesic")
+
+
+def test_closest_point_and_its_robust_fallback():
+    a, b, c = 1.2, 0.8, 1.0
+    rng = np.random.default_rng(3)
+    for p in rng.uniform(-2, 2, (50, 3)):
+        x = closest_point_on_ellipsoid(a, b, c, *p)
+        assert x is not None
+        assert np.sum((x / [a, b, c]) ** 2) == pytest.approx(1.0, abs=1e-9)
+        assert np.allclose(closest_point_on_ellipsoid(a, b, c, *p, robust=True), x, atol=1e-9)
+    # Far away, Newton's |f| < 1e-9 is out of reach in 64 steps: OpenSim keeps its old output
+    # (None here); robust=True finishes by bisection: on the surface, along its normal from p.
+    p = np.array([300.0, 200.0, 100.0])
+    assert closest_point_on_ellipsoid(a, b, c, *p) is None
+    x = closest_point_on_ellipsoid(a, b, c, *p, robust=True)
+    n = x / np.array([a, b, c]) ** 2
+    assert np.sum((x / [a, b, c]) ** 2) == pytest.approx(1.0, abs=1e-9)
+    assert np.linalg.norm(np.cross(n / np.linalg.norm(n), (p - x) / np.linalg.norm(p - x))) < 1e-9
