@@ -93,11 +93,6 @@ def landmarks(arm, mm: float) -> tuple[dict, list]:
         out[f"{s}_hand_tip"] = tail_of(jb[f"{s}_wrist"])
         out[f"{s}_toe_tip"] = tail_of(jb[f"{s}_toe"] if f"{s}_toe" in jb else jb[f"{s}_ankle"])
     out["head_top"] = tail_of(jb[head])
-    # The girdle: the bone the clavicle hangs from (else the shoulder's parent), so that the
-    # torso round the arm holes turns with the chest that carries the arms.
-    carrier = bones[jb["r_clav"]].parent if "r_clav" in jb else bones[jb["r_shoulder"]].parent
-    if carrier is not None:
-        out["girdle"] = (index[carrier.name], (0.0, 0.0, 0.0))
     if arm.data.musclerig.is_body_skeleton:
         # A BODY armature's tips are its template's sites: the head's top, the middle fingertips.
         sites = {"head_top": ("head_top", jb[head])}

@@ -8,8 +8,7 @@
 //    "arms": [right, left] each {"shoulder", "elbow", "wrist", "hand_tip": (frame, xyz),
 //             "upper", "lower", "shoulder_groups": mask},
 //    "legs": [right, left] each {"hip", "knee", "ankle", "toe_tip": (frame, xyz),
-//             "upper", "lower", "foot": mask},
-//    "girdle": frame (optional: the frame the clavicles hang from)}
+//             "upper", "lower", "foot": mask}}
 #include <cmath>
 #include <memory>
 
@@ -98,7 +97,6 @@ SkinRig rig_of(const py::dict& d) {
     r.legs[s].lower = mask_of(need(l, "lower", wl), wl);
     r.legs[s].foot = mask_of(need(l, "foot", wl), wl);
   }
-  if (d.contains("girdle") && !d["girdle"].is_none()) r.girdle_frame = d["girdle"].cast<int>();
   return r;
 }
 

@@ -87,15 +87,9 @@ LIMB_LANDMARKS = {"arm": ("shoulder", "elbow", "wrist", "hand_tip"), "leg": ("hi
 
 def skin_rig(point, spine: list[str]) -> dict:
     """The native skin rig dict (musclerig_native.build_skin_layout): `point(name)` gives (frame,
-    (x, y, z)) for a spine joint, "head_top", a sided landmark such as "r_shoulder", "l_hand_tip",
-    or "girdle" (the joint the clavicles hang from; KeyError if unknown)."""
+    (x, y, z)) for a spine joint, "head_top", or a sided landmark such as "r_shoulder", "l_hand_tip"."""
     G = spine_groups(spine)
-    try:
-        girdle = point("girdle")[0]
-    except KeyError:  # a rig whose clavicles' carrier is not known: the spine's own frames
-        girdle = None
     rig = {
-        "girdle": girdle,
         "spine": [point(j) for j in spine], "spine_groups": G, "head_top": point("head_top"),
         "crotch_groups": ["hip"], "head_groups": ["upper_torso"],
         "arms": [], "legs": [],

@@ -42,9 +42,6 @@ def landmarks(sk, state) -> tuple[dict, list]:
         out[f"{s}_hand_tip"] = on(f"{s}_wrist", site_pos[sites[f"{s}_middle_tip"]])
         out[f"{s}_toe_tip"] = on(f"{s}_toe", site_pos[sites[f"{s}_toe_extr"]])
     out["head_top"] = on("vc8", site_pos[sites["head_top"]])
-    carrier = body.JOINT_PARENT.get("r_clav")
-    if carrier in names:
-        out["girdle"] = (names.index(carrier), (0.0, 0.0, 0.0))
     return out, spine
 
 

@@ -21,6 +21,8 @@ POSES = {
     "legs apart, arms raised sideways": {"r_hip_abduct": -0.3, "l_hip_abduct": 0.3, "r_shoulder_abduct": -1.2,
                                          "l_shoulder_abduct": 1.2},  # the left mirrors the right
     "arms forward": {"r_shoulder_flexion": 0.6, "l_shoulder_flexion": 0.3},
+    "the chest turned one way": {"vt5_torsion": 0.2},
+    "the chest turned the other way": {"vt5_torsion": -0.2},
 }
 
 

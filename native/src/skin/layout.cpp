@@ -406,23 +406,6 @@ SkinLayout Builder::build() {
     torso_arc.push_back(s);
   }
   add_cap(torso, torso_arc, cap_s, torso_len);
-  // Rows round the arm holes turn with the shoulder girdle's frame: fully between the holes' lowest
-  // and highest rows, fading over half the holes' height below and above.
-  if (rig.girdle_frame >= 0 && rig.girdle_frame < rest.count) {
-    const double lo = std::min(holes[0].s_lo, holes[1].s_lo), hi = std::max(holes[0].s_hi, holes[1].s_hi);
-    const double fade = 0.5 * (hi - lo);
-    const Eigen::Matrix3d Rg = rest.rotation(rig.girdle_frame);
-    for (size_t i = 0; i < torso_arc.size() && i < torso.rows.size(); ++i) {
-      Row& row = torso.rows[i];
-      if (row.kind != Row::Kind::Section) continue;
-      const double a = torso_arc[i];
-      const double w = a < lo ? 1.0 - (lo - a) / fade : (a > hi ? 1.0 - (a - hi) / fade : 1.0);
-      if (w <= 0) continue;
-      row.twist_frame = rig.girdle_frame;
-      row.twist_weight = std::min(1.0, w);
-      row.twist_rest = Rg.transpose() * rest.rotation(torso.chain.points[row.segment].frame);
-    }
-  }
   for (int j = 0; j < torso.rays; ++j) torso.ray_angle.push_back(2 * M_PI * j / torso.rays);
   torso.first_sample = next_sample;
   next_sample += nt * torso.rays;

@@ -289,11 +289,6 @@ Skin::Contour Skin::section_contour(int tube, const Row& row) const {
   } else {
     ref = in_plane(ref, n);
   }
-  if (row.twist_frame >= 0 && now_ != nullptr && row.twist_frame < now_->count) {  // round the arm holes: with the girdle
-    const Matrix3d Q = now_->rotation(row.twist_frame) * row.twist_rest *
-                       now_->rotation(layout_.tubes[tube].chain.points[k].frame).transpose();
-    ref = in_plane((1 - row.twist_weight) * ref + row.twist_weight * (Q * ref), n);
-  }
   out.normal = n;
   out.ref = ref;
   return out;
@@ -550,7 +545,6 @@ void Skin::seam_step(const FrameSet& frames) {
 
 void Skin::evaluate(const FrameSet& frames, const double* angles, const std::vector<const double*>& deforming,
                     ThreadPool& pool) {
-  now_ = &frames;
   place_primitives(frames, angles);
   update_sources(frames, deforming);
   for (size_t t = 0; t < layout_.tubes.size(); ++t) {

@@ -62,10 +62,6 @@ struct SkinRig {
   };
   std::array<Arm, 2> arms;
   std::array<Leg, 2> legs;
-  // The frame the shoulder girdle hangs from (BODY: vt5, which carries the clavicles), -1 if not
-  // known: the torso's contours round the arm holes turn about the spine with it, so that a chest
-  // twisted at that vertebra carries the holes with the arms.
-  int girdle_frame = -1;
 };
 
 // The frames a layout is built or evaluated with: origin [n*3] mm, rot [n*9] row-major.
@@ -93,11 +89,6 @@ struct Row {
   GroupMask groups = 0;
   Piece piece = Piece::FrontTorso;  // of the faces above this row (the torso splits front/back by ray)
   unsigned walls = 0;       // bit w: the layout's wall w holds this row's rays back
-  // Torso rows round the arm holes: ray 0 turns with this frame (the girdle's) by this weight, its
-  // rest rotation relative to the row's own segment frame being twist_rest (R_girdle^T R_segment at rest).
-  int twist_frame = -1;
-  double twist_weight = 0.0;
-  Eigen::Matrix3d twist_rest = Eigen::Matrix3d::Identity();
 };
 
 // A plane rays stop at, so that neighbouring body parts meet and never cross: the legs at the

@@ -88,7 +88,6 @@ class Skin {
   std::string miss_report() const;
 
  private:
-  const FrameSet* now_ = nullptr;  // the frames of the evaluation under way
   struct Contour {  // a row's rays this frame
     Eigen::Vector3d origin, normal, ref;
   };
