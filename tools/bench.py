@@ -155,7 +155,7 @@ def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30) -> 
         V.append(np.column_stack([x0 + 28 * n[:, 0], y0 + 28 * n[:, 1], z]))
         N.append(n)
     V, N = np.vstack(V), np.vstack(N)
-    b = native.BulgeBinding("bench", V, N, system, handles, nodes, native.BulgeParams(), V / 1000, N, 0.001)
+    b = native.BulgeBinding("bench", V, N, system, handles, nodes, native.BulgeParams(), V / 1000, N, np.full(len(V), 0.001))
     out = np.empty((len(V), 3), dtype=np.float32)
     times = []
     for f in range(frames + 3):

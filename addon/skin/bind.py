@@ -21,7 +21,7 @@ import bpy
 
 from .. import native, units
 from ..muscle import runtime as muscle_runtime
-from . import bound_stage, sources
+from . import bound_stage, params, sources
 
 DATA = "musclerig_binding"
 
@@ -97,6 +97,7 @@ def bind(context, obj) -> list[str]:
         raise BindError(f"mesh '{obj.name}': armature '{arm.name}' has no running muscles to bind to; "
                         "add muscles (or turn Simulate on) first")
     mm = units.mm_per_unit(scene)
+    params.scale_defaults(obj.musclerig_bound, mm, "bulge")
     V, Nm = _bind_pose(obj, depsgraph, arm, mm)
     to_arm = np.linalg.inv(np.array(arm.matrix_world, dtype=np.float64))
     nodes = {}

@@ -15,7 +15,7 @@ import numpy as np
 
 from .. import native, status, units
 from ..muscle import runtime as muscle_runtime
-from . import params
+from . import params, sources
 
 
 class BoundError(Exception):
@@ -27,6 +27,7 @@ class BoundRuntime:
     binding: object      # musclerig_native.BulgeBinding
     structure: tuple
     scratch: np.ndarray  # float32 [n, 3]
+    reference: np.ndarray  # float32 [n * 3]: the reference key as this frame reads it
     missing: list        # bound muscles that are not running now
 
 
@@ -46,13 +47,22 @@ def bound_objects(scene) -> list:
     return [o for o in scene.objects if o.type == "MESH" and o.musclerig_bound.enabled]
 
 
+def running_muscles(obj, scene) -> dict:
+    """The bound muscles running now (in the scene, on the armature, simulated): name -> handle.
+    A muscle deleted or renamed since binding is not among them."""
+    arm = obj.musclerig_bound.armature
+    bound = obj.get("musclerig_binding", {}).get("muscles", {})
+    here = {m.name for m in sources.muscles_of(scene, arm)} if arm is not None else set()
+    return {n: muscle_runtime.RUNTIME[n].handle for n in sorted(bound.keys())
+            if n in here and n in muscle_runtime.RUNTIME and not status.stopped(n)}
+
+
 def structure(obj, scene) -> tuple:
     s = obj.musclerig_bound
-    muscles = tuple((name, muscle_runtime.RUNTIME[name].handle) for name in sorted(obj.get("musclerig_binding", {})
-                                                                                  .get("muscles", {}).keys())
-                    if name in muscle_runtime.RUNTIME and not status.stopped(name))
-    return (s.armature.name if s.armature else "", params.signature(s, which="bulge"), muscles,
-            len(obj.data.vertices), s.key_name, units.mm_per_unit(scene))
+    linear = tuple(round(v, 9) for row in obj.matrix_world.to_3x3() for v in row)  # the push's unit factors
+    return (s.armature.name if s.armature else "", params.signature(s, which="bulge"),
+            tuple(running_muscles(obj, scene).items()), len(obj.data.vertices), s.key_name,
+            units.mm_per_unit(scene), linear)
 
 
 def _reference(obj):
@@ -79,18 +89,24 @@ def build(obj, scene) -> BoundRuntime:
     if keys is None or keys.key_blocks.get(s.key_name) is None:
         raise BoundError(f"bound mesh '{obj.name}': its shape key '{s.key_name}' was removed; "
                          "press Bind to Muscles again")
-    names = [n for n in sorted(nodes) if n in muscle_runtime.RUNTIME and not status.stopped(n)]
-    missing = [n for n in sorted(nodes) if n not in names]
+    running = running_muscles(obj, scene)
+    names = list(running)
+    missing = [n for n in sorted(nodes) if n not in running]
     mm = units.mm_per_unit(scene)
     basis, rest_normals = _reference(obj)
+    # mm of push along the world normal -> object units along the rest normal (the object's scale).
+    W = np.array(obj.matrix_world.to_3x3(), dtype=np.float64)
+    stretch = np.linalg.norm(rest_normals @ W.T, axis=1)
+    factors = 1.0 / (mm * np.maximum(stretch, 1e-12))
     N = native.native
     try:
-        binding = N.BulgeBinding(obj.name, V, Nm, muscle_runtime.system(),
-                                 [muscle_runtime.RUNTIME[n].handle for n in names], [nodes[n] for n in names],
-                                 params.to_native(s, mm, "bulge"), basis, rest_normals, 1.0 / mm)
+        binding = N.BulgeBinding(obj.name, V, Nm, muscle_runtime.system(), [running[n] for n in names],
+                                 [nodes[n] for n in names], params.to_native(s, mm, "bulge"), basis, rest_normals,
+                                 factors)
     except N.MuscleRigError as exc:
         raise BoundError(str(exc)) from None
-    return BoundRuntime(binding, structure(obj, scene), np.empty((len(V), 3), dtype=np.float32), missing)
+    return BoundRuntime(binding, structure(obj, scene), np.empty((len(V), 3), dtype=np.float32),
+                        np.empty(3 * len(V), dtype=np.float32), missing)
 
 
 def runtime_for(obj, scene) -> BoundRuntime:
@@ -125,7 +141,12 @@ def evaluate(objects, scene, on_error, write: bool = True) -> Timing:
         try:
             rt = runtime_for(obj, scene)
             rt.binding.evaluate_scene(muscle_runtime.system())
-            rt.binding.write(rt.scratch)
+            keys = obj.data.shape_keys
+            if keys is None or keys.key_blocks.get(obj.musclerig_bound.key_name) is None:
+                raise BoundError(f"bound mesh '{obj.name}': its shape key '{obj.musclerig_bound.key_name}' was "
+                                 "removed or renamed; press Bind to Muscles again")
+            keys.reference_key.points.foreach_get("co", rt.reference)  # edits since binding are kept
+            rt.binding.write(rt.scratch, rt.reference)
         except BoundError as exc:
             on_error(obj, str(exc))
             continue
@@ -133,8 +154,9 @@ def evaluate(objects, scene, on_error, write: bool = True) -> Timing:
             on_error(obj, f"bound mesh '{obj.name}': {exc}")
             continue
         if rt.missing:
-            status.warn(obj.name, f"bound mesh '{obj.name}': muscles {', '.join(rt.missing)} are not running; "
-                                  "it does not follow them")
+            status.warn(obj.name, f"bound mesh '{obj.name}': muscles {', '.join(rt.missing)} are not running "
+                                  "(deleted, renamed or switched off since binding); it does not follow them: "
+                                  "bind it again to follow the muscles as they are")
         else:
             status.unwarn(obj.name)
         t1 = time.perf_counter()

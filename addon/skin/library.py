@@ -11,7 +11,7 @@ import bpy
 
 from .. import native, units
 from musclerig import body
-from . import properties, rig, runtime, sources
+from . import params, properties, rig, runtime, sources
 
 
 class SkinSetupError(Exception):
@@ -70,6 +70,7 @@ def make_skin(context, arm, name: str = "Skin"):
     obj.matrix_parent_inverse = arm.matrix_world.inverted()
     s = obj.musclerig_skin
     s.armature = arm
+    params.scale_defaults(s, mm)
     try:
         rebuild_mesh(obj, context.scene)
     except SkinSetupError:

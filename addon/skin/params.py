@@ -56,6 +56,16 @@ def from_native(settings, p, mm: float = 1000.0, which: str = "skin") -> None:
         setattr(settings, r["name"], value / mm if r["unit"] == "mm" else value)
 
 
+def scale_defaults(settings, mm: float, which: str = "skin") -> None:
+    """Lengths still at their defaults (stored for 1 unit = 1 m) set to the same mm in this scene's
+    units, so that a scene in centimetres or at another unit scale starts from the same sizes."""
+    for r in table(which):
+        if r["unit"] != "mm":
+            continue
+        if abs(getattr(settings, r["name"]) - r["default"] / 1000.0) < 1e-9:
+            setattr(settings, r["name"], r["default"] / mm)
+
+
 def signature(settings, names=None, which: str = "skin") -> tuple:
     return tuple(getattr(settings, r["name"]) for r in table(which) if names is None or r["name"] in names)
 

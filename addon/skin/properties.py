@@ -107,6 +107,8 @@ class MuscleRigSkin(bpy.types.PropertyGroup):
 
 def _bound_changed(self, context):
     from . import bound_stage
+    if self.error:  # a setting changed: try again with it
+        self.error = ""
     bound_stage.changed(self.id_data.name)
 
 

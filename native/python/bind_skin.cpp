@@ -182,7 +182,7 @@ struct PyBulge {
   std::vector<int> node_counts;   // their node counts
   std::vector<double> basis;      // [n*3] rest (object) space, its units
   std::vector<double> normals;    // [n*3] rest normals there
-  double units_per_mm = 0.001;
+  std::vector<double> units_per_mm;  // [n] per vertex: mm along the world normal -> object units along the rest normal
   std::vector<double> shift;      // [n] the last frame's displacement, mm
 };
 
@@ -475,15 +475,16 @@ void bind_skin(py::module_& m) {
                       "along its rest normal by the muscles' bulge (see skin/bulge.h)")
       .def(py::init([](const std::string& name, const ArrayD& V, const ArrayD& N, const muscle::MuscleSystem& sys,
                        const std::vector<int>& handles, const py::list& muscle_nodes, const BulgeParams& p,
-                       const ArrayD& basis, const ArrayD& rest_normals, double units_per_mm) {
+                       const ArrayD& basis, const ArrayD& rest_normals, const ArrayD& units_per_mm) {
              check_shape(V, 3, "vertices");
              check_shape(N, 3, "normals");
              check_shape(basis, 3, "basis");
              check_shape(rest_normals, 3, "rest_normals");
              const int nv = static_cast<int>(V.shape(0));
              const std::string who = "bound mesh '" + name + "'";
-             if (N.shape(0) != nv || basis.shape(0) != nv || rest_normals.shape(0) != nv)
-               throw ValidationError(who + ": vertices, normals, basis and rest normals differ in count");
+             if (N.shape(0) != nv || basis.shape(0) != nv || rest_normals.shape(0) != nv ||
+                 (units_per_mm.size() != nv && units_per_mm.size() != 1))
+               throw ValidationError(who + ": vertices, normals, basis, rest normals and unit factors differ in count");
              if (muscle_nodes.size() != handles.size())
                throw ValidationError(who + ": " + std::to_string(handles.size()) + " muscles but " +
                                      std::to_string(muscle_nodes.size()) + " node arrays");
@@ -513,7 +514,8 @@ void bind_skin(py::module_& m) {
              out->node_counts = node_counts;
              out->basis.assign(basis.data(), basis.data() + basis.size());
              out->normals.assign(rest_normals.data(), rest_normals.data() + rest_normals.size());
-             out->units_per_mm = units_per_mm;
+             out->units_per_mm.assign(nv, units_per_mm.size() ? units_per_mm.data()[0] : 0.0);
+             if (units_per_mm.size() == nv) out->units_per_mm.assign(units_per_mm.data(), units_per_mm.data() + nv);
              out->shift.assign(nv, 0.0);
              py::gil_scoped_release release;
              out->binding = std::make_unique<BulgeBinding>(who, V.data(), N.data(), nv, std::move(muscles), p, skin_pool());
@@ -523,7 +525,8 @@ void bind_skin(py::module_& m) {
            py::arg("muscle_nodes"), py::arg("params"), py::arg("basis"), py::arg("rest_normals"),
            py::arg("units_per_mm"),
            "vertices/normals float64 [n, 3] and muscle_nodes (per muscle [nodes, 3]) in one space, mm, as they were "
-           "at binding (see muscle_shown_nodes); basis/rest_normals [n, 3] in the mesh's rest (object) space, its units")
+           "at binding (see muscle_shown_nodes); basis/rest_normals [n, 3] in the mesh's rest (object) space, its units; "
+           "units_per_mm [n] (or [1]): object units per mm of displacement along each rest normal")
       .def("evaluate_scene", [](PyBulge& b, const muscle::MuscleSystem& sys) {
              std::vector<const double*> local;
              for (int h : b.handles) {
@@ -553,20 +556,31 @@ void bind_skin(py::module_& m) {
              py::gil_scoped_release release;
              b.binding->evaluate(ptrs, b.shift.data());
            }, py::arg("local_nodes"), "the frame step from given nodes: per muscle [nodes, 3] in its rest frame, mm")
-      .def("write", [](const PyBulge& b, py::array out) {
+      .def("write", [](const PyBulge& b, py::array out, const py::object& basis) {
              const int nv = b.binding->vertex_count();
              if (!py::isinstance<py::array_t<float>>(out) || !out.writeable() ||
                  !(out.flags() & py::array::c_style) || out.size() != 3 * nv)
                throw ValidationError("bound mesh '" + b.name + "': the buffer must be a writable C-order float32 array of " +
                                      std::to_string(nv) + " x 3");
+             ArrayF now;
+             const float* ref = nullptr;
+             if (!basis.is_none()) {
+               now = basis.cast<ArrayF>();
+               if (now.size() != 3 * nv)
+                 throw ValidationError("bound mesh '" + b.name + "': the reference shape holds " +
+                                       std::to_string(now.size() / 3) + " vertices, the binding " + std::to_string(nv));
+               ref = now.data();
+             }
              float* o = static_cast<float*>(out.mutable_data());
              py::gil_scoped_release release;
              for (int v = 0; v < nv; ++v) {
-               const double s = b.shift[v] * b.units_per_mm;
+               const double s = b.shift[v] * b.units_per_mm[v];
                for (int k = 0; k < 3; ++k)
-                 o[3 * v + k] = static_cast<float>(b.basis[3 * v + k] + s * b.normals[3 * v + k]);
+                 o[3 * v + k] = static_cast<float>((ref ? ref[3 * v + k] : b.basis[3 * v + k]) + s * b.normals[3 * v + k]);
              }
-           }, py::arg("out"), "the rest-space shape: basis + displacement x rest normal (object space, float32)")
+           }, py::arg("out"), py::arg("basis") = py::none(),
+           "the rest-space shape: basis (this frame's reference shape if given, float32 [n, 3]; else the one at "
+           "binding) + displacement x rest normal (object space, float32)")
       .def_property_readonly("displacement", [](const PyBulge& b) {
         py::array_t<double> out(static_cast<py::ssize_t>(b.shift.size()));
         std::copy(b.shift.begin(), b.shift.end(), out.mutable_data());

@@ -234,3 +234,45 @@ def test_a_mapped_rigify_character_is_pushed_by_its_biceps(addon):
     flexed = np.array([d.co[:] for d in obj.data.shape_keys.key_blocks[obj.musclerig_bound.key_name].data])
     assert obj.musclerig_bound.error == ""
     assert np.linalg.norm(flexed - rest, axis=1).max() > 0.001  # the flexing biceps pushes the sleeve
+
+
+def test_scale_edits_and_a_deleted_muscle(addon):
+    """The push is the bulge in the world whatever the mesh object's scale; edits to the mesh after
+    binding show; a muscle deleted after binding stops pushing, and says so."""
+    from mathutils import Matrix
+
+    from addon import status
+    pushes = {}
+    for scale in (1.0, 0.5):
+        from blender_env import reset_scene
+        reset_scene()
+        arm, biceps, char = biceps_and_sleeve()
+        scene = bpy.context.scene
+        if scale != 1.0:  # the same mesh in the world, its object scaled and its vertices grown to match
+            co = np.array([v.co[:] for v in char.data.vertices])
+            M = np.array(char.matrix_world)
+            for v, c in zip(char.data.vertices, co):
+                v.co = c / scale
+            char.matrix_world = char.matrix_world @ Matrix.Diagonal((scale, scale, scale, 1.0))
+            assert np.allclose(evaluated(char)[:5], (co @ M[:3, :3].T + M[:3, 3])[:5], atol=1e-6)
+        before = evaluated(char)
+        bpy.context.view_layer.objects.active = char
+        assert bpy.ops.musclerig.bind_to_muscles() == {"FINISHED"}
+        scene.frame_set(30)
+        pushes[scale] = np.linalg.norm(evaluated(char) - before, axis=1).max()
+    assert pushes[0.5] == pytest.approx(pushes[1.0], rel=1e-3), pushes
+    # An edit to the mesh (its reference shape) after binding shows.
+    ref = char.data.shape_keys.reference_key
+    moved = ref.data[-1].co.copy()
+    ref.data[-1].co.x += 0.01
+    char.data.vertices[-1].co.x += 0.01
+    scene.frame_set(29)
+    scene.frame_set(30)
+    assert evaluated(char)[-1][0] - before[-1][0] == pytest.approx(0.01 * 0.5, abs=1e-5)
+    ref.data[-1].co = moved
+    # The muscle deleted: the mesh stops following it, and the panel says why.
+    bpy.data.objects.remove(biceps)
+    scene.frame_set(29)
+    scene.frame_set(30)
+    assert np.abs(evaluated(char)[:-1] - before[:-1]).max() < 1e-6
+    assert "biceps" in status.WARNINGS.get(char.name, ""), status.WARNINGS
