@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 import musclerig_native as native
@@ -19,11 +20,14 @@ from .skeleton import describe, load_skeleton, pose_state
 def _pose_item(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
     if not sep or not name:
-        raise argparse.ArgumentTypeError(f"expected DOF=RADIANS, got '{text}'")
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got '{text}'")
     try:
-        return name, float(value)
+        v = float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{value}' in '{text}' is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"'{value}' in '{text}' is not a finite number")
+    return name, v
 
 
 def _cmd_skeleton(args) -> int:
@@ -212,17 +216,24 @@ def _tendons(text: str):
 def _cmd_osim(args) -> int:
     from . import osim
     model = osim.read_model(args.model)
-    values = osim.resolve(model, _poses(args.pose))
-    for c in args.moment_arms:
-        if c not in model.coordinates:
-            raise OsimError(f"--moment-arms {c}: {args.model} has no coordinate '{c}'")
+    pose = _poses(args.pose)
+    for flag, names in (("--pose", list(pose)), ("--moment-arms", args.moment_arms)):
+        for c in names:
+            coord = model.coordinates.get(c)
+            if coord is not None and coord.coupled:
+                driver = next(k for k in model.couplers if k.dependent == c)
+                raise OsimError(f"{flag} {c}: a coupler ('{driver.name}') drives it from "
+                                f"'{driver.independent[0]}'; give that coordinate instead")
+            if flag == "--moment-arms" and coord is None:
+                raise OsimError(f"--moment-arms {c}: {args.model} has no coordinate '{c}'")
+    values = osim.resolve(model, pose)
     paths = osim.Paths(model)
     lengths = 1000.0 * paths.lengths(values)
     arms = {c: 1000.0 * paths.moment_arms(c, values) for c in args.moment_arms}
     muscles = [{"name": name, "length": float(lengths[i]), "moment_arms": {c: float(arms[c][i]) for c in arms}}
                for i, name in enumerate(paths.names)]
     out = {"model": model.name,
-           "coordinates": [{"name": c.name, "value": values[c.name], "range": list(c.range), "motion": c.motion}
+           "coordinates": [{"name": c.name, "value": values[c.name], "range": list(c.range), "motion": c.motion_type}
                            for c in model.coordinates.values()],
            "muscles": muscles, "unsupported": model.unsupported}
     if args.json:

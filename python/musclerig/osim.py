@@ -156,8 +156,14 @@ class Coordinate:
     joint: str
     default: float
     range: tuple
-    motion: str          # "rotational", "translational", "coupled"
+    motion: str          # "rotational" or "translational"
     locked: bool = False
+    coupled: bool = False  # a coupler drives it (OpenSim's motion type says "coupled")
+
+    @property
+    def motion_type(self) -> str:
+        """OpenSim's motion type: rotational, translational or coupled."""
+        return "coupled" if self.coupled else self.motion
 
 
 @dataclass
@@ -309,6 +315,24 @@ def _text(el, tag, default=None):
     return c.text.strip() if c is not None and c.text is not None else default
 
 
+def _number(file, el, tag, default: float | None = None) -> float:
+    """One number of an element's child, or the default when absent; OsimError naming the line when
+    it is not a finite number."""
+    t = _text(el, tag)
+    if t is None:
+        if default is None:
+            raise OsimError(f"{_where(file, el)}: <{el.tag} name=\"{el.get('name', '')}\"> has no <{tag}>")
+        return default
+    try:
+        v = float(t)
+    except ValueError:
+        raise OsimError(f"{_where(file, el)}: <{tag}> of <{el.tag} name=\"{el.get('name', '')}\"> is not a number: "
+                        f"'{t}'") from None
+    if not math.isfinite(v):
+        raise OsimError(f"{_where(file, el)}: <{tag}> of <{el.tag} name=\"{el.get('name', '')}\"> is {t}")
+    return v
+
+
 def _floats(file, el, tag, count=None, default=None):
     t = _text(el, tag)
     if t is None:
@@ -389,7 +413,10 @@ def _function(file, el) -> Function:
         return CubicSpline(x, y, "simm")
     if f.tag == "MultiplierFunction":
         inner = f.find("function")
-        return Multiplier(_function(file, inner if inner is not None else f), float(_floats(file, f, "scale", 1)[0]))
+        inner = next((c for c in (inner if inner is not None else f) if c.tag in FUNCTIONS), None)
+        if inner is None:
+            raise OsimError(f"{_where(file, f)}: <MultiplierFunction> has no function to multiply")
+        return Multiplier(_function(file, inner), float(_floats(file, f, "scale", 1)[0]))
     raise OsimError(f"{_where(file, f)}: function <{f.tag}> is not supported (supported: {', '.join(FUNCTIONS)})")
 
 
@@ -410,7 +437,11 @@ def read_model(path: str) -> OsimModel:
     m = root.find("Model") if root.tag == "OpenSimDocument" else (root if root.tag == "Model" else None)
     if m is None:
         raise OsimError(f"{path}: not an OpenSim model (no <Model>)")
-    if root.tag == "OpenSimDocument" and int(root.get("Version", "40000")) < 40000:
+    try:
+        version = int(root.get("Version", "40000"))
+    except ValueError:
+        raise OsimError(f"{path}: OpenSimDocument Version '{root.get('Version')}' is not a number") from None
+    if root.tag == "OpenSimDocument" and version < 40000:
         raise OsimError(f"{path}: OpenSim format {root.get('Version')} (before 4.0); open it in OpenSim 4 and save it "
                         "again")
     unsupported = []
@@ -459,8 +490,11 @@ def read_model(path: str) -> OsimModel:
         fel = c.find("coupled_coordinates_function")
         if fel is None:
             raise OsimError(f"{_where(path, c)}: constraint '{c.get('name')}' has no coupled_coordinates_function")
+        if len(ind) != 1:
+            raise OsimError(f"{_where(path, c)}: constraint '{c.get('name')}' has {len(ind)} independent coordinates; "
+                            "MuscleRig reads couplers of one")
         couplers.append(Coupler(c.get("name"), dep, ind, _function(path, fel)))
-        coords[dep].motion = "coupled"
+        coords[dep].coupled = True
     muscles = []
     fs = m.find("ForceSet")
     for f in (fs.find("objects") if fs is not None and fs.find("objects") is not None else []):
@@ -513,8 +547,7 @@ def _wrap_object(file, o, body) -> WrapObject:
         raise OsimError(f"{_where(file, o)}: wrap object '{o.get('name')}' has quadrant '{q}' (all, x, -x, y, -y, z, -z)")
 
     def num(tag, default=0.0):
-        t = _text(o, tag)
-        return float(t) if t is not None else default
+        return _number(file, o, tag, default)
     w = WrapObject(o.get("name"), o.tag, body, X, axis, sign, _text(o, "active", "true") != "false",
                    num("radius"), num("length", 1.0), tuple(_floats(file, o, "dimensions", 3, default=(0, 0, 0))),
                    num("inner_radius"), num("outer_radius"))
@@ -559,7 +592,7 @@ def _joint(file, jel, body_els, coords, unsupported):
         if c.tag != "Coordinate":
             continue
         rng = _floats(file, c, "range", 2, default=(-10.0, 10.0))  # OpenSim's default when omitted
-        coords[c.get("name")] = Coordinate(c.get("name"), jel.get("name"), float(_text(c, "default_value", "0")),
+        coords[c.get("name")] = Coordinate(c.get("name"), jel.get("name"), _number(file, c, "default_value", 0.0),
                                            (float(rng[0]), float(rng[1])), "rotational",
                                            _text(c, "locked", "false") == "true")
         names.append(c.get("name"))
@@ -669,8 +702,7 @@ def _muscle(file, f, gp, body_els, coords, unsupported):
                               _text(w, "method", "hybrid")))
 
     def num(tag):
-        t = _text(f, tag)
-        return float(t) if t is not None else 0.0
+        return _number(file, f, tag, 0.0)
     return Muscle(f.get("name"), f.tag, points, num("max_isometric_force"), num("optimal_fiber_length"),
                   num("tendon_slack_length"), num("pennation_angle_at_optimal"), wraps)
 
@@ -685,9 +717,17 @@ def resolve(model: OsimModel, values: dict | None = None) -> dict:
         if k not in out:
             raise OsimError(f"{model.file}: no coordinate '{k}' (the model's: {', '.join(list(out)[:8])}, ...)")
         out[k] = float(v)
-    for c in model.couplers:
-        out[c.dependent] = c.function(out[c.independent[0]]) if len(c.independent) == 1 else \
-            c.function(np.array([out[n] for n in c.independent]))
+    # Couplers in dependency order (one's dependent may be another's independent).
+    pending, done = list(model.couplers), set()
+    while pending:
+        ready = [c for c in pending if not any(o.dependent in c.independent for o in pending if o is not c)]
+        if not ready:
+            raise OsimError(f"{model.file}: coordinate couplers form a loop: " +
+                            ", ".join(f"'{c.name}'" for c in pending))
+        for c in ready:
+            out[c.dependent] = c.function(out[c.independent[0]])
+            pending.remove(c)
+            done.add(c.dependent)
     return out
 
 
@@ -1184,7 +1224,8 @@ class Motion:
 
 def read_motion(path: str, model: OsimModel | None = None) -> Motion:
     """A .mot/.sto table: time and columns; degrees (inDegrees=yes) turned to radians for the
-    model's rotational coordinates (all columns but translations when no model is given)."""
+    model's rotational coordinates (with no model given: every column but those named like
+    translations, *_tx, *_ty, *_tz)."""
     try:
         with open(path, encoding="utf-8", errors="replace") as f:
             lines = f.read().splitlines()
@@ -1200,7 +1241,7 @@ def read_motion(path: str, model: OsimModel | None = None) -> Motion:
             k, v = line.split("=", 1)
             header[k.strip().lower()] = v.strip().lower()
     in_degrees = header.get("indegrees", "no") == "yes"
-    columns = lines[end + 1].split()
+    columns = lines[end + 1].split() if end + 1 < len(lines) else []
     if not columns or columns[0].lower() != "time":
         raise OsimError(f"{path}:{end + 2}: the first column must be 'time', found '{columns[0] if columns else ''}'")
     rows = []
@@ -1220,9 +1261,10 @@ def read_motion(path: str, model: OsimModel | None = None) -> Motion:
     if in_degrees:
         for i, n in enumerate(names):
             c = model.coordinates.get(n) if model is not None else None
-            if c is not None and c.motion == "translational":
-                continue
-            if c is None and model is not None:
+            if model is None:
+                if n.endswith(("_tx", "_ty", "_tz")):
+                    continue
+            elif c is None or c.motion == "translational":
                 continue
             values[:, i] = np.radians(values[:, i])
     return Motion(path, data[:, 0], names, values, in_degrees)

@@ -79,21 +79,32 @@ def _array(el, file: str, header: str, compressed: bool, appended: bytes | None,
                 raise
             raise VtpError(f"{where}: its binary data is corrupt ({exc})") from None
     if fmt == "appended":
-        if appended is None:
-            raise VtpError(f"{where}: format 'appended' but the file has no AppendedData")
-        off = int(el.get("offset", "0"))
-        ht = np.dtype("<u8" if header == "UInt64" else "<u4")
-        hs = ht.itemsize
-        if appended_encoding == "base64":
-            raise VtpError(f"{where}: base64 AppendedData is not supported; save the mesh with raw or inline data")
-        blob = appended[off:]
-        if not compressed:
-            n = int(np.frombuffer(blob[:hs], ht)[0])
-            return np.frombuffer(blob[hs:hs + n], dtype)
-        blocks = int(np.frombuffer(blob[:hs], ht)[0])
-        head = np.frombuffer(blob[:hs * (3 + blocks)], ht)
-        return _inflate(head, blob[hs * (3 + blocks):], dtype, where)
+        try:
+            return _appended(el, dtype, header, compressed, appended, appended_encoding, where)
+        except (ValueError, IndexError) as exc:
+            if isinstance(exc, VtpError):
+                raise
+            raise VtpError(f"{where}: its appended data is corrupt or cut short ({exc})") from None
     raise VtpError(f"{where}: format '{fmt}' is not supported")
+
+
+def _appended(el, dtype, header, compressed, appended, appended_encoding, where):
+    """An array in the raw AppendedData block at the element's offset."""
+    if appended is None:
+        raise VtpError(f"{where}: format 'appended' but the file has no AppendedData")
+    if appended_encoding == "base64":
+        raise VtpError(f"{where}: base64 AppendedData is not supported; save the mesh with raw or inline data")
+    ht = np.dtype("<u8" if header == "UInt64" else "<u4")
+    hs = ht.itemsize
+    blob = appended[int(el.get("offset", "0")):]
+    if not compressed:
+        n = int(np.frombuffer(blob[:hs], ht)[0])
+        if len(blob) < hs + n:
+            raise VtpError(f"{where}: the appended data is cut short")
+        return np.frombuffer(blob[hs:hs + n], dtype)
+    blocks = int(np.frombuffer(blob[:hs], ht)[0])
+    head = np.frombuffer(blob[:hs * (3 + blocks)], ht)
+    return _inflate(head, blob[hs * (3 + blocks):], dtype, where)
 
 
 def read_vtp(path: str) -> tuple[np.ndarray, np.ndarray]:
@@ -119,6 +130,8 @@ def read_vtp(path: str) -> tuple[np.ndarray, np.ndarray]:
     if root.tag != "VTKFile" or root.get("type") != "PolyData":
         raise VtpError(f"{path}: not a VTK PolyData file")
     header = root.get("header_type", "UInt32")
+    if root.get("byte_order", "LittleEndian") != "LittleEndian":
+        raise VtpError(f"{path}: byte order '{root.get('byte_order')}' is not supported (LittleEndian is)")
     compressed = root.get("compressor", "") != ""
     if compressed and "ZLib" not in root.get("compressor", ""):
         raise VtpError(f"{path}: compressor '{root.get('compressor')}' is not supported (zlib is)")
@@ -129,7 +142,10 @@ def read_vtp(path: str) -> tuple[np.ndarray, np.ndarray]:
     if pts is None:
         raise VtpError(f"{path}: no Points")
     V = _array(pts, path, header, compressed, appended, encoding).astype(np.float64)
-    n = int(piece.get("NumberOfPoints", len(V) // 3))
+    try:
+        n = int(piece.get("NumberOfPoints", len(V) // 3))
+    except ValueError:
+        raise VtpError(f"{path}: NumberOfPoints '{piece.get('NumberOfPoints')}' is not a whole number") from None
     if V.size != 3 * n:
         raise VtpError(f"{path}: {V.size} point coordinates for {n} points")
     V = V.reshape(n, 3)
@@ -143,6 +159,8 @@ def read_vtp(path: str) -> tuple[np.ndarray, np.ndarray]:
             raise VtpError(f"{path}: {kind} without connectivity and offsets")
         conn = _array(arrays["connectivity"], path, header, compressed, appended, encoding).astype(np.int64)
         offs = _array(arrays["offsets"], path, header, compressed, appended, encoding).astype(np.int64)
+        if np.any(np.diff(offs) < 0) or (len(offs) and (offs[0] < 0 or offs[-1] > len(conn))):
+            raise VtpError(f"{path}: the {kind} offsets do not rise through the connectivity")
         start = 0
         for end in offs:
             idx = conn[start:end]

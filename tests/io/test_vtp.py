@@ -92,3 +92,20 @@ def test_bad_files_say_what_is_wrong(tmp_path):
         read_vtp(str(p))
     with pytest.raises(VtpError, match="missing.vtp"):
         read_vtp(str(tmp_path / "missing.vtp"))
+
+
+def test_cut_short_big_endian_and_disordered_files_are_named(tmp_path):
+    p = tmp_path / "cut.vtp"
+    write(p, "appended", compressed=False)
+    data = p.read_bytes()
+    p.write_bytes(data[:data.index(b"</AppendedData>") - 20] + b"</AppendedData></VTKFile>")
+    with pytest.raises(VtpError, match="cut.vtp: DataArray .* cut short"):
+        read_vtp(str(p))
+    write(p, "ascii")
+    p.write_bytes(p.read_bytes().replace(b'byte_order="LittleEndian"', b'byte_order="BigEndian"'))
+    with pytest.raises(VtpError, match="byte order 'BigEndian' is not supported"):
+        read_vtp(str(p))
+    write(p, "ascii")
+    p.write_bytes(p.read_bytes().replace(b">3 6 9 12<", b">3 9 6 12<"))
+    with pytest.raises(VtpError, match="offsets do not rise"):
+        read_vtp(str(p))

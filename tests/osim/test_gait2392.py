@@ -38,7 +38,7 @@ def test_the_model_reads_whole(model, reference):
         mine = model.coordinates[c["name"]]
         assert mine.default == pytest.approx(c["default"]) and tuple(mine.range) == pytest.approx(c["range"])
         assert mine.locked == c["locked"]
-        assert mine.motion == c["motion_type"], c["name"]
+        assert mine.motion_type == c["motion_type"], c["name"]
     assert sorted(m.name for m in model.muscles) == sorted(reference["muscle_properties"])
     assert model.unsupported == []
     for m in model.muscles:

@@ -88,7 +88,7 @@ def test_a_coupler_drives_its_dependent_coordinate(tmp_path):
                "</coupled_coordinates_function><independent_coordinate_names>q</independent_coordinate_names>"
                "<dependent_coordinate_name>r</dependent_coordinate_name></CoordinateCouplerConstraint>")
     m = osim.read_model(write(tmp_path, model_text(joint="UniversalJoint", coords=("q", "r"), constraint=coupler)))
-    assert m.coordinates["r"].motion == "coupled"
+    assert m.coordinates["r"].motion_type == "coupled" and m.coordinates["r"].motion == "rotational"
     q = osim.resolve(m, {"q": 0.8})
     assert q["r"] == pytest.approx(0.5)
     X = osim.body_frames(m, {"q": 0.8})["lower"]
@@ -166,3 +166,42 @@ def test_the_command_line_prints_lengths_and_moment_arms_in_mm():
     bad = subprocess.run([sys.executable, "-m", "musclerig.cli", "osim", str(GAIT), "--pose", "knee=1"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "no coordinate 'knee'" in bad.stderr
+
+
+@pytest.mark.parametrize("change,message", [
+    (("<default_value>0</default_value>", "<default_value>abc</default_value>"), r"<default_value> .* is not a number: 'abc'"),
+    (("<max_isometric_force>100</max_isometric_force>", "<max_isometric_force>lots</max_isometric_force>"),
+     r"<max_isometric_force> .* is not a number"),
+    (('Version="40000"', 'Version="4.0"'), r"Version '4.0' is not a number"),
+    (("<y_location><Constant><value>-0.05</value></Constant></y_location>",
+      "<y_location><MultiplierFunction><scale>2</scale></MultiplierFunction></y_location>"),
+     r"<MultiplierFunction> has no function to multiply"),
+])
+def test_malformed_values_are_named_not_crashes(tmp_path, change, message):
+    text = model_text().replace(*change)
+    assert text != model_text()
+    with pytest.raises(osim.OsimError, match=message):
+        osim.read_model(write(tmp_path, text))
+
+
+def test_chained_couplers_and_a_motion_of_a_coupled_translation(tmp_path):
+    couplers = "".join(
+        f"<CoordinateCouplerConstraint name='{n}'><coupled_coordinates_function><LinearFunction><coefficients>2 0"
+        f"</coefficients></LinearFunction></coupled_coordinates_function><independent_coordinate_names>{i}"
+        f"</independent_coordinate_names><dependent_coordinate_name>{d}</dependent_coordinate_name>"
+        f"</CoordinateCouplerConstraint>" for n, i, d in (("second", "r", "s"), ("first", "q", "r")))
+    m = osim.read_model(write(tmp_path, model_text(joint="BallJoint", coords=("q", "r", "s"), constraint=couplers)))
+    q = osim.resolve(m, {"q": 0.25})
+    assert (q["r"], q["s"]) == (0.5, 1.0)  # in dependency order, whatever the file's order
+    m.coordinates["s"].motion = "translational"
+    mot = tmp_path / "m.mot"
+    mot.write_text("Coordinates\ninDegrees=yes\nendheader\ntime\tq\ts\n0\t90\t0.005\n")
+    motion = osim.read_motion(str(mot), m)
+    assert motion.values[0].tolist() == pytest.approx([math.pi / 2, 0.005])
+
+
+@pytest.mark.skipif(not GAIT.exists(), reason="the OpenSim test data is not beside this checkout")
+def test_the_command_line_refuses_non_finite_values():
+    bad = subprocess.run([sys.executable, "-m", "musclerig.cli", "osim", str(GAIT), "--pose", "knee_angle_r=nan"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "not a finite number" in bad.stderr

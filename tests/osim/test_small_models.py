@@ -20,7 +20,7 @@ def check(name, lengths=True):
     paths = osim.Paths(model)
     worst_p = worst_r = worst_l = 0.0
     for sample in ref["samples"]:
-        given = {k: v for k, v in sample["values"].items() if model.coordinates[k].motion != "coupled"}
+        given = {k: v for k, v in sample["values"].items() if not model.coordinates[k].coupled}
         q = osim.resolve(model, given)
         for k, v in sample["values"].items():
             assert q[k] == pytest.approx(v, abs=1e-6), k  # couplers give OpenSim's dependent values
