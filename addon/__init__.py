@@ -1,8 +1,9 @@
 """MuscleRig: anatomical, physically based muscles for Blender (BODY skeleton, muscles, skin).
 
-Layers: skeleton/ (BODY armatures, rig mapping), muscle/ (parameters, runtime, the frame stage,
-bakes, binding), skin/ (primitives, groups, the skin and its stage), io/ (.M model files), ui/ (panels, overlay, presets), operators/ (thin wrappers
-over the library), pipeline.py (the frame's stages) and handlers.py (Blender's app handlers).
+Layers: skeleton/ (BODY armatures, rig mapping, OpenSim armatures), muscle/ (parameters, runtime,
+the frame stage, bakes, binding), skin/ (primitives, groups, the skin and its stage), io/ (.M model
+files, OpenSim models and motions), ui/ (panels, overlay, presets), operators/ (thin wrappers over
+the library), pipeline.py (the frame's stages) and handlers.py (Blender's app handlers).
 """
 
 bl_info = {
@@ -10,18 +11,19 @@ bl_info = {
     "author": "MuscleRig developers",
     "version": (0, 1, 0),
     "blender": (4, 2, 0),
-    "location": "View3D > Sidebar > MuscleRig; Add > Armature > BODY Skeleton",
+    "location": "View3D > Sidebar > MuscleRig; Add > Armature > BODY Skeleton; File > Import > OpenSim Model",
     "description": "Anatomical BODY skeletons and physically based muscles with a native core",
     "category": "Rigging",
 }
 
 # Every module of the add-on, in dependency order: Reload Scripts reloads them all, in this order.
 MODULES = ("native", "units", "paths", "status", "skeleton.bodyrig", "skeleton.rigmap", "skeleton.properties",
-           "skeleton.armature", "muscle.params", "muscle.drive", "muscle.runtime", "muscle.properties",
-           "muscle.migrate", "muscle.stage", "muscle.bake", "muscle.binding", "skin.params", "skin.properties",
-           "skin.rig", "skin.sources", "skin.runtime", "skin.stage", "skin.bound_stage", "skin.bind", "skin.library",
-           "io.model_io", "pipeline", "handlers", "operators.skeleton", "operators.mapping", "operators.muscles",
-           "operators.skin", "operators.model_file", "operators", "ui.presets", "ui.panels", "ui.skin_panels", "ui.overlay")
+           "skeleton.armature", "skeleton.osim_rig", "muscle.params", "muscle.drive", "muscle.runtime",
+           "muscle.properties", "muscle.migrate", "muscle.stage", "muscle.bake", "muscle.binding", "skin.params",
+           "skin.properties", "skin.rig", "skin.sources", "skin.runtime", "skin.stage", "skin.bound_stage",
+           "skin.bind", "skin.library", "io.model_io", "io.osim_import", "pipeline", "handlers", "operators.skeleton",
+           "operators.mapping", "operators.muscles", "operators.skin", "operators.model_file", "operators.osim",
+           "operators", "ui.presets", "ui.panels", "ui.skin_panels", "ui.osim_panels", "ui.overlay")
 
 if "bpy" in locals():  # Reload Scripts: pick up edited modules
     import importlib
@@ -35,19 +37,22 @@ import bpy  # noqa: E402
 
 from . import handlers, native, operators  # noqa: E402
 from .muscle import properties as muscle_properties  # noqa: E402
+from .skeleton import osim_rig  # noqa: E402
 from .skeleton import properties as skeleton_properties  # noqa: E402
 from .skin import properties as skin_properties  # noqa: E402
-from .ui import overlay, panels, presets, skin_panels  # noqa: E402
+from .ui import osim_panels, overlay, panels, presets, skin_panels  # noqa: E402
 
 
 def register():
     skeleton_properties.register()
+    osim_rig.register()
     muscle_properties.register()
     skin_properties.register()
     operators.register()
     presets.register()
     panels.register()
     skin_panels.register()
+    osim_panels.register()
     handlers.register()
     overlay.register()
     if not native.available():
@@ -57,10 +62,12 @@ def register():
 def unregister():
     overlay.unregister()
     handlers.unregister()
+    osim_panels.unregister()
     skin_panels.unregister()
     panels.unregister()
     presets.unregister()
     operators.unregister()
     skin_properties.unregister()
     muscle_properties.unregister()
+    osim_rig.unregister()
     skeleton_properties.unregister()

@@ -1,6 +1,8 @@
 """Application handlers: persistent, registered and removed symmetrically, re-entrancy guarded.
 
-`frame_change_post` runs the frame pipeline (pipeline.py); `load_post` and undo/redo drop the
+`frame_change_pre` runs the pre-frame stages (OpenSim armatures posed at the new frame, before
+Blender evaluates it; also while a bake suspends live evaluation, since a bake must see the
+pose); `frame_change_post` runs the frame pipeline (pipeline.py); `load_post` and undo/redo drop the
 runtime state, which is rebuilt from saved data; `depsgraph_update_post` notices muscles entering
 Edit Mode; `render_init` warns about dynamic muscles a render would show without their history.
 """
@@ -12,7 +14,16 @@ from bpy.app.handlers import persistent
 
 from . import pipeline, status
 from .muscle import migrate, runtime
+from .skeleton import osim_rig
 from .skin import runtime as skin_runtime
+
+
+@persistent
+def musclerig_frame_change_pre(scene, depsgraph=None):
+    # Not skipped while suspended: a bake sets frames itself and must see the bones posed.
+    with status.running() as fresh:
+        if fresh:
+            pipeline.evaluate_pre(scene, depsgraph)
 
 
 @persistent
@@ -28,6 +39,7 @@ def musclerig_frame_change_post(scene, depsgraph=None):
 def musclerig_load_post(*_args):
     runtime.clear()
     skin_runtime.clear()
+    osim_rig.clear()
     for obj in bpy.data.objects:  # errors are re-checked in the file as loaded
         if obj.type == "MESH" and obj.musclerig_muscle.error:
             obj.musclerig_muscle.error = ""
@@ -35,6 +47,8 @@ def musclerig_load_post(*_args):
             obj.musclerig_skin.error = ""
         if obj.type == "MESH" and obj.musclerig_bound.error:
             obj.musclerig_bound.error = ""
+        if obj.type == "ARMATURE" and obj.musclerig_osim.error:
+            obj.musclerig_osim.error = ""
     for scene in bpy.data.scenes:
         for message in migrate.upgrade_scene(scene):
             print(f"MuscleRig: {message}")
@@ -82,6 +96,7 @@ def render_warnings(scene) -> list[str]:
 
 
 HANDLERS = (
+    (bpy.app.handlers.frame_change_pre, musclerig_frame_change_pre),
     (bpy.app.handlers.frame_change_post, musclerig_frame_change_post),
     (bpy.app.handlers.load_post, musclerig_load_post),
     (bpy.app.handlers.undo_post, musclerig_undo_post),

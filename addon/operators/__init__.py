@@ -1,8 +1,8 @@
 """Operators, one module per workflow."""
 
-from . import mapping, model_file, muscles, skeleton, skin
+from . import mapping, model_file, muscles, osim, skeleton, skin
 
-MODULES = (skeleton, mapping, muscles, skin, model_file)
+MODULES = (skeleton, mapping, muscles, skin, model_file, osim)
 
 
 def register():

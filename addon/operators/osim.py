@@ -1,0 +1,182 @@
+"""File > Import > OpenSim Model (.osim) and OpenSim Motion (.mot/.sto); the OpenSim panel's buttons.
+Thin: the work is in io/osim_import.py and skeleton/osim_rig.py."""
+
+import os
+import time
+
+import bpy
+from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
+from bpy_extras.io_utils import ImportHelper
+
+from .. import native, status
+from ..io import osim_import
+from ..skeleton import osim_rig
+
+
+def _report_warnings(op, warnings, limit: int = 12) -> None:
+    for w in warnings[:limit]:
+        op.report({"WARNING"}, w)
+    if len(warnings) > limit:
+        op.report({"WARNING"}, f"... and {len(warnings) - limit} more warning(s) (see the system console)")
+    for w in warnings:
+        print(f"MuscleRig: warning: {w}")
+
+
+class MUSCLERIG_OT_import_osim(bpy.types.Operator, ImportHelper):
+    """Import an OpenSim model: an armature posed by its coordinates, its bone meshes, and a
+    simulated muscle per OpenSim muscle"""
+
+    bl_idname = "musclerig.import_osim"
+    bl_label = "Import OpenSim Model (.osim)"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".osim"
+    filter_glob: StringProperty(default="*.osim", options={"HIDDEN"})
+    import_meshes: BoolProperty(name="Bone Meshes", default=True,
+                                description="Import each body's meshes (.vtp), parented to its bone")
+    import_muscles: BoolProperty(name="Muscles", default=True,
+                                 description="Make a quasi-static MuscleRig muscle for each OpenSim muscle")
+    specific_tension: FloatProperty(
+        name="Specific Tension (MPa)", default=osim_import.SPECIFIC_TENSION_MPA, min=0.01, soft_min=0.1,
+        soft_max=1.0, precision=3,
+        description="Force per unit of physiological cross-section: a muscle's rest volume is its max isometric "
+                    "force / this x its optimal fibre length. Published values for human muscle are about "
+                    "0.25-0.6 MPa")
+
+    @classmethod
+    def poll(cls, context):
+        return native.poll_object_mode(cls, context)
+
+    def execute(self, context):
+        t0 = time.perf_counter()
+        try:
+            arm, warnings = osim_import.import_model(context, self.filepath, self.specific_tension,
+                                                     self.import_meshes, self.import_muscles)
+        except osim_import.OsimImportError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        _report_warnings(self, warnings)
+        n = sum(1 for o in context.scene.objects if o.type == "MESH" and o.musclerig_muscle.armature == arm)
+        self.report({"INFO"}, f"imported {bpy.path.basename(self.filepath)}: {len(arm.data.bones)} bones, "
+                              f"{len(arm.musclerig_osim.coordinates)} coordinates, {n} muscles "
+                              f"in {time.perf_counter() - t0:.1f} s")
+        return {"FINISHED"}
+
+
+class MUSCLERIG_OT_import_osim_motion(bpy.types.Operator, ImportHelper):
+    """Key the active OpenSim armature's coordinates from an OpenSim motion (.mot or .sto)"""
+
+    bl_idname = "musclerig.import_osim_motion"
+    bl_label = "Import OpenSim Motion (.mot/.sto)"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filter_glob: StringProperty(default="*.mot;*.sto", options={"HIDDEN"})
+    start_frame: IntProperty(name="Start Frame", default=1,
+                             description="The scene frame the motion's first row is keyed at")
+    set_frame_range: BoolProperty(name="Set Frame Range", default=True,
+                                  description="Make the scene's frame range the motion's frames")
+
+    @classmethod
+    def poll(cls, context):
+        if osim_import.osim_armature_of(context.active_object) is None:
+            cls.poll_message_set("make an OpenSim armature (File > Import > OpenSim Model) the active object")
+            return False
+        return context.mode in ("OBJECT", "POSE")
+
+    def invoke(self, context, event):
+        self.start_frame = context.scene.frame_start
+        return ImportHelper.invoke(self, context, event)
+
+    def execute(self, context):
+        arm = osim_import.osim_armature_of(context.active_object)
+        try:
+            keyed, warnings = osim_import.import_motion(context, arm, self.filepath, self.start_frame,
+                                                        self.set_frame_range)
+        except osim_import.OsimImportError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        _report_warnings(self, warnings)
+        context.scene.frame_set(context.scene.frame_current)  # muscles and skin at the new pose
+        self.report({"INFO"}, f"keyed {len(keyed)} coordinates of '{arm.name}' from "
+                              f"{os.path.basename(self.filepath)}")
+        return {"FINISHED"}
+
+
+class OsimOperator:
+    @classmethod
+    def poll(cls, context):
+        if osim_import.osim_armature_of(context.active_object) is None:
+            cls.poll_message_set("the active object is not (on) an OpenSim armature")
+            return False
+        return True
+
+
+class MUSCLERIG_OT_osim_default_pose(OsimOperator, bpy.types.Operator):
+    """Set every coordinate to the model's default value (animated coordinates return to their keys on the next
+    frame change)"""
+
+    bl_idname = "musclerig.osim_default_pose"
+    bl_label = "Default Pose"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        arm = osim_import.osim_armature_of(context.active_object)
+        with osim_rig.quiet():
+            for c in arm.musclerig_osim.coordinates:
+                c.value = c.default
+        try:
+            osim_rig.pose(arm, osim_rig.coordinate_values(arm))
+        except (osim_rig.OsimRigError, osim_rig.osim.OsimError) as exc:
+            from .. import pipeline
+            pipeline.stop(arm, str(exc))
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        osim_rig.refresh_now(context)
+        return {"FINISHED"}
+
+
+class MUSCLERIG_OT_osim_retry(OsimOperator, bpy.types.Operator):
+    """Clear the OpenSim armature's error, read its model file again and pose it"""
+
+    bl_idname = "musclerig.osim_retry"
+    bl_label = "Retry"
+
+    def execute(self, context):
+        arm = osim_import.osim_armature_of(context.active_object)
+        arm.musclerig_osim.error = ""
+        status.resume(arm.name)
+        osim_rig.clear()
+        return _pose_now(self, arm)
+
+
+def _pose_now(op, arm):
+    try:
+        osim_rig.pose_at(arm, bpy.context.scene.frame_current + bpy.context.scene.frame_subframe)
+    except (osim_rig.OsimRigError, osim_rig.osim.OsimError) as exc:
+        from .. import pipeline
+        pipeline.stop(arm, str(exc))
+        op.report({"ERROR"}, str(exc))
+        return {"CANCELLED"}
+    bpy.context.scene.frame_set(bpy.context.scene.frame_current)
+    return {"FINISHED"}
+
+
+def menu_import(self, context):
+    self.layout.operator(MUSCLERIG_OT_import_osim.bl_idname, text="OpenSim Model (.osim)")
+    self.layout.operator(MUSCLERIG_OT_import_osim_motion.bl_idname, text="OpenSim Motion (.mot/.sto)")
+
+
+CLASSES = (MUSCLERIG_OT_import_osim, MUSCLERIG_OT_import_osim_motion, MUSCLERIG_OT_osim_default_pose,
+           MUSCLERIG_OT_osim_retry)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.TOPBAR_MT_file_import.append(menu_import)
+
+
+def unregister():
+    bpy.types.TOPBAR_MT_file_import.remove(menu_import)
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
