@@ -46,6 +46,8 @@ SPECIFIC_TENSION_MPA = 0.3
 
 BONE_MIN = 0.02          # m
 BONE_DEFAULT = 0.1       # m: a body without a child
+SLENDER = 0.35     # the widest a belly is made: its semi-axes' ratio (0.7 as wide as it is long)
+MIN_TENDON = 0.1   # the least of the path a lengthened belly leaves to its tendons
 MIN_BELLY = 0.05         # the belly is at least this part of the path at the default pose
 RINGS, SEGMENTS = 16, 24  # the ellipsoid's tessellation
 MESH_SUFFIXES = (".vtp", ".obj", ".stl", ".ply", ".off")
@@ -260,6 +262,14 @@ def belly_design(muscle: osim.Muscle, path_length: float, specific_tension_mpa: 
         note = (f"its tendon slack length ({1000 * muscle.tendon_slack_length:.1f} mm) leaves too little belly on its "
                 f"{1000 * path_length:.1f} mm path at the default pose: tendons shortened to "
                 f"{1000 * tendon:.1f} mm")
+    # A pennate muscle's fleshy belly runs along its tendon's aponeurosis: where the volume on the
+    # fibre part alone would make the belly wider than SLENDER x its length, the belly is lengthened
+    # into the tendon (the same volume, at that slenderness, within the path).
+    c = 0.5 * (path_length - tendon)
+    if volume > 0 and c > 0 and math.sqrt(3 * volume / (4 * math.pi * c)) > SLENDER * c:
+        c_slender = (3 * volume / (4 * math.pi * SLENDER ** 2)) ** (1 / 3)
+        c = min(c_slender, 0.5 * (1.0 - MIN_TENDON) * path_length)
+        tendon = max(path_length - 2 * c, 0.0)
     return {"tendon_origin": tendon / 2, "tendon_insertion": tendon / 2, "volume": volume, "note": note}
 
 

@@ -115,6 +115,7 @@ def test_gait2392_imports_bones_coordinates_meshes_and_muscles(addon):
     # 92 muscles, quasi-static, each with its path's points in order on their bodies' bones.
     objs = muscle_objects(arm)
     assert len(objs) == 92
+    lengthened = []
     for m in model.muscles:
         obj = objs[m.name]
         ms = obj.musclerig_muscle
@@ -123,7 +124,13 @@ def test_gait2392_imports_bones_coordinates_meshes_and_muscles(addon):
         assert len(pts) == len(m.points)
         assert [p.target.parent_bone for p in pts] == [p.body for p in m.points]
         line = ms.lines[0]
-        assert line.tendon_origin + line.tendon_insertion == pytest.approx(m.tendon_slack_length, rel=1e-6)
+        # The tendons are the tendon slack length, less where a thick belly runs into them (at most
+        # SLENDER as wide as long), half at each end.
+        tendons = line.tendon_origin + line.tendon_insertion
+        assert tendons <= m.tendon_slack_length * (1 + 1e-6) and line.tendon_origin == pytest.approx(line.tendon_insertion)
+        if tendons < m.tendon_slack_length * (1 - 1e-6):
+            lengthened.append(m.name)
+    assert "soleus_r" in lengthened and "sar_r" not in lengthened  # thick and short / long and slender
     moved = {(p.muscle, p.index) for p in s.moved_points}
     assert moved == {(m.name, k) for m in model.muscles for k, p in enumerate(m.points)
                      if p.moving is not None or p.condition is not None}
