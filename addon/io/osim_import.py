@@ -139,6 +139,13 @@ def _bone_lengths(model: osim.OsimModel, frames: dict) -> dict:
     return out
 
 
+def needs_ground_bone(model: osim.OsimModel) -> bool:
+    """Whether a muscle's path point or wrap surface is fixed in ground: the armature then has a
+    bone 'ground' at its origin that the coordinates never move."""
+    return any(p.body == "ground" for m in model.muscles for p in m.points) or \
+        any(model.wrap_objects[pw.object].body == "ground" for m in model.muscles for pw in m.wraps)
+
+
 def _armature(context, model: osim.OsimModel, frames: dict, u: float, coll) -> bpy.types.Object:
     data = bpy.data.armatures.new(model.name)
     arm = bpy.data.objects.new(model.name, data)
@@ -165,6 +172,9 @@ def _armature(context, model: osim.OsimModel, frames: dict, u: float, coll) -> b
             if parent != "ground":
                 data.edit_bones[body].parent = data.edit_bones[parent]
                 data.edit_bones[body].use_connect = False
+        if needs_ground_bone(model):  # path points or wrap surfaces fixed in ground ride on it
+            eb = data.edit_bones.new("ground")
+            eb.head, eb.tail = (0.0, 0.0, 0.0), (0.0, 0.1 * u, 0.0)
     finally:
         bpy.ops.object.mode_set(mode="OBJECT")
     for pb in arm.pose.bones:
@@ -273,6 +283,52 @@ def belly_design(muscle: osim.Muscle, path_length: float, specific_tension_mpa: 
     return {"tendon_origin": tendon / 2, "tendon_insertion": tendon / 2, "volume": volume, "note": note}
 
 
+def _wrap_surfaces(model: osim.OsimModel, arm, frames: dict, u: float, coll) -> list:
+    """Each wrap object a muscle uses, as a wireframe mesh on its body's bone (not rendered)."""
+    import bmesh
+    used = {pw.object for m in model.muscles for pw in m.wraps}
+    made = []
+    for name in sorted(used):
+        w = model.wrap_objects[name]
+        if w.body not in arm.data.bones:
+            continue
+        bm = bmesh.new()
+        if w.kind in ("WrapSphere", "WrapEllipsoid"):
+            bmesh.ops.create_uvsphere(bm, u_segments=24, v_segments=12, radius=1.0)
+            scale = (w.radius,) * 3 if w.kind == "WrapSphere" else tuple(w.dimensions)
+            for v in bm.verts:
+                v.co = Vector((v.co.x * scale[0], v.co.y * scale[1], v.co.z * scale[2]))
+        elif w.kind == "WrapCylinder":
+            bmesh.ops.create_cone(bm, cap_ends=True, segments=24, radius1=w.radius, radius2=w.radius,
+                                  depth=w.length)
+        else:  # torus: the ring of the outer radius, the tube of the inner
+            ring, tube = 32, 12
+            verts = [bm.verts.new((math.cos(a) * (w.outer_radius + w.inner_radius * math.cos(b)),
+                                   math.sin(a) * (w.outer_radius + w.inner_radius * math.cos(b)),
+                                   w.inner_radius * math.sin(b)))
+                     for a in np.linspace(0, 2 * math.pi, ring, endpoint=False)
+                     for b in np.linspace(0, 2 * math.pi, tube, endpoint=False)]
+            for i in range(ring):
+                for j in range(tube):
+                    bm.faces.new([verts[i * tube + j], verts[((i + 1) % ring) * tube + j],
+                                  verts[((i + 1) % ring) * tube + (j + 1) % tube], verts[i * tube + (j + 1) % tube]])
+        for v in bm.verts:
+            v.co = Vector((w.X[:3, :3] @ np.array(v.co) + w.X[:3, 3]).tolist()) * u  # in the body frame
+        me = bpy.data.meshes.new(name)
+        bm.to_mesh(me)
+        bm.free()
+        obj = bpy.data.objects.new(name, me)
+        coll.objects.link(obj)
+        obj.parent, obj.parent_type, obj.parent_bone = arm, "BONE", w.body  # as the bone meshes
+        obj.matrix_parent_inverse = Matrix.Identity(4)
+        obj.matrix_basis = Matrix(np.linalg.inv(_bone_tail(arm.data.bones[w.body].length)).tolist())
+        obj.display_type = "WIRE"
+        obj.hide_render = True
+        obj["musclerig_osim_wrap"] = w.kind
+        made.append(obj)
+    return made
+
+
 def _place_point(context, name: str, arm, body: str, world: Vector, coll):
     empty = binding.point_empty(context, name, arm, body, world)
     _relink(empty, coll)
@@ -285,18 +341,23 @@ def _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_muscl
     made = []
     for m in model.muscles:
         places = osim_rig.point_places(model, m, frames, q)
-        if any(body == "ground" or body not in arm.data.bones for body, _, _ in places):
-            warnings.append(f"muscle '{m.name}': a path point is on ground, which has no bone; not imported")
+        if any(body not in arm.data.bones for body, _, _ in places):
+            warnings.append(f"muscle '{m.name}': a path point is on a body the armature has no bone for; not "
+                            "imported")
             continue
-        ground = np.array([frames[b][:3, :3] @ loc + frames[b][:3, 3] for b, loc, _ in places])  # metres
+        if m.wraps:
+            # A wrapping path: the line's points between its ends are slots the stage fills with the
+            # path's polyline each frame (tangent points and the surface path between them).
+            ground = osim_rig.slot_polyline(model, m, frames, q)
+            origins = [frames[p.body][:3, 3] for p in m.points]
+            places = [places[0]] + [(m.points[int(np.argmin([np.linalg.norm(g - o) for o in origins]))].body,
+                                     None, True) for g in ground[1:-1]] + [places[-1]]
+        else:
+            ground = np.array([frames[b][:3, :3] @ loc + frames[b][:3, 3] for b, loc, _ in places])  # metres
         length = float(np.linalg.norm(np.diff(ground, axis=0), axis=1).sum())  # inactive points add nothing
         if length <= 1e-6:
             warnings.append(f"muscle '{m.name}': its path has no length at the default pose; not imported")
             continue
-        if m.wraps:
-            names = ", ".join(f"'{getattr(w, 'object', w)}'" for w in m.wraps)
-            warnings.append(f"muscle '{m.name}': its wrap over {names} is not carried into Blender yet: the action "
-                            f"line runs straight there (longer or shorter than OpenSim's path where the wrap engages)")
         design = belly_design(m, length, specific_tension)
         if design["note"]:
             warnings.append(f"muscle '{m.name}': {design['note']}")
@@ -344,7 +405,11 @@ def _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_muscl
         obj["musclerig_osim_volume_cm3"] = design["volume"] * 1e6
         runtime.params_changed(obj)
         items = arm.musclerig_osim.moved_points
-        for k, p in enumerate(m.points):
+        if m.wraps:
+            for k in range(1, len(places) - 1):  # every slot, by its place in the polyline (negative)
+                item = items.add()
+                item.muscle, item.index, item.target = m.name, -k, line.points[k].target
+        for k, p in enumerate(m.points if not m.wraps else ()):
             if p.moving is not None or p.condition is not None:
                 item = items.add()
                 item.muscle, item.index, item.target = m.name, k, line.points[k].target
@@ -386,6 +451,7 @@ def import_model(context, path: str, specific_tension: float = SPECIFIC_TENSION_
         coll_m = _collection(coll, f"{model.name} Muscles")
         coll_p = _collection(coll, f"{model.name} Path Points")
         _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_m, coll_p, warnings)
+        _wrap_surfaces(model, arm, frames, u, _collection(coll, f"{model.name} Wrap Surfaces"))
         coll_p.hide_render = True
     t4 = time.perf_counter()
     arm.musclerig_osim.is_model = True

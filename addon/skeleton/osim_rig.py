@@ -288,6 +288,21 @@ def shown_at(muscle: osim.Muscle, k: int, frames: dict, q: dict) -> np.ndarray:
     return X[:3, :3] @ _local(pts[j], q) + X[:3, 3]
 
 
+# Points of a wrapping path's surface stretch between its tangent points, in the action line.
+WRAP_ARC = 16
+
+
+def slot_polyline(model: osim.OsimModel, muscle: osim.Muscle, frames: dict, q: dict) -> np.ndarray:
+    """A wrapping muscle's action-line points in ground (metres): its path's polyline (active points,
+    tangent points, the surface path between them) padded to a fixed count, the unused slots on the
+    insertion (zero-length segments), so the line's length is the path's length."""
+    poly = osim.path_polyline(model, muscle, frames, q, WRAP_ARC)
+    count = len(muscle.points) + len(muscle.wraps) * (WRAP_ARC + 2)
+    if len(poly) > count:  # more wraps engaged than slots: should not happen; keep the ends
+        poly = np.vstack([poly[:count - 1], poly[-1:]])
+    return np.vstack([poly[:-1], np.repeat(poly[-1:], count - len(poly) + 1, axis=0)])
+
+
 def point_places(model: osim.OsimModel, muscle: osim.Muscle, frames: dict, q: dict) -> list:
     """Where each of a muscle's path points is shown (see shown_at), as (body, local [3] metres in
     that point's own body, active)."""
@@ -374,9 +389,10 @@ def _move_points(arm, model, frames, q, targets, u) -> None:
     muscles = {m.name: m for m in model.muscles}
     inverses = {}
     bones = arm.data.bones
+    slots = {}
     for item in s.moved_points:
         m = muscles.get(item.muscle)
-        if m is None or not 0 <= item.index < len(m.points):
+        if m is None or not -(len(m.points) + len(m.wraps) * (WRAP_ARC + 2)) < item.index < len(m.points):
             continue  # the model file changed: that point is no longer there
         t = item.target
         if t is None:
@@ -394,7 +410,12 @@ def _move_points(arm, model, frames, q, targets, u) -> None:
                                    f"not a body of the model")
             inv = inverses[name] = _rigid_inverse(parent_T)
             inv[1, 3] -= bone.length                                # Blender parents to the bone's tail
-        p = shown_at(m, item.index, frames, q) * u                  # armature space (ground)
+        if item.index < 0:  # a slot of a wrapping path's polyline
+            if m.name not in slots:
+                slots[m.name] = slot_polyline(model, m, frames, q)
+            p = slots[m.name][-item.index] * u
+        else:
+            p = shown_at(m, item.index, frames, q) * u                  # armature space (ground)
         v = Vector(inv[:3, :3] @ p + inv[:3, 3])
         pinv = t.matrix_parent_inverse
         if pinv != _IDENTITY:

@@ -1058,7 +1058,84 @@ def _torus_wrap(p1, p2, w: WrapObject, method: str = "hybrid"):
     code, r1, r2, wl = _cylinder_wrap(Rm @ (p1 - c), Rm @ (p2 - c), cyl)
     if code not in (WRAPPED, MANDATORY):
         return NO_WRAP, None, None, 0.0
+    _LAST_TORUS_FRAME[:] = [c, Rm, cyl, r1, r2, wl]
     return WRAPPED, Rm.T @ r1 + c, Rm.T @ r2 + c, wl
+
+
+_LAST_TORUS_FRAME: list = []  # the last torus wrap's cylinder: centre, axes, the cylinder, r1, r2 (its frame)
+
+
+def _helix(r1, r2, R: float, wl: float, n: int) -> list:
+    """n points along the helix from r1 to r2 round a cylinder on z (the way whose length is wl)."""
+    a1, a2 = np.array([0.0, 0.0, r1[2]]), np.array([0.0, 0.0, r2[2]])
+    uu, vv = (r1 - a1) / R, (r2 - a2) / R
+    theta = math.acos(float(np.clip(uu @ vv / (np.linalg.norm(uu) * np.linalg.norm(vv)), -1, 1)))
+    axial = r2[2] - r1[2]
+    if abs(math.hypot(R * (2 * math.pi - theta), axial) - wl) < abs(math.hypot(R * theta, axial) - wl):
+        theta, sense = 2 * math.pi - theta, -1.0
+    else:
+        sense = 1.0
+    ax, _ = _unit(np.cross(uu, vv))
+    if not np.any(ax):
+        ax = np.array([0.0, 0.0, 1.0])
+    out = []
+    for k in range(1, n + 1):
+        t = k / (n + 1)
+        out.append(a1 + R * (rot(ax, sense * t * theta) @ uu) + t * (a2 - a1))
+    return out
+
+
+def _arc(w: WrapObject, r1, r2, wl: float, n: int) -> list:
+    """n points between the tangent points along the wrap's surface path (the wrap frame)."""
+    if w.kind == "WrapSphere":
+        n1, n2 = _unit(r1)[0], _unit(r2)[0]
+        ax, _ = _unit(np.cross(n1, n2))
+        angle = math.acos(float(np.clip(n1 @ n2, -1, 1)))
+        if wl < 0:  # far side: the long way round
+            angle = -(2 * math.pi - angle)
+        return [w.radius * (rot(ax, angle * k / (n + 1)) @ n1) for k in range(1, n + 1)] if np.any(ax) else \
+            [r1 + (r2 - r1) * k / (n + 1) for k in range(1, n + 1)]
+    if w.kind == "WrapCylinder":
+        return _helix(r1, r2, w.radius, wl, n)
+    if w.kind == "WrapTorus":
+        c, Rm, cyl, c1, c2, cwl = _LAST_TORUS_FRAME
+        return [Rm.T @ p + c for p in _helix(c1, c2, cyl.radius, cwl, n)]
+    from . import osim_ellipsoid
+    poly = osim_ellipsoid.LAST_SURFACE_PATH
+    if len(poly) < 2:
+        return [r1 + (r2 - r1) * k / (n + 1) for k in range(1, n + 1)]
+    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    acc = np.concatenate([[0.0], np.cumsum(seg)])
+    out = []
+    for k in range(1, n + 1):
+        s_ = acc[-1] * k / (n + 1)
+        i = min(int(np.searchsorted(acc, s_, side="right")) - 1, len(seg) - 1)
+        f = (s_ - acc[i]) / seg[i] if seg[i] > 0 else 0.0
+        out.append(poly[i] + f * (poly[i + 1] - poly[i]))
+    return out
+
+
+def _fit_length(a, b, inner: list, length: float) -> list:
+    """The inner points pushed away from the chord a-b (or pulled toward it) so that the polyline
+    a, inner..., b is `length` long: a sampled arc then carries the surface path's exact length."""
+    if not inner or length <= 0:
+        return inner
+    d, m = _unit(b - a)
+    feet = [a + ((p - a) @ d) * d for p in inner]
+
+    def total(s_):
+        pts = [a] + [f + s_ * (p - f) for p, f in zip(inner, feet)] + [b]
+        return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+    lo, hi = 0.0, 1.0
+    if total(0.0) > length:
+        return inner  # shorter than the chord: nothing to fit (a degenerate wrap)
+    while total(hi) < length and hi < 1e3:
+        hi *= 2
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if total(mid) < length else (lo, mid)
+    s_ = 0.5 * (lo + hi)
+    return [f + s_ * (p - f) for p, f in zip(inner, feet)]
 
 
 _WRAPPERS = {"WrapSphere": _sphere_wrap, "WrapCylinder": _cylinder_wrap, "WrapTorus": _torus_wrap,
@@ -1069,6 +1146,17 @@ def wrapped_length(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> f
     """A muscle's path length with its wrap objects (OpenSim's GeometryPath: each wrap takes the
     segment its surface must take (the straight line crosses it), else the one it lengthens least;
     with several wraps, up to 8 passes until the length settles within 0.5 mm)."""
+    return _wrapped(model, muscle, frames, q)[0]
+
+
+def path_polyline(model: OsimModel, muscle: Muscle, frames: dict, q: dict, arc: int = 16) -> np.ndarray:
+    """The muscle's path in ground (metres): its active points, and over each wrap its tangent
+    points with `arc` points between them along the surface path, placed so that the polyline's
+    length is the path's length (wrapped_length) to rounding."""
+    return _wrapped(model, muscle, frames, q, arc)[1]
+
+
+def _wrapped(model, muscle, frames, q, arc: int = 0):
     pts = []  # [position in ground, index in the path point set (-1 for wrap points), wrap name, wrap length]
     for i, p in enumerate(muscle.points):
         if p.condition is not None:
@@ -1113,23 +1201,34 @@ def wrapped_length(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> f
                 if a[2] is not None and a[2] == b[2]:
                     continue
                 code, r1, r2, wl = _WRAPPERS[w.kind](Rw.T @ (a[0] - tw), Rw.T @ (b[0] - tw), w, pw.method)
+                if code in (MANDATORY, WRAPPED) and arc:
+                    inner = [Rw @ p + tw for p in _arc(w, r1, r2, wl, arc)]
+                else:
+                    inner = []
                 if code == MANDATORY:
-                    best = (k, r1, r2, wl)
+                    best = (k, r1, r2, wl, inner)
                     break
                 if code == WRAPPED:
                     g1, g2 = Rw @ r1 + tw, Rw @ r2 + tw
                     change = float(np.linalg.norm(a[0] - g1) + wl + np.linalg.norm(g2 - b[0]) -
                                    np.linalg.norm(a[0] - b[0]))
                     if change < best_change:
-                        best, best_change = (k, r1, r2, wl), change
+                        best, best_change = (k, r1, r2, wl, inner), change
             if best is not None:
-                k, r1, r2, wl = best
-                pts[k + 1:k + 1] = [[Rw @ r1 + tw, -1, w.name, 0.0], [Rw @ r2 + tw, -1, w.name, wl]]
+                k, r1, r2, wl, inner = best
+                pts[k + 1:k + 1] = [[Rw @ r1 + tw, -1, w.name, 0.0], [Rw @ r2 + tw, -1, w.name, wl, inner]]
         length = total(pts)
         if abs(length - last) < 0.0005:
             break
         last = length
-    return total(pts)
+    if not arc:
+        return total(pts), None
+    poly = []
+    for e_prev, e in zip([None] + pts[:-1], pts):
+        if e_prev is not None and e[2] is not None and e_prev[2] == e[2] and len(e) > 4:
+            poly += _fit_length(e_prev[0], e[0], e[4], e[3])
+        poly.append(e[0])
+    return total(pts), np.array(poly)
 
 
 class Paths:

@@ -399,6 +399,11 @@ def distance_on_ellipsoid(r1: np.ndarray, r2: np.ndarray, a: np.ndarray, vs: np.
 
 # ---- the wrap ------------------------------------------------------------------------------------
 
+# The surface polyline [r1, ..., r2] (the ellipsoid's frame, metres) of the last call that wrapped,
+# for drawing the path (osim.path_polyline).
+LAST_SURFACE_PATH: list = []
+
+
 def ellipsoid_wrap(p1, p2, w, method: str = "hybrid"):
     """OpenSim's WrapEllipsoid::wrapLine for the segment p1-p2 (the ellipsoid's frame, metres) over
     the ellipsoid `w` (an osim.WrapObject: dimensions = semi-axes, axis/sign = quadrant).
@@ -453,4 +458,5 @@ def ellipsoid_wrap(p1, p2, w, method: str = "hybrid"):
         # A path leaving a tangent point backwards (toward its end) is the wrong way round.
         if _unit(p1 - r1) @ _unit(pts[1] - r1) > 0.0 or _unit(p2 - r2) @ _unit(pts[-2] - r2) > 0.0:
             pts, length = distance_on_ellipsoid(r1, r2, a, vs, vs4, True, factor)
+    LAST_SURFACE_PATH[:] = [np.asarray(p, float) / factor for p in pts]
     return MANDATORY, r1 / factor, r2 / factor, length / factor

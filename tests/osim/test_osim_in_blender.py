@@ -404,3 +404,30 @@ def test_the_panel_shows_coordinates_errors_and_source(addon):
     assert s.coordinates["knee_angle_r"].value == 0.0
     p, r = bone_errors(arm, {}, osim.read_model(str(MODEL)))
     assert p < 1e-5 and r < 1e-6
+
+
+@pytest.mark.parametrize("name", ["wrap_sphere", "wrap_cylinder", "wrap_cylinder_range", "wrap_torus",
+                                  "wrap_ellipsoid"])
+def test_wrapping_paths_are_as_long_as_opensims_over_a_sweep(addon, name):
+    """A muscle over each wrap kind (small models built with OpenSim, tests/data/opensim/small): the
+    action line through the stage's slots (tangent points and the surface path) is as long as
+    OpenSim's path while the joint sweeps the wrap on and off, and the surface is shown."""
+    import json
+    from conftest import ROOT
+    small = ROOT / "tests" / "data" / "opensim" / "small"
+    ref = json.loads((small / f"{name}.json").read_text())
+    arm, warnings, _ = import_gait(path=small / f"{name}.osim")
+    assert not [w for w in warnings if "wrap" in w], warnings
+    objs = muscle_objects(arm)
+    assert len(objs) == 1
+    surfaces = [o for o in bpy.data.objects if o.get("musclerig_osim_wrap")]
+    assert len(surfaces) == 1 and surfaces[0].hide_render and surfaces[0].parent == arm
+    worst, wrapped = 0.0, set()
+    for k, sample in enumerate(ref["samples"][::3]):
+        set_coordinates(arm, sample["values"])
+        bpy.context.scene.frame_set(k + 1)
+        r = next(iter(sample["muscles"].values()))
+        wrapped.add(r["wrapped"])
+        worst = max(worst, abs(next(iter(line_lengths(objs).values())) - r["length_mm"]))
+    assert wrapped == {True, False}
+    assert worst < 0.5, worst
