@@ -167,6 +167,37 @@ def time_layers(frames: int, passes: int = 3):
     return [statistics.median(r[i] for r in best) for i in range(7)]
 
 
+OPENSIM = os.path.join(os.path.dirname(ROOT), "shared", "data", "opensim")
+
+
+def time_opensim(frames: int = 40):
+    """gait2392 imported with its meshes and 92 muscles, its walking trial imported, and the frames
+    of the walk played: (import s, median frame_set ms, pose stage ms, muscle stage ms), or None when
+    the OpenSim test data is not beside the checkout."""
+    import bpy
+    from addon.muscle import stage
+    from addon.skeleton import osim_rig
+    model = os.path.join(OPENSIM, "gait2392_millard2012muscle.osim")
+    if not os.path.exists(model):
+        return None
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    t = time.perf_counter()
+    assert bpy.ops.musclerig.import_osim(filepath=model) == {"FINISHED"}
+    imported = time.perf_counter() - t
+    assert bpy.ops.musclerig.import_osim_motion(filepath=os.path.join(OPENSIM, "subject01_walk1_ik.mot")) == \
+        {"FINISHED"}
+    scene = bpy.context.scene
+    scene.frame_set(scene.frame_start)
+    walls, poses, muscles = [], [], []
+    for f in range(scene.frame_start + 1, min(scene.frame_end, scene.frame_start + frames) + 1):
+        t = time.perf_counter()
+        scene.frame_set(f)
+        walls.append(1000 * (time.perf_counter() - t))
+        poses.append(osim_rig.LAST_TIMING.total)
+        muscles.append(stage.LAST_TIMING.total)
+    return imported, statistics.median(walls), statistics.median(poses), statistics.median(muscles)
+
+
 def time_soft_body(muscles, arm, frames: int):
     """The same meshes (their rest shapes) parented to the same bones, deformed by Soft Body."""
     import bpy
@@ -239,6 +270,17 @@ def main() -> int:
         soft = time_soft_body(muscles, arm, 6)  # Soft Body is slow: a few frames suffice (no best-of)
         print(f"  Blender Soft Body on the same {count} meshes: {soft:.2f} ms per frame (frame_set wall time); "
               f"Soft Body takes {soft / wall:.0f}x as long as MuscleRig's frame")
+        osim_figures = time_opensim()
+        if osim_figures is None:
+            print("OpenSim gait2392: skipped (the OpenSim test data is not beside the checkout)")
+        else:
+            imported, wall, pose_ms, muscle_ms = osim_figures
+            print(f"OpenSim gait2392 (12 bodies, 92 quasi-static muscles, its walking trial): import with meshes "
+                  f"{imported:.1f} s; per frame: pose stage {pose_ms:.2f} ms, muscles {muscle_ms:.2f} ms "
+                  f"(frame_set wall time {wall:.2f} ms)")
+            print(f"  target: import <= 10 s: {'met' if imported <= 10 else 'NOT met'} ({imported:.1f} s); "
+                  f"pose + muscle stages <= 16 ms: {'met' if pose_ms + muscle_ms <= 16 else 'NOT met'} "
+                  f"({pose_ms + muscle_ms:.2f} ms)")
     finally:
         sys.stdout.flush()
         os._exit(0)
