@@ -242,6 +242,8 @@ class MUSCLERIG_OT_bind_to_muscles(BoundMeshOperator, bpy.types.Operator):
             anchored = f"; {rt.binding.anchored_count} of {rt.binding.vertex_count} vertices within reach"
         except bound_stage.BoundError as exc:
             self.report({"WARNING"}, str(exc))
+        for w in bind.setup_warnings(obj):
+            self.report({"WARNING"}, w)
         context.scene.frame_set(context.scene.frame_current)
         self.report({"INFO"}, f"'{obj.name}' bound to {len(names)} muscles{anchored}")
         return {"FINISHED"}
@@ -264,7 +266,8 @@ class MUSCLERIG_OT_unbind_from_muscles(BoundMeshOperator, bpy.types.Operator):
         return True
 
     def execute(self, context):
-        bind.unbind(context.active_object)
+        for w in bind.unbind(context.active_object):
+            self.report({"WARNING"}, w)
         return {"FINISHED"}
 
 

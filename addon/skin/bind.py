@@ -87,6 +87,10 @@ def bind(context, obj) -> list[str]:
                         "(Object > Parent > With Automatic Weights) before binding it to the muscles")
     if not len(obj.data.vertices):
         raise BindError(f"mesh '{obj.name}' has no vertices")
+    keys = obj.data.shape_keys
+    if keys is not None and not keys.use_relative:
+        raise BindError(f"mesh '{obj.name}' has absolute shape keys; the muscles' push is a relative key: switch "
+                        "its shape keys to Relative (Object Data > Shape Keys) to bind it")
     if obj.musclerig_bound.enabled:
         unbind(obj)
     from .. import pipeline
@@ -122,14 +126,33 @@ def bind(context, obj) -> list[str]:
     return [m.name for m in muscles]
 
 
-def unbind(obj) -> None:
-    """Removes the binding: its shape key (and the Basis key binding made) and what it stored."""
+def setup_warnings(obj) -> list[str]:
+    """Set-ups that bind but do not do what an artist may expect: modifiers before the Armature
+    modifier that make or mirror geometry carry the push onto what they make."""
+    out = []
+    for m in obj.modifiers:
+        if m.type == "ARMATURE":
+            break
+        if m.type in ("MIRROR", "ARRAY", "SOLIDIFY", "SCREW"):
+            out.append(f"mesh '{obj.name}': its {m.type.title()} modifier '{m.name}' comes before the Armature "
+                       f"modifier, so the muscles' push on the mesh is copied onto what it makes (a mirrored half "
+                       f"bulges with the other side's muscles); apply it or move it after the Armature modifier")
+    return out
+
+
+def unbind(obj) -> list[str]:
+    """Removes the binding: its shape key (and the Basis key binding made) and what it stored.
+    Returns warnings (a bulge key renamed by hand is not found: it is named for the artist)."""
     s = obj.musclerig_bound
+    warnings = []
     keys = obj.data.shape_keys
     if keys is not None:
         key = keys.key_blocks.get(s.key_name)
         if key is not None and key != keys.reference_key:
             obj.shape_key_remove(key)
+        elif key is None:
+            warnings.append(f"mesh '{obj.name}': its bulge shape key '{s.key_name}' is not there (renamed or "
+                            "deleted?); remove the renamed key by hand to take the last push off the mesh")
         keys = obj.data.shape_keys
         if s.made_basis and keys is not None and len(keys.key_blocks) == 1:
             obj.shape_key_remove(keys.key_blocks[0])
@@ -139,6 +162,7 @@ def unbind(obj) -> None:
     s.made_basis = False
     s.error = ""
     bound_stage.changed(obj.name)
+    return warnings
 
 
 def stored(obj):

@@ -276,3 +276,19 @@ def test_scale_edits_and_a_deleted_muscle(addon):
     scene.frame_set(30)
     assert np.abs(evaluated(char)[:-1] - before[:-1]).max() < 1e-6
     assert "biceps" in status.WARNINGS.get(char.name, ""), status.WARNINGS
+
+
+def test_absolute_keys_are_refused_and_a_mirror_first_is_warned(addon):
+    from addon.skin import bind
+    arm, biceps, char = biceps_and_sleeve()
+    bpy.context.view_layer.objects.active = char
+    char.shape_key_add(name="Basis")
+    char.data.shape_keys.use_relative = False
+    with pytest.raises(RuntimeError, match="mesh 'Character' has absolute shape keys"):
+        bpy.ops.musclerig.bind_to_muscles()
+    char.data.shape_keys.use_relative = True
+    mirror = char.modifiers.new("Mirror", "MIRROR")
+    char.modifiers.move(len(char.modifiers) - 1, 0)
+    assert any("Mirror modifier 'Mirror' comes before the Armature" in w for w in bind.setup_warnings(char))
+    char.modifiers.remove(mirror)
+    assert bind.setup_warnings(char) == []
