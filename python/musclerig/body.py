@@ -105,8 +105,14 @@ def skin_rig(point, spine: list[str]) -> dict:
 
 
 def spine_groups(spine: list[str]) -> list[list[str]]:
-    """Per spine segment: the group of the joint it ends at (lumbar: lower torso; above: upper)."""
-    return [[joint_group(spine[k + 1]) or "upper_torso"] for k in range(len(spine) - 1)]
+    """Per spine segment: the groups of the joints it joins (lumbar: lower torso; above: upper). A
+    segment from a lumbar to a thoracic joint takes both: on a rig with few vertebrae one segment
+    spans the waist, where the abdomen's and the chest's volumes meet."""
+    out = []
+    for a, b in zip(spine, spine[1:]):
+        ends = [g for g in (joint_group(a), joint_group(b)) if g in ("lower_torso", "upper_torso")]
+        out.append(list(dict.fromkeys(ends)) or ["upper_torso"])
+    return out
 
 
 # ---- the default body ----------------------------------------------------------------------------------
@@ -174,35 +180,48 @@ def _quat_from_matrix(R: np.ndarray) -> tuple:
     return tuple(q / np.linalg.norm(q))
 
 
-def spine_stand_in(joint: str, have) -> tuple[str, str, float]:
-    """For a spine joint a rig lacks (a mapped rig has fewer vertebrae than BODY): the joints
-    below and above it that the rig has, and how far between them it sits (by BODY's order). The
-    primitive rides on the one below."""
-    order = SPINE_JOINTS
-    i = order.index(joint)
-    below = next((j for j in reversed(order[:i]) if j in have), None)
-    above = next((j for j in order[i + 1:] if j in have), None)
-    if below is None and above is None:
-        raise KeyError(joint)
-    if below is None or above is None:
-        j = below or above
-        return j, j, 0.0
-    return below, above, (i - order.index(below)) / (order.index(above) - order.index(below))
+# Where each spine joint lies along BODY's spine, from the pelvis (0) to the head joint (1), by
+# length along the joints' polyline (measured on newton.tpl at rest). A rig's vertebrae sit
+# elsewhere (a mapped rig has fewer, at other heights): the torso's volumes go where BODY has them.
+BODY_SPINE_FRACTION = {"pelvic": 0.0, "vl1": 0.0, "vl2": 0.1706, "vl3": 0.2866, "vt4": 0.4524, "vt5": 0.6207,
+                       "vt6": 0.8214, "vc7": 0.9252, "vc8": 1.0}
+
+
+def spine_site(joint: str, at, have) -> tuple[np.ndarray, str]:
+    """The place of a BODY spine joint on a rig's spine (by BODY_SPINE_FRACTION along the rig's
+    spine joints' polyline) and the rig's spine joint it rides on (its own if the rig has it, else
+    the one below it, else above)."""
+    spine = [j for j in SPINE_JOINTS if have is None or j in have]
+    P = [np.asarray(at(j), float) for j in spine]
+    seg = [float(np.linalg.norm(b - a)) for a, b in zip(P, P[1:])]
+    total = sum(seg)
+    target = BODY_SPINE_FRACTION[joint] * total
+    point = P[-1]
+    run = 0.0
+    for k, length in enumerate(seg):
+        if target <= run + length or k == len(seg) - 1:
+            point = P[k] + (min(max(target - run, 0.0), length) / length if length > 0 else 0.0) * (P[k + 1] - P[k])
+            break
+        run += length
+    if joint in spine:
+        return point, joint
+    order = SPINE_JOINTS.index(joint)
+    below = [j for j in spine if SPINE_JOINTS.index(j) < order]
+    return point, (below[-1] if below else spine[0])
 
 
 def default_primitives(at, height: float | None = None, have=None) -> list[dict]:
     """The default body's primitives placed on a body at rest: `at(name)` gives a landmark's rest
-    position (mm); `have` the landmarks the rig has (None: all), a missing spine joint standing in
-    between its neighbours. Each: name, groups, joint (the landmark it rides on), centre (world
-    mm), rotation (world quaternion w, x, y, z: its axes' directions) and axes (semi-axes, mm)."""
-    if have is not None:
-        plain = at
+    position (mm); `have` the landmarks the rig has (None: all). The torso's volumes sit where
+    BODY has them along the spine, whichever vertebrae the rig has (spine_site). Each: name, groups,
+    joint (the landmark it rides on), centre (world mm), rotation (world quaternion w, x, y, z: its
+    axes' directions) and axes (semi-axes, mm)."""
+    plain = at
 
-        def at(name):  # noqa: F811 - the rig's landmarks, missing spine joints between their neighbours
-            if name in have or name not in SPINE_JOINTS:
-                return plain(name)
-            lo, hi, f = spine_stand_in(name, have)
-            return (1 - f) * np.asarray(plain(lo), float) + f * np.asarray(plain(hi), float)
+    def at(name):  # noqa: F811 - spine joints where BODY has them, on this rig's spine
+        if name in SPINE_JOINTS:
+            return spine_site(name, plain, have)[0]
+        return plain(name)
     right, front, up = body_axes(at)
     if height is None:
         feet = min(np.asarray(at(f"{s}_toe_tip"), float).dot(up) for s in "rl")
@@ -227,9 +246,7 @@ def default_primitives(at, height: float | None = None, have=None) -> list[dict]
             R = np.column_stack([right, front, up])
             centre = A + k * (p.offset[0] * right + p.offset[1] * front + p.offset[2] * up)
             axes = tuple(a * k for a in p.axes)
-        joint = p.joint
-        if have is not None and joint not in have and joint in SPINE_JOINTS:
-            joint = spine_stand_in(joint, have)[0]
+        joint = spine_site(p.joint, plain, have)[1] if p.joint in SPINE_JOINTS else p.joint
         out.append({"name": p.name, "groups": list(p.groups), "joint": joint, "kind": p.kind,
                     "centre": tuple(centre), "rotation": _quat_from_matrix(R), "axes": tuple(axes)})
     return out

@@ -248,3 +248,65 @@ def test_a_mapped_rigify_rig_gets_a_skin(addon):
     assert volume(V, F) > 0.02
     lo, hi = V.min(0), V.max(0)
     assert hi[2] - lo[2] > 1.5  # covers the rig from head to toes
+
+
+def mixamo_rig():
+    """An armature with Mixamo's bone names and a human's proportions (Z up, facing -Y, metres)."""
+    data = bpy.data.armatures.new("Mixamo")
+    arm = bpy.data.objects.new("Mixamo", data)
+    bpy.context.scene.collection.objects.link(arm)
+    bpy.context.view_layer.objects.active = arm
+    bpy.ops.object.mode_set(mode="EDIT")
+
+    def bone(name, head, tail, parent=None):
+        b = data.edit_bones.new("mixamorig:" + name)
+        b.head, b.tail = head, tail
+        if parent:
+            b.parent = data.edit_bones["mixamorig:" + parent]
+    bone("Hips", (0, 0, 0.98), (0, 0, 1.08))
+    for name, z0, z1, parent in (("Spine", 1.08, 1.2, "Hips"), ("Spine1", 1.2, 1.32, "Spine"),
+                                 ("Spine2", 1.32, 1.46, "Spine1"), ("Neck", 1.5, 1.58, "Spine2"),
+                                 ("Head", 1.58, 1.75, "Neck"), ("HeadTop_End", 1.75, 1.8, "Head")):
+        bone(name, (0, 0, z0), (0, 0, z1), parent)
+    for side, x in (("Left", 1), ("Right", -1)):
+        for name, head, tail, parent in (
+                ("Shoulder", (0.04, 0, 1.44), (0.16, 0, 1.44), "Spine2"),
+                ("Arm", (0.17, 0, 1.43), (0.43, 0, 1.25), "Shoulder"),
+                ("ForeArm", (0.43, 0, 1.25), (0.62, -0.02, 1.06), "Arm"),
+                ("Hand", (0.62, -0.02, 1.06), (0.69, -0.03, 0.99), "ForeArm"),
+                ("HandIndex1", (0.69, -0.03, 0.99), (0.72, -0.03, 0.96), "Hand"),
+                ("UpLeg", (0.09, 0, 0.95), (0.09, 0.01, 0.52), "Hips"),
+                ("Leg", (0.09, 0.01, 0.52), (0.09, 0.03, 0.09), "UpLeg"),
+                ("Foot", (0.09, 0.03, 0.09), (0.09, -0.09, 0.02), "Leg"),
+                ("ToeBase", (0.09, -0.09, 0.02), (0.09, -0.16, 0.02), "Foot"),
+                ("Toe_End", (0.09, -0.16, 0.02), (0.09, -0.2, 0.02), "ToeBase")):
+            bone(side + name, (head[0] * x, head[1], head[2]), (tail[0] * x, tail[1], tail[2]),
+                 parent if parent in ("Spine2", "Hips") else side + parent)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return arm
+
+
+def test_a_mapped_mixamo_rig_gets_a_skin_that_bends_clean(addon):
+    from addon import status
+    arm = mixamo_rig()
+    assert bpy.ops.musclerig.map_armature() == {"FINISHED"}
+    assert bpy.ops.musclerig.add_body_primitives(armature=arm.name) == {"FINISHED"}
+    assert bpy.ops.musclerig.make_skin(armature=arm.name) == {"FINISHED"}
+    skin = bpy.data.objects["Skin"]
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    F = faces(skin)
+    assert N.mesh_edge_report(F)["closed"]
+    for bent in (False, True):
+        if bent:  # an elbow and a knee bent
+            for name, angle in (("mixamorig:LeftForeArm", 1.5), ("mixamorig:RightLeg", -1.5)):
+                pb = arm.pose.bones[name]
+                pb.rotation_mode = "XYZ"
+                pb.rotation_euler.x = angle
+            scene.frame_set(2)
+        assert skin.musclerig_skin.error == "", skin.musclerig_skin.error
+        assert "Skin" not in status.WARNINGS, status.WARNINGS.get("Skin")  # no ray hit nothing
+        V = world_skin(skin)
+        assert len(N.mesh_self_intersections(V * 1000, F)) == 0, bent
+        assert volume(V, F) > 0.03
+    assert V[:, 2].max() - V[:, 2].min() > 1.7  # head to toes
