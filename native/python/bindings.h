@@ -12,4 +12,5 @@ void bind_action_line(pybind11::module_& m);
 void bind_muscle(pybind11::module_& m);
 void bind_system(pybind11::module_& m);
 void bind_skin(pybind11::module_& m);
+void bind_osim(pybind11::module_& m);
 }  // namespace musclerig::python

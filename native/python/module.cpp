@@ -3,7 +3,7 @@
 #include "bindings.h"
 
 PYBIND11_MODULE(musclerig_native, m) {
-  m.doc() = "MuscleRig native core: BODY skeleton, template files, action lines, muscles and skin";
+  m.doc() = "MuscleRig native core: BODY skeleton, template files, action lines, muscles, skin and OpenSim models";
   m.attr("__version__") = "0.1.0";
   musclerig::python::bind_errors(m);
   musclerig::python::bind_io(m);
@@ -13,4 +13,5 @@ PYBIND11_MODULE(musclerig_native, m) {
   musclerig::python::bind_muscle(m);
   musclerig::python::bind_system(m);
   musclerig::python::bind_skin(m);
+  musclerig::python::bind_osim(m);
 }

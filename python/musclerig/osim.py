@@ -15,8 +15,11 @@ Conventions (OpenSim's, in the model's units: metres, radians):
   functions of coordinates. Moment arm r = -dL/dq (OpenSim's sign), with coupled coordinates
   following their couplers.
 
-What the reader does not support is listed by name in `OsimModel.unsupported`, never dropped
-silently; a model whose kinematics or paths need it raises OsimError naming the element.
+The reader is this module; the evaluation (body frames, couplers, path lengths over the four wrap
+kinds, the paths' polylines) is native (musclerig_native.OsimModel, native/src/osim/), built once
+per model from native_description(). What the reader does not support is listed by name in
+`OsimModel.unsupported`, never dropped silently; a model whose kinematics or paths need it raises
+OsimError naming the element.
 """
 
 from __future__ import annotations
@@ -27,8 +30,6 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from .osim_ellipsoid import ellipsoid_wrap
 
 
 class OsimError(ValueError):
@@ -230,7 +231,7 @@ class PathWrap:
 
 
 WRAP_KINDS = ("WrapSphere", "WrapCylinder", "WrapEllipsoid", "WrapTorus")
-WRAPS_SUPPORTED = ("WrapSphere", "WrapCylinder", "WrapTorus", "WrapEllipsoid")
+WRAPS_SUPPORTED = ("WrapSphere", "WrapCylinder", "WrapTorus", "WrapEllipsoid")  # all natively
 
 
 @dataclass
@@ -717,51 +718,17 @@ def resolve(model: OsimModel, values: dict | None = None) -> dict:
         if k not in out:
             raise OsimError(f"{model.file}: no coordinate '{k}' (the model's: {', '.join(list(out)[:8])}, ...)")
         out[k] = float(v)
-    # Couplers in dependency order (one's dependent may be another's independent).
-    pending, done = list(model.couplers), set()
-    while pending:
-        ready = [c for c in pending if not any(o.dependent in c.independent for o in pending if o is not c)]
-        if not ready:
-            raise OsimError(f"{model.file}: coordinate couplers form a loop: " +
-                            ", ".join(f"'{c.name}'" for c in pending))
-        for c in ready:
-            out[c.dependent] = c.function(out[c.independent[0]])
-            pending.remove(c)
-            done.add(c.dependent)
+    for c in coupler_order(model):
+        out[c.dependent] = c.function(out[c.independent[0]])
     return out
 
 
-def _axis_amount(a: Axis, q: dict) -> float:
-    if a.function is None:
-        return q[a.coordinates[0]] if a.coordinates else 0.0
-    if not a.coordinates:
-        return a.function(0.0)
-    if len(a.coordinates) == 1:
-        return a.function(q[a.coordinates[0]])
-    return a.function(np.array([q[c] for c in a.coordinates]))
-
-
-def mobilizer(j: Joint, q: dict) -> np.ndarray:
-    """X_FM of the joint at these values."""
-    R = np.eye(3)
-    p = np.zeros(3)
-    for a in j.axes:
-        v = _axis_amount(a, q)
-        if a.rotation:
-            R = R @ rot(a.axis, v)
-        else:
-            p = p + v * a.axis / np.linalg.norm(a.axis)
-    return transform(R, p)
-
-
 def body_frames(model: OsimModel, values: dict | None = None) -> dict:
-    """body -> 4x4 transform in ground (metres) at these coordinate values (others at default)."""
+    """body -> 4x4 transform in ground (metres) at these coordinate values (others at default),
+    evaluated natively."""
     q = resolve(model, values)
-    X = {"ground": np.eye(4)}
-    for b in model.bodies[1:]:
-        j = model.joints[b]
-        X[b] = X[j.parent_body] @ j.X_PF @ mobilizer(j, q) @ _inverse(j.X_BM)
-    return X
+    X = native_model(model).body_frames(values_vector(model, q))
+    return {b: X[i] for i, b in enumerate(model.bodies)}
 
 
 def path_points(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> np.ndarray:
@@ -782,453 +749,26 @@ def path_points(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> np.n
 
 
 def length(model: OsimModel, muscle: Muscle, values: dict | None = None, frames=None, q=None) -> float:
-    """The muscle's path length (metres)."""
+    """The muscle's path length (metres), wraps included."""
     q = q if q is not None else resolve(model, values)
-    frames = frames if frames is not None else body_frames(model, q)
-    if muscle.wraps:
-        return wrapped_length(model, muscle, frames, q)
-    P = path_points(model, muscle, frames, q)
-    return float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+    return wrapped_length(model, muscle, frames, q)
 
 
-# ---- wrapping (OpenSim's WrapSphere, WrapCylinder and WrapTorus, in the wrap object's frame;
-# WrapEllipsoid in osim_ellipsoid.py) ------------------------------------------------------------
-
-NO_WRAP, INSIDE, WRAPPED, MANDATORY = 0, 1, 2, 3
-_EPS = np.finfo(float).eps
-
-
-def _unit(v):
-    n = float(np.linalg.norm(v))
-    return (v / n if n >= _EPS else np.zeros(3)), n
-
-
-def _sgn(x: float) -> int:
-    return 1 if x >= 0 else -1  # SIMM's DSIGN: zero counts as positive
-
-
-def _closest_on_line(pt, line_pt, line_dir):
-    """OpenSim's closest point on a line and its parameter in units of |line_dir|."""
-    v1, mag = _unit(pt - line_pt)
-    v2, mag2 = _unit(line_dir)
-    t = float(v1 @ v2) * mag
-    return line_pt + t * v2, (t / mag2 if mag2 > 0 else 0.0)
-
-
-def _intersect_lines(p1, p2, p3, p4):
-    """The closest points of two lines and their parameters along p1->p2 and p3->p4 (0..1 on the segments)."""
-    v1, m1 = _unit(p2 - p1)
-    v2, m2 = _unit(p4 - p3)
-    c = np.cross(v1, v2)
-    den = float(c @ c)
-    if abs(den) < 1e-12:
-        return None
-    t = float(np.linalg.det(np.array([p3 - p1, v1, c]))) / den
-    s_ = float(np.linalg.det(np.array([p3 - p1, v2, c]))) / den
-    return p1 + s_ * v1, s_ / m1, p3 + t * v2, t / m2
-
-
-def _sphere_wrap(p1, p2, w: WrapObject, method: str = "hybrid"):
-    R = w.radius
-    if np.linalg.norm(p1) < R or np.linalg.norm(p2) < R:
-        return INSIDE, None, None, 0.0
-    ri, mp = p1 - p2, -p2
-    a, b, c = float(ri @ ri), float(-2.0 * mp @ ri), float(mp @ mp - R * R)
-    disc = b * b - 4 * a * c
-    if disc < 0:
-        return NO_WRAP, None, None, 0.0
-    l1, l2 = (-b + math.sqrt(disc)) / (2 * a), (-b - math.sqrt(disc)) / (2 * a)
-    if not (0 < l1 < 1) or not (0 < l2 < 1) or l1 < l2:
-        return NO_WRAP, None, None, 0.0
-    code = WRAPPED
-    p1p2, _ = _unit(p1 - p2)
-    hp2 = np.cross(p1p2, _unit(p2)[0])
-    if np.linalg.norm(hp2) < 1e-5:  # the line through the centre: any plane through it
-        hp2 = np.cross(p1p2, np.eye(3)[int(np.argmin(np.abs(p1p2)))])
-    n, _ = _unit(hp2)
-
-    def tangents(p):
-        y, _ = _unit(-p)
-        z = np.cross(n, y)
-        ang = math.asin(R / np.linalg.norm(p))
-        d = np.linalg.norm(p) * math.cos(ang)
-        return p + d * (math.cos(ang) * y + math.sin(ang) * z), p + d * (math.cos(ang) * y - math.sin(ang) * z)
-    r1a, r1b = tangents(p1)
-    r2a, r2b = tangents(p2)
-    u1a, u1b, u2a, u2b = (_unit(v)[0] for v in (r1a, r1b, r2a, r2b))
-    j1, j2, j3, j4 = u1a @ u2a, u1a @ u2b, u1b @ u2a, u1b @ u2b
-    if j1 > j2 and j1 > j3 and j1 > j4:
-        r1, r2, o1, o2 = r1a, r2a, r1b, r2b
-    elif j2 > j3 and j2 > j4:
-        r1, r2, o1, o2 = r1a, r2b, r1b, r2a
-    elif j3 > j4:
-        r1, r2, o1, o2 = r1b, r2a, r1a, r2b
-    else:
-        r1, r2, o1, o2 = r1b, r2b, r1a, r2a
-    far = False
-    if w.sign != 0:
-        ax, sg = w.axis, w.sign
-        if _sgn(p1[ax]) == sg or _sgn(p2[ax]) == sg:
-            mm, tt = _closest_on_line(np.zeros(3), p1, p1p2)
-            tt = -tt
-            if float(mm @ mm) < R * R and 0.0 < tt < 1.0:
-                code = MANDATORY
-            elif _sgn(p1[ax]) != _sgn(p2[ax]) and _sgn(mm[ax]) != sg:
-                code = WRAPPED
-            else:
-                return NO_WRAP, None, None, 0.0
-        if _sgn(p1[ax]) != sg or _sgn(p2[ax]) != sg:
-            axis_v = np.zeros(3)
-            axis_v[ax] = sg
-            toward, _ = _unit(-p1 - p2)
-            r1, o1 = (r1a, r1b) if u1a @ toward > u1b @ toward else (r1b, r1a)
-            r2, o2 = (r2a, r2b) if u2a @ toward > u2b @ toward else (r2b, r2a)
-            if _unit((r1 - p1) + (r2 - p2))[0] @ axis_v < 0.0:
-                r1, r2 = o1, o2
-            if float(((r1 + r2) @ ((r1 - p1) + (r2 - p2)))) < 0.0:
-                far = True
-    angle = math.acos(float(np.clip(_unit(r1)[0] @ _unit(r2)[0], -1.0, 1.0)))
-    if far:
-        angle = -(2 * math.pi - angle)  # as OpenSim (and SIMM before it) takes a far-side wrap
-    return code, r1, r2, R * angle
-
-
-def _cylinder_wrap(p1, p2, w: WrapObject, method: str = "hybrid"):
-    R, L = w.radius, w.length
-    dn = np.array([0.0, 0.0, 1.0])
-    for p in (p1, p2):
-        if p[0] * p[0] + p[1] * p[1] < R * R:
-            return INSIDE, None, None, 0.0
-    hit = _intersect_lines(p1, p2, np.array([0, 0, -0.5 * L]), np.array([0, 0, 0.5 * L]))
-    constrained = w.sign != 0
-    code = WRAPPED
-    if hit is None:
-        return NO_WRAP, None, None, 0.0
-    near12, t12, near00, _ = hit
-    crosses = float((near12 - near00) @ (near12 - near00)) < R * R and 0.0 < t12 < 1.0
-    if not constrained:
-        if not crosses:
-            return NO_WRAP, None, None, 0.0
-        code = MANDATORY
-    p11, p22 = np.array([0, 0, p1[2]]), np.array([0, 0, p2[2]])
-
-    def tangents(p, pa):
-        vv, dist_p = _unit(p - pa)
-        sin_t = R / dist_p
-        d = R * sin_t
-        pp = pa + d * vv
-        d2 = math.sqrt(max(R * R - d * d, 0.0))
-        uu = np.cross(dn, vv)
-        return pp + d2 * uu, pp - d2 * uu, dist_p
-    r1a, r1b, d1 = tangents(p1, p11)
-    r2a, r2b, d2 = tangents(p2, p22)
-    long_wrap = far = False
-    if constrained:
-        ax, sg = w.axis, w.sign
-        if _sgn(p1[ax]) == sg or _sgn(p2[ax]) == sg:
-            if crosses:
-                code = MANDATORY
-            elif _sgn(p1[ax]) != _sgn(p2[ax]) and _sgn(near12[ax]) != sg:
-                code = WRAPPED
-            else:
-                return NO_WRAP, None, None, 0.0
-        m1a, m1b, m2a, m2b = r1a - p11, r1b - p11, r2a - p22, r2b - p22
-        alpha = math.acos(float(np.clip(m1a @ m2b / (np.linalg.norm(m1a) * np.linalg.norm(m2b)), -1, 1)))
-        beta = math.acos(float(np.clip(m1b @ m2a / (np.linalg.norm(m1b) * np.linalg.norm(m2a)), -1, 1)))
-        on = lambda v: _sgn(v[ax]) == sg  # noqa: E731
-        if on(r1a) and on(r1b):
-            if on(r2a):
-                r1, r2, far = r1b, r2a, not alpha > beta
-            else:
-                r1, r2, far = r1a, r2b, alpha > beta
-        elif on(r1a):
-            r1, r2, far = r1a, r2b, alpha > beta
-        elif on(r1b):
-            r1, r2, far = r1b, r2a, not alpha > beta
-        elif on(r2a):
-            r1, r2, far = r1b, r2a, not alpha > beta
-        elif on(r2b):
-            r1, r2, far = r1a, r2b, alpha > beta
-        else:
-            r1, r2, far = (r1a, r2b, True) if alpha > beta else (r1b, r2a, True)
-        if float(((r1 - p11) + (r2 - p22)) @ ((r1 - p1) + (r2 - p2))) < 0.0:
-            long_wrap = True
-    else:
-        u1a, u1b, u2a, u2b = (_unit(v)[0] for v in (r1a - p11, r1b - p11, r2a - p22, r2b - p22))
-        j1, j2, j3, j4 = u1a @ u2a, u1a @ u2b, u1b @ u2a, u1b @ u2b
-        if j1 > j2 and j1 > j3 and j1 > j4:
-            r1, r2 = r1a, r2a
-        elif j2 > j3 and j2 > j4:
-            r1, r2 = r1a, r2b
-        elif j3 > j4:
-            r1, r2 = r1b, r2a
-        else:
-            r1, r2 = r1b, r2b
-    # The apex of the wrap on the cylinder, between the two ends' axis points.
-    t = d1 / (d1 + d2)
-    mpt = p1 + t * (p2 - p1)
-    axispt, _ = _closest_on_line(mpt, np.zeros(3), dn)
-    normal, _ = _unit(np.cross(_unit(p1 - axispt)[0], _unit(p2 - axispt)[0]))
-    v1, _ = _unit(np.cross(dn, normal))
-    v2, _ = _unit(np.cross(normal, dn))
-    apex1, apex2 = axispt + R * v1, axispt + R * v2
-    nearer1 = float((mpt - apex1) @ (mpt - apex1)) < float((mpt - apex2) @ (mpt - apex2))
-    apex = (apex2 if nearer1 else apex1) if far else (apex1 if nearer1 else apex2)
-    # Slide the tangent points along the cylinder to the plane of p1, p2 and the apex.
-    plane, _ = _unit(np.cross(_unit(p1 - apex)[0], _unit(p2 - apex)[0]))
-    d = -float(p1 @ plane)
-
-    def slide(r, own_axis, other_axis):
-        a, b = r - 10.0 * dn, r + 10.0 * dn
-        vec = b - a
-        dp = float(vec @ plane)
-        if abs(dp) < 1e-5:
-            return r
-        tt = (-d - float(plane @ a)) / dp
-        if tt < -1e-5 or tt > 1 + 1e-5:
-            return r
-        rp = a + tt * vec
-        ra, _ = _closest_on_line(rp, own_axis, other_axis)
-        if float((ra - other_axis) @ (ra - other_axis)) < float((own_axis - other_axis) @ (own_axis - other_axis)):
-            return rp
-        return r
-    r1 = slide(r1, p11, p22)
-    r2 = slide(r2, p22, p11)
-    half = 0.5 * L
-    if (r1[2] < -half or r1[2] > half) and (r2[2] < -half or r2[2] > half):
-        return NO_WRAP, None, None, 0.0
-    # The spiral from r1 to r2 round the cylinder (a helix: Pythagoras on the unrolled surface).
-    a1, a2 = np.array([0, 0, r1[2]]), np.array([0, 0, r2[2]])
-    uu, vv = (r1 - a1) / R, (r2 - a2) / R
-    theta = math.acos(float(np.clip(uu @ vv / (np.linalg.norm(uu) * np.linalg.norm(vv)), -1, 1)))
-    if long_wrap:
-        theta = 2 * math.pi - theta
-    return code, r1, r2, math.hypot(R * theta, abs(r2[2] - r1[2]))
-
-
-def _circle_closest(R: float, a, b):
-    """The point on the line from a (toward b) nearest the circle of radius R round z in z = 0,
-    reached downhill from a (as OpenSim's solver, started there, reaches it)."""
-    d, mag = _unit(b - a)
-
-    def f(u):
-        x = a + u * d
-        return float(x @ x) + R * R - 2 * R * math.hypot(x[0], x[1])
-    step = 1e-3 * max(mag, 1e-6)
-    if f(step) > f(0.0):
-        step = -step
-    lo, mid = 0.0, step
-    while f(2 * mid - lo) < f(mid) and abs(mid) < 1e3:
-        lo, mid = mid, 2 * mid - lo
-    hi = 2 * mid - lo
-    lo, hi = min(lo, hi), max(lo, hi)
-    g = (math.sqrt(5) - 1) / 2
-    for _ in range(200):  # golden section to machine precision
-        x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        if f(x1) < f(x2):
-            hi = x2
-        else:
-            lo = x1
-        if hi - lo < 1e-13:
-            break
-    u = 0.5 * (lo + hi)
-    return a + u * d, math.sqrt(max(f(u), 0.0))
-
-
-def _torus_wrap(p1, p2, w: WrapObject, method: str = "hybrid"):
-    """OpenSim's WrapTorus: a cylinder of the tube's radius, tangent to the ring at the ring's point
-    nearest the line, wrapping on the side facing the torus' centre."""
-    R = w.outer_radius
-    a1, d1 = _circle_closest(R, p1, p2)
-    a2, d2 = _circle_closest(R, p2, p1)
-    if w.sign != 0:
-        ok1, ok2 = _sgn(a1[w.axis]) == w.sign, _sgn(a2[w.axis]) == w.sign
-        if not ok1 and not ok2:
-            return NO_WRAP, None, None, 0.0
-        use_first = (d1 < d2) if (ok1 and ok2) else ok1
-    else:
-        use_first = d1 < d2
-    near = a1 if use_first else a2
-    c = np.array([near[0], near[1], 0.0]) * R / math.hypot(near[0], near[1])
-    x_axis, _ = _unit(-c)
-    y_axis = np.array([0.0, 0.0, -1.0])
-    Rm = np.array([x_axis, y_axis, np.cross(x_axis, y_axis)])  # rows: the cylinder's axes in the torus frame
-    cyl = WrapObject(w.name, "WrapCylinder", w.body, np.eye(4), axis=0, sign=1, radius=w.inner_radius,
-                     length=10000.0)
-    code, r1, r2, wl = _cylinder_wrap(Rm @ (p1 - c), Rm @ (p2 - c), cyl)
-    if code not in (WRAPPED, MANDATORY):
-        return NO_WRAP, None, None, 0.0
-    _LAST_TORUS_FRAME[:] = [c, Rm, cyl, r1, r2, wl]
-    return WRAPPED, Rm.T @ r1 + c, Rm.T @ r2 + c, wl
-
-
-_LAST_TORUS_FRAME: list = []  # the last torus wrap's cylinder: centre, axes, the cylinder, r1, r2 (its frame)
-
-
-def _helix(r1, r2, R: float, wl: float, n: int) -> list:
-    """n points along the helix from r1 to r2 round a cylinder on z (the way whose length is wl)."""
-    a1, a2 = np.array([0.0, 0.0, r1[2]]), np.array([0.0, 0.0, r2[2]])
-    uu, vv = (r1 - a1) / R, (r2 - a2) / R
-    theta = math.acos(float(np.clip(uu @ vv / (np.linalg.norm(uu) * np.linalg.norm(vv)), -1, 1)))
-    axial = r2[2] - r1[2]
-    if abs(math.hypot(R * (2 * math.pi - theta), axial) - wl) < abs(math.hypot(R * theta, axial) - wl):
-        theta, sense = 2 * math.pi - theta, -1.0
-    else:
-        sense = 1.0
-    ax, _ = _unit(np.cross(uu, vv))
-    if not np.any(ax):
-        ax = np.array([0.0, 0.0, 1.0])
-    out = []
-    for k in range(1, n + 1):
-        t = k / (n + 1)
-        out.append(a1 + R * (rot(ax, sense * t * theta) @ uu) + t * (a2 - a1))
-    return out
-
-
-def _arc(w: WrapObject, r1, r2, wl: float, n: int) -> list:
-    """n points between the tangent points along the wrap's surface path (the wrap frame)."""
-    if w.kind == "WrapSphere":
-        n1, n2 = _unit(r1)[0], _unit(r2)[0]
-        ax, _ = _unit(np.cross(n1, n2))
-        angle = math.acos(float(np.clip(n1 @ n2, -1, 1)))
-        if wl < 0:  # far side: the long way round
-            angle = -(2 * math.pi - angle)
-        return [w.radius * (rot(ax, angle * k / (n + 1)) @ n1) for k in range(1, n + 1)] if np.any(ax) else \
-            [r1 + (r2 - r1) * k / (n + 1) for k in range(1, n + 1)]
-    if w.kind == "WrapCylinder":
-        return _helix(r1, r2, w.radius, wl, n)
-    if w.kind == "WrapTorus":
-        c, Rm, cyl, c1, c2, cwl = _LAST_TORUS_FRAME
-        return [Rm.T @ p + c for p in _helix(c1, c2, cyl.radius, cwl, n)]
-    from . import osim_ellipsoid
-    poly = osim_ellipsoid.LAST_SURFACE_PATH
-    if len(poly) < 2:
-        return [r1 + (r2 - r1) * k / (n + 1) for k in range(1, n + 1)]
-    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
-    acc = np.concatenate([[0.0], np.cumsum(seg)])
-    out = []
-    for k in range(1, n + 1):
-        s_ = acc[-1] * k / (n + 1)
-        i = min(int(np.searchsorted(acc, s_, side="right")) - 1, len(seg) - 1)
-        f = (s_ - acc[i]) / seg[i] if seg[i] > 0 else 0.0
-        out.append(poly[i] + f * (poly[i + 1] - poly[i]))
-    return out
-
-
-def _fit_length(a, b, inner: list, length: float) -> list:
-    """The inner points pushed away from the chord a-b (or pulled toward it) so that the polyline
-    a, inner..., b is `length` long: a sampled arc then carries the surface path's exact length."""
-    if not inner or length <= 0:
-        return inner
-    d, m = _unit(b - a)
-    feet = [a + ((p - a) @ d) * d for p in inner]
-
-    def total(s_):
-        pts = [a] + [f + s_ * (p - f) for p, f in zip(inner, feet)] + [b]
-        return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-    lo, hi = 0.0, 1.0
-    if total(0.0) > length:
-        return inner  # shorter than the chord: nothing to fit (a degenerate wrap)
-    while total(hi) < length and hi < 1e3:
-        hi *= 2
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if total(mid) < length else (lo, mid)
-    s_ = 0.5 * (lo + hi)
-    return [f + s_ * (p - f) for p, f in zip(inner, feet)]
-
-
-_WRAPPERS = {"WrapSphere": _sphere_wrap, "WrapCylinder": _cylinder_wrap, "WrapTorus": _torus_wrap,
-             "WrapEllipsoid": ellipsoid_wrap}
-
+# ---- paths, natively (native/src/osim/model.cpp) -----------------------------------------------
 
 def wrapped_length(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> float:
     """A muscle's path length with its wrap objects (OpenSim's GeometryPath: each wrap takes the
     segment its surface must take (the straight line crosses it), else the one it lengthens least;
-    with several wraps, up to 8 passes until the length settles within 0.5 mm)."""
-    return _wrapped(model, muscle, frames, q)[0]
+    with several wraps, up to 8 passes until the length settles within 0.5 mm). `frames` is not
+    needed (the native evaluation makes its own); kept for callers that have it."""
+    return float(native_model(model).lengths(values_vector(model, q))[model.muscles.index(muscle)])
 
 
 def path_polyline(model: OsimModel, muscle: Muscle, frames: dict, q: dict, arc: int = 16) -> np.ndarray:
-    """The muscle's path in ground (metres): its active points, and over each wrap its tangent
-    points with `arc` points between them along the surface path, placed so that the polyline's
-    length is the path's length (wrapped_length) to rounding."""
-    return _wrapped(model, muscle, frames, q, arc)[1]
-
-
-def _wrapped(model, muscle, frames, q, arc: int = 0):
-    pts = []  # [position in ground, index in the path point set (-1 for wrap points), wrap name, wrap length]
-    for i, p in enumerate(muscle.points):
-        if p.condition is not None:
-            c, lo, hi = p.condition
-            if not (lo - CONDITION_TOLERANCE <= q[c] <= hi + CONDITION_TOLERANCE):
-                continue
-        local = np.array([fn(q[c]) if c else fn(0.0) for c, fn in p.moving]) if p.moving is not None else p.location
-        X = frames[p.body]
-        pts.append([X[:3, :3] @ local + X[:3, 3], i, None, 0.0])
-    active = {e[1] for e in pts}
-    n_points = len(muscle.points)
-
-    def total(path):
-        out = 0.0
-        for a, b in zip(path, path[1:]):
-            if a[2] is not None and a[2] == b[2]:
-                out += b[3]
-            else:
-                out += float(np.linalg.norm(a[0] - b[0]))
-        return out
-    passes = 1 if len(muscle.wraps) < 2 else 8
-    last = math.inf
-    for _ in range(passes):
-        for pw in muscle.wraps:
-            w = model.wrap_objects[pw.object]
-            pts = [e for e in pts if e[2] != w.name]
-            if not w.active:
-                continue
-            lo = 0 if pw.start < 1 else pw.start - 1
-            hi = n_points - 1 if pw.end < 1 else pw.end - 1
-            first = next((i for i in range(lo, hi + 1) if i in active), None)
-            last_pt = next((i for i in range(hi, lo - 1, -1) if i in active), None)
-            if first is None or last_pt is None:
-                continue
-            start = next(k for k, e in enumerate(pts) if e[1] == first)
-            end = next(k for k, e in enumerate(pts) if e[1] == last_pt)
-            Xw = frames[w.body] @ w.X
-            Rw, tw = Xw[:3, :3], Xw[:3, 3]
-            best, best_change = None, math.inf
-            for k in range(start, end):
-                a, b = pts[k], pts[k + 1]
-                if a[2] is not None and a[2] == b[2]:
-                    continue
-                code, r1, r2, wl = _WRAPPERS[w.kind](Rw.T @ (a[0] - tw), Rw.T @ (b[0] - tw), w, pw.method)
-                if code in (MANDATORY, WRAPPED) and arc:
-                    inner = [Rw @ p + tw for p in _arc(w, r1, r2, wl, arc)]
-                else:
-                    inner = []
-                if code == MANDATORY:
-                    best = (k, r1, r2, wl, inner)
-                    break
-                if code == WRAPPED:
-                    g1, g2 = Rw @ r1 + tw, Rw @ r2 + tw
-                    change = float(np.linalg.norm(a[0] - g1) + wl + np.linalg.norm(g2 - b[0]) -
-                                   np.linalg.norm(a[0] - b[0]))
-                    if change < best_change:
-                        best, best_change = (k, r1, r2, wl, inner), change
-            if best is not None:
-                k, r1, r2, wl, inner = best
-                pts[k + 1:k + 1] = [[Rw @ r1 + tw, -1, w.name, 0.0], [Rw @ r2 + tw, -1, w.name, wl, inner]]
-        length = total(pts)
-        if abs(length - last) < 0.0005:
-            break
-        last = length
-    if not arc:
-        return total(pts), None
-    poly = []
-    for e_prev, e in zip([None] + pts[:-1], pts):
-        if e_prev is not None and e[2] is not None and e_prev[2] == e[2] and len(e) > 4:
-            poly += _fit_length(e_prev[0], e[0], e[4], e[3])
-        poly.append(e[0])
-    return total(pts), np.array(poly)
+    """The muscle's path in ground (metres): its active points, and over each engaged wrap its
+    tangent points with `arc` points between them along the surface path, placed so that the
+    polyline's length is the path's length to rounding."""
+    return native_model(model).polyline(model.muscles.index(muscle), values_vector(model, q), arc)
 
 
 class Paths:
@@ -1273,19 +813,9 @@ class Paths:
         return np.einsum("kij,kj->ki", R[self.body], local) + t[self.body], active
 
     def lengths(self, values: dict | None = None) -> np.ndarray:
-        """Every muscle's path length (metres) at these values."""
+        """Every muscle's path length (metres) at these values (natively, wraps included)."""
         q = resolve(self.model, values)
-        frames = body_frames(self.model, q)
-        P, active = self.points(frames, q)
-        out = np.empty(len(self.names))
-        for i, idx in enumerate(self.muscle_points):
-            m = self.model.muscles[i]
-            if m.wraps:
-                out[i] = wrapped_length(self.model, m, frames, q)
-                continue
-            pts = P[[k for k in idx if active[k]]]
-            out[i] = np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()
-        return out
+        return native_model(self.model).lengths(values_vector(self.model, q))
 
     def moment_arms(self, coordinate: str, values: dict | None = None, step: float = 1e-6) -> np.ndarray:
         """Every muscle's moment arm r = -dL/dq about the coordinate (metres per unit)."""
@@ -1308,6 +838,111 @@ def moment_arm(model: OsimModel, muscle: Muscle, coordinate: str, values: dict |
     up[coordinate] += step
     down[coordinate] -= step
     return -(length(model, muscle, up) - length(model, muscle, down)) / (2 * step)
+
+
+# ---- native evaluation ----------------------------------------------------------------------------
+
+_KINDS = {"WrapSphere": 0, "WrapCylinder": 1, "WrapTorus": 2, "WrapEllipsoid": 3}
+_METHODS = {"hybrid": 0, "midpoint": 1, "axial": 2}
+
+
+def coupler_order(model: OsimModel) -> list:
+    """The couplers in dependency order (one's dependent may be another's independent)."""
+    pending, out = list(model.couplers), []
+    while pending:
+        ready = [c for c in pending if not any(o.dependent in c.independent for o in pending if o is not c)]
+        if not ready:
+            raise OsimError(f"{model.file}: coordinate couplers form a loop: " +
+                            ", ".join(f"'{c.name}'" for c in pending))
+        out += ready
+        pending = [c for c in pending if c not in ready]
+    return out
+
+
+def native_description(model: OsimModel) -> dict:
+    """The plain description musclerig_native.build_osim_model builds the native model from."""
+    coords = list(model.coordinates)
+    ci = {n: i for i, n in enumerate(coords)}
+    bi = {b: i for i, b in enumerate(model.bodies)}
+    functions, seen = [], {}
+
+    def fn(f) -> int:
+        if f is None:
+            return -1
+        if id(f) in seen:
+            return seen[id(f)]
+        d = {"kind": 0, "a": 0.0, "b": 0.0, "x": None, "y": None, "cb": None, "cc": None, "cd": None, "inner": -1}
+        if isinstance(f, Constant):
+            d["a"] = f.value
+        elif isinstance(f, Linear):
+            d.update(kind=1, a=f.slope, b=f.intercept)
+        elif isinstance(f, CubicSpline):
+            d.update(kind=2, x=list(f.x), y=list(f.y), cb=list(f.b), cc=list(f.c), cd=list(f.d))
+        elif isinstance(f, PiecewiseLinear):
+            d.update(kind=3, x=list(f.x), y=list(f.y))
+        elif isinstance(f, PiecewiseConstant):
+            d.update(kind=4, x=list(f.x), y=list(f.y))
+        elif isinstance(f, Multiplier):
+            d.update(kind=5, a=f.scale, inner=fn(f.function))
+        else:
+            raise OsimError(f"{model.file}: a function of kind {type(f).__name__} cannot be evaluated")
+        functions.append(d)
+        seen[id(f)] = len(functions) - 1
+        return seen[id(f)]
+
+    joints = [{"parent": 0, "X_PF": np.eye(4), "X_MB": np.eye(4), "axes": []}]
+    for b in model.bodies[1:]:
+        j = model.joints[b]
+        axes = []
+        for a in j.axes:
+            if len(a.coordinates) > 1:
+                raise OsimError(f"{model.file}: joint '{j.name}' has an axis driven by several coordinates")
+            coord = ci[a.coordinates[0]] if a.coordinates else -1
+            axes.append((bool(a.rotation), np.asarray(a.axis, float), coord, fn(a.function)))
+        joints.append({"parent": bi[j.parent_body], "X_PF": j.X_PF, "X_MB": _inverse(j.X_BM), "axes": axes})
+    wraps = list(model.wrap_objects.values())
+    wi = {w.name: i for i, w in enumerate(wraps)}
+    muscles = []
+    for m in model.muscles:
+        points = []
+        for p in m.points:
+            d = {"body": bi[p.body], "local": np.zeros(3) if p.location is None else np.asarray(p.location, float),
+                 "condition": -1, "lo": 0.0, "hi": 0.0, "moving": p.moving is not None, "coordinates": [-1, -1, -1],
+                 "functions": [-1, -1, -1]}
+            if p.condition is not None:
+                d.update(condition=ci[p.condition[0]], lo=p.condition[1], hi=p.condition[2])
+            if p.moving is not None:
+                d["coordinates"] = [ci[c] if c else -1 for c, _ in p.moving]
+                d["functions"] = [fn(f) for _, f in p.moving]
+            points.append(d)
+        muscles.append({"name": m.name, "points": points,
+                        "wraps": [(wi[pw.object], pw.start, pw.end, _METHODS.get((pw.method or "hybrid").lower(), 0))
+                                  for pw in m.wraps]})
+    return {"body_count": len(model.bodies), "joints": joints, "functions": functions,
+            "couplers": [(ci[c.dependent], ci[c.independent[0]], fn(c.function)) for c in coupler_order(model)],
+            "defaults": [c.default for c in model.coordinates.values()], "muscles": muscles,
+            "wraps": [{"kind": _KINDS.get(w.kind, 0), "body": bi[w.body], "X": w.X, "axis": w.axis, "sign": w.sign,
+                       "active": w.active and w.kind in _KINDS, "radius": w.radius, "length": w.length,
+                       "inner": w.inner_radius, "outer": w.outer_radius,
+                       "dims": np.asarray(w.dimensions if len(w.dimensions) == 3 else (0, 0, 0), float)}
+                      for w in wraps]}
+
+
+def native_model(model: OsimModel):
+    """The model's native twin (built once per model, kept on it)."""
+    nm = getattr(model, "_native", None)
+    if nm is None:
+        import musclerig_native
+        try:
+            nm = musclerig_native.build_osim_model(native_description(model))
+        except musclerig_native.MuscleRigError as exc:
+            raise OsimError(f"{model.file}: {exc}") from None
+        model._native = nm
+    return nm
+
+
+def values_vector(model: OsimModel, q: dict) -> np.ndarray:
+    return np.array([q[n] for n in model.coordinates], dtype=np.float64)
 
 
 # ---- motions ------------------------------------------------------------------------------------

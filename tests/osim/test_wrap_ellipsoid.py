@@ -1,10 +1,7 @@
-"""WrapEllipsoid (musclerig.osim_ellipsoid) against OpenSim 4.6: tests/data/opensim/small/wrap_ellipsoid
-(quadrant 'all', method hybrid, 25 samples of theta), and the same model with other quadrants and
-methods against OpenSim lengths given below.
-
-osim.py does not call the ellipsoid yet: the tests compute the path themselves (the muscle's active
-points in ground, the wrap in its object's frame, a mandatory wrap taking its segment), and for the
-moment arms through osim.Paths."""
+"""WrapEllipsoid (native: native/src/osim/wrap_ellipsoid.cpp, through musclerig.osim) against
+OpenSim 4.6: tests/data/opensim/small/wrap_ellipsoid (quadrant 'all', method hybrid, 25 samples of
+theta), and the same model with other quadrants and methods against OpenSim lengths given below.
+The native unit tests (native/tests/osim/) check the kernel itself."""
 
 import json
 import math
@@ -13,8 +10,6 @@ import numpy as np
 import pytest
 
 from musclerig import osim
-from musclerig.osim_ellipsoid import (INSIDE, MANDATORY, NO_WRAP, closest_point_on_ellipsoid,
-                                      ellipsoid_wrap)
 
 from conftest import ROOT
 
@@ -49,31 +44,19 @@ VARIANTS = {
 @pytest.fixture
 def wired():
     """osim, with the ellipsoid among its wrap kinds (read_model keeps the wrap)."""
-    assert "WrapEllipsoid" in osim.WRAPS_SUPPORTED and osim._WRAPPERS["WrapEllipsoid"] is ellipsoid_wrap
+    assert "WrapEllipsoid" in osim.WRAPS_SUPPORTED
     return osim
 
 
 def own_path(model, values):
-    """(length m, the wrap's tangent points in ground or None): the muscle's active points in ground
-    and each wrap over the first segment it wraps (the ellipsoid's wraps are all mandatory)."""
+    """(length m, the wrap's tangent points in ground or None): the path's polyline is its two
+    points, with the tangent points and the surface path between them when it wraps."""
     mu = model.muscles[0]
     q = osim.resolve(model, values)
     frames = osim.body_frames(model, q)
-    pts = list(osim.path_points(model, mu, frames, q))
-    tangents = None
-    for pw in mu.wraps:
-        w = model.wrap_objects[pw.object]
-        Xw = frames[w.body] @ w.X
-        R, t = Xw[:3, :3], Xw[:3, 3]
-        for k in range(len(pts) - 1):
-            code, r1, r2, wl = ellipsoid_wrap(R.T @ (pts[k] - t), R.T @ (pts[k + 1] - t), w, pw.method)
-            if code == MANDATORY:
-                g1, g2 = R @ r1 + t, R @ r2 + t
-                length = sum(np.linalg.norm(b - a) for a, b in zip(pts, pts[1:]))
-                length += (np.linalg.norm(g1 - pts[k]) + wl + np.linalg.norm(pts[k + 1] - g2)
-                           - np.linalg.norm(pts[k + 1] - pts[k]))
-                return float(length), (g1, g2)
-    return float(sum(np.linalg.norm(b - a) for a, b in zip(pts, pts[1:]))), tangents
+    poly = osim.path_polyline(model, mu, frames, q, arc=16)
+    length = osim.wrapped_length(model, mu, frames, q)
+    return length, ((poly[1], poly[-2]) if len(poly) > 2 else None)
 
 
 def opensim_style_moment_arm(model, values, r2, step=1e-6):
@@ -161,38 +144,3 @@ def test_nan_where_opensim_gives_nan(wired, tmp_path):
     model = osim.read_model(str(path))
     assert math.isnan(own_path(model, {"theta": -0.68})[0])
     assert 1000 * own_path(model, {"theta": -0.69})[0] == pytest.approx(403.9838, abs=0.01)
-
-
-def test_codes_and_contract():
-    w = osim.WrapObject("e", "WrapEllipsoid", "ground", np.eye(4), dimensions=(0.04, 0.025, 0.03))
-    assert ellipsoid_wrap(np.array([0.01, 0, 0]), np.array([0.1, 0.1, 0]), w)[0] == INSIDE
-    assert ellipsoid_wrap(np.array([0.1, 0.1, 0.0]), np.array([0.1, -0.1, 0.0]), w)[0] == NO_WRAP  # misses
-    assert ellipsoid_wrap(np.array([0.1, 0.0, 0.0]), np.array([0.2, 0.0, 0.0]), w)[0] == NO_WRAP  # one ray
-    code, r1, r2, wl = ellipsoid_wrap(np.array([0.01, 0.1, 0.005]), np.array([0.0, -0.1, -0.005]), w)
-    assert code == MANDATORY
-    for r in (r1, r2):
-        assert np.sum((r / np.array(w.dimensions)) ** 2) == pytest.approx(1.0, abs=1e-3)
-    assert np.linalg.norm(r2 - r1) < wl < 0.5 * math.pi * 0.04
-    # stateless: the same answer whatever came before
-    again = ellipsoid_wrap(np.array([0.01, 0.1, 0.005]), np.array([0.0, -0.1, -0.005]), w)
-    assert again[3] == wl and np.array_equal(again[1], r1)
-    with pytest.raises(ValueError, match="method"):
-        ellipsoid_wrap(np.array([0.01, 0.1, 0.005]), np.array([0.0, -0.1, -0.005]), w, "geodesic")
-
-
-def test_closest_point_and_its_robust_fallback():
-    a, b, c = 1.2, 0.8, 1.0
-    rng = np.random.default_rng(3)
-    for p in rng.uniform(-2, 2, (50, 3)):
-        x = closest_point_on_ellipsoid(a, b, c, *p)
-        assert x is not None
-        assert np.sum((x / [a, b, c]) ** 2) == pytest.approx(1.0, abs=1e-9)
-        assert np.allclose(closest_point_on_ellipsoid(a, b, c, *p, robust=True), x, atol=1e-9)
-    # Far away, Newton's |f| < 1e-9 is out of reach in 64 steps: OpenSim keeps its old output
-    # (None here); robust=True finishes by bisection: on the surface, along its normal from p.
-    p = np.array([300.0, 200.0, 100.0])
-    assert closest_point_on_ellipsoid(a, b, c, *p) is None
-    x = closest_point_on_ellipsoid(a, b, c, *p, robust=True)
-    n = x / np.array([a, b, c]) ** 2
-    assert np.sum((x / [a, b, c]) ** 2) == pytest.approx(1.0, abs=1e-9)
-    assert np.linalg.norm(np.cross(n / np.linalg.norm(n), (p - x) / np.linalg.norm(p - x))) < 1e-9

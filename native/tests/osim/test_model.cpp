@@ -1,0 +1,114 @@
+// The native OpenSim evaluation on tiny models with known answers: a pin joint's frames, a spline
+// function, a conditional point, a path over a sphere (tangents and a great-circle arc).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include <Eigen/Geometry>
+
+#include "musclerig/core/errors.h"
+#include "musclerig/osim/model.h"
+
+using namespace musclerig::osim;
+using Eigen::Matrix4d;
+using Eigen::Vector3d;
+
+namespace {
+
+// Ground and one body on a pin about z, 0.5 m below ground's origin; coordinate 0 turns it.
+OsimModel pin_model() {
+  OsimModel m;
+  m.body_count = 2;
+  m.joints.resize(2);
+  m.joints[1].parent = 0;
+  m.joints[1].X_PF(1, 3) = -0.5;
+  m.joints[1].axes.push_back({true, Vector3d::UnitZ(), 0, -1});
+  m.defaults = {0.0};
+  return m;
+}
+
+}  // namespace
+
+TEST(OsimModel, APinTurnsItsBodyAboutZ) {
+  OsimModel m = pin_model();
+  m.validate();
+  std::vector<Matrix4d> X;
+  const double q = 0.7;
+  body_frames(m, &q, X);
+  Matrix4d want = Matrix4d::Identity();
+  want.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.7, Vector3d::UnitZ()).toRotationMatrix();
+  want(1, 3) = -0.5;
+  EXPECT_LT((X[1] - want).cwiseAbs().maxCoeff(), 1e-15);
+}
+
+TEST(OsimModel, SplinesExtendLinearlyAndConditionalPointsSwitch) {
+  OsimModel m = pin_model();
+  Function f;
+  f.kind = FunctionKind::Spline;
+  f.x = {0.0, 1.0};
+  f.y = {1.0, 3.0};
+  f.cb = {2.0, 2.0};
+  f.cc = {0.0, 0.0};
+  f.cd = {0.0, 0.0};
+  m.functions.push_back(f);
+  EXPECT_DOUBLE_EQ(evaluate(m, 0, 0.5), 2.0);
+  EXPECT_DOUBLE_EQ(evaluate(m, 0, 2.0), 5.0);   // the end slope beyond the last knot
+  EXPECT_DOUBLE_EQ(evaluate(m, 0, -1.0), -1.0);
+  Muscle mu;
+  mu.points.push_back({0, Vector3d(0, 0, 0)});
+  PathPoint via{1, Vector3d(0.1, 0, 0)};
+  via.condition = 0;
+  via.lo = -1.0;
+  via.hi = 0.0;
+  mu.points.push_back(via);
+  mu.points.push_back({1, Vector3d(0, 0, 0)});
+  m.muscles.push_back(mu);
+  m.validate();
+  std::vector<Matrix4d> X;
+  double q = -0.5;
+  body_frames(m, &q, X);
+  const double with_via = path_length(m, 0, X, &q);
+  q = 0.5;
+  body_frames(m, &q, X);
+  EXPECT_NEAR(path_length(m, 0, X, &q), 0.5, 1e-12);  // the via point inactive: straight down
+  EXPECT_GT(with_via, 0.5);
+}
+
+TEST(OsimModel, APathOverASphereIsTangentsAndAGreatCircleArc) {
+  OsimModel m;
+  m.body_count = 1;
+  m.joints.resize(1);
+  m.defaults = {};
+  WrapObject s;
+  s.kind = WrapKind::Sphere;
+  s.radius = 0.05;
+  m.wraps.push_back(s);
+  Muscle mu;
+  const Vector3d a(-0.2, 0.02, 0.0), b(0.2, 0.02, 0.0);
+  mu.points.push_back({0, a});
+  mu.points.push_back({0, b});
+  mu.wraps.push_back({0, -1, -1, WrapMethod::Hybrid});
+  m.muscles.push_back(mu);
+  m.validate();
+  std::vector<Matrix4d> X;
+  body_frames(m, nullptr, X);
+  std::vector<Vector3d> poly;
+  const double L = path_length(m, 0, X, nullptr, &poly, 16);
+  // In the plane z = 0: each tangent sqrt(d^2 - R^2), the arc R x the angle between tangent points.
+  const double R = 0.05, d = a.norm();
+  const double ta = std::acos(R / d);                       // centre angle from an end to its tangent point
+  const double between = std::acos(a.normalized().dot(b.normalized()));
+  const double arc = R * (between - 2 * ta);
+  EXPECT_NEAR(L, 2 * std::sqrt(d * d - R * R) + arc, 1e-12);
+  ASSERT_EQ(poly.size(), 2u + 2u + 16u);
+  double poly_length = 0.0;
+  for (size_t i = 1; i < poly.size(); ++i) poly_length += (poly[i] - poly[i - 1]).norm();
+  EXPECT_NEAR(poly_length, L, 1e-12);
+  for (size_t i = 1; i + 1 < poly.size(); ++i) EXPECT_GE(poly[i].norm(), R - 1e-12);  // not through the sphere
+}
+
+TEST(OsimModel, BadIndicesAreRefused) {
+  OsimModel m = pin_model();
+  m.joints[1].axes[0].coordinate = 3;
+  EXPECT_THROW(m.validate(), musclerig::ValidationError);
+}
