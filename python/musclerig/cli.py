@@ -224,6 +224,9 @@ def _cmd_osim(args) -> int:
                 driver = next(k for k in model.couplers if k.dependent == c)
                 raise OsimError(f"{flag} {c}: a coupler ('{driver.name}') drives it from "
                                 f"'{driver.independent[0]}'; give that coordinate instead")
+            if coord is not None and coord.locked:
+                raise OsimError(f"{flag} {c}: the model locks it (at {coord.default:g}); unlock it in the model to "
+                                "move it")
             if flag == "--moment-arms" and coord is None:
                 raise OsimError(f"--moment-arms {c}: {args.model} has no coordinate '{c}'")
     values = osim.resolve(model, pose)

@@ -450,14 +450,24 @@ def read_model(path: str) -> OsimModel:
     bodies = ["ground"] + list(body_els)
     joints, coords = {}, {}
     joint_set = m.find("JointSet")
+    skipped = {}  # child body -> the joint of a kind MuscleRig does not read
     for jel in (joint_set.find("objects") if joint_set is not None and joint_set.find("objects") is not None else []):
         if jel.tag not in JOINT_KINDS:
             unsupported.append(f"joint '{jel.get('name')}' ({jel.tag})")
+            child = _socket_name(_text(jel, "socket_child_frame"))
+            for f in (jel.find("frames") if jel.find("frames") is not None else []):
+                if f.get("name") == child:
+                    child = _socket_name(_text(f, "socket_parent"))
+            skipped[child] = jel
             continue
         joints_entry = _joint(path, jel, body_els, coords, unsupported)
         if joints_entry is not None:
             joints[joints_entry.child_body] = joints_entry
     for b in body_els:
+        if b not in joints and b in skipped:
+            j = skipped[b]
+            raise OsimError(f"{_where(path, j)}: body '{b}' is placed by joint '{j.get('name')}', a {j.tag}, which "
+                            f"MuscleRig does not read (it reads {', '.join(JOINT_KINDS)})")
         if b not in joints:
             raise OsimError(f"{_where(path, body_els[b])}: body '{b}' is joined to nothing (no joint names it as child)")
     # Parents before children.
@@ -717,7 +727,8 @@ def resolve(model: OsimModel, values: dict | None = None) -> dict:
     for k, v in (values or {}).items():
         if k not in out:
             raise OsimError(f"{model.file}: no coordinate '{k}' (the model's: {', '.join(list(out)[:8])}, ...)")
-        out[k] = float(v)
+        if not model.coordinates[k].locked:  # a locked coordinate stays at its default, as in OpenSim
+            out[k] = float(v)
     for c in coupler_order(model):
         out[c.dependent] = c.function(out[c.independent[0]])
     return out

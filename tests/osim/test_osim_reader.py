@@ -205,3 +205,14 @@ def test_the_command_line_refuses_non_finite_values():
     bad = subprocess.run([sys.executable, "-m", "musclerig.cli", "osim", str(GAIT), "--pose", "knee_angle_r=nan"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "not a finite number" in bad.stderr
+
+
+def test_a_locked_coordinate_stays_at_its_default_and_an_unknown_joint_kind_is_named(tmp_path):
+    text = model_text().replace("<locked>false</locked>", "<locked>true</locked>", 1)
+    m = osim.read_model(write(tmp_path, text))
+    assert m.coordinates["q"].locked and osim.resolve(m, {"q": 1.0})["q"] == 0.0
+    text = model_text().replace("<PinJoint name=\"j\">", "<EllipsoidJoint name=\"j\">").replace("</PinJoint>",
+                                                                                             "</EllipsoidJoint>")
+    with pytest.raises(osim.OsimError, match=r"body 'lower' is placed by joint 'j', a EllipsoidJoint, which MuscleRig "
+                                             r"does not read"):
+        osim.read_model(write(tmp_path, text))
