@@ -185,6 +185,17 @@ void bind_osim(py::module_& m) {
              return out;
            }, py::arg("muscle"), py::arg("values"), py::arg("arc") = 16,
            "float64 [k, 3]: the path in ground with `arc` points over each engaged wrap (see path_length)");
+  m.def("osim_moment_arms", [](const OsimModel& o, const ArrayD& q, int coordinate, double step) {
+          std::vector<double> v = values_of(o, q);
+          py::array_t<double> out(static_cast<py::ssize_t>(o.muscles.size()));
+          double* d = out.mutable_data();
+          {
+            py::gil_scoped_release release;
+            moment_arms(o, v.data(), coordinate, step, d);
+          }
+          return out;
+        }, py::arg("model"), py::arg("values"), py::arg("coordinate"), py::arg("step") = 1e-6,
+        "float64 [muscles]: r = -dL/dq about coordinate (index), couplers followed; values as given");
   m.def("build_osim_model", &build, py::arg("description"), "an OsimModel from osim.native_description(model)");
 }
 

@@ -833,10 +833,9 @@ class Paths:
         base = resolve(self.model, values)
         if coordinate not in base:
             raise OsimError(f"{self.model.file}: no coordinate '{coordinate}'")
-        up, down = dict(base), dict(base)
-        up[coordinate] += step
-        down[coordinate] -= step
-        return -(self.lengths(up) - self.lengths(down)) / (2 * step)
+        import musclerig_native
+        return musclerig_native.osim_moment_arms(native_model(self.model), values_vector(self.model, base),
+                                                 list(self.model.coordinates).index(coordinate), step)
 
 
 def moment_arm(model: OsimModel, muscle: Muscle, coordinate: str, values: dict | None = None,

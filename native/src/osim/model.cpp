@@ -592,4 +592,20 @@ double path_length(const OsimModel& m, int mi, const std::vector<Matrix4d>& X, c
   return total();
 }
 
+void moment_arms(const OsimModel& m, const double* q, int coordinate, double step, double* out) {
+  if (coordinate < 0 || coordinate >= static_cast<int>(m.defaults.size()))
+    throw ValidationError("OpenSim model: no coordinate " + std::to_string(coordinate));
+  std::vector<double> up(q, q + m.defaults.size()), down = up;
+  up[coordinate] += step;
+  down[coordinate] -= step;
+  resolve(m, up.data());
+  resolve(m, down.data());
+  std::vector<Matrix4d> Xu, Xd;
+  body_frames(m, up.data(), Xu);
+  body_frames(m, down.data(), Xd);
+  for (size_t i = 0; i < m.muscles.size(); ++i)
+    out[i] = -(path_length(m, static_cast<int>(i), Xu, up.data()) - path_length(m, static_cast<int>(i), Xd, down.data())) /
+             (2 * step);
+}
+
 }  // namespace musclerig::osim

@@ -111,4 +111,9 @@ void body_frames(const OsimModel& m, const double* q, std::vector<Eigen::Matrix4
 double path_length(const OsimModel& m, int muscle, const std::vector<Eigen::Matrix4d>& X, const double* q,
                    std::vector<Eigen::Vector3d>* polyline = nullptr, int arc = 0);
 
+// Every muscle's moment arm about a coordinate, r = -dL/dq (metres per unit), by central
+// differences of `step` with the couplers followed; q [coordinates] as given (not resolved), out
+// [muscles]. OpenSim's definition for paths without ellipsoid wraps (see docs/opensim.md).
+void moment_arms(const OsimModel& m, const double* q, int coordinate, double step, double* out);
+
 }  // namespace musclerig::osim
