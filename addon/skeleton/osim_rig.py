@@ -257,35 +257,6 @@ def coordinate_values(arm, frame: float | None = None) -> dict:
 
 # ---- posing ---------------------------------------------------------------------------------------
 
-_TOLERANCE = getattr(osim, "CONDITION_TOLERANCE", 0.0)  # OpenSim widens a conditional point's range by it
-
-
-def _active(p: osim.PathPoint, q: dict) -> bool:
-    if p.condition is None:
-        return True
-    c, lo, hi = p.condition
-    return lo - _TOLERANCE <= q[c] <= hi + _TOLERANCE
-
-
-def _local(p: osim.PathPoint, q: dict) -> np.ndarray:
-    """The point's place in its body (metres): a moving point's functions at these values."""
-    if p.moving is not None:
-        return np.array([fn(q[c]) if c else fn(0.0) for c, fn in p.moving], dtype=np.float64)
-    return np.asarray(p.location, dtype=np.float64)
-
-
-def shown_at(muscle: osim.Muscle, k: int, frames: dict, q: dict) -> np.ndarray:
-    """Where point k of a muscle's path is shown, in ground (metres): an active point at its place;
-    an inactive conditional point at the previous active point's place (the next one's when none
-    is before it), so its segment has zero length."""
-    pts = muscle.points
-    j = k
-    if not _active(pts[k], q):
-        j = next((i for i in range(k - 1, -1, -1) if _active(pts[i], q)), None)
-        if j is None:
-            j = next((i for i in range(k + 1, len(pts)) if _active(pts[i], q)), k)
-    X = frames[pts[j].body]
-    return X[:3, :3] @ _local(pts[j], q) + X[:3, 3]
 
 
 # Points of a wrapping path's surface stretch between its tangent points, in the action line.
@@ -304,12 +275,15 @@ def slot_polyline(model: osim.OsimModel, muscle: osim.Muscle, frames: dict, q: d
 
 
 def point_places(model: osim.OsimModel, muscle: osim.Muscle, frames: dict, q: dict) -> list:
-    """Where each of a muscle's path points is shown (see shown_at), as (body, local [3] metres in
+    """Where each of a muscle's path points is shown (see osim.shown_points), as (body, local [3] metres in
     that point's own body, active)."""
     out = []
+    shown = osim.shown_points(model, muscle, q)
     for k, p in enumerate(muscle.points):
         X = frames[p.body]
-        out.append((p.body, X[:3, :3].T @ (shown_at(muscle, k, frames, q) - X[:3, 3]), _active(p, q)))
+        active = p.condition is None or p.condition[1] - osim.CONDITION_TOLERANCE <= q[p.condition[0]] <= \
+            p.condition[2] + osim.CONDITION_TOLERANCE
+        out.append((p.body, X[:3, :3].T @ (shown[k] - X[:3, 3]), active))
     return out
 
 
@@ -415,7 +389,9 @@ def _move_points(arm, model, frames, q, targets, u) -> None:
                 slots[m.name] = slot_polyline(model, m, frames, q)
             p = slots[m.name][-item.index] * u
         else:
-            p = shown_at(m, item.index, frames, q) * u                  # armature space (ground)
+            if m.name not in slots:
+                slots[m.name] = osim.shown_points(model, m, q)
+            p = slots[m.name][item.index] * u                            # armature space (ground)
         v = Vector(inv[:3, :3] @ p + inv[:3, 3])
         pinv = t.matrix_parent_inverse
         if pinv != _IDENTITY:

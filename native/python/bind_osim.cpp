@@ -168,6 +168,23 @@ void bind_osim(py::module_& m) {
              }
              return out;
            }, py::arg("values"), "float64 [muscles]: every path's length (metres); values resolved")
+      .def("shown_points", [](const OsimModel& o, int muscle, const ArrayD& q) {
+             if (muscle < 0 || muscle >= static_cast<int>(o.muscles.size()))
+               throw ValidationError("OpenSim model: no muscle " + std::to_string(muscle));
+             std::vector<double> v = values_of(o, q);
+             std::vector<Eigen::Vector3d> P;
+             {
+               py::gil_scoped_release release;
+               std::vector<Eigen::Matrix4d> X;
+               body_frames(o, v.data(), X);
+               shown_points(o, muscle, X, v.data(), P);
+             }
+             py::array_t<double> out({static_cast<py::ssize_t>(P.size()), py::ssize_t(3)});
+             for (size_t i = 0; i < P.size(); ++i)
+               for (int k = 0; k < 3; ++k) out.mutable_data()[3 * i + k] = P[i][k];
+             return out;
+           }, py::arg("muscle"), py::arg("values"),
+           "float64 [points, 3]: each path point in ground, an inactive conditional one on its neighbour")
       .def("polyline", [](const OsimModel& o, int muscle, const ArrayD& q, int arc) {
              if (muscle < 0 || muscle >= static_cast<int>(o.muscles.size()))
                throw ValidationError("OpenSim model: no muscle " + std::to_string(muscle));

@@ -775,6 +775,13 @@ def wrapped_length(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> f
     return float(native_model(model).lengths(values_vector(model, q))[model.muscles.index(muscle)])
 
 
+def shown_points(model: OsimModel, muscle: Muscle, q: dict) -> np.ndarray:
+    """Each of the muscle's path points in ground (metres) at resolved values q: an active point
+    at its place, an inactive conditional one on the previous active point (the next when none is
+    before it), so a line through all of them is as long as the path without wraps."""
+    return native_model(model).shown_points(model.muscles.index(muscle), values_vector(model, q))
+
+
 def path_polyline(model: OsimModel, muscle: Muscle, frames: dict, q: dict, arc: int = 16) -> np.ndarray:
     """The muscle's path in ground (metres): its active points, and over each engaged wrap its
     tangent points with `arc` points between them along the surface path, placed so that the

@@ -592,6 +592,39 @@ double path_length(const OsimModel& m, int mi, const std::vector<Matrix4d>& X, c
   return total();
 }
 
+void shown_points(const OsimModel& m, int mi, const std::vector<Matrix4d>& X, const double* q,
+                  std::vector<Vector3d>& out) {
+  const Muscle& mu = m.muscles[mi];
+  const int n = static_cast<int>(mu.points.size());
+  const auto active = [&](int i) {
+    const PathPoint& p = mu.points[i];
+    if (p.condition < 0) return true;
+    const double v = q[p.condition];
+    return p.lo - kConditionTolerance <= v && v <= p.hi + kConditionTolerance;
+  };
+  const auto at = [&](int i) {
+    const PathPoint& p = mu.points[i];
+    Vector3d local = p.local;
+    if (p.moving)
+      for (int k = 0; k < 3; ++k)
+        local[k] = evaluate(m, p.moving_function[k], p.moving_coordinate[k] >= 0 ? q[p.moving_coordinate[k]] : 0.0);
+    return place(X[p.body], local);
+  };
+  out.resize(n);
+  for (int i = 0; i < n; ++i) {
+    int j = i;
+    if (!active(i)) {
+      j = -1;
+      for (int k = i - 1; k >= 0 && j < 0; --k)
+        if (active(k)) j = k;
+      for (int k = i + 1; k < n && j < 0; ++k)
+        if (active(k)) j = k;
+      if (j < 0) j = i;
+    }
+    out[i] = at(j);
+  }
+}
+
 void moment_arms(const OsimModel& m, const double* q, int coordinate, double step, double* out) {
   if (coordinate < 0 || coordinate >= static_cast<int>(m.defaults.size()))
     throw ValidationError("OpenSim model: no coordinate " + std::to_string(coordinate));

@@ -111,6 +111,12 @@ void body_frames(const OsimModel& m, const double* q, std::vector<Eigen::Matrix4
 double path_length(const OsimModel& m, int muscle, const std::vector<Eigen::Matrix4d>& X, const double* q,
                    std::vector<Eigen::Vector3d>* polyline = nullptr, int arc = 0);
 
+// Where each of a muscle's path points is shown, in ground ([points]): an active point at its
+// place; an inactive conditional point on the previous active one (the next when none is before
+// it), so that a line through all of them is as long as the path without wraps.
+void shown_points(const OsimModel& m, int muscle, const std::vector<Eigen::Matrix4d>& X, const double* q,
+                  std::vector<Eigen::Vector3d>& out);
+
 // Every muscle's moment arm about a coordinate, r = -dL/dq (metres per unit), by central
 // differences of `step` with the couplers followed; q [coordinates] as given (not resolved), out
 // [muscles]. OpenSim's definition for paths without ellipsoid wraps (see docs/opensim.md).
