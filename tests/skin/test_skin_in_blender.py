@@ -310,3 +310,21 @@ def test_a_mapped_mixamo_rig_gets_a_skin_that_bends_clean(addon):
         assert len(N.mesh_self_intersections(V * 1000, F)) == 0, bent
         assert volume(V, F) > 0.03
     assert V[:, 2].max() - V[:, 2].min() > 1.7  # head to toes
+
+
+def test_a_saved_file_regenerates_the_same_skin_after_reopening(addon, tmp_path):
+    arm, skin = body_with_skin()
+    scene = bpy.context.scene
+    key_dofs(arm, 1, {"r_elbow_flexion": 0.0, "l_knee_flexion": 0.0})
+    key_dofs(arm, 20, {"r_elbow_flexion": 1.8, "l_knee_flexion": -1.5})
+    scene.frame_set(12)
+    before = mesh_coords(skin).copy()
+    path = tmp_path / "skin.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    scene = bpy.context.scene
+    skin = bpy.data.objects["Skin"]
+    scene.frame_set(1)
+    scene.frame_set(12)
+    assert skin.musclerig_skin.error == ""
+    assert np.abs(mesh_coords(skin) - before).max() < 1e-6
