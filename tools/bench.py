@@ -168,6 +168,28 @@ def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30) -> 
     return {"frame_ms": 1000 * statistics.median(times[3:]), "vertices": len(V), "anchored": b.anchored_count}
 
 
+def opensim_paths(repeats: int = 200):
+    """gait2392 (../shared, skipped when absent): the native evaluation of its 12 body frames and 92
+    path lengths, and of one coordinate's 92 moment arms (microseconds, best of repeats)."""
+    path = os.path.join(os.path.dirname(ROOT), "shared", "data", "opensim", "gait2392_millard2012muscle.osim")
+    if not os.path.exists(path):
+        return None
+    from musclerig import osim
+    model = osim.read_model(path)
+    nm = osim.native_model(model)
+    v = osim.values_vector(model, osim.resolve(model, {"knee_angle_r": -1.0, "hip_flexion_r": 0.5}))
+    knee = list(model.coordinates).index("knee_angle_r")
+    out = {}
+    for name, fn in (("lengths", lambda: nm.lengths(v)), ("moment_arms", lambda: native.osim_moment_arms(nm, v, knee))):
+        best = float("inf")
+        for _ in range(repeats):
+            t = time.perf_counter()
+            fn()
+            best = min(best, time.perf_counter() - t)
+        out[name] = 1e6 * best
+    return out
+
+
 def scaling(sizes=(1_000, 10_000, 100_000, 1_000_000), substeps: int = 10) -> list[tuple[int, float]]:
     """Many 194-particle muscles stepped together (10 RK4 substeps a frame, all threads), for each
     total particle count: nanoseconds per particle-step, the best of three frames. Flat is good."""
@@ -244,6 +266,13 @@ def main() -> int:
     results["bound_mesh"] = r
     print(f"  bound character mesh ({r['vertices']} vertices, {r['anchored']} within reach of a muscle): "
           f"{r['frame_ms']:8.2f} ms per frame (displacement and the shape key's buffer)")
+    r = opensim_paths()
+    if r is None:
+        print("  OpenSim gait2392: skipped (the OpenSim test data is not beside the checkout)")
+    else:
+        results["opensim"] = r
+        print(f"  OpenSim gait2392, native: 12 body frames and 92 path lengths {r['lengths']:.1f} us; "
+              f"92 moment arms about the knee {r['moment_arms']:.1f} us")
     for particles, ns in scaling():
         print(f"  scaling: {particles} particles: {ns:.2f} ns per particle-step")
     ratio = results["single_rk4"] / results["single_implicit"]
