@@ -8,7 +8,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProp
 from mathutils import Vector
 
 from .. import native, units
-from ..muscle import bake, binding, params, runtime
+from ..muscle import bake, binding, mirror, params, runtime
 from ..muscle.runtime import MuscleError
 
 
@@ -453,7 +453,32 @@ class MUSCLERIG_OT_remove_orphan_points(bpy.types.Operator):
         return {"FINISHED"}
 
 
-CLASSES = (MUSCLERIG_OT_make_muscle, MUSCLERIG_OT_add_ellipsoid_muscle, MUSCLERIG_OT_add_control_point,
+class MUSCLERIG_OT_mirror_muscle(MuscleOperator, bpy.types.Operator):
+    """Make each selected muscle's twin on the rig's other side: its points, heads, control points
+    and wraps mirrored onto the mirrored bones, its shape mirrored, its settings copied (rig in its
+    rest pose)"""
+
+    bl_idname = "musclerig.mirror_muscle"
+    bl_label = "Mirror Muscle"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        targets = [o for o in context.selected_objects if o.type == "MESH" and o.musclerig_muscle.enabled]
+        active = active_muscle(context)
+        if active is not None and active not in targets:
+            targets.append(active)
+        made = []
+        for obj in targets:
+            try:
+                made.append(mirror.mirror_muscle(context, obj).name)
+            except MuscleError as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
+        self.report({"INFO"}, f"mirrored {len(made)} muscle(s): {', '.join(made)}")
+        return {"FINISHED"}
+
+
+CLASSES = (MUSCLERIG_OT_mirror_muscle, MUSCLERIG_OT_make_muscle, MUSCLERIG_OT_add_ellipsoid_muscle, MUSCLERIG_OT_add_control_point,
            MUSCLERIG_OT_add_wrap_surface, MUSCLERIG_OT_add_head, MUSCLERIG_OT_bake, MUSCLERIG_OT_free_bake,
            MUSCLERIG_OT_retry, MUSCLERIG_OT_restore_rest, MUSCLERIG_OT_load_mms, MUSCLERIG_OT_save_mms,
            MUSCLERIG_OT_rebind, MUSCLERIG_OT_delete_muscle, MUSCLERIG_OT_remove_orphan_points,

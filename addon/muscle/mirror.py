@@ -1,0 +1,109 @@
+"""Mirror Muscle (library; the operator is a thin wrapper): the muscle on the rig's other side,
+its action lines' points, control points, heads and wraps at the mirror images of the original's,
+on the mirrored bones (named in the rig's convention: musclerig.naming), its rest shape mirrored,
+its settings copied.
+
+The mirror is the armature's own: reflection across the plane x = 0 of the armature object's
+space, which is the body's midplane for BODY, Rigify, Mixamo and other symmetric rigs. The rig must
+be in its rest pose (a muscle is bound at the rest pose, and a mirrored pose would not be a rest)."""
+
+from __future__ import annotations
+
+import numpy as np
+from mathutils import Matrix, Vector
+
+import bpy
+
+from musclerig.naming import mirror_name
+from . import binding, params, runtime
+from .runtime import MuscleError
+
+
+def reflection(arm) -> Matrix:
+    """World -> world mirror across the armature's plane x = 0."""
+    return arm.matrix_world @ Matrix.Diagonal((-1.0, 1.0, 1.0, 1.0)) @ arm.matrix_world.inverted()
+
+
+def _other_bone(arm, bone: str, muscle: str) -> str:
+    if not bone:
+        raise MuscleError(f"muscle '{muscle}': a point is not on a bone; mirror needs every point on a bone")
+    other = mirror_name(bone) or bone  # a bone on the midline (spine, pelvis) is its own mirror
+    if other not in arm.data.bones:
+        raise MuscleError(f"muscle '{muscle}': bone '{bone}' mirrors to '{other}', which armature '{arm.name}' "
+                          f"does not have")
+    return other
+
+
+def _check_rest_pose(arm) -> None:
+    for pb in arm.pose.bones:
+        if any(abs(v - (1.0 if i == j else 0.0)) > 1e-6 for i, row in enumerate(pb.matrix_basis) for j, v in
+               enumerate(row)):
+            raise MuscleError(f"armature '{arm.name}': bone '{pb.name}' is posed; put the rig in its rest pose "
+                              "(Pose > Clear Transform > All) to mirror a muscle")
+
+
+def mirror_muscle(context, obj, name: str = "") -> bpy.types.Object:
+    """The mirrored twin of muscle `obj`; returns the new muscle object. Raises MuscleError naming
+    the muscle and bone when it cannot be mirrored."""
+    s = obj.musclerig_muscle
+    arm = s.armature
+    if arm is None or not len(s.lines):
+        raise MuscleError(f"'{obj.name}' is not a muscle on an armature")
+    _check_rest_pose(arm)
+    context.view_layer.update()
+    M = reflection(arm)
+    M3 = M.to_3x3()
+    new_name = name or mirror_name(obj.name) or f"{obj.name}.mirrored"
+    if new_name in bpy.data.objects:
+        raise MuscleError(f"muscle '{obj.name}': an object named '{new_name}' exists; rename it or give a name")
+    # The rest shape (the sculpt), mirrored: the same object transform composed with the reflection
+    # and a local one, so the new object's own transform stays a proper rotation.
+    S = Matrix.Diagonal((-1.0, 1.0, 1.0, 1.0))
+    rest = runtime.rest_local(obj).astype(np.float64)
+    mesh = obj.data.copy()
+    mesh.name = new_name
+    for key in [a for a in mesh.attributes if a.name == runtime.REST_ATTRIBUTE]:
+        mesh.attributes.remove(key)
+    mesh.vertices.foreach_set("co", (rest * [-1.0, 1.0, 1.0]).astype(np.float32).ravel())
+    mesh.flip_normals()  # a reflection turns the surface inside out
+    mesh.update()
+    new = bpy.data.objects.new(new_name, mesh)
+    for c in obj.users_collection:
+        c.objects.link(new)
+    new.matrix_world = M @ obj.matrix_world @ S
+    context.view_layer.update()
+    lines = list(s.lines)
+    first = lines[0]
+    ends = [first.points[0].target, first.points[-1].target]
+    if None in ends:
+        raise MuscleError(f"muscle '{obj.name}': its first action line lost its origin or insertion")
+    bones = [_other_bone(arm, e.parent_bone, obj.name) for e in ends]
+    try:
+        binding.make_muscle(context, new, arm, bones[0], bones[1], M @ ends[0].matrix_world.translation,
+                            M @ ends[1].matrix_world.translation)
+        t = new.musclerig_muscle
+        params.from_native(t, params.to_native(s, 1.0), 1.0, skip=())  # every setting, as it is
+        t.mode = s.mode
+        for number, line in enumerate(lines, start=1):
+            pts = [p.target for p in line.points]
+            if None in pts:
+                raise MuscleError(f"muscle '{obj.name}': action line {number} lost a point")
+            if number > 1:
+                binding.add_head(context, new, _other_bone(arm, pts[0].parent_bone, obj.name),
+                                 _other_bone(arm, pts[-1].parent_bone, obj.name), M @ pts[0].matrix_world.translation,
+                                 M @ pts[-1].matrix_world.translation, drives_shape=line.drives_shape)
+            for c in pts[1:-1]:
+                binding.add_control_point(context, new, _other_bone(arm, c.parent_bone, obj.name), number,
+                                          M @ c.matrix_world.translation)
+            for w in line.wraps:
+                axis = (w.target.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0))).normalized()
+                binding.add_wrap_surface(context, new, _other_bone(arm, w.target.parent_bone, obj.name), w.kind,
+                                         w.radius, M @ w.target.matrix_world.translation, M3 @ axis, number)
+            mine = t.lines[number - 1]
+            mine.tendon_origin, mine.tendon_insertion = line.tendon_origin, line.tendon_insertion
+            mine.rotation = -line.rotation  # the slices' first ray turns the other way in the mirror
+        runtime.params_changed(new)
+    except MuscleError:
+        binding.delete_muscle(new)
+        raise
+    return new

@@ -1,0 +1,115 @@
+"""Mirror Muscle in the real bpy: on the BODY skeleton and on a Rigify rig the twin's points,
+control points and wrap sit at the mirror images of the original's (within 0.01 mm), on the
+mirrored bones, named in the rig's convention; the rest shapes mirror within 0.01 mm, the shapes at
+a mirrored pose within 1 mm (not yet to rounding)."""
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
+
+from muscle_scenes import mesh_coords  # noqa: E402
+
+
+def world(obj):
+    M = np.array(obj.matrix_world)
+    return mesh_coords(obj).astype(np.float64) @ M[:3, :3].T + M[:3, 3]
+
+
+def reflect(arm, P):
+    """The armature's mirror (its plane x = 0) of world points [n, 3]."""
+    M = np.array(arm.matrix_world) @ np.diag([-1.0, 1, 1, 1]) @ np.linalg.inv(np.array(arm.matrix_world))
+    return np.asarray(P) @ M[:3, :3].T + M[:3, 3]
+
+
+def mirror_pose(arm, bone, other):
+    """Poses `other` as the armature's mirror image of `bone`'s pose (its turn from rest, reflected,
+    applied to its own rest)."""
+    from mathutils import Matrix
+    S = Matrix.Diagonal((-1.0, 1.0, 1.0, 1.0))
+    a, b = arm.pose.bones[bone], arm.pose.bones[other]
+    turn = a.matrix @ a.bone.matrix_local.inverted()
+    b.matrix = S @ turn @ S @ b.bone.matrix_local
+    bpy.context.view_layer.update()
+
+
+def line_points(obj):
+    return [(p.target.parent_bone, np.array(p.target.matrix_world.translation)) for line in obj.musclerig_muscle.lines
+            for p in line.points]
+
+
+def check_mirror(arm, original, twin):
+    assert twin.musclerig_muscle.error == "" and twin.musclerig_muscle.enabled
+    a, b = line_points(original), line_points(twin)
+    assert len(a) == len(b)
+    from musclerig.naming import mirror_name
+    for (bone_a, pa), (bone_b, pb) in zip(a, b):
+        assert bone_b == (mirror_name(bone_a) or bone_a)
+        assert np.abs(reflect(arm, [pa])[0] - pb).max() < 1e-5  # 0.01 mm
+    wa = [w.target for line in original.musclerig_muscle.lines for w in line.wraps]
+    wb = [w.target for line in twin.musclerig_muscle.lines for w in line.wraps]
+    for x, y in zip(wa, wb):
+        assert np.abs(reflect(arm, [np.array(x.matrix_world.translation)])[0] -
+                      np.array(y.matrix_world.translation)).max() < 1e-5
+
+
+def test_mirror_on_the_body_skeleton(addon):
+    assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+    arm = bpy.context.active_object
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder",
+                                                  insertion_bone="r_elbow", radius=0.025, offset=0.01,
+                                                  name="r_biceps") == {"FINISHED"}
+    biceps = bpy.data.objects["r_biceps"]
+    biceps.musclerig_muscle.mode = "QUASI_STATIC"
+    bpy.context.view_layer.objects.active = biceps
+    assert bpy.ops.musclerig.add_control_point(bone="r_shoulder") == {"FINISHED"}
+    biceps.select_set(True)
+    assert bpy.ops.musclerig.mirror_muscle() == {"FINISHED"}
+    twin = bpy.data.objects["l_biceps"]
+    check_mirror(arm, biceps, twin)
+    # Rest shapes mirror each other, and so do the shapes at a mirrored pose.
+    bpy.context.scene.frame_set(2)
+    assert np.abs(reflect(arm, world(biceps)) - world(twin)).max() < 1e-5
+    # (BODY's left and right DOF axes are not exact mirrors in newton.tpl, so the mirrored-pose
+    # check runs on the symmetric Rigify rig below.)
+
+
+def test_mirror_on_a_rigify_rig_and_what_cannot_be_mirrored(addon):
+    from muscle_scenes import rigify_biceps
+    arm, biceps = rigify_biceps(frames=10)
+    bpy.context.view_layer.objects.active = biceps
+    assert bpy.ops.musclerig.add_wrap_surface(bone="upper_arm.R", kind="CYLINDER", radius=0.01,
+                                              axis=(1.0, 0.0, 0.0)) == {"FINISHED"}
+    arm.animation_data_clear()  # this test poses the rig by hand
+    for pb in arm.pose.bones:  # the rest pose
+        pb.matrix_basis.identity()
+    bpy.context.scene.frame_set(1)
+    biceps.select_set(True)
+    assert bpy.ops.musclerig.mirror_muscle() == {"FINISHED"}
+    twin = bpy.data.objects["biceps.mirrored"]  # no side in the name: a plain suffix
+    check_mirror(arm, biceps, twin)
+    assert twin.musclerig_muscle.lines[0].points[0].target.parent_bone == "upper_arm.L"
+    for obj in (biceps, twin):
+        obj.musclerig_muscle.mode = "QUASI_STATIC"
+    bpy.context.scene.frame_set(2)
+    assert np.abs(reflect(arm, world(biceps)) - world(twin)).max() < 1e-5  # the rest shapes
+    # A mirrored pose (the left forearm turned as the mirror of the right) gives mirrored shapes.
+    rest = world(biceps)
+    arm.pose.bones["forearm.R"].rotation_mode = "XYZ"
+    arm.pose.bones["forearm.R"].rotation_euler = (1.1, 0.0, 0.0)
+    bpy.context.view_layer.update()
+    mirror_pose(arm, "forearm.R", "forearm.L")
+    bpy.context.scene.frame_set(3)
+    assert np.abs(world(biceps) - rest).max() > 0.005  # it bent
+    for (_, pa), (_, pb) in zip(line_points(biceps), line_points(twin)):
+        assert np.abs(reflect(arm, [pa])[0] - pb).max() < 1e-5
+    # Not yet to rounding: most vertices mirror within microns, the worst by 0.47 mm here (the
+    # simulation is not exactly mirror-symmetric as the line bends; to be found).
+    assert np.abs(reflect(arm, world(biceps)) - world(twin)).max() < 1e-3, "mirrored pose, mirrored shape"
+    for pb in arm.pose.bones:
+        pb.matrix_basis.identity()
+    # A posed rig is refused, naming the bone.
+    arm.pose.bones["forearm.R"].rotation_euler.x = 0.5
+    with pytest.raises(RuntimeError, match="bone 'forearm.R' is posed"):
+        bpy.ops.musclerig.mirror_muscle()
