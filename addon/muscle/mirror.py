@@ -15,6 +15,7 @@ from mathutils import Matrix, Vector
 import bpy
 
 from musclerig.naming import mirror_name
+from .. import units
 from . import binding, params, runtime
 from .runtime import MuscleError
 
@@ -32,6 +33,26 @@ def _other_bone(arm, bone: str, muscle: str) -> str:
         raise MuscleError(f"muscle '{muscle}': bone '{bone}' mirrors to '{other}', which armature '{arm.name}' "
                           f"does not have")
     return other
+
+
+def _slice_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The directions of a grid's ray 0 and ray points/4 at rotation 0 about axis u, by the
+    resampler's own rule (muscle/resample.cpp slice_basis)."""
+    u = u / np.linalg.norm(u)
+    w = np.zeros(3)
+    w[int(np.argmin(np.abs(u)))] = 1.0
+    a = w - (w @ u) * u
+    a /= np.linalg.norm(a)
+    return a, np.cross(u, a)
+
+
+def mirrored_rotation(axis: np.ndarray, rotation: float, R: np.ndarray) -> float:
+    """The rotation that puts the mirrored grid's ray 0 at the mirror image (R) of the original's,
+    about the mirrored axis (the resampler's reference direction is not mirror-symmetric)."""
+    a, b = _slice_basis(axis)
+    ray0 = R @ (np.cos(rotation) * a + np.sin(rotation) * b)
+    a2, b2 = _slice_basis(R @ axis)
+    return float(np.arctan2(ray0 @ b2, ray0 @ a2))
 
 
 def _check_rest_pose(arm) -> None:
@@ -101,7 +122,11 @@ def mirror_muscle(context, obj, name: str = "") -> bpy.types.Object:
                                          w.radius, M @ w.target.matrix_world.translation, M3 @ axis, number)
             mine = t.lines[number - 1]
             mine.tendon_origin, mine.tendon_insertion = line.tendon_origin, line.tendon_insertion
-            mine.rotation = -line.rotation  # the slices' first ray turns the other way in the mirror
+            chord = np.array(pts[-1].matrix_world.translation - pts[0].matrix_world.translation)
+            if number == 1:  # the grid is resampled about the first line's rest spine
+                spine = runtime.rest_spine(s, units.mm_per_unit(context.scene))
+                chord = np.asarray(spine[-1], float) - np.asarray(spine[0], float)
+            mine.rotation = mirrored_rotation(chord, line.rotation, np.array(M3))
         runtime.params_changed(new)
     except MuscleError:
         binding.delete_muscle(new)

@@ -106,7 +106,8 @@ def test_mirror_on_a_rigify_rig_and_what_cannot_be_mirrored(addon):
         assert np.abs(reflect(arm, [pa])[0] - pb).max() < 1e-5
     # Not yet to rounding: most vertices mirror within microns, the worst by 0.47 mm here (the
     # simulation is not exactly mirror-symmetric as the line bends; to be found).
-    assert np.abs(reflect(arm, world(biceps)) - world(twin)).max() < 1e-3, "mirrored pose, mirrored shape"
+    worst = np.abs(reflect(arm, world(biceps)) - world(twin)).max()
+    assert worst < 1e-3, f"mirrored pose, mirrored shape: {worst}"
     for pb in arm.pose.bones:
         pb.matrix_basis.identity()
     # A posed rig is refused, naming the bone.
