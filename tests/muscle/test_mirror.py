@@ -104,8 +104,10 @@ def test_mirror_on_a_rigify_rig_and_what_cannot_be_mirrored(addon):
     assert np.abs(world(biceps) - rest).max() > 0.005  # it bent
     for (_, pa), (_, pb) in zip(line_points(biceps), line_points(twin)):
         assert np.abs(reflect(arm, [pa])[0] - pb).max() < 1e-5
-    # Not yet to rounding: most vertices mirror within microns, the worst by 0.47 mm here (the
-    # simulation is not exactly mirror-symmetric as the line bends; to be found).
+    # Not yet to rounding: the simulated grids mirror within 0.5 microns, but the bound mesh follows
+    # its grid by triangles, and the mirrored grid's quads are split along the other diagonal (its
+    # rays turn the other way round its axis), so vertices inside a bent quad move a little
+    # differently: 0.47 mm at worst here. Bilinear (quad) interpolation in the binding would fix it.
     worst = np.abs(reflect(arm, world(biceps)) - world(twin)).max()
     assert worst < 1e-3, f"mirrored pose, mirrored shape: {worst}"
     for pb in arm.pose.bones:
