@@ -1,13 +1,34 @@
-"""What stopped or troubles each object, and whether live evaluation is suspended: kept in one
-place for every stage of the frame pipeline, the panels and the operators. No bpy."""
+"""What stopped or troubles each object, whether live evaluation is suspended, and where a stage's
+last frame went: kept in one place for every stage of the frame pipeline, the panels and the
+operators. No bpy."""
 
 from __future__ import annotations
 
 import contextlib
+from dataclasses import dataclass
 
 ERRORS: dict[str, str] = {}     # object name -> the message that stopped it
 WARNINGS: dict[str, str] = {}   # object name -> a note that does not stop it (shown in the panel)
 _state = {"busy": False, "suspended": 0}
+
+
+@dataclass
+class StageTiming:
+    """Where a stage's frame went (ms): reading Blender, the native call, writing meshes or bones.
+    Each stage adds what it counts (muscles, skins, armatures, meshes)."""
+    read: float = 0.0
+    solve: float = 0.0
+    write: float = 0.0
+
+    @property
+    def total(self) -> float:
+        return self.read + self.solve + self.write
+
+    def add(self, t0: float, t1: float, t2: float, t3: float) -> None:
+        """Adds one pass's marks (perf_counter seconds): read t0..t1, solve t1..t2, write t2..t3."""
+        self.read += 1000 * (t1 - t0)
+        self.solve += 1000 * (t2 - t1)
+        self.write += 1000 * (t3 - t2)
 
 
 def clear() -> None:

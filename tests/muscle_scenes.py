@@ -95,6 +95,41 @@ def body_arm(keys, frames=120, travel=None, name="biceps", mode="DYNAMIC", radiu
     return arm, obj
 
 
+def around_upper_arm(arm, points):
+    """(axial fraction, angle, distance) of world points about the right shoulder-elbow axis of a
+    BODY rig."""
+    bones = arm.pose.bones
+    a, b = (np.array(arm.matrix_world @ bones[n].head) for n in ("r_shoulder", "r_elbow"))
+    d = (b - a) / np.linalg.norm(b - a)
+    u = np.cross(d, (0.0, 1.0, 0.0))
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    q = points - a
+    t = q @ d
+    return t / np.linalg.norm(b - a), np.arctan2(q @ v, q @ u), np.linalg.norm(q - np.outer(t, d), axis=1)
+
+
+UPPER_ARM_BINS, UPPER_ARM_SLABS = 24, 20  # directions round the upper arm, slabs along it
+
+
+def upper_arm_cells(arm, points):
+    """Each world point's cell about the upper arm (slab along it x direction round it), with its
+    axial fraction and distance from the axis."""
+    bins, slabs = UPPER_ARM_BINS, UPPER_ARM_SLABS
+    t, th, r = around_upper_arm(arm, points)
+    k = ((th + np.pi) / (2 * np.pi) * bins).astype(int) % bins
+    return np.clip((t * slabs).astype(int), 0, slabs - 1) * bins + k, t, r
+
+
+def upper_arm_extent(arm, muscle):
+    """A muscle's radius about the upper arm's axis per cell of upper_arm_cells (0 where it is not)."""
+    c, t, r = upper_arm_cells(arm, np.array([muscle.matrix_world @ v.co for v in muscle.data.vertices]))
+    out = np.zeros(UPPER_ARM_SLABS * UPPER_ARM_BINS)
+    inside = (t > 0) & (t < 1)
+    np.maximum.at(out, c[inside], r[inside])
+    return out
+
+
 def world_vertices(obj):
     """The mesh's vertices in the world, metres, float64 [n, 3]."""
     m = np.array(obj.matrix_world)

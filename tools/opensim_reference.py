@@ -26,13 +26,15 @@ within 10%-90% of every unlocked coordinate's range; 6 evenly spread rows of sub
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
 import time
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from reference_json import compact_json, r6, r9  # noqa: E402
 
 try:
     import opensim as osim
@@ -68,14 +70,6 @@ SWITCH_MARGIN = 0.01      # rad: moment arms about a coordinate this close to a 
 WARN_MARGIN = 1e-3        # rad: poses this close to a switch are reported (lengths there are still fine)
 FD_STEP = 1e-6            # rad: central difference used only to cross-check computeMomentArm
 MOTION_TYPES = {1: "rotational", 2: "translational", 3: "coupled"}
-
-
-def r6(x: float) -> float:  # mm
-    return round(float(x), 6) + 0.0
-
-
-def r9(x: float) -> float:  # rad, m, rotation entries
-    return round(float(x), 9) + 0.0
 
 
 def read_mot(path: str):
@@ -183,19 +177,6 @@ class Reference:
                    for k, m in enumerate(self.muscles)}
         stats["poses"] += 1
         return {"name": name, **extra, "values": used, "bodies": bodies, "muscles": muscles}
-
-
-def compact_json(obj, indent: int = 0, width: int = 360) -> str:
-    """JSON with small containers on one line (diffable, a few lines per muscle)."""
-    flat = json.dumps(obj, separators=(",", ":"))
-    if len(flat) + indent <= width or not isinstance(obj, (dict, list)) or not obj:
-        return flat
-    pad = " " * (indent + 1)
-    if isinstance(obj, dict):
-        items = [f"{pad}{json.dumps(k)}:{compact_json(v, indent + 1, width)}" for k, v in obj.items()]
-        return "{\n" + ",\n".join(items) + "\n" + " " * indent + "}"
-    items = [pad + compact_json(v, indent + 1, width) for v in obj]
-    return "[\n" + ",\n".join(items) + "\n" + " " * indent + "]"
 
 
 def build(model_path: str, motion_path: str) -> tuple[dict, dict]:

@@ -37,6 +37,9 @@ import sys
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from reference_json import compact_json, r6, r9  # noqa: E402
+
 try:
     import opensim as osim
 except ImportError:  # pragma: no cover
@@ -51,14 +54,6 @@ EVENT_STEP = 1e-3          # rad: fine sweep that locates wrap engage/release an
 EVENT_MARGIN = 0.015       # rad: samples are kept at least this far from such events
 EVENT_JUMP_M = 0.5e-3      # m: a length change per fine step above this is reported as a jump
 EVENT_ARM_JUMP_M = 5e-3    # m per rad: a moment-arm change per fine step above this is reported
-
-
-def r6(x):
-    return round(float(x), 6) + 0.0
-
-
-def r9(x):
-    return round(float(x), 9) + 0.0
 
 
 def simm(xs, ys):
@@ -387,17 +382,6 @@ def figures(path, sweep_values, moment_arm_coord=None):
     return coord_info, cpl, samples
 
 
-def compact_json(obj, indent=0, width=200):
-    flat = json.dumps(obj, separators=(",", ":"))
-    if len(flat) + indent <= width or not isinstance(obj, (dict, list)) or not obj:
-        return flat
-    pad = " " * (indent + 1)
-    if isinstance(obj, dict):
-        items = [f"{pad}{json.dumps(k)}:{compact_json(v, indent + 1, width)}" for k, v in obj.items()]
-        return "{\n" + ",\n".join(items) + "\n" + " " * indent + "}"
-    return "[\n" + ",\n".join(pad + compact_json(v, indent + 1, width) for v in obj) + "\n" + " " * indent + "]"
-
-
 def write_case(out_dir, name, model, sweep, description, moment_arm_coord=None, natural_spline_axis=None,
                scan=None, events=None):
     """scan: (coordinate, lo, hi) for a one-coordinate sweep: events are located and samples kept away.
@@ -428,7 +412,7 @@ def write_case(out_dir, name, model, sweep, description, moment_arm_coord=None, 
     }
     jpath = os.path.join(out_dir, name + ".json")
     with open(jpath, "w", encoding="utf-8") as f:
-        f.write(compact_json(doc) + "\n")
+        f.write(compact_json(doc, width=200) + "\n")
     wrapped = [smp["muscles"][k]["wrapped"] for smp in samples for k in smp["muscles"]]
     print(f"{name}: {os.path.getsize(path) / 1e3:.1f} KB .osim, {os.path.getsize(jpath) / 1e3:.1f} KB .json, "
           f"{len(samples)} samples, wrapped in {sum(wrapped)} of {len(wrapped)}")

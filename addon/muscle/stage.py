@@ -21,16 +21,9 @@ from . import drive, runtime
 
 
 @dataclass
-class Timing:
+class Timing(status.StageTiming):
     """Where a frame's time went (ms): reading the rig, the native step, writing meshes."""
-    read: float = 0.0
-    solve: float = 0.0
-    write: float = 0.0
     muscles: int = 0
-
-    @property
-    def total(self) -> float:
-        return self.read + self.solve + self.write
 
 
 LAST_TIMING = Timing()
@@ -134,7 +127,7 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
             except (KeyError, RuntimeError) as exc:
                 on_error(obj, f"muscle '{obj.name}': its mesh could not be written ({exc})")
     t3 = time.perf_counter()
-    timing.read, timing.solve, timing.write = 1000 * (t1 - t0), 1000 * (t2 - t1), 1000 * (t3 - t2)
+    timing.add(t0, t1, t2, t3)
     timing.muscles = len(ready)
     share = timing.total / max(1, len(ready))
     for _, rt in ready:

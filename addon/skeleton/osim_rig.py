@@ -288,16 +288,9 @@ def point_places(model: osim.OsimModel, muscle: osim.Muscle, frames: dict, q: di
 
 
 @dataclass
-class Timing:
+class Timing(status.StageTiming):
     """Where the stage's time went (ms): reading the coordinates, the kinematics, writing bones and points."""
-    read: float = 0.0
-    solve: float = 0.0
-    write: float = 0.0
     armatures: int = 0
-
-    @property
-    def total(self) -> float:
-        return self.read + self.solve + self.write
 
 
 LAST_TIMING = Timing()
@@ -307,14 +300,6 @@ def _scaled(X: np.ndarray, u: float) -> np.ndarray:
     Y = np.array(X, dtype=np.float64)
     Y[:3, 3] *= u
     return Y
-
-
-def _rigid_inverse(X: np.ndarray) -> np.ndarray:
-    R, p = X[:3, :3], X[:3, 3]
-    out = np.eye(4)
-    out[:3, :3] = R.T
-    out[:3, 3] = -R.T @ p
-    return out
 
 
 def pose(arm, values: dict, timing: Timing | None = None, model: osim.OsimModel | None = None) -> dict:
@@ -339,14 +324,14 @@ def pose(arm, values: dict, timing: Timing | None = None, model: osim.OsimModel 
         targets[body] = T
         rest = np.array(pb.bone.matrix_local, dtype=np.float64)
         if pb.parent is None:
-            basis = _rigid_inverse(rest) @ T
+            basis = osim.rigid_inverse(rest) @ T
         else:
             parent_T = targets.get(pb.parent.name)
             if parent_T is None:
                 raise OsimRigError(f"OpenSim armature '{arm.name}': bone '{body}' is parented to '{pb.parent.name}', "
                                    f"which is not a body of the model placed before it")
-            basis = _rigid_inverse(rest) @ np.array(pb.parent.bone.matrix_local, dtype=np.float64) \
-                @ _rigid_inverse(parent_T) @ T
+            basis = osim.rigid_inverse(rest) @ np.array(pb.parent.bone.matrix_local, dtype=np.float64) \
+                @ osim.rigid_inverse(parent_T) @ T
         pb.matrix_basis = Matrix(basis.tolist())
     _move_points(arm, model, frames, q, targets, u)
     t2 = time.perf_counter()
@@ -382,7 +367,7 @@ def _move_points(arm, model, frames, q, targets, u) -> None:
             if parent_T is None or bone is None:
                 raise OsimRigError(f"OpenSim armature '{arm.name}': '{t.name}' rides on bone '{name}', which is "
                                    f"not a body of the model")
-            inv = inverses[name] = _rigid_inverse(parent_T)
+            inv = inverses[name] = osim.rigid_inverse(parent_T)
             inv[1, 3] -= bone.length                                # Blender parents to the bone's tail
         if item.index < 0:  # a slot of a wrapping path's polyline
             if m.name not in slots:

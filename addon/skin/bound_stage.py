@@ -119,15 +119,9 @@ def runtime_for(obj, scene) -> BoundRuntime:
 
 
 @dataclass
-class Timing:
-    solve: float = 0.0
-    write: float = 0.0
+class Timing(status.StageTiming):
     meshes: int = 0
     vertices: int = 0
-
-    @property
-    def total(self) -> float:
-        return self.solve + self.write
 
 
 LAST_TIMING = Timing()
@@ -170,8 +164,7 @@ def evaluate(objects, scene, on_error, write: bool = True) -> Timing:
                 on_error(obj, f"bound mesh '{obj.name}': its shape key could not be written ({exc})")
                 continue
         t2 = time.perf_counter()
-        timing.solve += 1000 * (t1 - t0)
-        timing.write += 1000 * (t2 - t1)
+        timing.add(t0, t0, t1, t2)
         timing.meshes += 1
         timing.vertices += len(rt.scratch)
     global LAST_TIMING

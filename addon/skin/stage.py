@@ -22,15 +22,8 @@ from . import runtime, sources
 
 
 @dataclass
-class Timing:
-    read: float = 0.0
-    solve: float = 0.0
-    write: float = 0.0
+class Timing(status.StageTiming):
     skins: int = 0
-
-    @property
-    def total(self) -> float:
-        return self.read + self.solve + self.write
 
 
 LAST_TIMING = Timing()
@@ -83,9 +76,7 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
                 on_error(obj, f"skin '{obj.name}': its mesh could not be written ({exc})")
                 continue
         t3 = time.perf_counter()
-        timing.read += 1000 * (t1 - t0)
-        timing.solve += 1000 * (t2 - t1)
-        timing.write += 1000 * (t3 - t2)
+        timing.add(t0, t1, t2, t3)
         timing.skins += 1
     global LAST_TIMING
     LAST_TIMING = timing

@@ -6,7 +6,7 @@ import math
 import bpy
 
 from .. import status
-from .panels import _Sidebar, _wrap
+from .panels import _Sidebar, _wrap, message_box
 
 
 def _osim_armature(context):
@@ -50,10 +50,7 @@ class MUSCLERIG_PT_osim(_Sidebar, bpy.types.Panel):
         layout.label(text=f"{s.model_name or arm.name}: {len(arm.data.bones)} bodies", icon="ARMATURE_DATA")
         message = s.error or status.ERRORS.get(arm.name, "")
         if message:
-            box = layout.box()
-            box.alert = True
-            for k, line in enumerate(_wrap(message, 44)):
-                box.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
+            box = message_box(layout, message, "ERROR", alert=True)
             box.operator("musclerig.osim_retry", icon="FILE_REFRESH")
         layout.label(text="Coordinates (radians, metres)")
         layout.template_list("MUSCLERIG_UL_osim_coordinates", "", s, "coordinates", s, "coordinates_index", rows=8)

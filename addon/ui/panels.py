@@ -97,18 +97,13 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
         layout.prop(s, "armature")
         message = s.error or status.ERRORS.get(obj.name, "")
         if message:
-            box = layout.box()
-            box.alert = True
-            for k, line in enumerate(_wrap(message, 44)):
-                box.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
+            box = message_box(layout, message, "ERROR", alert=True)
             row = box.row(align=True)
             row.operator("musclerig.retry", icon="FILE_REFRESH")
             row.operator("musclerig.rebind", icon="MOD_SOFT")
         warning = status.WARNINGS.get(obj.name, "")
         if warning:
-            box = layout.box()
-            for k, line in enumerate(_wrap(warning, 44)):
-                box.label(text=line, icon="INFO" if k == 0 else "BLANK1")
+            box = message_box(layout, warning, "INFO")
             if "moved" in warning or "Edit Mode" in warning:
                 box.operator("musclerig.rebind", icon="FILE_REFRESH")
         rt = runtime.RUNTIME.get(obj.name)
@@ -193,6 +188,15 @@ def _wrap(text: str, width: int) -> list[str]:
         else:
             line = f"{line} {w}".strip()
     return lines + ([line] if line else [])
+
+
+def message_box(layout, text: str, icon: str, alert: bool = False):
+    """A box with the text wrapped to the sidebar, the icon on its first line; returned for buttons."""
+    box = layout.box()
+    box.alert = alert
+    for k, line in enumerate(_wrap(text, 44)):
+        box.label(text=line, icon=icon if k == 0 else "BLANK1")
+    return box
 
 
 CLASSES = (MUSCLERIG_UL_joint_map, MUSCLERIG_PT_main, MUSCLERIG_PT_mapping, MUSCLERIG_PT_muscle)

@@ -5,7 +5,7 @@ muscles."""
 import bpy
 
 from .. import native, status
-from .panels import _Sidebar, _wrap
+from .panels import _Sidebar, message_box
 
 
 def _armature_of(obj):
@@ -28,13 +28,6 @@ def _skin_of(context, arm):
     if obj is not None and obj.type == "MESH" and obj.musclerig_skin.armature is not None:
         return obj
     return next((o for o in context.scene.objects if o.type == "MESH" and o.musclerig_skin.armature == arm), None)
-
-
-def _message(layout, text: str, icon: str, alert: bool = False) -> None:
-    box = layout.box()
-    box.alert = alert
-    for k, line in enumerate(_wrap(text, 44)):
-        box.label(text=line, icon=icon if k == 0 else "BLANK1")
 
 
 class MUSCLERIG_PT_skin(_Sidebar, bpy.types.Panel):
@@ -64,10 +57,10 @@ class MUSCLERIG_PT_skin(_Sidebar, bpy.types.Panel):
         layout.prop(s, "armature")
         message = s.error or status.ERRORS.get(skin.name, "")
         if message:
-            _message(layout, message, "ERROR", alert=True)
+            message_box(layout, message, "ERROR", alert=True)
         warning = status.WARNINGS.get(skin.name, "")
         if warning:
-            _message(layout, warning, "INFO")
+            message_box(layout, warning, "INFO")
         t = stage.LAST_TIMING
         if t.skins:
             layout.label(text=f"Skin: {t.total:.2f} ms per frame ({len(skin.data.vertices)} vertices)", icon="TIME")
@@ -171,10 +164,10 @@ class MUSCLERIG_PT_bound(_Sidebar, bpy.types.Panel):
         row.operator("musclerig.unbind_from_muscles", text="Unbind", icon="UNLINKED")
         message = s.error or status.ERRORS.get(obj.name, "")
         if message:
-            _message(layout, message, "ERROR", alert=True)
+            message_box(layout, message, "ERROR", alert=True)
         warning = status.WARNINGS.get(obj.name, "")
         if warning:
-            _message(layout, warning, "INFO")
+            message_box(layout, warning, "INFO")
         rt = bound_stage.RUNTIME.get(obj.name)
         if rt is not None:
             layout.label(text=f"{rt.binding.anchored_count} of {rt.binding.vertex_count} vertices follow "

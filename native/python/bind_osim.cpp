@@ -38,6 +38,17 @@ Eigen::Vector3d vec3(const py::handle& h, const char* what) {
 
 std::vector<double> list(const py::handle& h) { return h.is_none() ? std::vector<double>() : h.cast<std::vector<double>>(); }
 
+void check_muscle(const OsimModel& o, int muscle) {
+  if (muscle < 0 || muscle >= static_cast<int>(o.muscles.size()))
+    throw ValidationError("OpenSim model: no muscle " + std::to_string(muscle));
+}
+
+// float64 [n, 3] of ground points (Vector3d is three packed doubles).
+py::array_t<double> points_array(const std::vector<Eigen::Vector3d>& P) {
+  static_assert(sizeof(Eigen::Vector3d) == 3 * sizeof(double), "Vector3d is packed");
+  return xyz_f64(P.empty() ? nullptr : P.front().data(), static_cast<py::ssize_t>(P.size()));
+}
+
 OsimModel build(const py::dict& d) {
   OsimModel m;
   m.body_count = d["body_count"].cast<int>();
@@ -169,8 +180,7 @@ void bind_osim(py::module_& m) {
              return out;
            }, py::arg("values"), "float64 [muscles]: every path's length (metres); values resolved")
       .def("shown_points", [](const OsimModel& o, int muscle, const ArrayD& q) {
-             if (muscle < 0 || muscle >= static_cast<int>(o.muscles.size()))
-               throw ValidationError("OpenSim model: no muscle " + std::to_string(muscle));
+             check_muscle(o, muscle);
              std::vector<double> v = values_of(o, q);
              std::vector<Eigen::Vector3d> P;
              {
@@ -179,15 +189,11 @@ void bind_osim(py::module_& m) {
                body_frames(o, v.data(), X);
                shown_points(o, muscle, X, v.data(), P);
              }
-             py::array_t<double> out({static_cast<py::ssize_t>(P.size()), py::ssize_t(3)});
-             for (size_t i = 0; i < P.size(); ++i)
-               for (int k = 0; k < 3; ++k) out.mutable_data()[3 * i + k] = P[i][k];
-             return out;
+             return points_array(P);
            }, py::arg("muscle"), py::arg("values"),
            "float64 [points, 3]: each path point in ground, an inactive conditional one on its neighbour")
       .def("polyline", [](const OsimModel& o, int muscle, const ArrayD& q, int arc) {
-             if (muscle < 0 || muscle >= static_cast<int>(o.muscles.size()))
-               throw ValidationError("OpenSim model: no muscle " + std::to_string(muscle));
+             check_muscle(o, muscle);
              std::vector<double> v = values_of(o, q);
              std::vector<Eigen::Vector3d> P;
              {
@@ -196,10 +202,7 @@ void bind_osim(py::module_& m) {
                body_frames(o, v.data(), X);
                path_length(o, muscle, X, v.data(), &P, arc);
              }
-             py::array_t<double> out({static_cast<py::ssize_t>(P.size()), py::ssize_t(3)});
-             for (size_t i = 0; i < P.size(); ++i)
-               for (int k = 0; k < 3; ++k) out.mutable_data()[3 * i + k] = P[i][k];
-             return out;
+             return points_array(P);
            }, py::arg("muscle"), py::arg("values"), py::arg("arc") = 16,
            "float64 [k, 3]: the path in ground with `arc` points over each engaged wrap (see path_length)");
   m.def("osim_moment_arms", [](const OsimModel& o, const ArrayD& q, int coordinate, double step) {

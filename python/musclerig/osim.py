@@ -376,7 +376,8 @@ def transform(R=None, p=None) -> np.ndarray:
     return X
 
 
-def _inverse(X) -> np.ndarray:
+def rigid_inverse(X) -> np.ndarray:
+    """The inverse of a rigid 4x4 transform (rotation transposed, translation carried back)."""
     R, p = X[:3, :3], X[:3, 3]
     return transform(R.T, -R.T @ p)
 
@@ -916,7 +917,7 @@ def native_description(model: OsimModel) -> dict:
                 raise OsimError(f"{model.file}: joint '{j.name}' has an axis driven by several coordinates")
             coord = ci[a.coordinates[0]] if a.coordinates else -1
             axes.append((bool(a.rotation), np.asarray(a.axis, float), coord, fn(a.function)))
-        joints.append({"parent": bi[j.parent_body], "X_PF": j.X_PF, "X_MB": _inverse(j.X_BM), "axes": axes})
+        joints.append({"parent": bi[j.parent_body], "X_PF": j.X_PF, "X_MB": rigid_inverse(j.X_BM), "axes": axes})
     wraps = list(model.wrap_objects.values())
     wi = {w.name: i for i, w in enumerate(wraps)}
     muscles = []

@@ -8,12 +8,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 
-from muscle_scenes import mesh_coords  # noqa: E402
-
-
-def world(obj):
-    M = np.array(obj.matrix_world)
-    return mesh_coords(obj).astype(np.float64) @ M[:3, :3].T + M[:3, 3]
+from muscle_scenes import world_vertices  # noqa: E402
 
 
 def reflect(arm, P):
@@ -70,7 +65,7 @@ def test_mirror_on_the_body_skeleton(addon):
     check_mirror(arm, biceps, twin)
     # Rest shapes mirror each other, and so do the shapes at a mirrored pose.
     bpy.context.scene.frame_set(2)
-    assert np.abs(reflect(arm, world(biceps)) - world(twin)).max() < 1e-5
+    assert np.abs(reflect(arm, world_vertices(biceps)) - world_vertices(twin)).max() < 1e-5
     # (BODY's left and right DOF axes are not exact mirrors in newton.tpl, so the mirrored-pose
     # check runs on the symmetric Rigify rig below.)
 
@@ -93,22 +88,22 @@ def test_mirror_on_a_rigify_rig_and_what_cannot_be_mirrored(addon):
     for obj in (biceps, twin):
         obj.musclerig_muscle.mode = "QUASI_STATIC"
     bpy.context.scene.frame_set(2)
-    assert np.abs(reflect(arm, world(biceps)) - world(twin)).max() < 1e-5  # the rest shapes
+    assert np.abs(reflect(arm, world_vertices(biceps)) - world_vertices(twin)).max() < 1e-5  # the rest shapes
     # A mirrored pose (the left forearm turned as the mirror of the right) gives mirrored shapes.
-    rest = world(biceps)
+    rest = world_vertices(biceps)
     arm.pose.bones["forearm.R"].rotation_mode = "XYZ"
     arm.pose.bones["forearm.R"].rotation_euler = (1.1, 0.0, 0.0)
     bpy.context.view_layer.update()
     mirror_pose(arm, "forearm.R", "forearm.L")
     bpy.context.scene.frame_set(3)
-    assert np.abs(world(biceps) - rest).max() > 0.005  # it bent
+    assert np.abs(world_vertices(biceps) - rest).max() > 0.005  # it bent
     for (_, pa), (_, pb) in zip(line_points(biceps), line_points(twin)):
         assert np.abs(reflect(arm, [pa])[0] - pb).max() < 1e-5
     # Not yet to rounding: the simulated grids mirror within 0.5 microns, but the bound mesh follows
     # its grid by triangles, and the mirrored grid's quads are split along the other diagonal (its
     # rays turn the other way round its axis), so vertices inside a bent quad move a little
     # differently: 0.47 mm at worst here. Bilinear (quad) interpolation in the binding would fix it.
-    worst = np.abs(reflect(arm, world(biceps)) - world(twin)).max()
+    worst = np.abs(reflect(arm, world_vertices(biceps)) - world_vertices(twin)).max()
     assert worst < 1e-3, f"mirrored pose, mirrored shape: {worst}"
     for pb in arm.pose.bones:
         pb.matrix_basis.identity()

@@ -9,7 +9,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 
-from muscle_scenes import body_arm, render_in_subprocess, stage_render  # noqa: E402
+from muscle_scenes import body_arm, render_in_subprocess, stage_render, upper_arm_cells, upper_arm_extent  # noqa: E402
 
 
 def sleeve(arm, name="Character"):
@@ -74,19 +74,6 @@ def biceps_and_sleeve():
     return arm, biceps, sleeve(arm)
 
 
-def around(arm, points):
-    """(axial fraction, angle, distance) of world points about the shoulder-elbow axis."""
-    bones = arm.pose.bones
-    a, b = (np.array(arm.matrix_world @ bones[n].head) for n in ("r_shoulder", "r_elbow"))
-    d = (b - a) / np.linalg.norm(b - a)
-    u = np.cross(d, (0.0, 1.0, 0.0))
-    u /= np.linalg.norm(u)
-    v = np.cross(d, u)
-    q = points - a
-    t = q @ d
-    return t / np.linalg.norm(b - a), np.arctan2(q @ v, q @ u), np.linalg.norm(q - np.outer(t, d), axis=1)
-
-
 def test_the_bound_mesh_moves_out_by_the_bulge_and_nowhere_else(addon):
     arm, biceps, char = biceps_and_sleeve()
     scene = bpy.context.scene
@@ -95,25 +82,12 @@ def test_the_bound_mesh_moves_out_by_the_bulge_and_nowhere_else(addon):
     assert bpy.ops.musclerig.bind_to_muscles() == {"FINISHED"}
     assert char.musclerig_bound.error == ""
     assert np.abs(evaluated(char) - before).max() < 1e-7  # binding alone moves nothing
-    bins, slabs = 24, 20
-
-    def cells(points):
-        t, th, r = around(arm, points)
-        k = ((th + np.pi) / (2 * np.pi) * bins).astype(int) % bins
-        return np.clip((t * slabs).astype(int), 0, slabs - 1) * bins + k, t, r
-
-    def muscle_extent():
-        c, t, r = cells(np.array([biceps.matrix_world @ v.co for v in biceps.data.vertices]))
-        out = np.zeros(slabs * bins)
-        inside = (t > 0) & (t < 1)
-        np.maximum.at(out, c[inside], r[inside])
-        return out
-    m0 = muscle_extent()
+    m0 = upper_arm_extent(arm, biceps)
     scene.frame_set(30)
-    m1, after = muscle_extent(), evaluated(char)
+    m1, after = upper_arm_extent(arm, biceps), evaluated(char)
     sleeve_part = np.arange(len(before)) < 24 * 32
-    c0, t0, r0 = cells(before)
-    _, _, r1 = cells(after)
+    c0, t0, r0 = upper_arm_cells(arm, before)
+    _, _, r1 = upper_arm_cells(arm, after)
     # Over the belly, where the biceps faces the sleeve from within half the reach (20 mm):
     over = sleeve_part & (t0 > 0.35) & (t0 < 0.7) & (m0[c0] > 0.028) & (r0 - m0[c0] < 0.02)
     assert over.sum() > 20, over.sum()

@@ -11,7 +11,7 @@ bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of th
 
 import musclerig_native as N  # noqa: E402
 
-from muscle_scenes import mesh_coords  # noqa: E402
+from muscle_scenes import mesh_coords, upper_arm_cells, upper_arm_extent, world_vertices  # noqa: E402
 
 
 def body_with_skin(frames=48):
@@ -33,12 +33,6 @@ def key_dofs(arm, frame, values):
         item = arm.data.musclerig.dofs[name]
         fc = arm.pose.bones[item.bone]
         fc.keyframe_insert("rotation_euler", index=item.channel, frame=frame)
-
-
-def world_skin(skin):
-    V = mesh_coords(skin).astype(np.float64)
-    M = np.array(skin.matrix_world)
-    return V @ M[:3, :3].T + M[:3, 3]
 
 
 def faces(skin):
@@ -80,13 +74,13 @@ def test_the_skin_is_closed_and_clean_as_the_body_walks_turns_and_bends(addon):
         scene.frame_set(frame)
         assert skin.musclerig_skin.error == "", skin.musclerig_skin.error
         assert "Skin" not in status.WARNINGS, status.WARNINGS.get("Skin")
-        V = world_skin(skin)
+        V = world_vertices(skin)
         assert volume(V, F) > 0.03, frame  # tens of litres, outward (m^3)
         cuts = N.mesh_self_intersections(V * 1000, F)
         assert len(cuts) == 0, f"{len(cuts)} pairs of faces cut each other at frame {frame}"
     # The skin rides with the rig: in the armature's frame the elbows' pose looks as it would standing still.
     scene.frame_set(40)
-    moving = world_skin(skin) @ np.array(arm.matrix_world)[:3, :3] - \
+    moving = world_vertices(skin) @ np.array(arm.matrix_world)[:3, :3] - \
         np.array(arm.matrix_world)[:3, 3] @ np.array(arm.matrix_world)[:3, :3]
     for fc in arm.animation_data.action.fcurves:
         if fc.data_path in ("location", "rotation_euler"):
@@ -94,7 +88,7 @@ def test_the_skin_is_closed_and_clean_as_the_body_walks_turns_and_bends(addon):
                 k.co.y = fc.keyframe_points[0].co.y
     scene.frame_set(39)
     scene.frame_set(40)
-    still = world_skin(skin) @ np.array(arm.matrix_world)[:3, :3] - \
+    still = world_vertices(skin) @ np.array(arm.matrix_world)[:3, :3] - \
         np.array(arm.matrix_world)[:3, 3] @ np.array(arm.matrix_world)[:3, :3]
     assert np.abs(moving - still).max() < 1e-6  # metres: a micron
 
@@ -123,7 +117,7 @@ def test_groups_keep_a_bent_arm_and_leg_from_being_bridged(addon):
     bpy.context.scene.frame_set(1)
     bones = arm.pose.bones
     mw = arm.matrix_world
-    V, F = world_skin(skin), faces(skin)
+    V, F = world_vertices(skin), faces(skin)
     for a, b, c in (("r_shoulder", "r_elbow", "r_wrist"), ("l_hip", "l_knee", "l_ankle")):
         S, E, W = (np.array(mw @ bones[n].head) for n in (a, b, c))
         gap = 0.5 * (0.5 * (S + E) + 0.5 * (E + W))  # in the bend, between the two halves' middles
@@ -155,38 +149,11 @@ def test_the_skin_over_a_bulging_biceps_moves_out_by_about_the_bulge(addon):
     scene.frame_set(1)
     assert skin.musclerig_skin.error == "", skin.musclerig_skin.error
 
-    bones = arm.pose.bones
-
-    def around(points):
-        """(axial fraction, angle, distance) of world points about the shoulder-elbow axis."""
-        a, b = (np.array(arm.matrix_world @ bones[n].head) for n in ("r_shoulder", "r_elbow"))
-        d = (b - a) / np.linalg.norm(b - a)
-        u = np.cross(d, (0.0, 1.0, 0.0))
-        u /= np.linalg.norm(u)
-        v = np.cross(d, u)
-        q = points - a
-        t = q @ d
-        return t / np.linalg.norm(b - a), np.arctan2(q @ v, q @ u), np.linalg.norm(q - np.outer(t, d), axis=1)
-
-    bins, slabs = 24, 20
-
-    def cells(points):
-        t, th, r = around(points)
-        k = ((th + np.pi) / (2 * np.pi) * bins).astype(int) % bins
-        return np.clip((t * slabs).astype(int), 0, slabs - 1) * bins + k, t, r
-
-    def muscle_extent():
-        """The biceps' radius about the axis per slab of the arm and direction round it."""
-        c, t, r = cells(np.array([biceps.matrix_world @ v.co for v in biceps.data.vertices]))
-        out = np.zeros(slabs * bins)
-        inside = (t > 0) & (t < 1)
-        np.maximum.at(out, c[inside], r[inside])
-        return out
-    m0, skin0 = muscle_extent(), world_skin(skin)
+    m0, skin0 = upper_arm_extent(arm, biceps), world_vertices(skin)
     scene.frame_set(30)
-    m1, skin1 = muscle_extent(), world_skin(skin)
-    c0, t0, r0 = cells(skin0)
-    _, _, r1 = cells(skin1)
+    m1, skin1 = upper_arm_extent(arm, biceps), world_vertices(skin)
+    c0, t0, r0 = upper_arm_cells(arm, skin0)
+    _, _, r1 = upper_arm_cells(arm, skin1)
     # Skin vertices along the biceps' belly that rest on it (within 2 mm of its surface) before it bulges.
     over = (t0 > 0.35) & (t0 < 0.75) & (np.abs(r0 - m0[c0]) < 0.002)
     assert over.sum() > 20, over.sum()
@@ -243,7 +210,7 @@ def test_a_mapped_rigify_rig_gets_a_skin(addon):
     skin = bpy.data.objects["Skin"]
     bpy.context.scene.frame_set(1)
     assert skin.musclerig_skin.error == "", skin.musclerig_skin.error
-    V, F = world_skin(skin), faces(skin)
+    V, F = world_vertices(skin), faces(skin)
     assert N.mesh_edge_report(F)["closed"]
     assert volume(V, F) > 0.02
     lo, hi = V.min(0), V.max(0)
@@ -306,7 +273,7 @@ def test_a_mapped_mixamo_rig_gets_a_skin_that_bends_clean(addon):
             scene.frame_set(2)
         assert skin.musclerig_skin.error == "", skin.musclerig_skin.error
         assert "Skin" not in status.WARNINGS, status.WARNINGS.get("Skin")  # no ray hit nothing
-        V = world_skin(skin)
+        V = world_vertices(skin)
         assert len(N.mesh_self_intersections(V * 1000, F)) == 0, bent
         assert volume(V, F) > 0.03
     assert V[:, 2].max() - V[:, 2].min() > 1.7  # head to toes

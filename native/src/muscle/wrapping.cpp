@@ -5,6 +5,8 @@
 
 #include <Eigen/Geometry>
 
+#include "musclerig/core/vectors.h"
+
 namespace musclerig::muscle {
 namespace {
 
@@ -40,11 +42,6 @@ struct Plane2D {  // an orthonormal frame for the 2D problem
   Eigen::Vector2d to2d(const Eigen::Vector3d& p) const { return {(p - origin).dot(e1), (p - origin).dot(e2)}; }
   Eigen::Vector3d to3d(const Eigen::Vector2d& q, double h = 0.0) const { return origin + q.x() * e1 + q.y() * e2 + h * n; }
 };
-
-Eigen::Vector3d any_perpendicular(const Eigen::Vector3d& n) {
-  const Eigen::Vector3d t = std::abs(n.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
-  return n.cross(t).normalized();
-}
 
 // The 2D wrap: returns projected path length and the tangent points; side chosen shortest.
 struct Wrap2D {

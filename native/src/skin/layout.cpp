@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include "musclerig/core/errors.h"
+#include "musclerig/core/vectors.h"
 
 namespace musclerig::skin {
 
@@ -90,19 +91,6 @@ void periodic_basis(int n, double u, int* index, double* weight) {
 
 namespace {
 
-Vector3d normalized_or(const Vector3d& v, const Vector3d& fallback) {
-  const double n = v.norm();
-  return n > 1e-12 ? Vector3d(v / n) : fallback;
-}
-
-Vector3d any_perpendicular(const Vector3d& n) {
-  const Vector3d a = std::abs(n.x()) < 0.9 ? Vector3d::UnitX() : Vector3d::UnitY();
-  return n.cross(a).normalized();
-}
-
-Vector3d project_onto_plane(const Vector3d& v, const Vector3d& n) {
-  return normalized_or(v - v.dot(n) * n, any_perpendicular(n));
-}
 
 RigPoint local_point(const FrameSet& f, int frame, const Vector3d& world) {
   const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> R(f.rot + 9 * frame);
@@ -170,12 +158,12 @@ struct Builder {
   // Reference directions: ray 0 toward the front, carried along the chain by the rotation from one
   // segment's direction to the next (a foot's ray 0 points up from the shank's front).
   void set_references(Chain& c, const ChainRest& r, const Vector3d& start_ref) const {
-    Vector3d ref = project_onto_plane(start_ref, r.a[0]);
+    Vector3d ref = in_plane(start_ref, r.a[0]);
     c.ref_local.clear();
     for (size_t k = 0; k < r.a.size(); ++k) {
       if (k > 0) {
         const Eigen::Quaterniond q = Eigen::Quaterniond::FromTwoVectors(r.a[k - 1], r.a[k]);
-        ref = project_onto_plane(q * ref, r.a[k]);
+        ref = in_plane(q * ref, r.a[k]);
       }
       c.ref_local.push_back(rest.rotation(c.points[k].frame).transpose() * ref);
     }
@@ -187,7 +175,7 @@ struct Builder {
     const double s = row.fraction * c.L[k];
     o = c.P[k] + s * c.a[k];
     n = c.a[k];
-    ref = project_onto_plane(rest.rotation(t.chain.points[k].frame) * t.chain.ref_local[k], n);
+    ref = in_plane(rest.rotation(t.chain.points[k].frame) * t.chain.ref_local[k], n);
   }
 
   void tessellation(Tube& t, int control_rows) const {
@@ -368,7 +356,7 @@ SkinLayout Builder::build() {
     double f;
     locate(tc, s, seg, f);
     n = tc.a[seg];
-    ref = project_onto_plane(rest.rotation(torso.chain.points[seg].frame) * torso.chain.ref_local[seg], n);
+    ref = in_plane(rest.rotation(torso.chain.points[seg].frame) * torso.chain.ref_local[seg], n);
     return Vector3d(tc.P[seg] + f * tc.L[seg] * tc.a[seg]);
   };
   for (int s = 0; s < 2; ++s) {
@@ -380,7 +368,7 @@ SkinLayout Builder::build() {
     h.s_hi = arc_at_height(hS + 0.12 * upper);
     Vector3d n, ref;
     const Vector3d A = axis_at(arc_at_height(hS), n, ref);
-    const Vector3d lat = project_onto_plane(S - A, n);
+    const Vector3d lat = in_plane(S - A, n);
     h.lateral = lat;
     h.centre_axis = A;
     h.radius = (S - A).norm();
@@ -575,7 +563,7 @@ SkinLayout Builder::build() {
       double f;
       locate(tc, sa, seg, f);
       const int frame = torso.chain.points[seg].frame;
-      const Vector3d lat = project_onto_plane(A - T, n_);
+      const Vector3d lat = in_plane(A - T, n_);
       const Vector3d P = T + 0.85 * (A - T).dot(lat) * lat;
       Wall arm_side, torso_side;
       arm_side.point = torso_side.point = local_point(rest, frame, P);
@@ -700,7 +688,7 @@ SkinLayout Builder::build() {
     int best = 0;
     double score = -1e300;
     for (size_t k = 0; k < loop.size(); k += tess) {
-      const Vector3d u = project_onto_plane(pos[k] - centre, facing);
+      const Vector3d u = in_plane(pos[k] - centre, facing);
       if (u.dot(dir) > score) {
         score = u.dot(dir);
         best = static_cast<int>(k);

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "musclerig/core/errors.h"
+#include "musclerig/core/vectors.h"
 
 namespace musclerig::skin {
 
@@ -15,21 +16,7 @@ using Eigen::Vector3d;
 namespace {
 
 constexpr double kWallGap = 0.5;  // mm (at rig scale 1) a surface keeps from its wall
-int kLoopSweeps = 0;
 
-Vector3d normalized_or(const Vector3d& v, const Vector3d& fallback) {
-  const double n = v.norm();
-  return n > 1e-12 ? Vector3d(v / n) : fallback;
-}
-
-Vector3d any_perpendicular(const Vector3d& n) {
-  const Vector3d a = std::abs(n.x()) < 0.9 ? Vector3d::UnitX() : Vector3d::UnitY();
-  return n.cross(a).normalized();
-}
-
-Vector3d in_plane(const Vector3d& v, const Vector3d& n) {
-  return normalized_or(v - v.dot(n) * n, any_perpendicular(n));
-}
 
 // Whether the segment o + t d, t in [0, tmax], meets the box [lo, hi].
 bool segment_hits_box(const Vector3d& lo, const Vector3d& hi, const Vector3d& o, const Vector3d& d, double tmax) {
@@ -95,15 +82,6 @@ void Skin::set_primitives(std::vector<Primitive> primitives) {
 
 namespace {
 
-void check_mesh(const std::string& who, const double* V, int nv, const int* F, int nf) {
-  if (nv < 3 || nf < 1) throw ValidationError(who + ": an empty mesh cannot be hit by the skin's rays");
-  for (int i = 0; i < 3 * nv; ++i)
-    if (!std::isfinite(V[i])) throw ValidationError(who + ": its vertices are not all finite");
-  for (int i = 0; i < 3 * nf; ++i)
-    if (F[i] < 0 || F[i] >= nv) throw ValidationError(who + ": a face refers to vertex " + std::to_string(F[i]) +
-                                                       " of " + std::to_string(nv));
-}
-
 void bounds(const std::vector<double>& V, Vector3d& lo, Vector3d& hi) {
   lo.setConstant(std::numeric_limits<double>::infinity());
   hi.setConstant(-std::numeric_limits<double>::infinity());
@@ -114,20 +92,32 @@ void bounds(const std::vector<double>& V, Vector3d& lo, Vector3d& hi) {
     }
 }
 
+// A checked source (who: "skin 'S': bone 'B'" or "...: muscle 'M'") with its BVH; bounds left to the caller.
+TriangleSource make_source(const std::string& who, const std::string& name, GroupMask groups, bool rigid,
+                           const double* V, int nv, const int* F, int nf) {
+  if (nv < 3 || nf < 1) throw ValidationError(who + ": an empty mesh cannot be hit by the skin's rays");
+  for (int i = 0; i < 3 * nv; ++i)
+    if (!std::isfinite(V[i])) throw ValidationError(who + ": its vertices are not all finite");
+  for (int i = 0; i < 3 * nf; ++i)
+    if (F[i] < 0 || F[i] >= nv) throw ValidationError(who + ": a face refers to vertex " + std::to_string(F[i]) +
+                                                       " of " + std::to_string(nv));
+  if (groups == 0) throw ValidationError(who + " belongs to no skin group");
+  TriangleSource s;
+  s.name = name;
+  s.groups = groups;
+  s.rigid = rigid;
+  s.vertices.assign(V, V + 3 * nv);
+  s.faces.assign(F, F + 3 * nf);
+  s.bvh.build(V, nv, F, nf);
+  return s;
+}
+
 }  // namespace
 
 int Skin::add_rigid_source(const std::string& name, GroupMask groups, int frame, const double* V, int nv,
                            const int* F, int nf) {
-  check_mesh("skin '" + name_ + "': bone '" + name + "'", V, nv, F, nf);
-  if (groups == 0) throw ValidationError("skin '" + name_ + "': bone '" + name + "' belongs to no skin group");
-  TriangleSource s;
-  s.name = name;
-  s.groups = groups;
-  s.rigid = true;
+  TriangleSource s = make_source("skin '" + name_ + "': bone '" + name + "'", name, groups, true, V, nv, F, nf);
   s.frame = frame;
-  s.vertices.assign(V, V + 3 * nv);
-  s.faces.assign(F, F + 3 * nf);
-  s.bvh.build(V, nv, F, nf);
   bounds(s.vertices, s.lo_local, s.hi_local);
   rigid_.push_back(std::move(s));
   return static_cast<int>(rigid_.size()) - 1;
@@ -135,15 +125,7 @@ int Skin::add_rigid_source(const std::string& name, GroupMask groups, int frame,
 
 int Skin::add_deforming_source(const std::string& name, GroupMask groups, const double* V, int nv, const int* F,
                                int nf) {
-  check_mesh("skin '" + name_ + "': muscle '" + name + "'", V, nv, F, nf);
-  if (groups == 0) throw ValidationError("skin '" + name_ + "': muscle '" + name + "' belongs to no skin group");
-  TriangleSource s;
-  s.name = name;
-  s.groups = groups;
-  s.rigid = false;
-  s.vertices.assign(V, V + 3 * nv);
-  s.faces.assign(F, F + 3 * nf);
-  s.bvh.build(V, nv, F, nf);
+  TriangleSource s = make_source("skin '" + name_ + "': muscle '" + name + "'", name, groups, false, V, nv, F, nf);
   bounds(s.vertices, s.lo, s.hi);
   deforming_.push_back(std::move(s));
   return static_cast<int>(deforming_.size()) - 1;
@@ -574,15 +556,9 @@ void Skin::evaluate(const FrameSet& frames, const double* angles, const std::vec
     const int tess = L / t.rays;  // the loop has tessellation vertices per span: its knots are every tess-th
     for (int j = 0; j < t.rays; ++j)
       for (int k = 0; k < 3; ++k) Q[3 * j + k] = vertices_[3 * t.loop[j * tess] + k];
-    // Control points whose periodic B-spline passes through the resampled loop at its knots
-    // ((P[j-1] + 4 P[j] + P[j+1]) / 6 = Q[j], by Jacobi sweeps), so the limb starts on the loop.
-    double* P = &samples_[3 * t.first_sample];
-    std::copy(Q, Q + 3 * t.rays, P);
-    for (int sweep = 0; sweep < kLoopSweeps; ++sweep)
-      for (int j = 0; j < t.rays; ++j) {
-        const int jm = (j + t.rays - 1) % t.rays, jp = (j + 1) % t.rays;
-        for (int k = 0; k < 3; ++k) P[3 * j + k] = (6 * Q[3 * j + k] - P[3 * jm + k] - P[3 * jp + k]) / 4.0;
-      }
+    // The limb's first control points are the resampled loop's knots: its patch starts at the loop
+    // (the periodic B-spline over them runs just inside it, smoothed as the rest of the skin is).
+    std::copy(Q, Q + 3 * t.rays, &samples_[3 * t.first_sample]);
     for (int j = 0; j < t.rays; ++j) hit_[t.first_sample + j] = 1;
     for (size_t r = 0; r < t.rows.size(); ++r)
       if (t.rows[r].kind == Row::Kind::Transition) cast_transition(ti, static_cast<int>(r));

@@ -69,7 +69,6 @@ class BulgeBinding {
   int vertex_count() const { return nv_; }
   int muscle_count() const { return static_cast<int>(muscles_.size()); }
   int anchored_count() const;                              // vertices with at least one anchor
-  const std::vector<int>& anchor_start() const { return start_; }  // CSR [nv+1]
   const std::vector<BulgeAnchor>& anchors() const { return anchors_; }
 
   // local[m]: muscle m's nodes now in its rest frame ([n*3] mm). out[nv]: mm along the normal.

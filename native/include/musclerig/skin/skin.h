@@ -66,7 +66,6 @@ class Skin {
                        int nf);
   int add_deforming_source(const std::string& name, GroupMask groups, const double* V, int nv, const int* F, int nf);
   int deforming_count() const { return static_cast<int>(deforming_.size()); }
-  int rigid_count() const { return static_cast<int>(rigid_.size()); }
   int deforming_vertex_count(int i) const { return static_cast<int>(deforming_.at(i).vertices.size() / 3); }
 
   // Throws ValidationError naming the skin and the group when a group its contours sample has
