@@ -283,13 +283,14 @@ class MUSCLERIG_OT_bake(MuscleOperator, bpy.types.Operator):
         targets = [o for o in runtime.muscle_objects(scene) if o.select_get() or o == context.active_object]
         wm.progress_begin(0, max(1, end - start + 1))
         try:
-            (written, failed), ok = _run(self, bake.bake, targets, scene, start, end,
-                                         progress=lambda i, n: wm.progress_update(i))
+            result, ok = _run(self, bake.bake, targets, scene, start, end,
+                              progress=lambda i, n: wm.progress_update(i))
         finally:
             wm.progress_end()
             scene.frame_set(current)
         if not ok:
             return {"CANCELLED"}
+        written, failed = result
         for name, message in failed.items():
             self.report({"ERROR"}, message)
         self.report({"INFO"}, f"baked {len(written)} muscle(s), frames {start}-{end}")

@@ -269,8 +269,9 @@ def test_free_bake_goes_back_to_live(addon, tmp_path):
 def test_bake_of_an_unsaved_file_is_refused(addon):
     arm, obj = rigify_biceps(frames=10)
     bpy.context.view_layer.objects.active = obj
-    with pytest.raises(RuntimeError, match="save the .blend first"):
+    with pytest.raises(RuntimeError, match="save the .blend first") as refused:
         bpy.ops.musclerig.bake()
+    assert "Traceback" not in str(refused.value), str(refused.value)  # cancelled, not crashed
 
 
 def test_control_point_bends_the_action_line(addon):
