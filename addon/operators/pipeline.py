@@ -1,0 +1,15 @@
+"""Operators of the pipeline workflow (thin wrappers over the library)."""
+
+import bpy
+
+CLASSES = ()
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
