@@ -46,6 +46,8 @@ if(MUSCLERIG_BUILD_PYTHON)
   install(FILES $<TARGET_FILE:OpenMeshCore> DESTINATION .)
   # The bundled BODY template, for `musclerig skin` on a model file without its template beside it.
   install(FILES samples/newton.tpl samples/newton.jts DESTINATION musclerig/data)
+  # The add-on's sources, so `musclerig bake` (and musclerig.blender.load_addon) can run it with the bpy module.
+  install(DIRECTORY addon/ DESTINATION musclerig/addon PATTERN "__pycache__" EXCLUDE PATTERN "*.pyc" EXCLUDE)
 endif()
 
 # ---- C++ unit tests ---------------------------------------------------------

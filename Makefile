@@ -11,7 +11,7 @@ APT_PACKAGES := build-essential libeigen3-dev libopenmesh-dev libgtest-dev \
   libx11-6 libxext6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 \
   libgl1 libegl1 libglu1-mesa libgomp1
 
-NATIVE_SOURCES := $(shell find native python -type f \( -name '*.cpp' -o -name '*.h' -o -name '*.py' \) 2>/dev/null) \
+NATIVE_SOURCES := $(shell find native python addon -type f \( -name '*.cpp' -o -name '*.h' -o -name '*.py' \) 2>/dev/null) \
   CMakeLists.txt pyproject.toml
 
 .PHONY: setup apt venv native test test-cpp test-py demo bench package fuzz clean

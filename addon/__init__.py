@@ -21,9 +21,9 @@ MODULES = ("native", "units", "paths", "status", "skeleton.bodyrig", "skeleton.r
            "skeleton.armature", "skeleton.osim_rig", "muscle.params", "muscle.drive", "muscle.runtime",
            "muscle.properties", "muscle.migrate", "muscle.stage", "muscle.bake", "muscle.binding", "muscle.mirror", "muscle.shape_keys", "skin.params",
            "skin.properties", "skin.rig", "skin.sources", "skin.runtime", "skin.stage", "skin.bound_stage",
-           "skin.bind", "skin.library", "io.model_io", "io.osim_import", "io.cache_export", "pipeline", "handlers", "operators.skeleton",
+           "skin.bind", "skin.library", "io.model_io", "io.osim_import", "io.cache_export", "io.shot", "pipeline", "handlers", "operators.skeleton",
            "operators.mapping", "operators.muscles", "operators.skin", "operators.model_file", "operators.osim",
-           "operators.pipeline", "operators.shape_keys",
+           "operators.pipeline", "operators.shape_keys", "operators.shot",
            "operators", "ui.presets", "ui.panels", "ui.skin_panels", "ui.osim_panels", "ui.overlay")
 
 if "bpy" in locals():  # Reload Scripts: pick up edited modules
@@ -44,7 +44,16 @@ from .skin import properties as skin_properties  # noqa: E402
 from .ui import osim_panels, overlay, panels, presets, skin_panels  # noqa: E402
 
 
+MUSCLERIG_ADDON = True  # how `musclerig.blender.addon()` finds this package under any module name
+_registered = False
+
+
+def is_registered() -> bool:
+    return _registered
+
+
 def register():
+    global _registered
     skeleton_properties.register()
     osim_rig.register()
     muscle_properties.register()
@@ -56,11 +65,14 @@ def register():
     osim_panels.register()
     handlers.register()
     overlay.register()
+    _registered = True
     if not native.available():
         print(f"MuscleRig: {native.problem()}")
 
 
 def unregister():
+    global _registered
+    _registered = False
     overlay.unregister()
     handlers.unregister()
     osim_panels.unregister()

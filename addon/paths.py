@@ -6,9 +6,17 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def bundled(name: str) -> str:
-    """A bundled sample: in the extension (data/) or, from a source checkout, the repo's samples/."""
-    for folder in (os.path.join(_HERE, "data"), os.path.join(os.path.dirname(_HERE), "samples")):
+    """A bundled sample: in the extension (data/), from a source checkout the repo's samples/, or
+    beside the add-on copy installed in the musclerig package (musclerig/data)."""
+    for folder in (os.path.join(_HERE, "data"), os.path.join(os.path.dirname(_HERE), "samples"),
+                   os.path.join(os.path.dirname(_HERE), "data")):
         path = os.path.join(folder, name)
         if os.path.exists(path):
             return path
     return os.path.join(_HERE, "data", name)
+
+
+def relative_path_options() -> set:
+    """StringProperty options for a file or folder path that may be relative to the .blend (`//`)."""
+    import bpy
+    return {"PATH_SUPPORTS_BLEND_RELATIVE"} if bpy.app.version >= (4, 5, 0) else set()

@@ -2,7 +2,10 @@
 
 A bake runs the same native frame step as live playback, for every baking muscle at once (one
 frame_set per frame), and saves exactly the states the native frame cache kept
-(`<bake folder>/<object>.npz`: frames, states, drive keys, the set-up's signature). Loaded, it sits
+(`<bake folder>/<object>.npz`: frames, states, drive keys, the set-up's signature; the folder is
+relative to the .blend by default, `//musclerig_cache`). A bake can be packed into the .blend (the
+same bytes, kept in the object), so a one-file shot renders the same frames anywhere; a packed bake
+is used before any file, and unpacking writes it back to its file. Loaded, it sits
 in the native system ahead of live frames. A bake made with another set-up, or whose drive at a
 frame no longer matches, is shown and reported stale; a bake from an earlier version (which kept
 no states) is reported by name and not used.
@@ -10,6 +13,7 @@ no states) is reported by name and not used.
 
 from __future__ import annotations
 
+import io
 import os
 
 import bpy
@@ -19,6 +23,11 @@ from .. import status
 from . import runtime, stage
 
 FORMAT = 2  # bake files with states (1: the first version's world nodes)
+PACKED = "musclerig_packed_bake"  # the object's ID property holding a packed bake's file bytes
+
+
+def is_packed(obj) -> bool:
+    return isinstance(obj.get(PACKED), bytes)
 
 
 def bake_path(obj, new: bool = False) -> str:
@@ -38,14 +47,18 @@ def load_into(obj, rt) -> None:
     rt.extra.pop("bake_warning", None)
     if not s.baked:
         return
-    try:
-        path = bake_path(obj)
-    except runtime.MuscleError:
-        return
-    if not os.path.exists(path):
-        rt.extra["bake_warning"] = f"the bake of '{obj.name}' is missing ({path}); bake it again"
-        return
-    with np.load(path) as data:
+    if is_packed(obj):
+        source = io.BytesIO(obj[PACKED])
+    else:
+        try:
+            source = bake_path(obj)
+        except runtime.MuscleError:
+            return
+        if not os.path.exists(source):
+            rt.extra["bake_warning"] = (f"the bake of '{obj.name}' is missing ({source}) and not packed; copy the "
+                                        f"bake folder with the .blend, or bake it again")
+            return
+    with np.load(source) as data:
         if "states" not in data:
             rt.extra["bake_warning"] = (f"the bake of '{obj.name}' was made by an earlier version of MuscleRig and "
                                         f"holds no states; bake it again")
@@ -110,6 +123,8 @@ def bake(objects, scene, frame_start: int, frame_end: int, progress=None) -> lis
         os.makedirs(os.path.dirname(path), exist_ok=True)
         np.savez(path, format=np.array(FORMAT), frames=np.array(frames), states=np.stack(states),
                  keys=np.stack(keys), signature=np.array(rt.signature))
+        if is_packed(obj):  # a packed bake stays packed: the new one replaces it
+            obj[PACKED] = _read(path)
         s = obj.musclerig_muscle
         s.baked = True
         s.bake_file = os.path.basename(path)
@@ -121,6 +136,39 @@ def bake(objects, scene, frame_start: int, frame_end: int, progress=None) -> lis
     return written, failed
 
 
+def _read(path: str) -> bytes:
+    with open(path, "rb") as f:
+        return f.read()
+
+
+def pack(obj) -> int:
+    """Packs the muscle's bake into the .blend (the file's bytes in the object); returns the size.
+    The file stays where it is; the packed copy is used first."""
+    s = obj.musclerig_muscle
+    if not s.baked:
+        raise runtime.MuscleError(f"muscle '{obj.name}' has no bake to pack: bake it first")
+    if not is_packed(obj):
+        path = bake_path(obj)
+        if not os.path.exists(path):
+            raise runtime.MuscleError(f"the bake of '{obj.name}' is missing ({path}); bake it again")
+        obj[PACKED] = _read(path)
+    return len(obj[PACKED])
+
+
+def unpack(obj) -> str:
+    """Writes a packed bake back to its file in the bake folder and removes it from the .blend;
+    returns the file's path. An existing file there is replaced by the packed bake."""
+    if not is_packed(obj):
+        raise runtime.MuscleError(f"muscle '{obj.name}' has no packed bake")
+    path = bake_path(obj)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "wb") as f:
+        f.write(obj[PACKED])
+    del obj[PACKED]
+    runtime.drop(obj.name)
+    return path
+
+
 def free_bake(obj) -> None:
     settings = obj.musclerig_muscle
     try:
@@ -129,6 +177,8 @@ def free_bake(obj) -> None:
             os.remove(path)
     except runtime.MuscleError:
         pass
+    if PACKED in obj:
+        del obj[PACKED]
     settings.baked = False
     settings.bake_file = ""
     runtime.drop(obj.name)

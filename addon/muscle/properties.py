@@ -5,6 +5,7 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
                        IntProperty, PointerProperty, StringProperty)
 
+from .. import paths
 from . import params
 
 
@@ -125,6 +126,7 @@ class MuscleRigMuscle(bpy.types.PropertyGroup):
                                                     ("CURVATURE", "Curvature", ""), ("RESULTANT", "Resultant", "")],
                               default="NONE", description="Draw each particle's force of this kind in the viewport")
     bake_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//musclerig_cache",
+                                   options=paths.relative_path_options(),
                                    description="Where bakes are kept (// = next to the .blend)")
     bake_file: StringProperty(name="Bake File", description="The bake's file in the bake folder (kept when the "
                                                             "object is renamed)")

@@ -37,7 +37,7 @@ from mathutils import Matrix, Vector
 
 from musclerig import osim
 
-from .. import status
+from .. import paths, status
 
 
 class OsimRigError(Exception):
@@ -107,7 +107,7 @@ class MuscleRigOsimNote(bpy.types.PropertyGroup):
 
 
 # A path that may start with "//" (relative to the .blend); Blender 4.5 asks for it to be declared.
-_RELATIVE_PATH = {"PATH_SUPPORTS_BLEND_RELATIVE"} if bpy.app.version >= (4, 5, 0) else set()
+_RELATIVE_PATH = paths.relative_path_options()
 
 
 class MuscleRigOsim(bpy.types.PropertyGroup):

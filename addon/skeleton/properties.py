@@ -4,6 +4,8 @@ and the mapping of BODY joints to the bones of any rig (`armature.data.musclerig
 import bpy
 from bpy.props import BoolProperty, CollectionProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
+from .. import paths
+
 
 class MuscleRigDof(bpy.types.PropertyGroup):
     """One BODY DOF as a channel of a pose bone (name = the DOF name)."""
@@ -20,8 +22,10 @@ class MuscleRigJointMap(bpy.types.PropertyGroup):
 
 class MuscleRigArmature(bpy.types.PropertyGroup):
     is_body_skeleton: BoolProperty(name="BODY Skeleton", description="Built from a BODY template")
-    template_path: StringProperty(name="Template", subtype="FILE_PATH", description="The .tpl it was built from")
-    joint_limits_path: StringProperty(name="Joint Limits", subtype="FILE_PATH", description="The .jts of its limits")
+    template_path: StringProperty(name="Template", subtype="FILE_PATH", options=paths.relative_path_options(),
+                                 description="The .tpl it was built from")
+    joint_limits_path: StringProperty(name="Joint Limits", subtype="FILE_PATH", options=paths.relative_path_options(),
+                                     description="The .jts of its limits")
     total_height: FloatProperty(name="Total Height", unit="LENGTH", description="Normalization: the instance's height")
     frontal_ratio: FloatProperty(name="Frontal Ratio", default=1.0, description="Normalization: front-back scale")
     high_lateral_scale: FloatProperty(name="High Lateral Scale", default=1.0,

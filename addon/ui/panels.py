@@ -3,6 +3,7 @@
 import bpy
 
 from .. import native, status
+from ..muscle import bake
 
 
 class MUSCLERIG_UL_joint_map(bpy.types.UIList):
@@ -166,6 +167,12 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
             stale = rt is not None and rt.bake_stale
             box.label(text=f"Baked {s.bake_start}-{s.bake_end}" + (" (stale: rig or parameters changed)" if stale else ""),
                       icon="ERROR" if stale else "CHECKMARK")
+            row = box.row(align=True)
+            if bake.is_packed(obj):
+                row.label(text="Packed in the .blend", icon="PACKAGE")
+                row.operator("musclerig.unpack_bakes", text="Unpack", icon="UGLYPACKAGE")
+            else:
+                row.operator("musclerig.pack_bakes", text="Pack", icon="PACKAGE")
             box.operator("musclerig.free_bake", icon="TRASH")
         box.operator("musclerig.bake", icon="RENDER_ANIMATION")
         row = layout.row(align=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 
 import musclerig_native as native
@@ -253,6 +254,14 @@ def _cmd_osim(args) -> int:
     return 0
 
 
+def _cmd_bake(args) -> int:
+    from . import blender
+    code = blender.bake_file(args.blend, args.frames, args.objects, args.export or "", args.out, args.pack,
+                             log=lambda line: print(line, flush=True))
+    sys.stdout.flush()
+    os._exit(code)  # the bpy module can hang at interpreter exit; everything is written and flushed
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="musclerig", description="MuscleRig native core tools")
     p.add_argument("--version", action="version", version=f"musclerig {__version__}")
@@ -342,6 +351,22 @@ def build_parser() -> argparse.ArgumentParser:
                      "arms about")
     os_.add_argument("--json", action="store_true", help="print JSON")
     os_.set_defaults(func=_cmd_osim)
+
+    bk = sub.add_parser(
+        "bake", help="bake a .blend shot's muscles in the bpy module (for CI and farms)",
+        description="Opens SHOT.blend with the bpy module, bakes its muscles (all, or --objects) over the scene's "
+                    "frame range (or --frames), saves the .blend (the previous version is kept as SHOT.blend1) and "
+                    "optionally exports the baked objects as an Alembic or USD cache. Bake files go to each "
+                    "muscle's bake folder (next to the .blend by default) unless --out. Exits 1 naming each muscle "
+                    "that failed (nothing is written for it; the others are baked), 2 on bad input.")
+    bk.add_argument("blend", metavar="SHOT.blend")
+    bk.add_argument("--frames", default="", metavar="A-B", help="the frame range (default: the scene's)")
+    bk.add_argument("--objects", nargs="+", default=[], metavar="NAME", help="the muscles to bake (default: all)")
+    bk.add_argument("--export", choices=("abc", "usd"), help="also write SHOT.abc or SHOT.usd")
+    bk.add_argument("--out", default="", metavar="DIR", help="write the bake files and the cache here "
+                    "(the .blend records the folder, relative to itself)")
+    bk.add_argument("--pack", action="store_true", help="pack the bakes into the .blend (a one-file shot)")
+    bk.set_defaults(func=_cmd_bake)
 
     cv = sub.add_parser("convert", help="read a .tpl, .jts or .mms and write it in canonical form")
     cv.add_argument("input")

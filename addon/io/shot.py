@@ -1,0 +1,149 @@
+"""A whole shot baked in one call: what the command-line bake (`musclerig bake`), farms and the
+*Bake Shot* operator run.
+
+`bake_shot` bakes the chosen muscles over a frame range (muscle/bake.py: every muscle in one pass,
+a failing muscle stops alone and writes nothing), optionally packs the bakes into the .blend,
+optionally exports the baked objects as an Alembic or USD cache (io/cache_export.py), and returns
+a `ShotReport` saying what was written and what failed. Saving the .blend is the caller's choice.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import bpy
+
+from ..muscle import bake, runtime
+from ..muscle.runtime import MuscleError
+
+EXPORT_FORMATS = {"abc": "ABC", "usd": "USD"}  # command-line name -> the exporter's format
+
+
+@dataclass
+class ShotReport:
+    frame_start: int
+    frame_end: int
+    baked: list[str] = field(default_factory=list)          # muscles baked
+    bake_files: list[str] = field(default_factory=list)     # their bake files
+    failed: dict[str, str] = field(default_factory=dict)    # muscle -> message (nothing written for it)
+    packed: list[str] = field(default_factory=list)         # muscles whose bake is packed in the .blend
+    export: str = ""                                         # the cache written, if any
+    exported: list[str] = field(default_factory=list)       # the objects in it
+    skipped: dict[str, str] = field(default_factory=dict)   # object -> why it was left out of the cache
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+
+def parse_frames(text: str) -> tuple[int, int]:
+    """'A-B' (or a single frame 'A') as (A, B); negative frames are allowed ('-10--1')."""
+    import re
+    m = re.fullmatch(r"\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*)?", text or "")
+    if not m:
+        raise MuscleError(f"frames '{text}': give a range as A-B, e.g. 1-48")
+    a = int(m.group(1))
+    b = int(m.group(2)) if m.group(2) is not None else a
+    if b < a:
+        raise MuscleError(f"frames '{text}': the range is empty (the end comes before the start)")
+    return a, b
+
+
+def shot_muscles(scene, names=None) -> list:
+    """The scene's muscles, or those named (each name checked: an unknown or non-muscle object is
+    refused by name)."""
+    muscles = runtime.muscle_objects(scene)
+    if not names:
+        return muscles
+    by_name = {o.name: o for o in muscles}
+    out = []
+    for name in names:
+        if name not in by_name:
+            obj = bpy.data.objects.get(name)
+            what = "is not in the scene" if obj is None or scene not in obj.users_scene else "is not a muscle"
+            raise MuscleError(f"object '{name}' {what}; muscles in scene '{scene.name}': "
+                              f"{', '.join(sorted(by_name)) or 'none'}")
+        out.append(by_name[name])
+    return out
+
+
+def set_bake_folder(objects, folder: str) -> str:
+    """Points these muscles' bakes at a folder, relative to the .blend where it can be (`//...`)."""
+    folder = os.path.abspath(folder)
+    path = folder
+    if bpy.data.filepath:
+        try:
+            path = bpy.path.relpath(folder)
+        except ValueError:  # another drive: stays absolute
+            pass
+    for obj in objects:
+        obj.musclerig_muscle.bake_directory = path
+    return path
+
+
+def bake_shot(scene, objects=None, frames=None, export: str = "", out_dir: str = "", pack: bool = False,
+              progress=None) -> ShotReport:
+    """Bakes the shot's muscles (all, or `objects`) over `frames` (default: the scene's range).
+
+    out_dir: the bake files and the cache go there (default: each muscle's bake folder, next to
+    the .blend, and the cache beside the .blend). export: "", "abc" or "usd". progress(i, n) per
+    frame. Muscles that fail are reported in `failed` with nothing written for them; a cache then
+    holds only the muscles that baked (skins and bound meshes, which read every muscle, are left
+    out and listed in `skipped`)."""
+    if not bpy.data.filepath:
+        raise MuscleError("save the .blend first: bakes are kept next to it")
+    fmt = ""
+    if export:
+        fmt = EXPORT_FORMATS.get(export.lower())
+        if fmt is None:
+            raise MuscleError(f"export '{export}': choose one of {', '.join(EXPORT_FORMATS)}")
+    start, end = frames if frames else (scene.frame_start, scene.frame_end)
+    muscles = list(objects) if objects is not None else shot_muscles(scene)
+    if not muscles:
+        raise MuscleError(f"scene '{scene.name}' has no muscles to bake")
+    if out_dir:
+        set_bake_folder(muscles, out_dir)
+    report = ShotReport(start, end)
+    current = scene.frame_current
+    try:
+        written, failed = bake.bake(muscles, scene, start, end, progress=progress)
+    finally:
+        scene.frame_set(current)
+    report.bake_files = list(written)
+    report.failed = dict(failed)
+    report.baked = [o.name for o in muscles if o.name not in failed]
+    if pack:
+        for obj in muscles:
+            if obj.name not in failed:
+                bake.pack(obj)
+                report.packed.append(obj.name)
+    if fmt:
+        _export(scene, report, muscles, fmt, out_dir)
+    return report
+
+
+def _export(scene, report: ShotReport, muscles, fmt: str, out_dir: str) -> None:
+    from . import cache_export
+    ok = {o.name for o in muscles if o.name not in report.failed}
+    objects = []
+    for obj in cache_export.cache_objects(scene):
+        if obj.musclerig_muscle.enabled:
+            if obj.name in ok:
+                objects.append(obj)
+            elif obj.name in report.failed:
+                report.skipped[obj.name] = "its bake failed"
+            else:
+                report.skipped[obj.name] = "not among the muscles baked"
+        elif report.failed:
+            report.skipped[obj.name] = "it reads the muscles, and one failed: " + ", ".join(sorted(report.failed))
+        else:
+            objects.append(obj)
+    if not objects:
+        return
+    stem = os.path.splitext(os.path.basename(bpy.data.filepath))[0]
+    folder = os.path.abspath(out_dir) if out_dir else os.path.dirname(bpy.data.filepath)
+    path = os.path.join(folder, f"{stem}.{fmt.lower()}")
+    os.makedirs(folder, exist_ok=True)
+    report.export = cache_export.export_cache(scene, objects, path, fmt, report.frame_start, report.frame_end)
+    report.exported = [o.name for o in objects]
