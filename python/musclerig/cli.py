@@ -98,7 +98,7 @@ def _cmd_resample(args) -> int:
 def _cmd_simulate(args) -> int:
     loaded = load_mms_muscle(args.mms, args.origin, args.insertion,
                              integrator=INTEGRATORS.get(args.integrator), volume=VOLUME_MODES.get(args.volume),
-                             activation=args.activation)
+                             activation=args.activation, settings=dict(args.set or []))
     result = simulate(loaded, strain=args.strain, frames=args.frames, fps=args.fps, out_dir=args.out)
     if args.json:
         json.dump(result, sys.stdout, indent=1)
@@ -318,6 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--activation", type=float, help="0..1, override the .mms")
     sm.add_argument("--origin", type=_point_arg, help="x,y,z (default: the mesh's principal axis)")
     sm.add_argument("--insertion", type=_point_arg, help="x,y,z")
+    sm.add_argument("--set", action="append", type=_setting, metavar="NAME=VALUE",
+                    help="override a parameter of the .mms by its name (e.g. curvature_h=5; see docs/muscles.md)")
     sm.add_argument("--out", help="write the deformed mesh of every frame as OBJ into this folder")
     sm.add_argument("--json", action="store_true")
     sm.set_defaults(func=_cmd_simulate)
@@ -373,6 +375,13 @@ def build_parser() -> argparse.ArgumentParser:
     cv.add_argument("-o", "--output", help="output file (default: standard output)")
     cv.set_defaults(func=_cmd_convert)
     return p
+
+
+def _setting(text: str) -> tuple[str, str]:
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip() or not value.strip():
+        raise argparse.ArgumentTypeError(f"'{text}': give NAME=VALUE, e.g. curvature_h=5")
+    return name.strip(), value.strip()
 
 
 def _poses(pairs) -> dict:

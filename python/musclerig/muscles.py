@@ -51,9 +51,26 @@ def line_ends(vertices, faces, origin=None, insertion=None):
     return np.asarray(origin, dtype=np.float32).reshape(3), np.asarray(insertion, dtype=np.float32).reshape(3)
 
 
-def load_mms_muscle(mms_path: str, origin=None, insertion=None, **overrides) -> LoadedMuscle:
-    """Reads a .mms, its mesh (relative to the .mms) and resamples it onto the line."""
-    params = native.read_mms(mms_path)
+def with_settings(params, settings: dict, source: str):
+    """The parameters with `settings` ({table name: text value}) applied through the .mms reader, so
+    each value is parsed and checked as a line of the file would be (names from the parameter table)."""
+    if not settings:
+        return params
+    table = {row["name"]: row for row in native.muscle_parameters()}
+    lines = params.to_text().splitlines()
+    for name, value in settings.items():
+        row = table.get(name)
+        if row is None:
+            raise native.ValidationError(f"--set {name}: not a muscle parameter; known: {', '.join(sorted(table))}")
+        key = row["mms_key"]
+        lines = [ln for ln in lines if not ln.startswith(key + " =")] + [f"{key} = {value}"]
+    return native.parse_mms("\n".join(lines) + "\n", f"{source} (with --set)")
+
+
+def load_mms_muscle(mms_path: str, origin=None, insertion=None, settings=None, **overrides) -> LoadedMuscle:
+    """Reads a .mms, its mesh (relative to the .mms) and resamples it onto the line; `settings`
+    ({parameter name: text}) override the file's values."""
+    params = with_settings(native.read_mms(mms_path), settings or {}, mms_path)
     for key, value in overrides.items():
         if value is not None:
             setattr(params, key, value)

@@ -99,3 +99,19 @@ def test_a_reader_that_goes_away_ends_the_output_quietly():
                           capture_output=True, text=True)
     assert proc.stdout.startswith("{") and "Broken pipe" not in proc.stderr and "Traceback" not in proc.stderr, \
         proc.stderr
+
+
+def test_simulate_settings_override_the_mms_by_parameter_name():
+    """--set NAME=VALUE goes through the .mms reader: the thesis's Figure 4.25 fact (with the
+    thesis's approximate volume, a stiffer elasticity deforms more: a larger mid cross-section at 30%
+    compression) holds, and a wrong name or value is refused naming it."""
+    def mid_area(elasticity):
+        out = run("simulate", str(SAMPLES / "muscles" / "biceps.mms"), "--strain", "-0.3", "--json",
+                  "--set", "volume=approx", "--set", f"elasticity_h={elasticity}", "--set", f"elasticity_v={elasticity}")
+        return json.loads(out.stdout)["frames"][-1]["mid_area_ratio"]
+    areas = [mid_area(e) for e in (0.5, 1.0, 5.0)]
+    assert areas[0] < areas[1] < areas[2], areas
+    bad = run("simulate", str(SAMPLES / "muscles" / "biceps.mms"), "--set", "curvatur=1", check=False)
+    assert bad.returncode == 2 and "--set curvatur: not a muscle parameter" in bad.stderr and "curvature_h" in bad.stderr
+    bad = run("simulate", str(SAMPLES / "muscles" / "biceps.mms"), "--set", "volume=foo", check=False)
+    assert bad.returncode == 2 and "'VOLUME' must be approx or exact, found 'foo'" in bad.stderr
