@@ -143,6 +143,16 @@ def set_dofs(obj: bpy.types.Object, values: dict[str, float]) -> None:
             pb.rotation_euler[item.channel] = item.sign * value
 
 
+def key_dofs(obj: bpy.types.Object, values: dict[str, float], frame: int) -> None:
+    """Poses a BODY armature by DOF values (as set_dofs) and keys each DOF's channel at `frame`."""
+    set_dofs(obj, values)
+    dofs = obj.data.musclerig.dofs
+    for name in values:
+        item = dofs[name]
+        pb = obj.pose.bones[item.bone]
+        pb.keyframe_insert("location" if item.translation else "rotation_euler", index=item.channel, frame=frame)
+
+
 def joint_positions_mm(obj: bpy.types.Object, depsgraph=None) -> dict[str, tuple]:
     """Evaluated bone heads in the BODY frame (armature space), in mm."""
     ob = obj.evaluated_get(depsgraph) if depsgraph else obj

@@ -91,6 +91,10 @@ def bind(context, obj) -> list[str]:
     if keys is not None and not keys.use_relative:
         raise BindError(f"mesh '{obj.name}' has absolute shape keys; the muscles' push is a relative key: switch "
                         "its shape keys to Relative (Object Data > Shape Keys) to bind it")
+    if "musclerig_shape_keys" in obj:  # muscle/shape_keys.py CHARACTER_DATA: the push baked as keys
+        raise BindError(f"mesh '{obj.name}' holds muscle shape keys baked from its binding; binding it again would "
+                        f"push it twice: Remove Shape Keys on it first (Muscle panel), then bind, then bake the "
+                        f"shape keys again")
     if obj.musclerig_bound.enabled:
         unbind(obj)
     from .. import pipeline
