@@ -171,3 +171,19 @@ def test_scripts_reach_the_add_on_by_one_import_path(addon):
             blender.addon()
     finally:
         addon.register()
+
+
+def test_command_line_export_holds_the_muscles_that_baked(addon, tmp_path):
+    """`--export abc` after a failure: the cache holds the baked muscles (their frames equal the live
+    ones), nothing of the broken one."""
+    from test_cache_export import _read_back
+    shot = tmp_path / "shot.blend"
+    live = build_shot(shot, broken=True)
+    code, out = run_bake(shot, "--frames", f"1-{FRAMES}", "--export", "abc")
+    assert code == 1, out
+    assert f"wrote {tmp_path / 'shot.abc'} (2 objects)" in out
+    back = _read_back(tmp_path / "shot.abc", "alembic_import", list(MUSCLES))
+    assert "broken" not in bpy.data.objects
+    for name in MUSCLES:
+        for f in range(1, FRAMES + 1):
+            assert np.abs(back[name][f] - live[name][f]).max() < 1e-5 * 0.3, (name, f)  # 1e-5 of a 0.3 m muscle
