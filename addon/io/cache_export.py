@@ -30,6 +30,7 @@ from .. import status
 from ..muscle import runtime
 from ..muscle import stage as muscle_stage
 from ..muscle.runtime import MuscleError
+from ..skeleton import osim_rig
 from ..skin import sources
 
 FORMATS = {"ABC": ".abc", "USD": ".usd"}  # format -> the extension a swapped copy's cache gets
@@ -381,6 +382,8 @@ def swap_to_cache(scene, filepath_blend_copy: str, fmt: str = "ABC") -> str:
             mod.object_path = path
         for obj in objects:
             undo.extend(_stage_back(g) for g in _stage_off(obj))
+        for arm in osim_rig.osim_armatures(scene):
+            _key_poses(scene, arm, undo)
         try:
             bpy.ops.wm.save_as_mainfile(filepath=copy, copy=True, relative_remap=True, check_existing=False)
         except RuntimeError as exc:
@@ -396,6 +399,35 @@ def swap_to_cache(scene, filepath_blend_copy: str, fmt: str = "ABC") -> str:
             raise MuscleError(f"the open shot could not be given back entirely after saving the copy: {failed[0]}; "
                               f"reopen it from disk (it was not saved)")
     return copy
+
+
+def _key_poses(scene, arm, undo: list) -> None:
+    """Keys an OpenSim armature's pose bones at every frame of the scene's range (MuscleRig poses
+    them from the model's coordinates, which a Blender without MuscleRig does not), in a copy of
+    its action, so the copy's bones and bone meshes move as in the shot."""
+    data = arm.animation_data or arm.animation_data_create()
+    old = data.action
+    action = old.copy() if old is not None else bpy.data.actions.new(f"{arm.name} pose")
+    action.name = f"{arm.name} pose (cached)"
+    current = scene.frame_current
+    data.action = action
+
+    def back():
+        data.action = old
+        bpy.data.actions.remove(action)
+    undo.append(back)
+    channels = [(pb, ("location", {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(
+        pb.rotation_mode, "rotation_euler"), "scale")) for pb in arm.pose.bones]
+    poses = {}
+    for f in range(scene.frame_start, scene.frame_end + 1):  # every pose first: keys would be played over it
+        scene.frame_set(f)  # the pre-frame stage poses the bones from the coordinates
+        poses[f] = [[tuple(getattr(pb, c)) for c in names] for pb, names in channels]
+    for f, pose in poses.items():
+        for (pb, names), values in zip(channels, pose):
+            for c, v in zip(names, values):
+                setattr(pb, c, v)
+                pb.keyframe_insert(c, frame=f, group=pb.name)
+    undo.append(lambda: scene.frame_set(current))
 
 
 def _stage_back(group):

@@ -365,3 +365,46 @@ def test_a_swapped_shot_renders_without_musclerig_as_baked(addon, tmp_path):
                 else:  # subdivided after the cache, in another process: to float rounding of the subdivision
                     worst = float(np.abs(got - live[f][i]).max())
                     assert worst < tol[name], f"{cache}: the sleeve at frame {f} differs by {worst:.3g} m"
+
+
+def test_a_swapped_opensim_shot_keeps_its_bones_moving_without_musclerig(addon, tmp_path):
+    """An OpenSim armature is posed by MuscleRig from its coordinates; the swapped copy carries that
+    pose as keys, so without MuscleRig its bones (and the meshes on them) move as in the shot."""
+    import subprocess
+    import sys
+    from addon.io import cache_export, osim_import
+    from conftest import ROOT
+    arm, _ = osim_import.import_model(bpy.context, str(ROOT / "tests" / "data" / "opensim" / "small" /
+                                                      "wrap_sphere.osim"), meshes=False, muscles=True)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 8
+    coordinate = arm.musclerig_osim.coordinates["theta"]
+    for f, value in ((1, -1.2), (8, 0.6)):
+        coordinate.value = value
+        coordinate.keyframe_insert("value", frame=f)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    shown = play_range(scene, 1, 8, lambda: {pb.name: np.array(pb.matrix) for pb in arm.pose.bones})
+    moving = [n for n in shown[1] if np.abs(shown[8][n] - shown[1][n]).max() > 0.01]
+    assert moving  # the coordinate turns a bone
+    copy = cache_export.swap_to_cache(scene, str(tmp_path / "farm" / "shot_cached.blend"), "ABC")
+    assert arm.animation_data.action.name != f"{arm.name} pose (cached)"  # the open shot is as it was
+    script = (f"import bpy, json, os, sys\nbpy.ops.wm.open_mainfile(filepath={copy!r})\n"
+              f"arm = bpy.data.objects[{arm.name!r}]\nout = {{}}\n"
+              "for f in range(1, 9):\n    bpy.context.scene.frame_set(f)\n"
+              "    out[f] = {pb.name: [list(r) for r in pb.matrix] for pb in arm.pose.bones}\n"
+              "print('POSES', json.dumps(out))\nsys.stdout.flush()\nos._exit(0)\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("POSES "))
+    import json
+    poses = json.loads(line[6:])
+    for f in range(1, 9):
+        for name in shown[f]:
+            assert np.abs(np.array(poses[str(f)][name]) - shown[f][name]).max() < 1e-5, (f, name)
+
+
+def play_range(scene, start, end, fn):
+    out = {}
+    for f in range(start, end + 1):
+        scene.frame_set(f)
+        out[f] = fn()
+    return out
