@@ -131,7 +131,7 @@ py::array_t<float> forces_of(const Muscle& m, int kind) {
 SurfaceBinding bind_arrays(const MuscleGrid& g, const ArrayD& hires) {
   const mesh::Vertices H = to_vertices(hires, "high-resolution vertices");
   py::gil_scoped_release release;
-  return bind_surface(g.nodes, grid_faces(g.slices, g.points), H);
+  return bind_surface(g, H);
 }
 
 void deform_into(const SurfaceBinding& b, const Muscle& m, const py::object& out_obj) {

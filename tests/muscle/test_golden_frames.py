@@ -1,7 +1,8 @@
 """The full-body bench scene's muscle meshes at frames 10, 20 and 30, live, baked and quasi-static,
-against the figures recorded before the add-on and the core were reorganized by layer
-(tests/data/golden_full_body.npz, written by tests/golden_scene.py). A reorganization changes no
-shape: every vertex within 1e-5 of its muscle's size (float summation order may differ)."""
+against recorded figures (tests/data/golden_full_body.npz, written by tests/golden_scene.py; last
+recorded when the mesh binding moved from grid triangles to bilinear quads, which moved vertices by
+at most 0.082 mm). A change that is not meant to change shapes keeps every vertex within 1e-5 of
+its muscle's size (float summation order may differ); one that is, records them again."""
 
 import os
 import subprocess

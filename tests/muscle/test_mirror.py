@@ -1,7 +1,11 @@
 """Mirror Muscle in the real bpy: on the BODY skeleton and on a Rigify rig the twin's points,
 control points and wrap sit at the mirror images of the original's (within 0.01 mm), on the
-mirrored bones, named in the rig's convention; the rest shapes mirror within 0.01 mm, the shapes at
-a mirrored pose within 1 mm (not yet to rounding)."""
+mirrored bones, named in the rig's convention; the rest shapes mirror within 0.01 mm. At a mirrored
+pose the twin's bound mesh carried on the mirror image of the original's grid is the mirror image of
+the original's mesh within 1 micron (float32 rounding a metre and a half from the origin, and the
+rest grids' own 0.2 microns): the mesh follows its grid by bilinear quads in frames that do not
+depend on which way the grid's rays turn. The shapes shown mirror as closely as the two grids do
+(the quasi-static solves stop within a few microns of equilibrium): within 10 microns."""
 
 import numpy as np
 import pytest
@@ -26,6 +30,16 @@ def mirror_pose(arm, bone, other):
     turn = a.matrix @ a.bone.matrix_local.inverted()
     b.matrix = S @ turn @ S @ b.bone.matrix_local
     bpy.context.view_layer.update()
+
+
+def mirrored_nodes(arm, grid, nodes_mm, mm=1000.0):
+    """The mirror image (world mm, `mm` a scene unit) of grid nodes [n, 3], renumbered as the twin's
+    grid numbers them: its ray 0 is the image of ray 0 and its rays turn the other way round the axis."""
+    S, P = grid.slices, grid.points
+    X = np.asarray(nodes_mm, dtype=np.float64)
+    rings = X[1:-1].reshape(S, P, 3)[:, (-np.arange(P)) % P]
+    Y = np.concatenate([X[:1], rings.reshape(-1, 3), X[-1:]])
+    return reflect(arm, Y / mm) * mm
 
 
 def line_points(obj):
@@ -99,12 +113,24 @@ def test_mirror_on_a_rigify_rig_and_what_cannot_be_mirrored(addon):
     assert np.abs(world_vertices(biceps) - rest).max() > 0.005  # it bent
     for (_, pa), (_, pb) in zip(line_points(biceps), line_points(twin)):
         assert np.abs(reflect(arm, [pa])[0] - pb).max() < 1e-5
-    # Not yet to rounding: the simulated grids mirror within 0.5 microns, but the bound mesh follows
-    # its grid by triangles, and the mirrored grid's quads are split along the other diagonal (its
-    # rays turn the other way round its axis), so vertices inside a bent quad move a little
-    # differently: 0.47 mm at worst here. Bilinear (quad) interpolation in the binding would fix it.
+    # The twin's binding (made as its runtime makes it) carries the mirror image of the original's
+    # grid to the mirror image of the original's mesh, to rounding, though the twin's rays turn the
+    # other way round its axis; 0.24 microns here.
+    from addon.muscle import runtime
+    import musclerig_native as N
+    ra, rb = runtime.RUNTIME[biceps.name], runtime.RUNTIME[twin.name]
+    meshes = []
+    twin_nodes = mirrored_nodes(arm, ra.grid, ra.shown_nodes, ra.mm)
+    for obj, rt, nodes in ((biceps, ra, ra.shown_nodes), (twin, rb, twin_nodes)):
+        out = np.empty((len(obj.data.vertices), 3), dtype=np.float32)
+        N.bind_surface(rt.grid, runtime.rest_world_mm(obj, rt.mm)).deform_nodes_into(rt.grid, nodes, out)
+        meshes.append(out.astype(np.float64) / rt.mm)  # scene units
+    exact = np.abs(reflect(arm, meshes[0]) - meshes[1]).max()
+    assert exact < 1e-6, f"the binding on mirrored grids: {exact} m"
+    # The shapes shown: as close as the grids (5.5 microns apart at worst here), 5.3 microns.
+    grids = np.abs(twin_nodes - rb.shown_nodes).max() / ra.mm
     worst = np.abs(reflect(arm, world_vertices(biceps)) - world_vertices(twin)).max()
-    assert worst < 1e-3, f"mirrored pose, mirrored shape: {worst}"
+    assert worst <= 2.0 * grids + 1e-6 and worst < 1e-5, f"mirrored pose, mirrored shape: {worst} m, grids {grids} m"
     for pb in arm.pose.bones:
         pb.matrix_basis.identity()
     # A posed rig is refused, naming the bone.

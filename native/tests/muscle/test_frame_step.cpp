@@ -44,7 +44,7 @@ struct Scene {
     mesh::TriMesh e = mesh::ellipsoid(15, 15, 120, 16, 24);
     for (Eigen::Index i = 0; i < e.V.rows(); ++i) e.V(i, 2) += 150.0;  // from z = 30 mm to 270 mm
     MuscleGrid g = resample(e, 8, 8, {0, 0, 30}, {0, 0, 270});
-    SurfaceBinding b = bind_surface(g.nodes, grid_faces(8, 8), e.V);
+    SurfaceBinding b = bind_surface(g, e.V);
     vertices = b.vertex_count;
     MuscleDrive d;
     d.name = "m";

@@ -49,8 +49,7 @@ TEST(Resample, GridOnAnEllipsoidAndErrorsNamingTheSlice) {
 TEST(Binding, ReproducesTheMeshAtRestAndFollowsTheGrid) {
   mesh::TriMesh e = mesh::ellipsoid(10, 10, 40, 30, 36);
   MuscleGrid g = resample(e, 9, 12, Eigen::Vector3d(0, 0, -40), Eigen::Vector3d(0, 0, 40));
-  const mesh::Faces F = grid_faces(g.slices, g.points);
-  SurfaceBinding b = bind_surface(g.nodes, F, e.V);
+  SurfaceBinding b = bind_surface(g, e.V);
   std::vector<double> nodes(g.nodes.data(), g.nodes.data() + g.nodes.size());
   std::vector<float> out(3 * e.V.rows());
   deform_surface(b, nodes.data(), out.data());
