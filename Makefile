@@ -14,7 +14,7 @@ APT_PACKAGES := build-essential libeigen3-dev libopenmesh-dev libgtest-dev \
 NATIVE_SOURCES := $(shell find native python addon -type f \( -name '*.cpp' -o -name '*.h' -o -name '*.py' \) 2>/dev/null) \
   CMakeLists.txt pyproject.toml
 
-.PHONY: setup apt venv native test test-cpp test-py demo bench package fuzz clean
+.PHONY: setup apt venv native test test-cpp test-py demo bench package docs-images fuzz clean
 
 setup: apt $(VENV)/.native.stamp
 
@@ -61,6 +61,11 @@ bench: setup
 
 package: setup
 	$(PY) tools/package.py --out dist
+
+# Every picture in docs/images/ and the docs' parameter tables, from the repository (bpy, matplotlib).
+docs-images: setup
+	$(PY) tools/docs_tables.py
+	$(PY) tools/docs_images.py --out docs/images
 
 # Fuzz every reader for FUZZ_SECONDS under ASan/UBSan (needs Debian's clang-14 and libclang-rt-14-dev;
 # not part of `make test`). Crashes are written to build/fuzz/ as crash-* files.

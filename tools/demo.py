@@ -28,47 +28,6 @@ DEMO_POSE = {
 }
 
 
-def stick_mesh(obj, radius=0.018):
-    """A renderable stick figure: a tapered octahedron per bone and a small diamond per joint,
-    skinned rigidly to the armature."""
-    import bpy
-    from mathutils import Vector
-    verts, faces, groups = [], [], []
-    for bone in obj.data.bones:
-        head, tail = bone.head_local, bone.tail_local
-        axis = tail - head
-        length = axis.length
-        if length < 1e-6:
-            continue
-        y = axis.normalized()
-        x = bone.matrix_local.to_3x3() @ Vector((1, 0, 0))
-        z = y.cross(x)
-        r = min(radius, 0.25 * length)
-        base = len(verts)
-        mid = head + y * (0.2 * length)
-        verts += [head, mid + x * r, mid + z * r, mid - x * r, mid - z * r, tail]
-        faces += [(base, base + 1 + i, base + 1 + (i + 1) % 4) for i in range(4)]
-        faces += [(base + 5, base + 1 + (i + 1) % 4, base + 1 + i) for i in range(4)]
-        groups.append((bone.name, range(base, base + 6)))
-    mesh = bpy.data.meshes.new("BODY sticks")
-    mesh.from_pydata([tuple(v) for v in verts], [], faces)
-    mesh.update()
-    sticks = bpy.data.objects.new("BODY sticks", mesh)
-    bpy.context.collection.objects.link(sticks)
-    sticks.parent = obj
-    for name, idx in groups:
-        vg = sticks.vertex_groups.new(name=name)
-        vg.add(list(idx), 1.0, "REPLACE")
-    mod = sticks.modifiers.new("Armature", "ARMATURE")
-    mod.object = obj
-    mat = bpy.data.materials.new("bone")
-    mat.diffuse_color = (0.9, 0.85, 0.75, 1.0)
-    mat.use_nodes = True
-    mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.9, 0.85, 0.75, 1.0)
-    mesh.materials.append(mat)
-    return sticks
-
-
 def stage(scene, resolution=(320, 480), samples=16):
     import bpy
     bpy.ops.mesh.primitive_plane_add(size=4.0, location=(0, 0, 0))

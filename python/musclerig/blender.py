@@ -7,8 +7,9 @@ for an extension, `addon` in a source checkout), so scripts reach it through thi
     mr = addon()                       # the registered add-on package
     mr.skeleton.armature.set_dofs(bpy.data.objects["BODY"], {"r_elbow_flexion": 1.2})
 
-`load_addon()` registers a copy when none is (Python with the `bpy` module, e.g. the command-line
-bake): the one installed with this package (`musclerig/addon`, made from the same sources).
+`load_addon()` registers one when none is (Python with the `bpy` module, e.g. the command-line
+bake): the MuscleRig extension installed in this Blender's user repositories if there is one, else
+the copy installed with this package (`musclerig/addon`, made from the same sources).
 Importing this module needs no bpy; calling its functions does.
 """
 
@@ -40,11 +41,30 @@ def addon():
     return module
 
 
+def installed_extension() -> str:
+    """The module name of a MuscleRig extension installed in this Blender's user repositories
+    (`bl_ext.<repository>.musclerig`), or ""."""
+    import addon_utils
+    for module in addon_utils.modules(refresh=True):
+        name = module.__name__
+        if name.startswith("bl_ext.") and name.endswith(".musclerig"):
+            return name
+    return ""
+
+
 def load_addon():
-    """The registered add-on, registering the copy installed with this package when none is."""
+    """The registered add-on; when none is, enables the MuscleRig extension installed in this
+    Blender if there is one, else registers the copy installed with this package."""
     module = registered()
     if module is not None:
         return module
+    extension = installed_extension()
+    if extension:
+        import addon_utils
+        addon_utils.enable(extension, default_set=False)
+        module = registered()
+        if module is not None:
+            return module
     try:
         module = importlib.import_module("musclerig.addon")
     except ImportError as exc:

@@ -14,11 +14,9 @@ from conftest import ROOT
 pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 
 
-@pytest.fixture(scope="module")
-def package(tmp_path_factory):
-    sys.path.insert(0, str(ROOT))
-    from tools.package import build_package
-    return build_package(str(tmp_path_factory.mktemp("dist")))
+@pytest.fixture
+def package(extension_zip):
+    return extension_zip
 
 
 def test_zip_layout_and_manifest(package):

@@ -1,0 +1,325 @@
+"""`make docs-images`: every picture in docs/images/, made from the repository (bpy, matplotlib).
+
+    python tools/docs_images.py [--only NAME ...] [--out docs/images]
+
+Each figure is a function below, registered in FIGURES; the docs name the file it writes. The
+pictures are renders of what the product computes (the native simulator, the add-on in background
+Blender), never drawn by hand, so regenerating them after a change shows the change.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+
+from tools.render_kit import material, mesh_object, render, studio  # noqa: E402
+
+BICEPS = os.path.join(ROOT, "samples", "muscles", "biceps.mms")
+MUSCLE_RED = (0.62, 0.12, 0.10, 1.0)
+
+# Figures 4.24 and 4.25 of the thesis: the same compression, one coefficient varied. Each case is
+# (caption, {parameter: value}); the volume is the thesis's (angular springs only).
+CURVATURE_CASES = [("curvature 1.0", {"curvature_h": 1.0, "curvature_v": 1.0}),
+                   ("curvature 5.0", {"curvature_h": 5.0, "curvature_v": 5.0}),
+                   ("curvature 10.0", {"curvature_h": 10.0, "curvature_v": 10.0})]
+ELASTICITY_CASES = [("elasticity 0.5", {"elasticity_h": 0.5, "elasticity_v": 0.5}),
+                    ("elasticity 1.0", {"elasticity_h": 1.0, "elasticity_v": 1.0}),
+                    ("elasticity 5.0", {"elasticity_h": 5.0, "elasticity_v": 5.0})]
+
+
+def compressed(settings: dict, strain: float):
+    """The biceps sample compressed by `strain` with `settings` over the file's (the thesis's
+    approximate volume unless they say otherwise): (rest vertices, faces, deformed vertices, the
+    last frame's figures)."""
+    from musclerig.muscles import load_mms_muscle, load_mesh, simulate
+    loaded = load_mms_muscle(BICEPS, settings={"volume": "approx", **{k: str(v) for k, v in settings.items()}})
+    with tempfile.TemporaryDirectory() as tmp:
+        result = simulate(loaded, strain=strain, frames=48, out_dir=tmp)
+        deformed, _ = load_mesh(os.path.join(tmp, "frame_0048.obj"))
+    return loaded.vertices, loaded.faces, deformed, result["frames"][-1]
+
+
+def captioned(image_path, captions, out_path, title=""):
+    """The render with a caption under each of its equal-width panels (matplotlib)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    image = plt.imread(image_path)
+    h, w = image.shape[:2]
+    fig = plt.figure(figsize=(w / 100, (h + 90) / 100), dpi=100)
+    ax = fig.add_axes([0, 70 / (h + 90), 1, h / (h + 90)])
+    ax.imshow(image)
+    ax.axis("off")
+    for i, text in enumerate(captions):
+        fig.text((i + 0.5) / len(captions), 35 / (h + 90), text, ha="center", va="center", fontsize=13)
+    if title:
+        fig.text(0.5, 1 - 10 / (h + 90), title, ha="center", va="top", fontsize=14, weight="bold")
+    fig.savefig(out_path, dpi=100)
+    plt.close(fig)
+    return out_path
+
+
+# --- the figures -----------------------------------------------------------------------------------
+
+def _coefficient_figure(out_dir, name, cases, strain, title):
+    """The rest shape and one compressed shape per case (caption, settings), one row each."""
+    scene = empty_scene()
+    captions, spacing = [], 70.0
+    for i, (caption, settings) in enumerate([("rest", None)] + cases):
+        if settings is None:
+            vertices, faces, _, _ = compressed(cases[0][1], strain)
+            shape = vertices
+        else:
+            vertices, faces, shape, last = compressed(settings, strain)
+            caption = (f"{caption}: length x{last['length_ratio']:.2f}, mid area x{last['mid_area_ratio']:.2f}, "
+                       f"volume x{last['volume_ratio']:.2f}")
+        # Each muscle lying along X (its origin at the left), one row per case, top to bottom.
+        placed = np.stack([shape[:, 2], shape[:, 0], shape[:, 1]], axis=1)
+        placed[:, 0] -= 80.0
+        placed[:, 2] += ((len(cases) / 2) - i) * spacing
+        mesh_object(f"case{i}", placed, faces, MUSCLE_RED)
+        captions.append(caption)
+    rows = len(cases) + 1
+    studio(scene, centre=(0, 0, 0), size=(rows + 0.3) * spacing, resolution=(900, 250 * rows), view=(0, -1, 0),
+           samples=16)
+    raw = os.path.join(out_dir, f".{name}_raw.png")
+    render(scene, raw)
+    out = os.path.join(out_dir, f"{name}.png")
+    _rows_captioned(raw, captions, out, title)
+    os.remove(raw)
+    return out
+
+
+def _rows_captioned(image_path, captions, out_path, title):
+    """Captions beside the render's rows (one muscle per row)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    image = plt.imread(image_path)
+    h, w = image.shape[:2]
+    margin = 520
+    fig = plt.figure(figsize=((w + margin) / 100, (h + 60) / 100), dpi=100)
+    ax = fig.add_axes([0, 0, w / (w + margin), h / (h + 60)])
+    ax.imshow(image)
+    ax.axis("off")
+    n = len(captions)
+    for i, text in enumerate(captions):
+        y = (h * (1 - (i + 0.5) / n)) / (h + 60)
+        label = f"({'abcd'[i]}) " + text.replace(": ", ":\n")
+        fig.text(w / (w + margin) + 0.01, y, label, ha="left", va="center", fontsize=13)
+    fig.text(0.5, 1 - 8 / (h + 60), title, ha="center", va="top", fontsize=15, weight="bold")
+    fig.savefig(out_path, dpi=100, facecolor="white")
+    plt.close(fig)
+    return out_path
+
+
+def parameters_curvature(out_dir):
+    """Figure 4.24's experiment: 20% compression, curvature coefficients 1, 5 and 10."""
+    return _coefficient_figure(out_dir, "parameters_curvature", CURVATURE_CASES, -0.2,
+                               "20% compression, different curvature coefficients")
+
+
+def parameters_elasticity(out_dir):
+    """Figure 4.25's experiment: 30% compression, elasticity coefficients 0.5, 1 and 5."""
+    return _coefficient_figure(out_dir, "parameters_elasticity", ELASTICITY_CASES, -0.3,
+                               "30% compression, different elasticity coefficients")
+
+
+def parameters_volume(out_dir):
+    """30% compression with the thesis's approximate volume and with the exact volume."""
+    return _coefficient_figure(out_dir, "parameters_volume", [("volume approx", {"volume": "approx"}),
+                                                              ("volume exact", {"volume": "exact"})], -0.3,
+                               "30% compression, approximate and exact volume")
+
+
+def parameters_activation(out_dir):
+    """The same length, activation 0.5 and 1 (the file's exact volume)."""
+    return _coefficient_figure(out_dir, "parameters_activation",
+                               [("activation 0.5", {"volume": "exact", "activation": 0.5}),
+                                ("activation 1", {"volume": "exact", "activation": 1.0})], 0.0,
+                               "Activation at a fixed length")
+
+
+# --- pictures of the guides' own scripts ------------------------------------------------------------
+
+SKIN_TONE = (0.80, 0.62, 0.50, 1.0)
+
+
+class Props:
+    """What a picture adds to a guide's scene (sticks for the bones, a camera, lights, materials),
+    taken out again after the render so the guide's next step runs in its own scene."""
+
+    def __init__(self, scene):
+        self.scene, self.objects, self.camera = scene, [], scene.camera
+        self.materials = {}
+
+    def sticks(self, arm):
+        from tools.render_kit import stick_mesh
+        self.objects.append(stick_mesh(arm))
+
+    def colour(self, obj, color, alpha=1.0):
+        mat = material(f"docs {obj.name}", color)
+        if alpha < 1.0:
+            mat.node_tree.nodes["Principled BSDF"].inputs["Alpha"].default_value = alpha
+        self.materials[obj.name] = (obj, list(obj.data.materials))
+        obj.data.materials.clear()
+        obj.data.materials.append(mat)
+
+    def render(self, path, centre, size, view=(0.35, -1.0, 0.12), resolution=(960, 540), samples=24):
+        import bpy
+        before = set(bpy.data.objects)
+        studio(self.scene, centre, size, resolution=resolution, view=view, samples=samples, lens=50)
+        self.objects += [o for o in bpy.data.objects if o not in before]
+        render(self.scene, path)
+        for obj in self.objects:
+            bpy.data.objects.remove(obj)
+        for obj, mats in self.materials.values():
+            obj.data.materials.clear()
+            for m in mats:
+                obj.data.materials.append(m)
+        self.scene.camera, self.objects, self.materials = self.camera, [], {}
+        return path
+
+
+def guide_steps(doc):
+    """The guide's Python blocks, in order (tools/doc_examples.py)."""
+    from tools import doc_examples
+    return [e for e in doc_examples.examples(doc, ROOT) if e.lang == "python" and not e.not_run]
+
+
+def quickstart(out_dir):
+    """docs/quickstart.md's five steps, run as written, a picture after each."""
+    import bpy
+    bpy.ops.wm.read_factory_settings()  # Blender's default scene, as the guide starts from
+    steps = guide_steps("docs/quickstart.md")
+    assert len(steps) == 5, [s.where for s in steps]
+    namespace = {"__name__": "__main__"}
+    cwd = os.getcwd()
+    paths = []
+    with tempfile.TemporaryDirectory() as tmp:
+        os.chdir(tmp)
+        try:
+            for i, step in enumerate(steps, 1):
+                exec(compile(step.code, step.where, "exec"), namespace)
+                scene, body = bpy.context.scene, namespace["body"]
+                props = Props(scene)
+                props.sticks(body)
+                for obj in scene.objects:
+                    if obj.type == "MESH" and obj.musclerig_muscle.enabled:
+                        props.colour(obj, MUSCLE_RED)
+                    elif obj.type == "MESH" and obj.musclerig_skin.enabled:
+                        props.colour(obj, SKIN_TONE, alpha=0.45)
+                path = os.path.join(out_dir, f"quickstart_{i}.png")
+                world = body.matrix_world
+                if i in (2, 3):  # the right arm, from its side
+                    shoulder, elbow = (world @ body.pose.bones[b].head for b in ("r_shoulder", "r_elbow"))
+                    props.render(path, centre=(shoulder + elbow) / 2, size=1.5, view=(-1.0, -0.7, 0.2))
+                else:
+                    props.render(path, centre=world.translation + type(body.location)((0, 0, 1.0)), size=3.8,
+                                 view=(-0.7, -1.0, 0.15))
+                paths.append(path)
+        finally:
+            os.chdir(cwd)
+    return paths[-1]
+
+
+def rigs_rigify(out_dir):
+    """docs/rigs.md's script (a Rigify metarig mapped, a biceps and its mirrored twin), the elbows bent."""
+    import bpy
+    bpy.ops.wm.read_factory_settings()
+    (step,) = guide_steps("docs/rigs.md")
+    namespace = {"__name__": "__main__"}
+    exec(compile(step.code, step.where, "exec"), namespace)
+    rig, scene = namespace["rig"], bpy.context.scene
+    for side in "RL":
+        pb = rig.pose.bones[f"forearm.{side}"]
+        pb.rotation_mode = "XYZ"
+        pb.rotation_euler.x = 1.3
+    scene.frame_set(2)
+    props = Props(scene)
+    props.sticks(rig)
+    for name in ("biceps.R", "biceps.L"):
+        props.colour(bpy.data.objects[name], MUSCLE_RED)
+    chest = rig.matrix_world @ rig.pose.bones["spine.003"].head
+    return props.render(os.path.join(out_dir, "rigs_rigify.png"), centre=chest, size=2.2, view=(0.0, -1.0, 0.2))
+
+
+def skin_arm(out_dir):
+    """The quick start's body with its skin: the right arm at rest and bent (two renders side by side)."""
+    import bpy
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    bpy.ops.wm.read_factory_settings()
+    steps = guide_steps("docs/quickstart.md")[:4]
+    namespace = {"__name__": "__main__"}
+    for step in steps:
+        exec(compile(step.code, step.where, "exec"), namespace)
+    scene, body = bpy.context.scene, namespace["body"]
+    halves = []
+    for frame in (1, 24):
+        scene.frame_set(frame)
+        props = Props(scene)
+        props.sticks(body)
+        for obj in scene.objects:
+            if obj.type == "MESH" and obj.musclerig_muscle.enabled:
+                props.colour(obj, MUSCLE_RED)
+            elif obj.type == "MESH" and obj.musclerig_skin.enabled:
+                props.colour(obj, SKIN_TONE, alpha=0.5)
+        world = body.matrix_world
+        shoulder, elbow = (world @ body.pose.bones[b].head for b in ("r_shoulder", "r_elbow"))
+        halves.append(props.render(os.path.join(out_dir, f".skin_arm_{frame}.png"), centre=(shoulder + elbow) / 2,
+                                   size=1.6, view=(-1.0, -0.7, 0.2), resolution=(640, 720)))
+    fig, axes = plt.subplots(1, 2, figsize=(12.8, 7.6), dpi=100)
+    for ax, path, title in zip(axes, halves, ("elbow straight", "elbow bent: the muscle bulges the skin")):
+        ax.imshow(plt.imread(path))
+        ax.set_title(title, fontsize=14)
+        ax.axis("off")
+        os.remove(path)
+    fig.tight_layout()
+    out = os.path.join(out_dir, "skin_arm.png")
+    fig.savefig(out, facecolor="white")
+    plt.close(fig)
+    return out
+
+
+FIGURES = {f.__name__: f for f in (parameters_curvature, parameters_elasticity, parameters_volume,
+                                   parameters_activation, quickstart, rigs_rigify, skin_arm)}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--only", nargs="+", choices=sorted(FIGURES), help="make only these figures")
+    p.add_argument("--out", default=os.path.join(ROOT, "docs", "images"))
+    args = p.parse_args(argv)
+    os.makedirs(args.out, exist_ok=True)
+    import addon
+    addon.register()
+    for name in args.only or FIGURES:
+        t0 = time.perf_counter()
+        path = FIGURES[name](args.out)
+        print(f"docs-images: {os.path.relpath(path, ROOT)} ({time.perf_counter() - t0:.1f} s)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    code = 1
+    try:
+        code = main()
+    except Exception:  # said, then out: the bpy module can hang at a normal interpreter exit
+        import traceback
+        traceback.print_exc()
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
