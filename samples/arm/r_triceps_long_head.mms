@@ -1,0 +1,16 @@
+# right triceps brachii, long head (samples/arm/arm.M). Written by tools/make_arm_sample.py.
+.IV FILE NAME = r_triceps_long_head.obj
+TIME STEP FOR THE SIMULATION = 0.01
+DEGREE OF SUBDIVISION IN X = 12
+DEGREE OF SUBDIVISION IN Y = 14
+ELASTICITY CONSTANT (H) = 2.0
+ELASTICITY CONSTANT (V) = 5.0
+CURVATURE CONSTANT (H) = 2.0
+CURVATURE CONSTANT (V) = 5.0
+TOTAL MASS = 22.0
+DAMPING = 3.0
+LENGTH STEPSIZE = 5.0
+VOLUME = exact
+FIBER STIFFNESS = 2.0
+MODE = quasi-static
+SHAPE STIFFNESS = 50.0
