@@ -198,6 +198,48 @@ def time_opensim(frames: int = 40):
     return imported, statistics.median(walls), statistics.median(poses), statistics.median(muscles)
 
 
+BODY_SAMPLE = os.path.join(ROOT, "samples", "body", "body.M")
+
+
+def time_body_sample(passes: int = 3):
+    """The body sample (samples/body/body.M: 33 muscles as 105 parts on 186 action lines, its
+    primitives and skin) imported into a fresh scene and walking (tools/demo_body.py's cycle), live:
+    per frame the pass with the lowest sum of the two stages; medians over the frames of (muscles,
+    read, solve, write, skin, frame_set wall time) in ms, the import's seconds, and the counts
+    (muscles, parts, action lines, skin vertices)."""
+    import bpy
+    from addon.muscle import runtime, stage
+    from addon.skin import stage as skin_stage
+    from tools import demo_body
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = demo_body.START, demo_body.END
+    t = time.perf_counter()
+    assert bpy.ops.musclerig.import_model(filepath=BODY_SAMPLE) == {"FINISHED"}
+    imported = time.perf_counter() - t
+    arm = next(o for o in scene.objects if o.type == "ARMATURE")
+    demo_body.key_walk(arm, scene)
+    skin = next(o for o in scene.objects if o.type == "MESH" and o.musclerig_skin.enabled)
+    runs = []
+    for _ in range(passes):
+        runtime.clear()
+        scene.frame_set(scene.frame_start)  # builds the runtimes and the skin
+        rows = []
+        for f in range(scene.frame_start + 1, scene.frame_end + 1):
+            t = time.perf_counter()
+            scene.frame_set(f)
+            wall = 1000 * (time.perf_counter() - t)
+            m = stage.LAST_TIMING
+            rows.append((m.total, m.read, m.solve, m.write, skin_stage.LAST_TIMING.total, wall))
+        runs.append(rows)
+    best = [min(per_frame, key=lambda r: r[0] + r[4]) for per_frame in zip(*runs)]
+    med = [statistics.median(r[i] for r in best) for i in range(6)]
+    parts = runtime.muscle_objects(scene)
+    counts = (len({o.get("musclerig_model_id") for o in parts}), len(parts),
+              sum(len(o.musclerig_muscle.lines) for o in parts), len(skin.data.vertices))
+    return med, imported, counts
+
+
 def time_soft_body(muscles, arm, frames: int):
     """The same meshes (their rest shapes) parented to the same bones, deformed by Soft Body."""
     import bpy
@@ -270,6 +312,12 @@ def main() -> int:
         soft = time_soft_body(muscles, arm, 6)  # Soft Body is slow: a few frames suffice (no best-of)
         print(f"  Blender Soft Body on the same {count} meshes: {soft:.2f} ms per frame (frame_set wall time); "
               f"Soft Body takes {soft / wall:.0f}x as long as MuscleRig's frame")
+        (m_ms, m_read, m_solve, m_write, s_ms, wall), imported, counts = time_body_sample()
+        print(f"Body sample (samples/body: {counts[0]} muscles, {counts[1]} quasi-static parts, {counts[2]} action "
+              f"lines), walking, with its skin ({counts[3]} vertices): import {imported:.1f} s; per frame: muscles "
+              f"{m_ms:.2f} ms "
+              f"(read {m_read:.2f}, solve {m_solve:.2f}, write {m_write:.2f}), skin {s_ms:.2f} ms "
+              f"(frame_set wall time {wall:.2f} ms)")
         osim_figures = time_opensim()
         if osim_figures is None:
             print("OpenSim gait2392: skipped (the OpenSim test data is not beside the checkout)")

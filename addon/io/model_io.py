@@ -178,6 +178,13 @@ def _import_primitives(context, path, arm, sk, state, spec, mm, warnings) -> lis
     return made
 
 
+def _part_name(m, k: int, mms) -> str:
+    """A part of a muscle with several shaped lines: named after its shape file, else MUSCLE.N
+    (N its action line's number)."""
+    stem = os.path.splitext(os.path.basename(mms.file))[0] if mms.file else ""
+    return stem or f"{m.name}.{k + 1}"
+
+
 def import_model(context, path: str) -> list[str]:
     """Builds the model in the scene; returns warnings. Raises ModelImportError with the reason."""
     try:
@@ -221,7 +228,7 @@ def import_model(context, path: str) -> list[str]:
 
     for m in spec.muscles:
         shaped = [line for line in m.lines if line.mms >= 0]
-        first_obj = None
+        made = {}  # action line index -> the part made for it
         for k, line in enumerate(m.lines):
             if line.mms < 0:
                 continue
@@ -231,7 +238,7 @@ def import_model(context, path: str) -> list[str]:
             except native.native.MuscleRigError as exc:
                 warnings.append(f"muscle '{m.name}': {exc}; not imported")
                 continue
-            obj_name = m.name if len(shaped) == 1 else f"{m.name}.{k + 1}"
+            obj_name = m.name if len(shaped) == 1 else _part_name(m, k, mms)
             o_world = _attach_world(arm, sk, state, line.origin, mm)
             i_world = _attach_world(arm, sk, state, line.insertion, mm)
             file = model_file.resolve(base, mms.file) if mms.file else ""
@@ -267,20 +274,30 @@ def import_model(context, path: str) -> list[str]:
                 s.lines[0].points.move(len(s.lines[0].points) - 1, len(s.lines[0].points) - 2)
             _set_groups(obj, m.groups)
             obj["musclerig_model_id"] = m.id
-            first_obj = first_obj or obj
+            made[k] = obj
+        first_obj = next(iter(made.values()), None)
         for k, line in enumerate(m.lines):  # action lines without a shape: mechanical only
             if line.mms >= 0:
                 continue
             if first_obj is None:
                 warnings.append(f"muscle '{m.name}': action line {k + 1} has no shape and no shaped line to join")
                 continue
-            extra = first_obj.musclerig_muscle.lines.add()
+            # It joins the part it follows in the file (the first part if it comes before them all).
+            before = [j for j in range(k) if m.lines[j].mms >= 0]
+            owner = made.get(before[-1]) if before else first_obj
+            if owner is None:
+                warnings.append(f"muscle '{m.name}': action line {k + 1} belongs to the part of line {before[-1] + 1}, "
+                                f"which was not imported; not imported either")
+                continue
+            extra = owner.musclerig_muscle.lines.add()
             extra.tendon_origin, extra.tendon_insertion, extra.rotation = (line.tendon_origin / mm,
                                                                            line.tendon_insertion / mm, line.rotation)
-            for label, a in (("origin", line.origin), ("insertion", line.insertion)):
+            ends = [("origin", line.origin)] + [(f"control{i + 1}", c) for i, c in enumerate(line.controls)] + \
+                [("insertion", line.insertion)]
+            for label, a in ends:
                 p = extra.points.add()
                 where = _attach_world(arm, sk, state, a, mm)
-                p.target = binding.point_empty(context, f"{first_obj.name}.line{k + 1}.{label}", arm,
+                p.target = binding.point_empty(context, f"{owner.name}.line{k + 1}.{label}", arm,
                                                joint_bone(a.dof), where)
                 runtime.keep_rest_place(p, where, mm)
             extra.drives_shape = False  # as in the thesis: a line without a shape only pulls
