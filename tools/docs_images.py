@@ -10,7 +10,6 @@ Blender), never drawn by hand, so regenerating them after a change shows the cha
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import tempfile
@@ -22,7 +21,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 
-from tools.render_kit import material, mesh_object, render, studio  # noqa: E402
+from tools.render_kit import empty_scene, material, mesh_object, render, studio  # noqa: E402
 
 BICEPS = os.path.join(ROOT, "samples", "muscles", "biceps.mms")
 MUSCLE_RED = (0.62, 0.12, 0.10, 1.0)
@@ -293,8 +292,26 @@ def skin_arm(out_dir):
     return out
 
 
+def readme_arm(out_dir):
+    """The README's picture: the arm shot (tools/demo_arm.py) at mid flexion."""
+    import shutil
+    import addon
+    from tools import demo_arm
+    addon.unregister()  # the shot registers the add-on for itself
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            shot = demo_arm.arm_shot(tmp, render_frames=(9,), resolution=(1200, 600), samples=32)
+            out = os.path.join(out_dir, "readme_arm.png")
+            shutil.copy(shot["pictures"][0], out)
+    finally:
+        addon.register()
+    return out
+
+
+quickstart.writes = tuple(f"quickstart_{i}.png" for i in range(1, 6))
+
 FIGURES = {f.__name__: f for f in (parameters_curvature, parameters_elasticity, parameters_volume,
-                                   parameters_activation, quickstart, rigs_rigify, skin_arm)}
+                                   parameters_activation, quickstart, rigs_rigify, skin_arm, readme_arm)}
 
 
 def main(argv=None) -> int:
@@ -302,6 +319,7 @@ def main(argv=None) -> int:
     p.add_argument("--only", nargs="+", choices=sorted(FIGURES), help="make only these figures")
     p.add_argument("--out", default=os.path.join(ROOT, "docs", "images"))
     args = p.parse_args(argv)
+    args.out = os.path.abspath(args.out)  # figures may run their guide's script from a scratch folder
     os.makedirs(args.out, exist_ok=True)
     import addon
     addon.register()

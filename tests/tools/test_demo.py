@@ -1,4 +1,7 @@
-"""`make demo` end to end: a picture and the pose JSON, in a separate background-Blender process."""
+"""`make demo` end to end, quick (small pictures, few samples), in a separate background-Blender
+process: both shots baked and rendered, the plot, the contact sheet, the .blend files, the paths
+printed; the figures measured on the baked meshes say the arm works (the full-size run is the
+same code at 960x540)."""
 
 import json
 import subprocess
@@ -10,23 +13,28 @@ from conftest import ROOT
 
 pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 
+PNG = b"\x89PNG\r\n\x1a\n"
 
-def test_demo_writes_picture_and_pose(tmp_path):
-    proc = subprocess.run([sys.executable, str(ROOT / "tools" / "demo.py"), "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    png = tmp_path / "newton.png"
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
-    data = json.loads((tmp_path / "newton_pose.json").read_text())
-    assert data["counts"] == {"joints": 31, "dofs": 62, "all_joints": 35 + 38, "all_dofs": 75 + 38}  # + the hands
-    assert data["blender_max_difference_mm"] < 0.01
-    joints = {j["name"]: j for j in data["joints"]}
-    # The posed right knee is forward of the left one (r_hip_flexion > 0 > l_hip_flexion).
-    assert joints["r_knee"]["position"][1] > joints["l_knee"]["position"][1] + 100
-    # The muscle job: a baked biceps that shortens and bulges at constant volume, and its pictures.
-    biceps = json.loads((tmp_path / "biceps.json").read_text())
-    last = biceps["frames"][-1]
-    assert last["belly_length_ratio"] < 0.85 and last["mid_area_ratio"] > 1.2
-    assert abs(last["volume_ratio"] - 1) < 0.01
-    for name in ("biceps_01.png", "biceps_40.png", "biceps.blend"):
-        assert (tmp_path / name).stat().st_size > 1000
+
+def test_demo_bakes_renders_and_says_where(tmp_path):
+    proc = subprocess.run([sys.executable, str(ROOT / "tools" / "demo.py"), "--out", str(tmp_path), "--quick"],
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    data = json.loads((tmp_path / "demo.json").read_text())
+    for path in [data["arm"]["blend"], data["body"]["blend"], data["arm"]["plot"], data["contact_sheet"],
+                 *data["arm"]["pictures"], *data["body"]["pictures"]]:
+        assert path in proc.stdout  # every path printed at the end
+        if path.endswith(".png"):
+            assert open(path, "rb").read(8) == PNG
+    assert len(data["arm"]["pictures"]) == 3 and len(data["body"]["pictures"]) == 3
+    # The arm, from its baked meshes: each biceps head thicker at full flexion than extended.
+    arm = json.loads((tmp_path / "arm.json").read_text())
+    frames = arm["frames"]
+    flexed = max(frames, key=lambda f: f["elbow_flexion_deg"])
+    for name, (muscle, *_rest) in arm["heads"].items():
+        if muscle == "r_biceps_brachii":
+            assert flexed["muscles"][name]["mid_area"] > 1.2 * frames[0]["muscles"][name]["mid_area"], name
+    # The body: every part of the sample baked, none stopped.
+    body = data["body"]
+    assert body["parts"] == 105 and body["muscles"] == 33 and body["action_lines"] == 186
+    assert body["errors"] == {}
