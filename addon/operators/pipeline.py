@@ -42,7 +42,8 @@ class MUSCLERIG_OT_export_bake(bpy.types.Operator, ExportHelper):
 
     filename_ext = ".abc"
     filter_glob: StringProperty(default="*.abc;*.usd;*.usdc;*.usda", options={"HIDDEN"})
-    format: EnumProperty(name="Format", items=FORMAT_ITEMS, default="ABC")
+    format: EnumProperty(name="Format", items=FORMAT_ITEMS, default="ABC",
+                         description="The cache's file format: Alembic (.abc) or USD (.usd)")
     selected_only: BoolProperty(name="Selected Only", default=False,
                                 description="Only the selected muscles, skins and bound meshes")
     frame_start: IntProperty(name="Start", default=-1, description="-1: the scene's start")
@@ -89,7 +90,8 @@ class MUSCLERIG_OT_swap_to_cache(bpy.types.Operator, ExportHelper):
 
     filename_ext = ".blend"
     filter_glob: StringProperty(default="*.blend", options={"HIDDEN"})
-    format: EnumProperty(name="Cache Format", items=FORMAT_ITEMS, default="ABC")
+    format: EnumProperty(name="Cache Format", items=FORMAT_ITEMS, default="ABC",
+                         description="The format of the cache the copy reads: Alembic (.abc) or USD (.usd)")
 
     @classmethod
     def poll(cls, context):

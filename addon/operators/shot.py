@@ -6,7 +6,7 @@ from __future__ import annotations
 import bpy
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
-from .. import native
+from .. import native, paths
 from ..io import shot
 from ..muscle import bake, runtime
 from ..muscle.runtime import MuscleError
@@ -22,8 +22,9 @@ class MUSCLERIG_OT_bake_shot(bpy.types.Operator):
     frames: StringProperty(name="Frames", description="A-B; empty: the scene's range")
     objects: StringProperty(name="Muscles", description="Comma-separated muscle names; empty: every muscle")
     export: EnumProperty(name="Export", items=[("", "None", "No cache"), ("abc", "Alembic", "An .abc beside the .blend"),
-                                               ("usd", "USD", "A .usd beside the .blend")], default="")
-    directory: StringProperty(name="Folder", subtype="DIR_PATH",
+                                               ("usd", "USD", "A .usd beside the .blend")], default="",
+                     description="Also write the baked objects as a cache beside the .blend (or in the folder)")
+    directory: StringProperty(name="Folder", subtype="DIR_PATH", options=paths.relative_path_options(),
                               description="Bake files and the cache go here; empty: next to the .blend")
     pack: BoolProperty(name="Pack", description="Pack the bakes into the .blend")
 
@@ -63,7 +64,8 @@ class MUSCLERIG_OT_pack_bakes(bpy.types.Operator):
     bl_label = "Pack Muscle Bakes"
     bl_options = {"REGISTER", "UNDO"}
 
-    selected_only: BoolProperty(name="Selected Only", default=False)
+    selected_only: BoolProperty(name="Selected Only", default=False,
+                                description="Only the selected muscles' bakes (else every baked muscle's)")
 
     def execute(self, context):
         muscles = _baked_muscles(context, self.selected_only)
@@ -88,7 +90,8 @@ class MUSCLERIG_OT_unpack_bakes(bpy.types.Operator):
     bl_label = "Unpack Muscle Bakes"
     bl_options = {"REGISTER", "UNDO"}
 
-    selected_only: BoolProperty(name="Selected Only", default=False)
+    selected_only: BoolProperty(name="Selected Only", default=False,
+                                description="Only the selected muscles' bakes (else every baked muscle's)")
 
     def execute(self, context):
         muscles = [o for o in _baked_muscles(context, self.selected_only) if bake.is_packed(o)]

@@ -137,3 +137,28 @@ def test_mirror_on_a_rigify_rig_and_what_cannot_be_mirrored(addon):
     arm.pose.bones["forearm.R"].rotation_euler.x = 0.5
     with pytest.raises(RuntimeError, match="bone 'forearm.R' is posed"):
         bpy.ops.musclerig.mirror_muscle()
+
+
+def test_mirror_the_sample_arms_biceps_on_the_body_skeleton(addon):
+    """The bundled arm sample's biceps (samples/arm/arm.M: two heads, the long one over a control
+    point) mirrored onto the left arm: every point at the mirror of the original's within 0.01 mm,
+    on the mirrored bones, named in BODY's convention, and the rest shapes mirrored."""
+    from conftest import SAMPLES
+    assert bpy.ops.musclerig.import_model(filepath=str(SAMPLES / "arm" / "arm.M")) == {"FINISHED"}
+    arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    bpy.context.scene.frame_set(1)
+    heads = [bpy.data.objects[n] for n in ("r_biceps_long_head", "r_biceps_short_head")]
+    assert sum(len(line.points) for h in heads for line in h.musclerig_muscle.lines) > 4  # a control point
+    bpy.ops.object.select_all(action="DESELECT")
+    for h in heads:
+        h.select_set(True)
+    bpy.context.view_layer.objects.active = heads[0]
+    assert bpy.ops.musclerig.mirror_muscle() == {"FINISHED"}
+    for h in heads:
+        twin = bpy.data.objects[h.name.replace("r_", "l_", 1)]
+        check_mirror(arm, h, twin)
+        assert all(p.target.parent_bone.startswith("l_") for line in twin.musclerig_muscle.lines for p in line.points)
+    bpy.context.scene.frame_set(2)
+    for h in heads:
+        twin = bpy.data.objects[h.name.replace("r_", "l_", 1)]
+        assert np.abs(reflect(arm, world_vertices(h)) - world_vertices(twin)).max() < 1e-5
