@@ -200,6 +200,16 @@ def _kept_state(scene, view_layer):
         scene.frame_set(frame, subframe=subframe)
 
 
+@contextlib.contextmanager
+def _hidden_again(objects: list):
+    """Hides in renders again, whatever happens, the objects put in `objects` meanwhile."""
+    try:
+        yield
+    finally:
+        for obj in objects:
+            obj.hide_render = True
+
+
 def _set_range(scene, start: int, end: int) -> None:
     scene.frame_start = start   # a start past the end moves the end with it ...
     scene.frame_end = end       # ... so the end is set after, and the start again
@@ -257,7 +267,8 @@ def export_cache(scene, objects, filepath: str, fmt: str, frame_start=None, fram
     feeding = _check_objects(scene, objects, start, end)
     view_layer = bpy.context.view_layer if scene == bpy.context.scene else scene.view_layers[0]
     watch = _Watch(scene, feeding)
-    with _kept_state(scene, view_layer):
+    unhidden = []  # objects hidden in renders, shown for the export and hidden again after
+    with _kept_state(scene, view_layer), _hidden_again(unhidden):
         for o in view_layer.objects:
             o.select_set(False, view_layer=view_layer)
         for obj in objects:
@@ -266,6 +277,9 @@ def export_cache(scene, objects, filepath: str, fmt: str, frame_start=None, fram
                                   f"collection?); the exporters write the objects they can select")
             if obj.hide_get(view_layer=view_layer):
                 obj.hide_set(False, view_layer=view_layer)
+            if obj.hide_render:  # the exporters evaluate as renders do: a render-hidden mesh is written empty
+                obj.hide_render = False
+                unhidden.append(obj)
             obj.select_set(True, view_layer=view_layer)
             if not obj.select_get(view_layer=view_layer):
                 raise MuscleError(f"object '{obj.name}' cannot be selected (disabled in viewports, or in a hidden "

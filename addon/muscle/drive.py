@@ -167,9 +167,31 @@ def rig_pose(lay: Layout, depsgraph, mm: float):
         ev.pose.bones.foreach_get("matrix", buf)
         pose.add_armature(arm.name, _bulk_matrix(ev.matrix_world), buf, mm)
     for obj in lay.free:
-        ev = obj.evaluated_get(depsgraph) if depsgraph is not None else obj
-        pose.add_frame(_bulk_matrix(ev.matrix_world), mm)
+        pose.add_frame(_bulk_matrix(free_world(obj, depsgraph)), mm)
     return pose
+
+
+def free_world(obj, depsgraph):
+    """A free frame's world matrix this frame. An object that only rides on its parent (no
+    animation or constraints of its own) is placed through its parent chain from the evaluated
+    armature: an exporter's or a render's depsgraph evaluates the objects it writes and what they
+    depend on, and may leave others (a skin's primitives and bone meshes) where an earlier frame put
+    them."""
+    ev = obj.evaluated_get(depsgraph) if depsgraph is not None else obj
+    parent = obj.parent
+    if (depsgraph is None or parent is None or len(obj.constraints) or
+            (obj.animation_data is not None and obj.animation_data.action is not None)):
+        return ev.matrix_world
+    if obj.parent_type == "BONE" and parent.type == "ARMATURE":
+        pev = parent.evaluated_get(depsgraph)
+        pb = pev.pose.bones.get(obj.parent_bone)
+        if pb is None:
+            return ev.matrix_world
+        tail = Matrix.Translation((0.0, parent.data.bones[obj.parent_bone].length, 0.0))
+        return pev.matrix_world @ pb.matrix @ tail @ obj.matrix_parent_inverse @ obj.matrix_basis
+    if obj.parent_type == "OBJECT":
+        return free_world(parent, depsgraph) @ obj.matrix_parent_inverse @ obj.matrix_basis
+    return ev.matrix_world
 
 
 def _frame_of(h: Handle, lay: Layout) -> int:

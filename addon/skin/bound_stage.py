@@ -59,10 +59,11 @@ def running_muscles(obj, scene) -> dict:
 
 def structure(obj, scene) -> tuple:
     s = obj.musclerig_bound
-    linear = tuple(round(v, 9) for row in obj.matrix_world.to_3x3() for v in row)  # the push's unit factors
+    W = np.array(obj.matrix_world.to_3x3(), dtype=np.float64)
+    metric = tuple(round(float(v), 9) for v in (W.T @ W).ravel())  # the push's unit factors: scale, not turns
     return (s.armature.name if s.armature else "", params.signature(s, which="bulge"),
             tuple(running_muscles(obj, scene).items()), len(obj.data.vertices), s.key_name,
-            units.mm_per_unit(scene), linear)
+            units.mm_per_unit(scene), metric)
 
 
 def _reference(obj):

@@ -160,10 +160,13 @@ def check_bone(obj, arm, what: str) -> None:
                           f"(deleted or renamed); parent it to a bone again (Object > Parent > Bone)")
 
 
-def reference_angle(obj, arm) -> float:
-    """A deformable primitive's reference DOF angle now (its bone's rotation about the axis)."""
+def reference_angle(obj, arm, depsgraph=None) -> float:
+    """A deformable primitive's reference DOF angle now (its bone's rotation about the axis), read
+    from `depsgraph` when given: an exporter's or a render's depsgraph plays frames without moving
+    the original pose bones."""
     s = obj.musclerig_primitive
-    pb = arm.pose.bones.get(s.reference_bone)
+    source = arm.evaluated_get(depsgraph) if depsgraph is not None else arm
+    pb = source.pose.bones.get(s.reference_bone)
     if pb is None:
         raise SourceError(f"primitive '{obj.name}': its reference bone '{s.reference_bone}' is not in armature "
                           f"'{arm.name}' (renamed or deleted?); choose its reference DOF again")

@@ -48,7 +48,7 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
             runtime.refresh_primitives(rt, obj)
             arm = obj.musclerig_skin.armature
             pose = drive.rig_pose(rt.layout, depsgraph, mm)
-            angles = np.array([sources.reference_angle(p, arm) if p.musclerig_primitive.deformable
+            angles = np.array([sources.reference_angle(p, arm, depsgraph) if p.musclerig_primitive.deformable
                                else p.musclerig_primitive.angle_default for p in rt.primitives], dtype=np.float64)
             t1 = time.perf_counter()
             rt.skin.evaluate_scene(pose, angles, muscle_runtime.system())

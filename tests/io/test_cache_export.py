@@ -408,3 +408,30 @@ def play_range(scene, start, end, fn):
         scene.frame_set(f)
         out[f] = fn()
     return out
+
+
+def test_a_skin_and_a_render_hidden_bound_mesh_are_cached_frame_by_frame(addon, tmp_path):
+    """The skin (over the biceps, the default body's primitives and its bones) and a bound sleeve
+    hidden in renders, on the walking rig, exported as Alembic and read back: every frame's vertices
+    in the world equal the live frames' within 1e-5 of each object's size. (An exporter's depsgraph
+    evaluates the objects it writes; the skin's primitives are placed through their bones, and a
+    render-hidden mesh is shown for the export.)"""
+    from addon.io import cache_export
+    arm, biceps, char = walking_shot(tmp_path)
+    char.modifiers.remove(char.modifiers["Subdivision"])  # so the cache holds the whole evaluated mesh
+    char.hide_render = True
+    bpy.context.view_layer.objects.active = arm
+    assert bpy.ops.musclerig.add_body_primitives() == {"FINISHED"}
+    assert bpy.ops.musclerig.make_skin() == {"FINISHED"}
+    skin = next(o for o in bpy.data.objects if o.type == "MESH" and o.musclerig_skin.enabled)
+    scene = bpy.context.scene
+    names = [biceps.name, skin.name, char.name]
+    live = play(scene, lambda: {n: evaluated_world(bpy.data.objects[n]) for n in names})
+    scene.frame_set(FRAMES)  # the originals left at another frame than the exporter starts from
+    path = cache_export.export_cache(scene, [bpy.data.objects[n] for n in names], str(tmp_path / "skin.abc"), "ABC")
+    assert char.hide_render  # hidden again
+    back = _read_back(path, "alembic_import", names)
+    for n in names:
+        limit = 1e-5 * size(live[1][n])
+        worst = max(float(np.abs(back[n][f] - live[f][n]).max()) for f in range(1, FRAMES + 1))
+        assert worst < limit, (n, worst, limit)
