@@ -295,3 +295,33 @@ def test_a_saved_file_regenerates_the_same_skin_after_reopening(addon, tmp_path)
     scene.frame_set(12)
     assert skin.musclerig_skin.error == ""
     assert np.abs(mesh_coords(skin) - before).max() < 1e-6
+
+
+def test_an_animation_render_shows_every_frame_s_skin(addon, tmp_path):
+    """`blender -b shot.blend -a` on a walking, turning body: the skin rendered at each frame is the
+    one the frame shows live (a render's depsgraph plays the frames without moving the original
+    objects, so the primitives, hidden in renders, are placed through their bones)."""
+    from muscle_scenes import render_in_subprocess, stage_render
+    arm, skin = body_with_skin(frames=6)
+    scene = bpy.context.scene
+    key_dofs(arm, 1, {"r_elbow_flexion": 0.0, "l_knee_flexion": 0.0})
+    key_dofs(arm, 6, {"r_elbow_flexion": 1.6, "l_knee_flexion": -1.2})
+    arm.keyframe_insert("location", frame=1)
+    arm.keyframe_insert("rotation_euler", frame=1)
+    arm.location.x += 0.8
+    arm.rotation_euler.z += math.pi / 2
+    arm.keyframe_insert("location", frame=6)
+    arm.keyframe_insert("rotation_euler", frame=6)
+    live = {}
+    for f in range(1, 7):
+        scene.frame_set(f)
+        live[f] = mesh_coords(skin).copy()
+    assert np.abs(live[6] - live[1]).max() > 0.05
+    stage_render(scene, tmp_path)
+    scene.frame_set(6)  # saved at the last frame: the others must not show it
+    blend = tmp_path / "skin_walk.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    rendered, _ = render_in_subprocess(blend, 1, 6, tmp_path / "r.npz", extra=("--object", "Skin"))
+    assert sorted(rendered) == list(range(1, 7))
+    for f in range(1, 7):
+        assert np.abs(rendered[f] - live[f]).max() < 1e-5, f
