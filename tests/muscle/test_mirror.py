@@ -162,3 +162,32 @@ def test_mirror_the_sample_arms_biceps_on_the_body_skeleton(addon):
     for h in heads:
         twin = bpy.data.objects[h.name.replace("r_", "l_", 1)]
         assert np.abs(reflect(arm, world_vertices(h)) - world_vertices(twin)).max() < 1e-5
+
+
+def test_without_wraps_a_mirrored_pose_gives_the_mirrored_shape_to_rounding(addon):
+    """Rigify's biceps and its twin, quasi-static, no wrap surface: at mirrored elbow angles the
+    meshes mirror within 1e-6 m (measured 0.1 to 0.7 um: float32 world coordinates 1.5 m from the
+    origin). With the cylinder wrap of the test above they differ by up to 7 um."""
+    from muscle_scenes import rigify_biceps
+    arm, biceps = rigify_biceps(frames=10)
+    arm.animation_data_clear()
+    for pb in arm.pose.bones:
+        pb.matrix_basis.identity()
+    bpy.context.scene.frame_set(1)
+    biceps.select_set(True)
+    assert bpy.ops.musclerig.mirror_muscle() == {"FINISHED"}
+    twin = bpy.data.objects["biceps.mirrored"]
+    for obj in (biceps, twin):
+        obj.musclerig_muscle.mode = "QUASI_STATIC"
+    rest = None
+    for k, angle in enumerate((0.0, 0.5, 1.1, 1.6)):
+        arm.pose.bones["forearm.R"].rotation_mode = "XYZ"
+        arm.pose.bones["forearm.R"].rotation_euler = (angle, 0.0, 0.0)
+        bpy.context.view_layer.update()
+        mirror_pose(arm, "forearm.R", "forearm.L")
+        bpy.context.scene.frame_set(2 + k)
+        shape = world_vertices(biceps)
+        rest = shape if rest is None else rest
+        worst = np.abs(reflect(arm, shape) - world_vertices(twin)).max()
+        assert worst < 1e-6, (angle, worst)
+    assert np.abs(shape - rest).max() > 0.005  # it bent
