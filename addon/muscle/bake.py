@@ -2,7 +2,7 @@
 
 A bake runs the same native frame step as live playback, for every baking muscle at once (one
 frame_set per frame), and saves exactly the states the native frame cache kept
-(`<bake folder>/<object>.npz`: frames, states, drive keys, the set-up's signature; the folder is
+(`<bake folder>/<shot>.<object>.npz`: frames, states, drive keys, the set-up's signature; the folder is
 relative to the .blend by default, `//musclerig_cache`). A bake can be packed into the .blend (the
 same bytes, kept in the object), so a one-file shot renders the same frames anywhere; a packed bake
 is used before any file, and unpacking writes it back to its file. Loaded, it sits
@@ -32,12 +32,20 @@ def is_packed(obj) -> bool:
 
 def bake_path(obj, new: bool = False) -> str:
     """The bake's file: the one recorded when it was made (so a renamed object keeps it), or for a
-    new bake one named after the object."""
+    new bake one named after the shot and the object (`<shot>.<object>.npz`), so two shots saved in
+    one folder keep their own bakes. A bake recorded without its file name is the first versions'
+    `<object>.npz`."""
     s = obj.musclerig_muscle
     folder = bpy.path.abspath(s.bake_directory)
     if s.bake_directory.startswith("//") and not bpy.data.filepath:
         raise runtime.MuscleError("save the .blend first: the bake is stored next to it")
-    name = s.bake_file if s.bake_file and not new else bpy.path.clean_name(obj.name) + ".npz"
+    if s.bake_file and not new:
+        name = s.bake_file
+    elif new and bpy.data.filepath:
+        shot = os.path.splitext(os.path.basename(bpy.data.filepath))[0]
+        name = f"{bpy.path.clean_name(shot)}.{bpy.path.clean_name(obj.name)}.npz"
+    else:
+        name = bpy.path.clean_name(obj.name) + ".npz"
     return os.path.join(folder, name)
 
 
@@ -46,6 +54,9 @@ def load_into(obj, rt) -> None:
     s = obj.musclerig_muscle
     rt.extra.pop("bake_warning", None)
     if not s.baked:
+        return
+    if obj.name in runtime.STALE_BAKES:  # set aside: the rig moves otherwise than when it was baked
+        rt.extra["bake_warning"] = stale_message(obj)
         return
     if is_packed(obj):
         source = io.BytesIO(obj[PACKED])
@@ -75,6 +86,14 @@ def load_into(obj, rt) -> None:
     rt.bake_stale = sig != rt.signature
 
 
+def stale_message(obj) -> str:
+    if obj.musclerig_muscle.mode == "QUASI_STATIC":
+        return (f"the bake of '{obj.name}' was made with another rig motion or set-up (changed after baking): it is "
+                f"not used, the muscle is solved live at every frame; bake it again, or free the bake")
+    return (f"the bake of '{obj.name}' no longer matches its rig or set-up (changed after baking): the baked shapes "
+            f"are shown, off the rig where it moved otherwise; bake it again")
+
+
 def bake(objects, scene, frame_start: int, frame_end: int, progress=None) -> list[str]:
     """Simulates frames start..end of these muscles together and stores each next to the .blend.
     A muscle that fails stops with its message and writes nothing; the others are baked."""
@@ -90,6 +109,8 @@ def bake(objects, scene, frame_start: int, frame_end: int, progress=None) -> lis
     start = scene.frame_start
     for obj in objects:  # a fresh chain from the bake's first frame, nothing else ahead of it
         obj.musclerig_muscle.baked = False
+        runtime.STALE_BAKES.discard(obj.name)
+        runtime.STALE_SAID.discard(obj.name)
         runtime.drop(obj.name)
     try:
         scene.frame_start = frame_start
@@ -179,6 +200,8 @@ def free_bake(obj) -> None:
         pass
     if PACKED in obj:
         del obj[PACKED]
+    runtime.STALE_BAKES.discard(obj.name)
+    runtime.STALE_SAID.discard(obj.name)
     settings.baked = False
     settings.bake_file = ""
     runtime.drop(obj.name)

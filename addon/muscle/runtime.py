@@ -70,6 +70,10 @@ class CacheView:
 
 RUNTIME: dict[str, Runtime] = {}
 SYSTEM: dict = {"system": None}
+# Quasi-static muscles whose bake no longer matches their rig: solved live instead, until baked
+# again or the file is loaded again (muscle/stage.py sets it aside, muscle/bake.py clears it).
+STALE_BAKES: set[str] = set()
+STALE_SAID: set[str] = set()  # muscles whose stale bake was said in the console (once each)
 
 
 def system():
@@ -82,6 +86,8 @@ def clear() -> None:
     """Drops every runtime (file loaded, undo): they are rebuilt from the saved data."""
     RUNTIME.clear()
     SYSTEM["system"] = None
+    STALE_BAKES.clear()
+    STALE_SAID.clear()
     status.clear()
     EDIT_SNAPSHOTS.clear()
 

@@ -17,7 +17,7 @@ import bpy
 import numpy as np
 
 from .. import native, status, units
-from . import drive, runtime
+from . import bake, drive, runtime
 
 
 @dataclass
@@ -107,12 +107,21 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
                               np.array(object_world, dtype=np.float64), mm, outputs,
                               np.array(attach, dtype=np.float64))
     t2 = time.perf_counter()
+    set_aside = []
     for (obj, rt), (decision, error, stale) in zip(ready, results):
         if error:
             on_error(obj, error)
             continue
         rt.last_decision = decision
         rt.bake_stale = stale or rt.extra.get("bake_signature", rt.signature) != rt.signature
+        if decision == "baked" and rt.bake_stale:
+            if obj.musclerig_muscle.mode == "QUASI_STATIC":  # the live solve is right, whatever the order
+                set_aside.append(obj)
+                continue
+            status.warn(obj.name, bake.stale_message(obj))
+            if obj.name not in runtime.STALE_SAID:
+                runtime.STALE_SAID.add(obj.name)
+                print(f"MuscleRig: warning: {bake.stale_message(obj)}")
         if decision == "rest" and obj.name not in status.WARNINGS:  # off its chain: say why nothing moves
             status.warn(obj.name, f"showing its rest shape: a dynamic muscle is simulated from the start frame "
                                   f"({scene.frame_start}) on; play from there, or bake it")
@@ -126,6 +135,14 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
                 obj.data.update()
             except (KeyError, RuntimeError) as exc:
                 on_error(obj, f"muscle '{obj.name}': its mesh could not be written ({exc})")
+    for obj in set_aside:  # solved again this frame, live, with its bake set aside
+        runtime.STALE_BAKES.add(obj.name)
+        runtime.drop(obj.name)
+        if obj.name not in runtime.STALE_SAID:
+            runtime.STALE_SAID.add(obj.name)
+            print(f"MuscleRig: warning: {bake.stale_message(obj)}")
+    if set_aside:
+        evaluate(set_aside, scene, depsgraph, on_error, write)
     t3 = time.perf_counter()
     timing.add(t0, t1, t2, t3)
     timing.muscles = len(ready)

@@ -21,8 +21,8 @@ class MUSCLERIG_OT_bake_shot(bpy.types.Operator):
 
     frames: StringProperty(name="Frames", description="A-B; empty: the scene's range")
     objects: StringProperty(name="Muscles", description="Comma-separated muscle names; empty: every muscle")
-    export: EnumProperty(name="Export", items=[("", "None", "No cache"), ("abc", "Alembic", "An .abc beside the .blend"),
-                                               ("usd", "USD", "A .usd beside the .blend")], default="",
+    export: EnumProperty(name="Export", items=[("none", "None", "No cache"), ("abc", "Alembic", "An .abc beside the .blend"),
+                                               ("usd", "USD", "A .usd beside the .blend")], default="none",
                      description="Also write the baked objects as a cache beside the .blend (or in the folder)")
     directory: StringProperty(name="Folder", subtype="DIR_PATH", options=paths.relative_path_options(),
                               description="Bake files and the cache go here; empty: next to the .blend")
@@ -37,7 +37,8 @@ class MUSCLERIG_OT_bake_shot(bpy.types.Operator):
         try:
             names = [n.strip() for n in self.objects.split(",") if n.strip()]
             frames = shot.parse_frames(self.frames) if self.frames.strip() else None
-            report = shot.bake_shot(scene, shot.shot_muscles(scene, names), frames, self.export,
+            report = shot.bake_shot(scene, shot.shot_muscles(scene, names), frames,
+                                    "" if self.export == "none" else self.export,
                                     bpy.path.abspath(self.directory) if self.directory else "", self.pack,
                                     progress=lambda i, n: print(f"MuscleRig: baked frame {i}/{n}", flush=True))
         except (MuscleError, native.native.MuscleRigError) as exc:

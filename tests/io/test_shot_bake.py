@@ -90,9 +90,9 @@ def test_command_line_bake_names_the_broken_muscle_and_bakes_the_others(addon, t
     assert "muscle 'broken', action line 1, point 2: its object was deleted" in out
     assert f"frame {FRAMES} ({FRAMES}/{FRAMES})" in out  # progress lines
     cache = tmp_path / "musclerig_cache"
-    assert sorted(os.listdir(cache)) == ["biceps.npz", "l_biceps.npz"]  # nothing for the broken one
+    assert sorted(os.listdir(cache)) == ["shot.biceps.npz", "shot.l_biceps.npz"]  # nothing for the broken one
     for name in MUSCLES:
-        with np.load(cache / f"{name}.npz") as data:
+        with np.load(cache / f"shot.{name}.npz") as data:
             assert list(data["frames"]) == list(range(1, FRAMES + 1))
     assert (tmp_path / "shot.blend1").exists()  # Blender kept the version before the bake
 
@@ -130,7 +130,7 @@ def test_packed_bake_renders_the_same_frames_from_the_one_file(addon, tmp_path):
     assert_same(baked, live)
     # Unpacked, the bake is a file again, next to this copy, and still gives the same frames.
     assert bpy.ops.musclerig.unpack_bakes() == {"FINISHED"}
-    assert sorted(os.listdir(farm / "musclerig_cache")) == ["biceps.npz", "l_biceps.npz"]
+    assert sorted(os.listdir(farm / "musclerig_cache")) == ["shot.biceps.npz", "shot.l_biceps.npz"]
     bpy.ops.wm.save_mainfile()
     again, _ = played(farm / "shot.blend")
     assert_same(again, live)
@@ -187,3 +187,17 @@ def test_command_line_export_holds_the_muscles_that_baked(addon, tmp_path):
     for name in MUSCLES:
         for f in range(1, FRAMES + 1):
             assert np.abs(back[name][f] - live[name][f]).max() < 1e-5 * 0.3, (name, f)  # 1e-5 of a 0.3 m muscle
+
+
+def test_two_shots_in_one_folder_keep_their_own_bakes(addon, tmp_path):
+    """A variant of a shot saved beside it and baked does not overwrite the first shot's bake."""
+    first = tmp_path / "shot.blend"
+    live = build_shot(first)
+    assert run_bake(first, "--frames", f"1-{FRAMES}")[0] == 0
+    bpy.ops.wm.open_mainfile(filepath=str(first))
+    bpy.data.objects["BODY"].location.x += 2.0  # the variant stands elsewhere
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "variant.blend"))
+    assert run_bake(tmp_path / "variant.blend", "--frames", f"1-{FRAMES}")[0] == 0
+    assert {"shot.biceps.npz", "variant.biceps.npz"} <= set(os.listdir(tmp_path / "musclerig_cache"))
+    baked, _ = played(first)
+    assert_same(baked, live)

@@ -456,7 +456,7 @@ def test_a_renamed_baked_muscle_keeps_its_bake(addon, tmp_path):
     from addon.muscle import runtime
     assert runtime.RUNTIME["biceps_brachii"].last_decision == "baked"
     assert np.array_equal(mesh_coords(obj), baked)
-    assert bpy.ops.musclerig.free_bake() == {"FINISHED"} and not (tmp_path / "musclerig_cache" / "biceps.npz").exists()
+    assert bpy.ops.musclerig.free_bake() == {"FINISHED"} and not (tmp_path / "musclerig_cache" / "shot.biceps.npz").exists()
 
 
 def test_changing_the_unit_scale_after_binding_rescales_instead_of_breaking(addon):
@@ -575,3 +575,33 @@ def test_a_muscle_scaled_to_nothing_stops_alone(addon):
     assert np.isfinite(mesh_coords(other)).all()
     bpy.context.scene.frame_set(20)
     assert other.musclerig_muscle.error == "" and np.abs(mesh_coords(other) - before).max() > 0
+
+
+def test_a_bake_made_before_the_rig_was_animated_otherwise_is_not_shown_off_the_rig(addon, tmp_path, capsys):
+    """Baked, then the armature object animated to walk off and turn: a quasi-static muscle sets its
+    stale bake aside and is solved live on the rig (as if never baked), saying so once; a dynamic
+    one keeps showing its bake, and says it is stale."""
+    from addon import status
+    from muscle_scenes import body_arm
+    arm, obj = body_arm([(1, 0.0), (12, 1.4)], frames=12, mode="QUASI_STATIC")
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    scene = bpy.context.scene
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    assert bpy.ops.musclerig.bake() == {"FINISHED"}
+    arm.keyframe_insert("location", frame=1)
+    arm.keyframe_insert("rotation_euler", frame=1)
+    arm.location.x += 1.0
+    arm.rotation_euler.z += math.pi / 2
+    arm.keyframe_insert("location", frame=12)
+    arm.keyframe_insert("rotation_euler", frame=12)
+    shown = {}
+    for f in (12, 1, 6):
+        scene.frame_set(f)
+        shown[f] = world_vertices(obj).copy()
+    assert "not used, the muscle is solved live" in status.WARNINGS.get(obj.name, "")
+    assert capsys.readouterr().out.count("the bake of 'biceps' was made with another rig motion") == 1
+    bpy.ops.musclerig.free_bake()
+    for f in (12, 1, 6):  # the live solve, without any bake: the same shapes
+        scene.frame_set(f)
+        assert np.abs(world_vertices(obj) - shown[f]).max() < 1e-6, f

@@ -230,7 +230,7 @@ def test_bake_then_render_sequentially_and_in_reversed_chunks(addon, tmp_path):
     bpy.context.view_layer.objects.active = obj
     obj.select_set(True)
     assert bpy.ops.musclerig.bake() == {"FINISHED"}
-    assert obj.musclerig_muscle.baked and (tmp_path / "musclerig_cache" / "biceps.npz").exists()
+    assert obj.musclerig_muscle.baked and (tmp_path / "musclerig_cache" / "shot.biceps.npz").exists()
     # What the bake shows, frame by frame, in this process.
     expected = {}
     for f in range(1, 17):
@@ -261,7 +261,7 @@ def test_free_bake_goes_back_to_live(addon, tmp_path):
     assert bpy.ops.musclerig.bake() == {"FINISHED"}
     assert play(obj, [5])[0][0] == "baked"
     assert bpy.ops.musclerig.free_bake() == {"FINISHED"}
-    assert not (tmp_path / "musclerig_cache" / "biceps.npz").exists()
+    assert not (tmp_path / "musclerig_cache" / "shot.biceps.npz").exists()
     assert play(obj, [5])[0][0] == "rest"   # no live chain yet
     assert play(obj, [1])[0][0] == "seed"
 
