@@ -30,3 +30,16 @@ def test_every_picture_the_docs_show_is_made_by_make_docs_images():
             target = (ROOT / path).parent / image
             assert target.exists(), f"{path}: shows {image}, which is missing: run make docs-images"
             assert target.name in made, f"{path}: {image} is not made by tools/docs_images.py"
+
+
+def test_every_link_between_the_docs_leads_to_a_file():
+    import os
+    import re
+    from conftest import ROOT
+    from tools import doc_examples
+    for path in doc_examples.doc_files(str(ROOT)):
+        text = (ROOT / path).read_text()
+        for link in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+            if not link.startswith(("http://", "https://")):
+                target = os.path.normpath(os.path.join(ROOT, os.path.dirname(path), link))
+                assert os.path.exists(target), f"{path}: the link {link} leads nowhere"
