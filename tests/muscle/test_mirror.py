@@ -127,10 +127,11 @@ def test_mirror_on_a_rigify_rig_and_what_cannot_be_mirrored(addon):
         meshes.append(out.astype(np.float64) / rt.mm)  # scene units
     exact = np.abs(reflect(arm, meshes[0]) - meshes[1]).max()
     assert exact < 1e-6, f"the binding on mirrored grids: {exact} m"
-    # The shapes shown: as close as the grids (5.5 microns apart at worst here), 5.3 microns.
+    # The shapes shown mirror to rounding (float32 world coordinates 1.5 m from the origin): the
+    # volume is kept over both triangulations of every quad, so its projection is mirror-symmetric.
     grids = np.abs(twin_nodes - rb.shown_nodes).max() / ra.mm
     worst = np.abs(reflect(arm, world_vertices(biceps)) - world_vertices(twin)).max()
-    assert worst <= 2.0 * grids + 1e-6 and worst < 1e-5, f"mirrored pose, mirrored shape: {worst} m, grids {grids} m"
+    assert grids < 1e-6 and worst < 1e-6, f"mirrored pose, mirrored shape: {worst} m, grids {grids} m"
     for pb in arm.pose.bones:
         pb.matrix_basis.identity()
     # A posed rig is refused, naming the bone.
@@ -167,7 +168,7 @@ def test_mirror_the_sample_arms_biceps_on_the_body_skeleton(addon):
 def test_without_wraps_a_mirrored_pose_gives_the_mirrored_shape_to_rounding(addon):
     """Rigify's biceps and its twin, quasi-static, no wrap surface: at mirrored elbow angles the
     meshes mirror within 1e-6 m (measured 0.1 to 0.7 um: float32 world coordinates 1.5 m from the
-    origin). With the cylinder wrap of the test above they differ by up to 7 um."""
+    origin)."""
     from muscle_scenes import rigify_biceps
     arm, biceps = rigify_biceps(frames=10)
     arm.animation_data_clear()
@@ -191,3 +192,40 @@ def test_without_wraps_a_mirrored_pose_gives_the_mirrored_shape_to_rounding(addo
         worst = np.abs(reflect(arm, shape) - world_vertices(twin)).max()
         assert worst < 1e-6, (angle, worst)
     assert np.abs(shape - rest).max() > 0.005  # it bent
+
+
+def test_a_dynamic_mirrored_pair_stays_mirrored_through_time(addon):
+    """Dynamic, jiggle 1, over a cylinder wrap: the right elbow keyed 0 to 1.35 rad over 10 frames and
+    the left one keyed as its mirror; played from the start frame, every frame's meshes mirror within
+    1e-6 m (measured at most 0.28 um)."""
+    from muscle_scenes import rigify_biceps
+    arm, biceps = rigify_biceps(frames=10)
+    bpy.context.view_layer.objects.active = biceps
+    assert bpy.ops.musclerig.add_wrap_surface(bone="upper_arm.R", kind="CYLINDER", radius=0.01,
+                                              axis=(1.0, 0.0, 0.0)) == {"FINISHED"}
+    arm.animation_data_clear()
+    for pb in arm.pose.bones:
+        pb.matrix_basis.identity()
+    bpy.context.scene.frame_set(1)
+    biceps.select_set(True)
+    assert bpy.ops.musclerig.mirror_muscle() == {"FINISHED"}
+    twin = bpy.data.objects["biceps.mirrored"]
+    for obj in (biceps, twin):
+        obj.musclerig_muscle.mode = "DYNAMIC"
+        obj.musclerig_muscle.jiggle = 1.0
+    right, left = arm.pose.bones["forearm.R"], arm.pose.bones["forearm.L"]
+    right.rotation_mode, left.rotation_mode = "XYZ", "QUATERNION"
+    for f in range(1, 11):
+        right.rotation_euler = (0.15 * (f - 1), 0.0, 0.0)
+        bpy.context.view_layer.update()
+        mirror_pose(arm, "forearm.R", "forearm.L")
+        right.keyframe_insert("rotation_euler", frame=f)
+        left.keyframe_insert("rotation_quaternion", frame=f)
+    first = None
+    for f in range(1, 11):
+        bpy.context.scene.frame_set(f)
+        shape = world_vertices(biceps)
+        first = shape if first is None else first
+        worst = np.abs(reflect(arm, shape) - world_vertices(twin)).max()
+        assert worst < 1e-6, (f, worst)
+    assert np.abs(shape - first).max() > 0.005  # it moved

@@ -85,6 +85,7 @@ std::shared_ptr<const MuscleModel> build_muscle_model(const MuscleGrid& rest, co
                           std::to_string(params.slices) + " of " + std::to_string(params.points));
   const int n = M.n = rest.node_count();
   M.faces = grid_faces(rest.slices, rest.points);
+  M.volume_faces = grid_faces_both_diagonals(rest.slices, rest.points);
   M.rest_x.resize(3 * n);
   for (int i = 0; i < n; ++i)
     for (int k = 0; k < 3; ++k) M.rest_x[3 * i + k] = rest.nodes(i, k);
@@ -94,7 +95,7 @@ std::shared_ptr<const MuscleModel> build_muscle_model(const MuscleGrid& rest, co
   M.kinematic[0] = M.kinematic[rest.last()] = 1;
   M.free.resize(n);
   for (int i = 0; i < n; ++i) M.free[i] = M.kinematic[i] ? 0 : 1;
-  M.rest_volume = surface_volume(M.faces, M.rest_x.data());
+  M.rest_volume = 0.5 * surface_volume(M.volume_faces, M.rest_x.data());
   if (!(M.rest_volume > 0)) throw ValidationError(who + ": the resampled shape encloses no volume");
   M.rest_belly_length = (rest.insertion - rest.origin).norm();
   if (!(M.rest_belly_length > 0)) throw ValidationError(who + ": the rest belly has no length");
@@ -541,7 +542,7 @@ void Muscle::solve_static() {
   }
   last_iterations_ = static_.solve(d, state_.x.data(), kStaticTolerance * model_->rest_extent, kStaticIterations);
   steps_ += last_iterations_;
-  if (params_.volume == VolumeMode::Exact) project_volume(model_->faces, model_->free, model_->rest_volume, 1e-5, 6, state_.x.data(), scratch_);
+  if (params_.volume == VolumeMode::Exact) project_volume(model_->volume_faces, model_->free, 2.0 * model_->rest_volume, 1e-5, 6, state_.x.data(), scratch_);
   ok = healthy();
   if (!ok) {
     ++instabilities_;
@@ -605,7 +606,7 @@ void Muscle::integrate(double dt, int nsub) {
     if (exact) {
       // Position-based: the correction also enters the velocity, so the dynamics do not fight it.
       std::copy(state_.x.begin(), state_.x.end(), before_projection_.begin());
-      project_volume(model_->faces, model_->free, model_->rest_volume, 1e-5, 6, state_.x.data(), scratch_);
+      project_volume(model_->volume_faces, model_->free, 2.0 * model_->rest_volume, 1e-5, 6, state_.x.data(), scratch_);
       for (int i = 0; i < 3 * n_; ++i) state_.v[i] += (state_.x[i] - before_projection_[i]) / h;
       if (rk4) grid_rk4_.load(state_.x.data(), state_.v.data());
     }
@@ -630,7 +631,7 @@ void Muscle::integrate(double dt, int nsub) {
   update_world();
 }
 
-double Muscle::volume() const { return surface_volume(model_->faces, state_.x.data()); }
+double Muscle::volume() const { return 0.5 * surface_volume(model_->volume_faces, state_.x.data()); }
 
 double Muscle::kinetic_energy() const {
   double e = 0.0;

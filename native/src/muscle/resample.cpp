@@ -35,6 +35,24 @@ mesh::Faces grid_faces(int slices, int points) {
   return F;
 }
 
+mesh::Faces grid_faces_both_diagonals(int slices, int points) {
+  const mesh::Faces one = grid_faces(slices, points);
+  mesh::Faces F(2 * one.rows(), 3);
+  F.topRows(one.rows()) = one;
+  MuscleGrid g;
+  g.slices = slices;
+  g.points = points;
+  int f = static_cast<int>(one.rows());
+  for (int k = 0; k < points; ++k) F.row(f++) << 0, g.node(0, k + 1), g.node(0, k);
+  for (int s = 0; s + 1 < slices; ++s)
+    for (int k = 0; k < points; ++k) {
+      F.row(f++) << g.node(s, k), g.node(s, k + 1), g.node(s + 1, k);
+      F.row(f++) << g.node(s, k + 1), g.node(s + 1, k + 1), g.node(s + 1, k);
+    }
+  for (int k = 0; k < points; ++k) F.row(f++) << g.last(), g.node(slices - 1, k), g.node(slices - 1, k + 1);
+  return F;
+}
+
 void principal_axis(const mesh::TriMesh& m, Eigen::Vector3d& origin, Eigen::Vector3d& insertion) {
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   double area = 0.0;

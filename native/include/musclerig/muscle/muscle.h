@@ -60,6 +60,8 @@ struct MuscleModel {
   MuscleParams params;     // as built (the activation is an input of each step instead)
   MuscleGrid grid;         // the rest shape; its extremities are the belly's rest ends
   mesh::Faces faces;       // [m, 3] the grid's outward triangulation
+  mesh::Faces volume_faces;  // [2m, 3] both triangulations of every quad, the fans twice: encloses
+                             // twice the volume, the same whichever way the grid's rays turn
   int n = 0;               // nodes: 2 + slices * points
   double mass = 1.0;       // per node: total mass / n
   SpringSet elastic;       // the four-neighbour springs (rest lengths of the unactivated rest)
@@ -76,6 +78,7 @@ struct MuscleModel {
   std::vector<double> along;                   // [n]
   std::vector<double> radial;                  // [n*3] mm
   double rest_volume = 0, rest_mid_area = 0, rest_max_radius = 0, rest_belly_length = 0, rest_extent = 0;
+  // (rest_volume and Muscle::volume() are half the volume volume_faces enclose: the shape's volume.)
 };
 
 // Builds a model; throws ValidationError naming the muscle for bad parameters or shapes.

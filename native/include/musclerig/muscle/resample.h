@@ -29,6 +29,11 @@ struct MuscleGrid {
 // extremities and two triangles per quad in between.
 mesh::Faces grid_faces(int slices, int points);
 
+// Both triangulations of every quad of such a grid (each quad split along one diagonal and then the
+// other), the fans twice: a surface counted twice, so its enclosed volume (twice the grid's) and
+// that volume's gradient are mirror-symmetric, whichever way the grid's rays turn.
+mesh::Faces grid_faces_both_diagonals(int slices, int points);
+
 // The mesh's principal axis end to end: through the area-weighted centroid along the direction of
 // largest spread, from the lowest to the highest vertex projection.
 void principal_axis(const mesh::TriMesh& m, Eigen::Vector3d& origin, Eigen::Vector3d& insertion);
