@@ -74,13 +74,7 @@ def body_arm(keys, frames=120, travel=None, name="biceps", mode="DYNAMIC", radiu
         set_dofs(arm, {"r_elbow_flexion": value})
         pb.keyframe_insert("rotation_euler", index=item.channel, frame=frame)
     if travel is not None:
-        f0, f1, distance, turn = travel
-        arm.keyframe_insert("location", frame=f0)
-        arm.keyframe_insert("rotation_euler", frame=f0)
-        arm.location.x += distance
-        arm.rotation_euler.z += turn
-        arm.keyframe_insert("location", frame=f1)
-        arm.keyframe_insert("rotation_euler", frame=f1)
+        key_travel(arm, *travel)
     for fc in arm.animation_data.action.fcurves:
         for k in fc.keyframe_points:
             k.interpolation = "LINEAR"
@@ -93,6 +87,41 @@ def body_arm(keys, frames=120, travel=None, name="biceps", mode="DYNAMIC", radiu
     for key, value in settings.items():
         setattr(obj.musclerig_muscle, key, value)
     return arm, obj
+
+
+def key_travel(arm, f0, f1, distance, turn):
+    """The armature object keyed to move `distance` along X and turn `turn` radians about Z between
+    frames f0 and f1 (the rig walks off and turns while its joints work)."""
+    arm.keyframe_insert("location", frame=f0)
+    arm.keyframe_insert("rotation_euler", frame=f0)
+    arm.location.x += distance
+    arm.rotation_euler.z += turn
+    arm.keyframe_insert("location", frame=f1)
+    arm.keyframe_insert("rotation_euler", frame=f1)
+
+
+def sleeve(arm, name="Sleeve", radius=0.045, rings=12, around=24):
+    """A character mesh: a tube round the right upper arm of a BODY rig, weighted to it, parented to
+    the armature, with an Armature modifier."""
+    bones, mw = arm.pose.bones, arm.matrix_world
+    a, b = (np.array(mw @ bones[n].head) for n in ("r_shoulder", "r_elbow"))
+    d = (b - a) / np.linalg.norm(b - a)
+    u = np.cross(d, (0.0, 1.0, 0.0))
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    verts = [a + (0.1 + 0.8 * i / (rings - 1)) * (b - a) + radius * (math.cos(t) * u + math.sin(t) * v)
+             for i in range(rings) for t in np.linspace(0, 2 * math.pi, around, endpoint=False)]
+    faces = [(around * i + k, around * i + (k + 1) % around, around * (i + 1) + (k + 1) % around, around * (i + 1) + k)
+             for i in range(rings - 1) for k in range(around)]
+    me = bpy.data.meshes.new(name)
+    me.from_pydata([tuple(p) for p in verts], [], faces)
+    obj = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(obj)
+    obj.vertex_groups.new(name="r_shoulder").add(list(range(len(verts))), 1.0, "REPLACE")
+    obj.parent = arm
+    obj.matrix_parent_inverse = arm.matrix_world.inverted()
+    obj.modifiers.new("Armature", "ARMATURE").object = arm
+    return obj
 
 
 def around_upper_arm(arm, points):

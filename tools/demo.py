@@ -21,7 +21,6 @@ import json
 import os
 import sys
 import time
-import traceback
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
@@ -65,30 +64,23 @@ def main() -> int:
     p.add_argument("--quick", action="store_true", help="small pictures, few samples (for tests)")
     p.add_argument("--only", choices=("arm", "body"), help="one shot only")
     args = p.parse_args()
-    code = 1
-    try:
-        out = os.path.abspath(args.out)
-        result = run(out, args.quick, (args.only,) if args.only else ("arm", "body"))
-        print(f"\nMuscleRig demo: done in {result['seconds']:.0f} s. Open in Blender (with MuscleRig installed):")
-        for shot in ("arm", "body"):
-            if shot in result:
-                print(f"  {result[shot]['blend']}")
-        print("Pictures:")
-        if "arm" in result:
-            print(f"  {result['arm']['plot']}  (each arm muscle's length, volume and mid cross-section)")
-        if "contact_sheet" in result:
-            print(f"  {result['contact_sheet']}  (every rendered frame)")
-        for shot in ("arm", "body"):
-            for picture in result.get(shot, {}).get("pictures", []):
-                print(f"  {picture}")
-        code = 0
-    except BaseException:  # os._exit below would swallow the traceback
-        traceback.print_exc()
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)  # bpy may crash while freeing memory at exit
+    out = os.path.abspath(args.out)
+    result = run(out, args.quick, (args.only,) if args.only else ("arm", "body"))
+    print(f"\nMuscleRig demo: done in {result['seconds']:.0f} s. Open in Blender (with MuscleRig installed):")
+    for shot in ("arm", "body"):
+        if shot in result:
+            print(f"  {result[shot]['blend']}")
+    print("Pictures:")
+    if "arm" in result:
+        print(f"  {result['arm']['plot']}  (each arm muscle's length, volume and mid cross-section)")
+    if "contact_sheet" in result:
+        print(f"  {result['contact_sheet']}  (every rendered frame)")
+    for shot in ("arm", "body"):
+        for picture in result.get(shot, {}).get("pictures", []):
+            print(f"  {picture}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    from tools.render_kit import exit_with
+    exit_with(main)

@@ -449,24 +449,16 @@ def arm_shot(out_dir: str, frames: int = FRAMES, render_frames=RENDER_FRAMES, re
 
 def main() -> int:
     import argparse
-    import traceback
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--out", default=os.path.join(ROOT, "out", "demo"))
     p.add_argument("--frames", type=int, default=FRAMES)
     p.add_argument("--samples", type=int, default=24)
     p.add_argument("--render", default=",".join(map(str, RENDER_FRAMES)), help="frames to render, comma-separated ('' for none)")
     args = p.parse_args()
-    code = 1
-    try:
-        arm_shot(args.out, args.frames, [int(f) for f in args.render.split(",") if f], samples=args.samples)
-        code = 0
-    except BaseException:  # os._exit below would swallow the traceback
-        traceback.print_exc()
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)  # bpy may crash while freeing memory at exit
+    arm_shot(args.out, args.frames, [int(f) for f in args.render.split(",") if f], samples=args.samples)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    from tools.render_kit import exit_with
+    exit_with(main)

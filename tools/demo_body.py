@@ -20,13 +20,11 @@ import math
 import os
 import sys
 import time
-import traceback
 
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "python"))
 
 SAMPLE = os.path.join(ROOT, "samples", "body", "body.M")
 CYCLE = 32              # frames per walk cycle (two steps) at 24 fps
@@ -329,17 +327,10 @@ def main() -> int:
     p.add_argument("--out", default=os.path.join(ROOT, "out", "demo"))
     p.add_argument("--samples", type=int, default=20, help="Cycles samples per pixel (denoised)")
     args = p.parse_args()
-    code = 1
-    try:
-        data = body_shot(args.out, samples=args.samples)
-        code = 0 if not data["errors"] else 1
-    except BaseException:  # os._exit below would swallow the traceback
-        traceback.print_exc()
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)  # bpy may crash while freeing memory at exit
+    data = body_shot(args.out, samples=args.samples)
+    return 0 if not data["errors"] else 1
 
 
 if __name__ == "__main__":
-    main()
+    from tools.render_kit import exit_with
+    exit_with(main)

@@ -174,6 +174,15 @@ class Props:
         obj.data.materials.clear()
         obj.data.materials.append(mat)
 
+    def dress(self, arm, skin_alpha: float):
+        """Sticks for the armature's bones, the muscles red, the skins see-through skin tone."""
+        self.sticks(arm)
+        for obj in self.scene.objects:
+            if obj.type == "MESH" and obj.musclerig_muscle.enabled:
+                self.colour(obj, MUSCLE_RED)
+            elif obj.type == "MESH" and obj.musclerig_skin.enabled:
+                self.colour(obj, SKIN_TONE, alpha=skin_alpha)
+
     def render(self, path, centre, size, view=(0.35, -1.0, 0.12), resolution=(960, 540), samples=24):
         import bpy
         before = set(bpy.data.objects)
@@ -212,12 +221,7 @@ def quickstart(out_dir):
                 exec(compile(step.code, step.where, "exec"), namespace)
                 scene, body = bpy.context.scene, namespace["body"]
                 props = Props(scene)
-                props.sticks(body)
-                for obj in scene.objects:
-                    if obj.type == "MESH" and obj.musclerig_muscle.enabled:
-                        props.colour(obj, MUSCLE_RED)
-                    elif obj.type == "MESH" and obj.musclerig_skin.enabled:
-                        props.colour(obj, SKIN_TONE, alpha=0.45)
+                props.dress(body, skin_alpha=0.45)
                 path = os.path.join(out_dir, f"quickstart_{i}.png")
                 world = body.matrix_world
                 if i in (2, 3):  # the right arm, from its side
@@ -269,12 +273,7 @@ def skin_arm(out_dir):
     for frame in (1, 24):
         scene.frame_set(frame)
         props = Props(scene)
-        props.sticks(body)
-        for obj in scene.objects:
-            if obj.type == "MESH" and obj.musclerig_muscle.enabled:
-                props.colour(obj, MUSCLE_RED)
-            elif obj.type == "MESH" and obj.musclerig_skin.enabled:
-                props.colour(obj, SKIN_TONE, alpha=0.5)
+        props.dress(body, skin_alpha=0.5)
         world = body.matrix_world
         shoulder, elbow = (world @ body.pose.bones[b].head for b in ("r_shoulder", "r_elbow"))
         halves.append(props.render(os.path.join(out_dir, f".skin_arm_{frame}.png"), centre=(shoulder + elbow) / 2,
@@ -331,13 +330,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    code = 1
-    try:
-        code = main()
-    except Exception:  # said, then out: the bpy module can hang at a normal interpreter exit
-        import traceback
-        traceback.print_exc()
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
+    from tools.render_kit import exit_with
+    exit_with(main)

@@ -6,6 +6,9 @@ Run in background Blender (bpy)."""
 from __future__ import annotations
 
 import math
+import os
+import sys
+import traceback
 
 
 def stick_mesh(obj, radius=0.018):
@@ -150,3 +153,17 @@ def contact_sheet(images: list[tuple[str, str]], out_path: str, columns: int = 3
     fig.savefig(out_path, dpi=100, facecolor="white")
     plt.close(fig)
     return out_path
+
+
+def exit_with(fn) -> None:
+    """Runs fn() (returning an exit code) and leaves the process with it, the traceback printed if
+    it raised: the bpy module can hang or crash while freeing memory at a normal interpreter exit."""
+    code = 1
+    try:
+        code = fn()
+    except BaseException:  # os._exit below would swallow the traceback
+        traceback.print_exc()
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)

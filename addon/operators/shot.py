@@ -53,23 +53,27 @@ class MUSCLERIG_OT_bake_shot(bpy.types.Operator):
         return {"FINISHED"} if report.ok else {"CANCELLED"}
 
 
-def _baked_muscles(context, selected_only: bool):
-    return [o for o in runtime.muscle_objects(context.scene)
-            if o.musclerig_muscle.baked and (not selected_only or o.select_get())]
+class _BakesOperator:
+    """Pack or unpack: over every baked muscle of the scene, or the selected ones."""
 
-
-class MUSCLERIG_OT_pack_bakes(bpy.types.Operator):
-    """Pack the muscles' bakes into the .blend, so the one file renders the same frames anywhere"""
-
-    bl_idname = "musclerig.pack_bakes"
-    bl_label = "Pack Muscle Bakes"
     bl_options = {"REGISTER", "UNDO"}
 
     selected_only: BoolProperty(name="Selected Only", default=False,
                                 description="Only the selected muscles' bakes (else every baked muscle's)")
 
+    def baked_muscles(self, context):
+        return [o for o in runtime.muscle_objects(context.scene)
+                if o.musclerig_muscle.baked and (not self.selected_only or o.select_get())]
+
+
+class MUSCLERIG_OT_pack_bakes(_BakesOperator, bpy.types.Operator):
+    """Pack the muscles' bakes into the .blend, so the one file renders the same frames anywhere"""
+
+    bl_idname = "musclerig.pack_bakes"
+    bl_label = "Pack Muscle Bakes"
+
     def execute(self, context):
-        muscles = _baked_muscles(context, self.selected_only)
+        muscles = self.baked_muscles(context)
         if not muscles:
             self.report({"WARNING"}, "no baked muscles to pack")
             return {"CANCELLED"}
@@ -84,18 +88,14 @@ class MUSCLERIG_OT_pack_bakes(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class MUSCLERIG_OT_unpack_bakes(bpy.types.Operator):
+class MUSCLERIG_OT_unpack_bakes(_BakesOperator, bpy.types.Operator):
     """Write packed muscle bakes back to their files in the bake folder and remove them from the .blend"""
 
     bl_idname = "musclerig.unpack_bakes"
     bl_label = "Unpack Muscle Bakes"
-    bl_options = {"REGISTER", "UNDO"}
-
-    selected_only: BoolProperty(name="Selected Only", default=False,
-                                description="Only the selected muscles' bakes (else every baked muscle's)")
 
     def execute(self, context):
-        muscles = [o for o in _baked_muscles(context, self.selected_only) if bake.is_packed(o)]
+        muscles = [o for o in self.baked_muscles(context) if bake.is_packed(o)]
         if not muscles:
             self.report({"WARNING"}, "no packed bakes")
             return {"CANCELLED"}

@@ -16,36 +16,11 @@ bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of th
 
 from musclerig import cache_paths  # noqa: E402
 
-from muscle_scenes import body_arm, mesh_coords, stage_render, world_vertices  # noqa: E402
+from muscle_scenes import body_arm, mesh_coords, sleeve, stage_render, world_vertices  # noqa: E402
 
 FRAMES = 20
 FLEX = [(1, 0.0), (16, 2.0)]          # the elbow bends 0 -> 2 rad, then holds
 TRAVEL = (1, 16, 1.5, math.pi / 2)    # meanwhile the armature object walks 1.5 m and turns 90 degrees
-
-
-def sleeve(arm, name="Sleeve"):
-    """A character mesh: a tube of radius 45 mm round the right upper arm, weighted to it, parented
-    to the armature, with an Armature modifier."""
-    bones, mw = arm.pose.bones, arm.matrix_world
-    a, b = (np.array(mw @ bones[n].head) for n in ("r_shoulder", "r_elbow"))
-    d = (b - a) / np.linalg.norm(b - a)
-    u = np.cross(d, (0.0, 1.0, 0.0))
-    u /= np.linalg.norm(u)
-    v = np.cross(d, u)
-    rings, around = 12, 24
-    verts = [a + (0.1 + 0.8 * i / (rings - 1)) * (b - a) + 0.045 * (math.cos(t) * u + math.sin(t) * v)
-             for i in range(rings) for t in np.linspace(0, 2 * math.pi, around, endpoint=False)]
-    faces = [(around * i + k, around * i + (k + 1) % around, around * (i + 1) + (k + 1) % around, around * (i + 1) + k)
-             for i in range(rings - 1) for k in range(around)]
-    me = bpy.data.meshes.new(name)
-    me.from_pydata([tuple(p) for p in verts], [], faces)
-    obj = bpy.data.objects.new(name, me)
-    bpy.context.scene.collection.objects.link(obj)
-    obj.vertex_groups.new(name="r_shoulder").add(list(range(len(verts))), 1.0, "REPLACE")
-    obj.parent = arm
-    obj.matrix_parent_inverse = arm.matrix_world.inverted()
-    obj.modifiers.new("Armature", "ARMATURE").object = arm
-    return obj
 
 
 def walking_shot(tmp_path, bound=True):

@@ -582,19 +582,14 @@ def test_a_bake_made_before_the_rig_was_animated_otherwise_is_not_shown_off_the_
     stale bake aside and is solved live on the rig (as if never baked), saying so once; a dynamic
     one keeps showing its bake, and says it is stale."""
     from addon import status
-    from muscle_scenes import body_arm
+    from muscle_scenes import body_arm, key_travel
     arm, obj = body_arm([(1, 0.0), (12, 1.4)], frames=12, mode="QUASI_STATIC")
     bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
     scene = bpy.context.scene
     bpy.context.view_layer.objects.active = obj
     obj.select_set(True)
     assert bpy.ops.musclerig.bake() == {"FINISHED"}
-    arm.keyframe_insert("location", frame=1)
-    arm.keyframe_insert("rotation_euler", frame=1)
-    arm.location.x += 1.0
-    arm.rotation_euler.z += math.pi / 2
-    arm.keyframe_insert("location", frame=12)
-    arm.keyframe_insert("rotation_euler", frame=12)
+    key_travel(arm, 1, 12, 1.0, math.pi / 2)
     shown = {}
     for f in (12, 1, 6):
         scene.frame_set(f)

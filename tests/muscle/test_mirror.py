@@ -165,19 +165,29 @@ def test_mirror_the_sample_arms_biceps_on_the_body_skeleton(addon):
         assert np.abs(reflect(arm, world_vertices(h)) - world_vertices(twin)).max() < 1e-5
 
 
-def test_without_wraps_a_mirrored_pose_gives_the_mirrored_shape_to_rounding(addon):
-    """Rigify's biceps and its twin, quasi-static, no wrap surface: at mirrored elbow angles the
-    meshes mirror within 1e-6 m (measured 0.1 to 0.7 um: float32 world coordinates 1.5 m from the
-    origin)."""
+def rigify_pair(wrap: bool):
+    """Rigify's biceps (over a cylinder wrap on the upper arm with `wrap`) and its mirrored twin,
+    made with the rig in its rest pose and its animation cleared (the tests pose it by hand)."""
     from muscle_scenes import rigify_biceps
     arm, biceps = rigify_biceps(frames=10)
+    if wrap:
+        bpy.context.view_layer.objects.active = biceps
+        assert bpy.ops.musclerig.add_wrap_surface(bone="upper_arm.R", kind="CYLINDER", radius=0.01,
+                                                  axis=(1.0, 0.0, 0.0)) == {"FINISHED"}
     arm.animation_data_clear()
     for pb in arm.pose.bones:
         pb.matrix_basis.identity()
     bpy.context.scene.frame_set(1)
     biceps.select_set(True)
     assert bpy.ops.musclerig.mirror_muscle() == {"FINISHED"}
-    twin = bpy.data.objects["biceps.mirrored"]
+    return arm, biceps, bpy.data.objects["biceps.mirrored"]
+
+
+def test_without_wraps_a_mirrored_pose_gives_the_mirrored_shape_to_rounding(addon):
+    """Rigify's biceps and its twin, quasi-static, no wrap surface: at mirrored elbow angles the
+    meshes mirror within 1e-6 m (measured 0.1 to 0.7 um: float32 world coordinates 1.5 m from the
+    origin)."""
+    arm, biceps, twin = rigify_pair(wrap=False)
     for obj in (biceps, twin):
         obj.musclerig_muscle.mode = "QUASI_STATIC"
     rest = None
@@ -198,18 +208,7 @@ def test_a_dynamic_mirrored_pair_stays_mirrored_through_time(addon):
     """Dynamic, jiggle 1, over a cylinder wrap: the right elbow keyed 0 to 1.35 rad over 10 frames and
     the left one keyed as its mirror; played from the start frame, every frame's meshes mirror within
     1e-6 m (measured at most 0.28 um)."""
-    from muscle_scenes import rigify_biceps
-    arm, biceps = rigify_biceps(frames=10)
-    bpy.context.view_layer.objects.active = biceps
-    assert bpy.ops.musclerig.add_wrap_surface(bone="upper_arm.R", kind="CYLINDER", radius=0.01,
-                                              axis=(1.0, 0.0, 0.0)) == {"FINISHED"}
-    arm.animation_data_clear()
-    for pb in arm.pose.bones:
-        pb.matrix_basis.identity()
-    bpy.context.scene.frame_set(1)
-    biceps.select_set(True)
-    assert bpy.ops.musclerig.mirror_muscle() == {"FINISHED"}
-    twin = bpy.data.objects["biceps.mirrored"]
+    arm, biceps, twin = rigify_pair(wrap=True)
     for obj in (biceps, twin):
         obj.musclerig_muscle.mode = "DYNAMIC"
         obj.musclerig_muscle.jiggle = 1.0

@@ -22,7 +22,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 
-from muscle_scenes import body_arm, mesh_coords, rigify_biceps, world_vertices  # noqa: E402
+from muscle_scenes import body_arm, mesh_coords, rigify_biceps, sleeve, world_vertices  # noqa: E402
 
 SAMPLES = np.linspace(0.0, 2.0, 5)
 SAMPLE_FRAMES = (1, 11, 21, 31, 41)
@@ -164,34 +164,11 @@ def test_two_muscles_baked_again_replaced_and_removed(addon):
     assert muscle.musclerig_muscle.enabled and other.musclerig_muscle.enabled
 
 
-def sleeve(arm, name="Character", radius=0.04, rings=16):
-    """A character mesh: a tube round the right upper arm weighted to it, Armature modifier."""
-    bones, mw = arm.pose.bones, arm.matrix_world
-    a, b = (np.array(mw @ bones[n].head) for n in ("r_shoulder", "r_elbow"))
-    d = (b - a) / np.linalg.norm(b - a)
-    u = np.cross(d, (0.0, 1.0, 0.0))
-    u /= np.linalg.norm(u)
-    v = np.cross(d, u)
-    verts = [a + (0.1 + 0.8 * i / (rings - 1)) * (b - a) + radius * (math.cos(t) * u + math.sin(t) * v)
-             for i in range(rings) for t in np.linspace(0, 2 * math.pi, 32, endpoint=False)]
-    faces = [(32 * i + k, 32 * i + (k + 1) % 32, 32 * (i + 1) + (k + 1) % 32, 32 * (i + 1) + k)
-             for i in range(rings - 1) for k in range(32)]
-    me = bpy.data.meshes.new(name)
-    me.from_pydata([tuple(p) for p in verts], [], faces)
-    obj = bpy.data.objects.new(name, me)
-    bpy.context.scene.collection.objects.link(obj)
-    obj.vertex_groups.new(name="r_shoulder").add(list(range(len(verts))), 1.0, "REPLACE")
-    obj.parent = arm
-    obj.matrix_parent_inverse = arm.matrix_world.inverted()
-    obj.modifiers.new("Armature", "ARMATURE").object = arm
-    return obj
-
-
 def test_a_bound_character_mesh_plays_its_push_from_the_keys(addon):
     arm, muscle = body_arm(FLEX, frames=41, travel=TRAVEL, radius=0.03, mode="QUASI_STATIC")
     scene = bpy.context.scene
     scene.frame_set(1)
-    char = sleeve(arm)
+    char = sleeve(arm, name="Character", radius=0.04, rings=16, around=32)
     bpy.context.view_layer.objects.active = char
     assert bpy.ops.musclerig.bind_to_muscles() == {"FINISHED"}
     result = bake([muscle])

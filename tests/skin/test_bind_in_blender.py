@@ -9,7 +9,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 
-from muscle_scenes import body_arm, render_in_subprocess, stage_render, upper_arm_cells, upper_arm_extent  # noqa: E402
+from muscle_scenes import (body_arm, key_travel, render_in_subprocess, stage_render, upper_arm_cells,  # noqa: E402
+                           upper_arm_extent)
 
 
 def sleeve(arm, name="Character"):
@@ -106,12 +107,7 @@ def test_live_reopened_and_rendered_from_a_bake_the_same(addon, tmp_path):
     arm, biceps, char = biceps_and_sleeve()
     scene = bpy.context.scene
     # The whole rig walks and turns while the muscle works: the bulge rides with it.
-    arm.keyframe_insert("location", frame=1)
-    arm.keyframe_insert("rotation_euler", frame=1)
-    arm.location.x += 1.5
-    arm.rotation_euler.z += math.pi / 3
-    arm.keyframe_insert("location", frame=30)
-    arm.keyframe_insert("rotation_euler", frame=30)
+    key_travel(arm, 1, 30, 1.5, math.pi / 3)
     scene.frame_set(1)
     bpy.context.view_layer.objects.active = char
     assert bpy.ops.musclerig.bind_to_muscles() == {"FINISHED"}

@@ -301,17 +301,12 @@ def test_an_animation_render_shows_every_frame_s_skin(addon, tmp_path):
     """`blender -b shot.blend -a` on a walking, turning body: the skin rendered at each frame is the
     one the frame shows live (a render's depsgraph plays the frames without moving the original
     objects, so the primitives, hidden in renders, are placed through their bones)."""
-    from muscle_scenes import render_in_subprocess, stage_render
+    from muscle_scenes import key_travel, render_in_subprocess, stage_render
     arm, skin = body_with_skin(frames=6)
     scene = bpy.context.scene
     key_dofs(arm, 1, {"r_elbow_flexion": 0.0, "l_knee_flexion": 0.0})
     key_dofs(arm, 6, {"r_elbow_flexion": 1.6, "l_knee_flexion": -1.2})
-    arm.keyframe_insert("location", frame=1)
-    arm.keyframe_insert("rotation_euler", frame=1)
-    arm.location.x += 0.8
-    arm.rotation_euler.z += math.pi / 2
-    arm.keyframe_insert("location", frame=6)
-    arm.keyframe_insert("rotation_euler", frame=6)
+    key_travel(arm, 1, 6, 0.8, math.pi / 2)
     live = {}
     for f in range(1, 7):
         scene.frame_set(f)
