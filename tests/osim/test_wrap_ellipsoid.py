@@ -1,6 +1,7 @@
 """WrapEllipsoid (native: native/src/osim/wrap_ellipsoid.cpp, through musclerig.osim) against
 OpenSim 4.6: tests/data/opensim/small/wrap_ellipsoid (quadrant 'all', method hybrid, 25 samples of
-theta), and the same model with other quadrants and methods against OpenSim lengths given below.
+theta), and the same model with other quadrants and methods against OpenSim's lengths in
+tests/data/opensim/small/wrap_ellipsoid_variants.json (tools/opensim_wrap_ellipsoid.py).
 The native unit tests (native/tests/osim/) check the kernel itself."""
 
 import json
@@ -18,27 +19,21 @@ MODEL = SMALL / "wrap_ellipsoid.osim"
 REF = json.loads((SMALL / "wrap_ellipsoid.json").read_text())
 SIDE_SWITCH_MARGIN = 0.02   # rad: moment arms are not compared this close to a length/moment-arm jump
 
-# OpenSim 4.6's own -dL/dq (mm per rad) at the wrapped samples of wrap_ellipsoid.osim: central
-# differences of Muscle.getLength with Coordinate.setValue(theta +- 1e-6). OpenSim's computeMomentArm
-# (the json's moment_arms_mm) is instead the torque of a unit tension along the path's segments with
-# the tangent points held fixed; for its ellipsoid heuristic that differs from -dL/dq by up to ~4 mm
-# here, because the wrap's tangent points are not where the length is stationary.
-OPENSIM_DL_DQ = {-0.6: -31.58, -0.5: -33.284, -0.4: -12.753, -0.3: 19.108, -0.2: 39.927, -0.1: 42.798,
-                 0.0: 43.64}
-
-# OpenSim 4.6's lengths (mm) of wrap_ellipsoid.osim with <quadrant> and <method> changed, at the
-# committed file's wrapped samples (theta -0.6, -0.5, ..., 0.0).
-THETAS = [-0.6, -0.5, -0.4, -0.3, -0.2, -0.1, 0.0]
-VARIANTS = {
-    ("-y", "hybrid"): [406.8209, 410.0411, 412.499, 412.1135, 409.1209, 404.8968, 400.5733],
-    ("+y", "hybrid"): [406.7772, 410.0081, 412.5332, 412.1061, 409.1209, 404.8968, 400.5733],
-    ("+x", "midpoint"): [424.5624, 421.0212, 413.705, 413.1587, 409.1359, 404.8969, 400.5733],
-    ("+z", "midpoint"): [407.0438, 410.1151, 413.0997, 413.1587, 409.1359, 404.8969, 400.5733],
-    ("all", "midpoint"): [406.777, 409.9933, 413.243, 413.1587, 409.1359, 404.8969, 400.5733],
-    ("-z", "axial"): [406.7786, 410.0432, 412.4903, 412.2446, 409.3247, 404.9893, 400.6896],
-    ("-x", "axial"): [406.7786, 410.0432, 412.4903, 412.8724, 418.2811, 423.4352, 427.0238],
-    ("all", "axial"): [406.7786, 410.0432, 412.4903, 412.1002, 409.1209, 404.8968, 400.5733],
-}
+# OpenSim 4.6's figures for wrap_ellipsoid.osim, computed by tools/opensim_wrap_ellipsoid.py (run with the
+# `opensim` package in a private venv; see its docstring) into wrap_ellipsoid_variants.json:
+# - OPENSIM_DL_DQ: OpenSim's own -dL/dq (mm per rad) at the committed file's wrapped samples, central
+#   differences of Muscle.getLength with Coordinate.setValue(theta +- 1e-6). OpenSim's computeMomentArm
+#   (the json's moment_arms_mm) is instead the torque of a unit tension along the path's segments with the
+#   tangent points held fixed; for its ellipsoid heuristic that differs from -dL/dq by up to ~4 mm here,
+#   because the wrap's tangent points are not where the length is stationary.
+# - VARIANTS: OpenSim's lengths (mm) with <quadrant> and <method> changed, at THETAS (the committed file's
+#   wrapped samples, theta -0.6, -0.5, ..., 0.0).
+# - NAN_EDGE: quadrant -y, hybrid: OpenSim's length (mm, None for NaN) at theta -0.68 and -0.69.
+OPENSIM = json.loads((SMALL / "wrap_ellipsoid_variants.json").read_text())
+THETAS = OPENSIM["thetas"]
+OPENSIM_DL_DQ = {float(k): v for k, v in OPENSIM["dl_dq_mm"].items()}
+VARIANTS = {(v["quadrant"], v["method"]): v["length_mm"] for v in OPENSIM["variants"]}
+NAN_EDGE = dict(zip(OPENSIM["nan_edge"]["theta"], OPENSIM["nan_edge"]["length_mm"]))
 
 
 @pytest.fixture
@@ -142,5 +137,7 @@ def test_nan_where_opensim_gives_nan(wired, tmp_path):
     path = tmp_path / "minus_y.osim"
     path.write_text(MODEL.read_text().replace("<quadrant>all</quadrant>", "<quadrant>-y</quadrant>"))
     model = osim.read_model(str(path))
+    assert (OPENSIM["nan_edge"]["quadrant"], OPENSIM["nan_edge"]["method"]) == ("-y", "hybrid")
+    assert NAN_EDGE[-0.68] is None  # OpenSim's NaN
     assert math.isnan(own_path(model, {"theta": -0.68})[0])
-    assert 1000 * own_path(model, {"theta": -0.69})[0] == pytest.approx(403.9838, abs=0.01)
+    assert 1000 * own_path(model, {"theta": -0.69})[0] == pytest.approx(NAN_EDGE[-0.69], abs=0.01)
