@@ -39,7 +39,17 @@ def test_every_joint_kind_and_a_coupler():
     p, r, l, model = check("joints")
     assert {j.kind for j in model.joints.values()} >= {"FreeJoint", "PinJoint", "UniversalJoint", "BallJoint",
                                                        "WeldJoint"}
-    assert model.couplers
+    # The one coupler OpenSim reports (joints.json), read as such: universal_y follows pin_angle.
+    ref = json.loads((SMALL / "joints.json").read_text())
+    assert [(c["dependent"], c["independent"]) for c in ref["couplers"]] == [("universal_y", ["pin_angle"])]
+    assert [(c.dependent, c.independent) for c in model.couplers] == [("universal_y", ["pin_angle"])]
+    assert model.coordinates["universal_y"].coupled and not model.coordinates["pin_angle"].coupled
+    # Its SimmSpline passes through the knots tools/opensim_small_models.py built it on (COUPLER_X, COUPLER_Y).
+    for x, y in zip([-1.0, -0.3, 0.4, 1.0], [-0.4, 0.05, 0.2, 0.6]):
+        assert osim.resolve(model, {"pin_angle": x})["universal_y"] == pytest.approx(y, abs=1e-12), x
+    # The sweep moves the dependent coordinate (so check() compared real coupled values with OpenSim's).
+    ys = [s["values"]["universal_y"] for s in ref["samples"]]
+    assert max(ys) - min(ys) > 0.5
     assert p < 0.01 and r < 1e-6 and l < 0.5, (p, r, l)
 
 
