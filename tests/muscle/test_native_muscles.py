@@ -1,6 +1,7 @@
 """The muscle layer from Python and the `musclerig resample` / `simulate` tools."""
 
 import json
+import math
 import shutil
 import subprocess
 import sys
@@ -193,9 +194,36 @@ def test_action_line_api_on_the_skeleton():
     line.add_point(sk.joint_index("r_elbow"), [0, 20, 30])
     line.wraps = [native.WrapSurface("sphere", sk.joint_index("r_elbow"), [0, 0, 0], 5.0)]
     pose = native.evaluate_line_on_skeleton(line, st)
-    assert pose.length > 200 and pose.path.dtype == np.float32
-    arm = native.moment_arm(line, sk, st, sk.dof_index("r_elbow_flexion"))
-    assert np.isfinite(arm)
+    assert pose.path.dtype == np.float32
+    # Expected from the skeleton's own frames: the shoulder's centre and the elbow point in the world.
+    js, je = sk.joint_index("r_shoulder"), sk.joint_index("r_elbow")
+    p0 = st.joint_origin[js]
+    p1 = st.joint_origin[je] + st.joint_frame[je] @ np.array([0.0, 20.0, 30.0])
+    u = (p1 - p0) / np.linalg.norm(p1 - p0)
+    # The 5 mm sphere at the elbow's centre lies off the straight line, which is the path.
+    c = st.joint_origin[je]
+    s = np.clip((c - p0) @ u, 0, np.linalg.norm(p1 - p0))
+    assert np.linalg.norm(p0 + s * u - c) > 5.0
+    assert len(pose.path) == 2 and np.allclose(pose.path, [p0, p1], atol=1e-3)
+    assert pose.length == pytest.approx(np.linalg.norm(p1 - p0), abs=1e-9)
+    # Moment arm of a straight line about a hinge: r = -u . (z x (p1 - c)), z the DOF's axis (its frame's
+    # third column) through the elbow's centre, u the line's direction toward the insertion.
+    d = sk.dof_index("r_elbow_flexion")
+    z = st.dof_frame[d][:, 2]
+    expected = -u @ np.cross(z, p1 - c)
+    arm = native.moment_arm(line, sk, st, d)
+    assert abs(expected) > 10 and arm == pytest.approx(expected, abs=1e-4)
+    # A 20 mm sphere across the line (2 mm off it): the shortest path round a sphere, in closed form:
+    # the two tangents plus the arc between the tangent points, theta - acos(r/a) - acos(r/b).
+    n = np.cross(p1 - p0, [1.0, 0.0, 0.0])
+    centre, r = (p0 + p1) / 2 + 2.0 * n / np.linalg.norm(n), 20.0
+    line.wraps = [native.WrapSurface("sphere", je, st.joint_frame[je].T @ (centre - c), r)]
+    wrapped = native.evaluate_line_on_skeleton(line, st)
+    a, b = np.linalg.norm(p0 - centre), np.linalg.norm(p1 - centre)
+    theta = math.acos((p0 - centre) @ (p1 - centre) / (a * b))
+    length = math.sqrt(a * a - r * r) + math.sqrt(b * b - r * r) + r * (theta - math.acos(r / a) - math.acos(r / b))
+    assert wrapped.length == pytest.approx(length, abs=1e-6)
+    assert len(wrapped.path) > 2 and np.allclose(np.linalg.norm(wrapped.path[1:-1] - centre, axis=1), r, atol=1e-3)
     with pytest.raises(native.ValidationError, match="frame 99"):
         bad = native.ActionLine()
         bad.add_point(0, [0, 0, 0])
@@ -256,17 +284,60 @@ def test_every_output_buffer_must_be_the_callers_own_writable_float32_array():
     assert np.abs(mine - V).max() < 1e-4  # at rest the binding reproduces the mesh
 
 
+# The thesis's Figure 4.19 (triceps_longhead.mms, section 4.7.2), typed from the thesis.
+FIGURE_4_19 = {"TIME STEP FOR THE SIMULATION": 0.4, "DEGREE OF SUBDIVISION IN X": 8, "DEGREE OF SUBDIVISION IN Y": 7,
+               "ELASTICITY CONSTANT (H)": 0.0, "ELASTICITY CONSTANT (V)": 5.0, "CURVATURE CONSTANT (H)": 0.0,
+               "CURVATURE CONSTANT (V)": 5.0, "TOTAL MASS": 16.0, "DAMPING": 0.5, "LENGTH STEPSIZE": 0.5}
+# The thesis's model has none of MuscleRig's extensions: dynamic, stepped by its fourth-order Runge-Kutta
+# (section 4.6), volume kept by the angular springs only, no activation, fibre, shape or jiggle forces.
+THESIS_MODEL = {"integrator": 0, "volume": 0, "mode": 0, "activation": 0.0, "substeps": 0, "fiber_stiffness": 0.0,
+                "shape_stiffness": 0.0, "jiggle": 0.0, "max_contraction": 0.3}
+# The defaults of a new muscle, as documented (docs/parameters.md; README: "New muscles are quasi-static";
+# docs/muscles-in-blender.md: exact volume). Changing one changes every artist's new muscles: do it here too.
+DEFAULTS = {"time_step": 0.01, "points": 12, "slices": 12, "elasticity_h": 2.0, "elasticity_v": 5.0,
+            "curvature_h": 2.0, "curvature_v": 5.0, "total_mass": 20.0, "damping": 3.0, "length_stepsize": 5.0,
+            "integrator": 0, "volume": 1, "activation": 0.0, "max_contraction": 0.3, "substeps": 0,
+            "fiber_stiffness": 2.0, "mode": 1, "shape_stiffness": 50.0, "jiggle": 0.0}
+FIGURE_FLAG = 1  # kFigure in native/include/musclerig/muscle/params.h
+
+
+def _figure_values(text, keys):
+    """KEY = value pairs of an .mms text (the thesis's extract runs them together on one line)."""
+    import re
+    out = {}
+    for key in keys:
+        m = re.search(re.escape(key) + r" = ([0-9]+(?:\.[0-9]+)?)", text)
+        if m:
+            out[key] = float(m.group(1))
+    return out
+
+
 def test_the_parameter_table_is_complete_and_consistent():
+    from conftest import SHARED
     rows = native.muscle_parameters()
     names = [r["name"] for r in rows]
     p, thesis = native.MuscleParams(), native.thesis_params()
     assert len(set(names)) == len(names) and len({r["mms_key"] for r in rows}) == len(rows)
+    # Figure 4.19's keys are exactly the rows flagged as the figure's, in its order.
+    assert [r["mms_key"] for r in rows if r["flags"] & FIGURE_FLAG] == list(FIGURE_4_19)
+    # The figure as committed (samples/muscles/triceps_longhead.mms) and, where it is beside the checkout,
+    # as printed in the thesis text, say the same.
+    assert _figure_values((MUSCLES / "triceps_longhead.mms").read_text(), FIGURE_4_19) == FIGURE_4_19
+    seed = SHARED / "seed" / "000_4124414fad4814a3.txt"
+    if seed.exists():
+        text = seed.read_text()
+        start = text.index(".IV FILE NAME = triceps_longhead.iv")
+        assert _figure_values(text[start:text.index("Figure 4.19", start)], FIGURE_4_19) == FIGURE_4_19
+    assert set(DEFAULTS) == set(names)
+    assert {r["name"] for r in rows if not r["flags"] & FIGURE_FLAG} == set(THESIS_MODEL)  # the extensions
     for r in rows:
         value = getattr(p, r["name"])
         value = int(value) if r["kind"] == "enum" else value
-        assert value == pytest.approx(r["default"]), r["name"]  # MuscleParams() holds the table's defaults
+        assert value == pytest.approx(DEFAULTS[r["name"]]), r["name"]  # MuscleParams() holds the documented defaults
         t = getattr(thesis, r["name"])
-        assert (int(t) if r["kind"] == "enum" else t) == pytest.approx(r["thesis"]), r["name"]
+        t = int(t) if r["kind"] == "enum" else t
+        expected = FIGURE_4_19[r["mms_key"]] if r["flags"] & FIGURE_FLAG else THESIS_MODEL[r["name"]]
+        assert t == pytest.approx(expected), r["name"]  # thesis_params() is Figure 4.19's model
         assert r["min"] <= r["default"] <= r["max"] and r["doc"] and r["label"], r["name"]
         if r["kind"] == "enum":
             assert len(r["choices"]) == len(r["choice_docs"]) == int(r["max"]) + 1 and all(r["choice_docs"])
