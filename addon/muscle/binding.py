@@ -102,9 +102,103 @@ def remove_points(points) -> int:
     return n
 
 
-def _world_mm(obj, mm: float):
-    co = runtime.mesh_positions(obj.data)
+def _world_mm(obj, mm: float, co=None):
+    co = runtime.mesh_positions(obj.data) if co is None else co
     return runtime.to_world_mm(co, obj.matrix_world, mm), co.ravel()
+
+
+def lines_moved(obj, mm: float) -> str:
+    """'' when the muscle's action lines are as they were when it was bound (up to the rig's motion
+    and uniform scale since: every distance between its points and wraps kept); else how they differ,
+    worded for the artist (the rig posed otherwise, or a point moved on its bone)."""
+    s = obj.musclerig_muscle
+    arm = s.armature
+    ratio = (arm.matrix_world.median_scale / s.rest_scale) if arm is not None and s.rest_scale else 1.0
+    items = []
+    for k, line in enumerate(s.lines):
+        for i, p in enumerate(line.points):
+            if p.target is not None:
+                items.append((k, i, p))
+        for w in line.wraps:
+            if w.target is not None:
+                items.append((k, -1, w))
+    if len(items) < 2:
+        return ""
+    now = np.array([np.array(it[2].target.matrix_world.translation) * mm for it in items])
+    rest = np.array([runtime.rest_place(it[2], s, mm) for it in items]) * ratio
+    d_now = np.linalg.norm(now[:, None] - now[None], axis=2)
+    d_rest = np.linalg.norm(rest[:, None] - rest[None], axis=2)
+    if np.abs(d_now - d_rest).max() <= 0.05 + 1e-4 * d_rest.max():
+        return ""
+    first = [j for j, it in enumerate(items) if it[0] == 0 and it[1] >= 0]
+    a, b = first[0], first[-1]
+    if abs(d_now[a, b] - d_rest[a, b]) > 0.05 + 1e-4 * d_rest[a, b]:
+        return (f"its rig is not in the pose it was bound in (action line 1 runs {d_now[a, b]:.1f} mm from origin to "
+                f"insertion, {d_rest[a, b]:.1f} mm when bound)")
+    return "its rig is not in the pose it was bound in (its action-line points are not where they were when bound)"
+
+
+def _sculpt_here(obj):
+    """The stored sculpt (musclerig_rest) in the object's space as it is now: where it was bound
+    on the rig, also when the object itself was moved since (its own transform compensated). None
+    when the mesh has no sculpt bound to its current vertices."""
+    s = obj.musclerig_muscle
+    attr = obj.data.attributes.get(runtime.REST_ATTRIBUTE)
+    if attr is None or not s.bound_vertices or len(attr.data) != len(obj.data.vertices) \
+            or s.bound_vertices != len(obj.data.vertices):
+        return None
+    sculpt = runtime.rest_local(obj).astype(np.float64)
+    values = list(s.rest_basis)
+    if any(values) and runtime.moved_since_binding(obj):
+        B = np.array(obj.matrix_basis.inverted(), dtype=np.float64) @ np.array(values, dtype=np.float64).reshape(4, 4)
+        sculpt = sculpt @ B[:3, :3].T + B[:3, 3]
+    return sculpt.astype(np.float32)
+
+
+def _bound_frame(s) -> str:
+    return f" (frame {s.rest_frame})" if s.rest_frame else ""
+
+
+def shape_to_bind(context, obj, verb: str = "Rebind"):
+    """The shape a (re)binding makes the rest shape, float32 [n, 3] object-local: never a simulated
+    shape. The stored sculpt when the mesh shows it or MuscleRig's simulation of it; the mesh as
+    it is when the artist edited the sculpt; a MuscleError naming the frame when the mesh shows (or
+    was edited on) a simulated shape of a posed rig, so the sculpt is never replaced by it."""
+    now = runtime.mesh_positions(obj.data)
+    sculpt = _sculpt_here(obj)
+    if sculpt is None:  # a new sculpt (or one of another vertex count): the mesh is the sculpt
+        return now
+    s = obj.musclerig_muscle
+    size = float(np.linalg.norm(sculpt.max(axis=0) - sculpt.min(axis=0)))
+    tol = 1e-5 * max(size, 1e-9)
+    if np.abs(now - sculpt).max() <= tol:
+        return sculpt
+    frame = context.scene.frame_current
+    mm = units.mm_per_unit(context.scene)
+    off = float(np.abs(now - sculpt).max()) * mm
+    base_frame, base = runtime.EDIT_BASES.get(obj.name, (None, None))
+    if base is None or base.shape != now.shape:
+        rt = runtime.RUNTIME.get(obj.name)
+        if rt is not None and rt.last_decision and rt.scratch.shape == now.shape and np.array_equal(rt.scratch, now):
+            base_frame, base = frame, now  # exactly what the simulation wrote: no edits
+        else:
+            base = None
+    moved = lines_moved(obj, mm) if s.armature is not None else ""
+    if base is not None and np.abs(base - sculpt).max() <= tol:
+        return now  # edits made on the sculpt itself
+    if base is not None and not np.array_equal(base, now):
+        raise MuscleError(f"muscle '{obj.name}': its vertices were edited on the simulated shape of frame {base_frame} "
+                          f"(up to {float(np.abs(base - sculpt).max()) * mm:.1f} mm from its sculpt), not on the "
+                          f"sculpt; {verb} would make that shape its rest shape. Restore Rest Shape and edit the "
+                          f"sculpt at the frame it was bound at{_bound_frame(s)}, then {verb}")
+    if base is not None and not moved:
+        return sculpt  # the simulation of the sculpt at its rest pose: the sculpt itself is bound
+    if moved:
+        raise MuscleError(f"muscle '{obj.name}': at frame {frame} {moved}, so the mesh shows the simulated shape "
+                          f"(up to {off:.1f} mm from its sculpt), not the sculpt; {verb} would make that shape its "
+                          f"rest shape. Go to the frame it was bound at{_bound_frame(s)} or clear the pose, or press "
+                          f"Restore Rest Shape first to bind the sculpt on the lines as they are now")
+    return now  # the rig at its rest pose, the mesh changed otherwise (a script, an older session): as it is
 
 
 def _closed_faces(obj, world_mm):
@@ -115,6 +209,9 @@ def _closed_faces(obj, world_mm):
 
 
 def _keep_rest_shape(obj, co) -> None:
+    if not np.array_equal(runtime.mesh_positions(obj.data).ravel(), co):  # the mesh shows what is bound
+        obj.data.vertices.foreach_set("co", co)
+        obj.data.update()
     attr = obj.data.attributes.get(runtime.REST_ATTRIBUTE)
     if attr is not None and len(attr.data) != len(co) // 3:  # a changed vertex count: a new attribute
         obj.data.attributes.remove(attr)
@@ -136,7 +233,8 @@ def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin
                           f"remove them")
     runtime.check_object(obj)
     mm = units.mm_per_unit(context.scene)
-    world_mm, co = _world_mm(obj, mm)
+    shape = shape_to_bind(context, obj, "Make Muscle")
+    world_mm, co = _world_mm(obj, mm, shape)
     faces = _closed_faces(obj, world_mm)
     if origin is None or insertion is None:
         axis = [np.asarray(e, dtype=np.float64).reshape(3) / mm for e in native.native.principal_axis(world_mm, faces)]
@@ -168,7 +266,7 @@ def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin
     # UI renders (F12) run in a job thread: keep the interface locked so handlers may write meshes.
     context.scene.render.use_lock_interface = True
     runtime.params_changed(obj)
-    runtime.EDIT_SNAPSHOTS.pop(obj.name, None)
+    runtime.forget_edits(obj.name)
 
 
 def add_ellipsoid_muscle(context, arm, origin_bone: str, insertion_bone: str, radius: float,
@@ -216,7 +314,7 @@ def rebind(context, obj) -> None:
         raise MuscleError(f"muscle '{obj.name}': its armature was removed; make the muscle again")
     mm = units.mm_per_unit(context.scene)
     runtime.check_object(obj)
-    world_mm, co = _world_mm(obj, mm)
+    world_mm, co = _world_mm(obj, mm, shape_to_bind(context, obj, "Rebind"))
     _closed_faces(obj, world_mm)
     context.view_layer.update()
     _keep_rest_shape(obj, co)
@@ -225,7 +323,7 @@ def rebind(context, obj) -> None:
     s.error = ""
     s.baked = False
     runtime.params_changed(obj)
-    runtime.EDIT_SNAPSHOTS.pop(obj.name, None)
+    runtime.forget_edits(obj.name)
 
 
 def keep_rest_places(settings, mm: float) -> None:

@@ -89,6 +89,11 @@ class MuscleRigActionLine(bpy.types.PropertyGroup):
 # 3 = every point and wrap keeps its rest place (Blender units).
 MUSCLE_DATA_VERSION = 3
 
+def _bake_folder_chosen(self, context):
+    from . import bake
+    bake.folder_chosen(self, context)
+
+
 class MuscleRigMuscle(bpy.types.PropertyGroup):
     """A simulated muscle on this mesh (thesis chapter 4). Its parameters are added from the
     parameter table when the add-on registers (see register)."""
@@ -114,6 +119,8 @@ class MuscleRigMuscle(bpy.types.PropertyGroup):
     rest_turn: FloatVectorProperty(name="Rest Turn", size=4, default=(1.0, 0.0, 0.0, 0.0),
                                    description="The first line's origin point's world rotation when bound")
     rest_scale: FloatProperty(name="Rest Scale", default=1.0, description="The armature's scale when bound")
+    rest_frame: IntProperty(name="Rest Frame", description="The scene frame the muscle was bound at (its rig's "
+                                                           "rest pose is the pose at that frame)")
     rest_mm_per_unit: FloatProperty(name="Rest Unit (mm)", default=1000.0,
                                     description="mm per Blender unit when bound: the rest places are in these mm")
     display: EnumProperty(name="Display", items=[("SHADED", "Shaded", ""), ("WIRE", "Wireframe", ""),
@@ -126,8 +133,9 @@ class MuscleRigMuscle(bpy.types.PropertyGroup):
                                                     ("CURVATURE", "Curvature", ""), ("RESULTANT", "Resultant", "")],
                               default="NONE", description="Draw each particle's force of this kind in the viewport")
     bake_directory: StringProperty(name="Bake Folder", subtype="DIR_PATH", default="//musclerig_cache",
-                                   options=paths.relative_path_options(),
-                                   description="Where bakes are kept (// = next to the .blend)")
+                                   options=paths.relative_path_options(), update=_bake_folder_chosen,
+                                   description="Where bakes are kept (// = next to the .blend). A folder outside "
+                                               "the .blend's is written to only once you set it here")
     bake_file: StringProperty(name="Bake File", description="The bake's file in the bake folder (kept when the "
                                                             "object is renamed)")
     baked: BoolProperty(name="Baked", description="A bake is on disk and shown ahead of live frames")

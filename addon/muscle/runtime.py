@@ -90,6 +90,8 @@ def clear() -> None:
     STALE_SAID.clear()
     status.clear()
     EDIT_SNAPSHOTS.clear()
+    EDIT_FRAMES.clear()
+    EDIT_BASES.clear()
 
 
 def drop(name: str) -> None:
@@ -167,12 +169,23 @@ def restore_rest(obj) -> None:
     rest = rest_local(obj)
     obj.data.vertices.foreach_set("co", rest.ravel())
     obj.data.update()
-    EDIT_SNAPSHOTS.pop(obj.name, None)
+    forget_edits(obj.name)
+
+
+def forget_edits(name: str) -> None:
+    """The muscle's mesh is its bound rest again (restored, or bound anew): no edits pending."""
+    EDIT_SNAPSHOTS.pop(name, None)
+    EDIT_FRAMES.pop(name, None)
+    EDIT_BASES.pop(name, None)
 
 
 # ---- checks --------------------------------------------------------------------------------------------
 
 EDIT_SNAPSHOTS: dict[str, np.ndarray] = {}  # object name -> its vertices when it entered Edit Mode
+EDIT_FRAMES: dict[str, int] = {}  # object name -> the frame it entered Edit Mode at
+# Object name -> (frame, vertices before the edits) of edits found on leaving Edit Mode: what Rebind
+# needs to know whether the edits were made on the sculpt or on a simulated shape (binding.py).
+EDIT_BASES: dict[str, tuple] = {}
 
 
 def check_object(obj) -> None:
@@ -192,17 +205,20 @@ def note_edit_mode(obj) -> None:
     that edits made in it are found when it leaves instead of being overwritten."""
     if obj.name not in EDIT_SNAPSHOTS:
         EDIT_SNAPSHOTS[obj.name] = mesh_positions(obj.data).copy()
+        EDIT_FRAMES[obj.name] = bpy.context.scene.frame_current
 
 
 def check_edits(obj) -> None:
     """After Edit Mode: a MuscleError when vertices were moved there (the next write would lose them)."""
     before = EDIT_SNAPSHOTS.pop(obj.name, None)
+    frame = EDIT_FRAMES.pop(obj.name, None)
     if before is None:
         return
     now = mesh_positions(obj.data)
     if now.shape != before.shape:
         return  # a changed vertex count is reported by rest_local as an edit after binding
     if np.abs(now - before).max() > 1e-7:
+        EDIT_BASES[obj.name] = (frame, before)
         raise MuscleError(f"muscle '{obj.name}': its vertices were moved in Edit Mode; Rebind to make the edited "
                           f"shape its new rest shape, or Restore Rest Shape to go back to the bound sculpt")
 
@@ -395,5 +411,6 @@ def save_rest_frame(obj, arm, origin_point) -> None:
                           f"(Object > Transform > Scale)")
     s.rest_scale = float(arm.matrix_world.median_scale)
     s.rest_mm_per_unit = units.mm_per_unit(bpy.context.scene)
+    s.rest_frame = bpy.context.scene.frame_current
     from .properties import MUSCLE_DATA_VERSION
     s.data_version = MUSCLE_DATA_VERSION

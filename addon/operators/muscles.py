@@ -298,13 +298,23 @@ class MUSCLERIG_OT_bake(MuscleOperator, bpy.types.Operator):
 
 
 class MUSCLERIG_OT_free_bake(MuscleOperator, bpy.types.Operator):
-    """Delete the active muscle's bake"""
+    """Free the active muscle's bake: it is simulated live again (asks first; Undo brings the bake back)"""
 
     bl_idname = "musclerig.free_bake"
     bl_label = "Free Bake"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def invoke(self, context, event):
+        obj = active_muscle(context)
+        return context.window_manager.invoke_confirm(
+            self, event, title="Free Bake",
+            message=f"Free the bake of '{obj.name}'? It is simulated live again; Undo brings the bake back",
+            confirm_text="Free Bake", icon="WARNING")
 
     def execute(self, context):
-        bake.free_bake(active_muscle(context))
+        obj = active_muscle(context)
+        bake.free_bake(obj)  # sets the file aside where Undo finds it again (muscle/bake.py)
+        self.report({"INFO"}, f"freed the bake of '{obj.name}': it is simulated live; Undo brings the bake back")
         return {"FINISHED"}
 
 

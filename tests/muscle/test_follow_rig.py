@@ -246,6 +246,7 @@ def test_a_frame_change_in_edit_mode_and_vertices_moved_there(addon):
     arm, obj = rigify_biceps()
     for f in range(1, 6):
         bpy.context.scene.frame_set(f)
+    bpy.context.scene.frame_set(1)  # the sculpt is edited at the pose it was bound in (test_habits.py: not elsewhere)
     _edit_mode_move(obj, 0.01)
     bpy.context.scene.frame_set(6)  # in Edit Mode: not simulated, no traceback, no error
     assert obj.musclerig_muscle.error == ""

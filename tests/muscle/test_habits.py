@@ -1,0 +1,114 @@
+"""Habits of riggers that used to break silently (issue 18, parts 5 and 8): each works, or says once
+what is wrong by name and what to do; a failed operator leaves nothing half-made; the sculpt is never
+replaced by a simulated shape."""
+
+import math
+import os
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import bpy
+import numpy as np
+import pytest
+
+from muscle_scenes import body_arm, mesh_coords, rigify_biceps, sleeve, world_vertices
+
+FLEX = [(1, 0.0), (36, math.radians(120))]
+
+
+def _sculpt(obj):
+    from addon.muscle import runtime
+    return runtime.rest_local(obj).copy()
+
+
+# ---- part 5: the sculpt is never replaced by a simulated shape ------------------------------------------
+
+@pytest.mark.parametrize("op", ["rebind", "make_muscle"])
+def test_binding_again_at_a_posed_frame_is_refused_naming_the_frame_and_keeps_the_sculpt(addon, op):
+    arm, obj = body_arm(FLEX, frames=48, mode="QUASI_STATIC")
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    sculpt = _sculpt(obj)
+    scene.frame_set(36)  # the elbow at 120 degrees: the mesh shows the simulated, shortened belly
+    assert np.abs(mesh_coords(obj) - sculpt).max() > 0.05
+    bpy.context.view_layer.objects.active = obj
+    with pytest.raises(RuntimeError) as refused:
+        if op == "rebind":
+            bpy.ops.musclerig.rebind()
+        else:
+            bpy.ops.musclerig.make_muscle(armature=arm.name, origin_bone="r_shoulder", insertion_bone="r_elbow")
+    msg = str(refused.value)
+    assert "'biceps'" in msg and "at frame 36" in msg and "(frame 1)" in msg and "Restore Rest Shape" in msg, msg
+    assert np.array_equal(_sculpt(obj), sculpt)  # the sculpt is kept...
+    assert bpy.ops.musclerig.restore_rest() == {"FINISHED"}
+    assert np.array_equal(mesh_coords(obj), sculpt)  # ...and Restore Rest Shape brings back the sculpt
+
+
+def test_rebinding_at_the_bind_frame_binds_the_stored_sculpt_not_the_simulated_copy(addon):
+    """A dynamic muscle back at its rest pose still moves (jiggle): Rebind there binds the stored
+    sculpt, never the shape the simulation wrote."""
+    arm, obj = body_arm([(1, 0.0), (12, math.radians(90)), (20, 0.0)], frames=30, mode="DYNAMIC", jiggle=1.0)
+    scene = bpy.context.scene
+    sculpt = _sculpt(obj)
+    for f in range(1, 24):
+        scene.frame_set(f)
+    assert np.abs(mesh_coords(obj) - sculpt).max() > 1e-5  # still ringing at the rest pose
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.rebind() == {"FINISHED"}
+    assert np.array_equal(_sculpt(obj), sculpt)
+    assert np.array_equal(mesh_coords(obj), sculpt)  # and the mesh shows it
+
+
+def test_edits_on_a_simulated_shape_are_not_bound_as_the_sculpt(addon):
+    import bmesh
+    arm, obj = body_arm(FLEX, frames=48, mode="QUASI_STATIC")
+    scene = bpy.context.scene
+    sculpt = _sculpt(obj)
+    scene.frame_set(30)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    scene.frame_set(30)  # the stage sees it in Edit Mode
+    bm = bmesh.from_edit_mesh(obj.data)
+    for v in bm.verts[:5]:
+        v.co.x += 0.004
+    bmesh.update_edit_mesh(obj.data)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    scene.frame_set(30)
+    assert "moved in Edit Mode" in obj.musclerig_muscle.error
+    scene.frame_set(1)  # even at the rest pose: the edits were made on frame 30's simulated shape
+    with pytest.raises(RuntimeError, match="simulated shape of frame 30") as refused:
+        bpy.ops.musclerig.rebind()
+    assert "'biceps'" in str(refused.value)
+    assert np.array_equal(_sculpt(obj), sculpt)
+
+
+def test_free_bake_asks_and_is_undone_with_a_working_bake(addon, tmp_path):
+    from addon.muscle import runtime
+    from addon.operators.muscles import MUSCLERIG_OT_free_bake
+    assert "UNDO" in MUSCLERIG_OT_free_bake.bl_options
+    arm, obj = rigify_biceps(frames=10)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.bake() == {"FINISHED"}
+    bpy.context.scene.frame_set(6)
+    baked = mesh_coords(obj).copy()
+    assert runtime.RUNTIME["biceps"].last_decision == "baked"
+    # Invoked from the UI, it asks first.
+    asked = []
+    wm = SimpleNamespace(invoke_confirm=lambda op, event, **kw: asked.append(kw) or {"RUNNING_MODAL"})
+    assert MUSCLERIG_OT_free_bake.invoke(None, SimpleNamespace(window_manager=wm, active_object=obj), None) \
+        == {"RUNNING_MODAL"}
+    assert asked and "'biceps'" in asked[0]["message"]
+    bpy.ops.ed.undo_push(message="before free")
+    assert bpy.ops.musclerig.free_bake() == {"FINISHED"}
+    assert not obj.musclerig_muscle.baked
+    bpy.ops.ed.undo_push(message="Free Bake")  # what the UNDO option pushes when run from the UI
+    bpy.ops.ed.undo()
+    obj = bpy.data.objects["biceps"]
+    assert obj.musclerig_muscle.baked
+    bpy.context.scene.frame_set(5)
+    bpy.context.scene.frame_set(6)
+    assert obj.musclerig_muscle.error == ""
+    assert runtime.RUNTIME["biceps"].last_decision == "baked"
+    assert np.array_equal(mesh_coords(obj), baked)
