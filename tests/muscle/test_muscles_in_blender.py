@@ -57,7 +57,11 @@ def test_scrub_back_jump_ahead_and_replay(addon):
     # A jump ahead invents no motion: the rest shape on the line, nothing cached.
     jump = play(obj, [70])
     assert jump[0][0] == "rest" and 70 not in runtime.RUNTIME[obj.name].cache.frames
-    assert jump[0][1] == pytest.approx(jump[0][1])  # defined, finite
+    assert runtime.RUNTIME[obj.name].muscle.kinetic_energy == 0.0  # at rest: no motion invented
+    # On frame 70's line: the elbow's last key (120 degrees at frame 36) holds, so its belly is frame 40's,
+    # and the rest shape keeps the rest volume.
+    assert jump[0][1] == pytest.approx(first[39][1], abs=1e-6) and jump[0][1] < 0.85
+    assert jump[0][3] == pytest.approx(1.0, abs=1e-9)
     # Continuing from the end of the chain simulates again.
     assert play(obj, [41])[0][0] == "step"
     # A fresh replay from the start reproduces the first run bit for bit.
@@ -114,11 +118,14 @@ def test_broken_set_ups_give_messages_not_exceptions(addon):
     assert "forearm.R" in msg and arm.name in msg and "missing" in msg, msg
     bone.name = "forearm.R"
     target.parent_bone = "forearm.R"
-    assert bpy.ops.musclerig.retry() == {"FINISHED"} if bpy.context.view_layer.objects.active == obj else True
-    obj.musclerig_muscle.error = ""
-    runtime.params_changed(obj)
     bpy.context.scene.frame_set(1)
-    assert obj.musclerig_muscle.error == ""
+    assert obj.musclerig_muscle.error == msg  # the rig is mended, but a stopped muscle waits for Retry
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.retry() == {"FINISHED"}
+    assert obj.musclerig_muscle.error == ""  # Retry cleared the message...
+    bpy.context.scene.frame_set(1)
+    # ...and the muscle runs again from a fresh start: its start frame is seeded, not shown from a cache.
+    assert obj.musclerig_muscle.error == "" and runtime.RUNTIME[obj.name].last_decision == "seed"
     # A deleted attachment point.
     bpy.data.objects.remove(obj.musclerig_muscle.lines[0].points[0].target)
     bpy.context.scene.frame_set(2)

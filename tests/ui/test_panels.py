@@ -62,13 +62,21 @@ def test_main_and_mapping_panels(addon):
     assert row_log == [("label", item.name), ("icon", "BONE_DATA" if item.bone else "ERROR"), ("prop_search", "bone")]
 
 
+class SearchLayout(RecordingLayout):
+    """A recording layout that also notes where each prop_search searches: ("searched", name, data, collection)."""
+
+    def prop_search(self, data, name, search_data, search_name, **kw):
+        super().prop_search(data, name, search_data, search_name, **kw)
+        self.log.append(("searched", name, search_data, search_name))
+
+
 def _dialog(op_class, context, **values):
     """Draws an operator's dialog (its draw()) with a recording layout; returns the log."""
     log = []
     rna = getattr(bpy.ops.musclerig, op_class.bl_idname.split(".")[1]).get_rna_type()
     fields = {p.identifier: getattr(p, "default", "") for p in rna.properties if p.identifier != "rna_type"}
     fields.update(values)
-    fake = type("Dialog", (), {"layout": RecordingLayout(log), "bl_rna": rna, **fields})()
+    fake = type("Dialog", (), {"layout": SearchLayout(log), "bl_rna": rna, **fields})()
     op_class.draw(fake, context)
     return log
 
@@ -77,13 +85,24 @@ def test_operator_dialogs_search_the_armatures_bones(addon):
     from addon.operators import muscles as ops
     arm, obj = rigify_biceps()
     bpy.context.view_layer.objects.active = obj
+    assert obj.musclerig_muscle.armature == arm
+    scene = bpy.context.scene
+    # Each dialog's fields that search, and where: the armature among the scene's objects, each bone among
+    # the bones of the armature (the chosen one; the muscle's own for points and wraps added to it).
+    in_scene, in_rig = (scene, "objects"), (arm.data, "bones")
+    expected = {ops.MUSCLERIG_OT_make_muscle: [("armature", in_scene), ("origin_bone", in_rig),
+                                               ("insertion_bone", in_rig)],
+                ops.MUSCLERIG_OT_add_ellipsoid_muscle: [("armature", in_scene), ("origin_bone", in_rig),
+                                                        ("insertion_bone", in_rig)],
+                ops.MUSCLERIG_OT_add_control_point: [("bone", in_rig)],
+                ops.MUSCLERIG_OT_add_wrap_surface: [("bone", in_rig)]}
     for cls, values in ((ops.MUSCLERIG_OT_make_muscle, {"armature": arm.name}),
                         (ops.MUSCLERIG_OT_add_ellipsoid_muscle, {"armature": arm.name}),
                         (ops.MUSCLERIG_OT_add_control_point, {}), (ops.MUSCLERIG_OT_add_wrap_surface, {})):
         assert hasattr(cls, "invoke"), cls.bl_idname  # a click opens the dialog instead of failing at once
         log = _dialog(cls, bpy.context, **values)
-        searched = [name for kind, name in log if kind == "prop_search"]
-        assert searched and all(n in ("armature", "origin_bone", "insertion_bone", "bone") for n in searched), log
+        searched = [(e[1], (e[2], e[3])) for e in log if e[0] == "searched"]
+        assert searched == expected[cls], (cls.bl_idname, searched)
 
 
 def test_the_overlay_draws_lines_round_their_wraps(addon):
