@@ -15,7 +15,7 @@ from mathutils import Matrix, Vector
 import bpy
 
 from musclerig.naming import mirror_name
-from .. import units
+from .. import native, units
 from . import binding, params, runtime
 from .runtime import MuscleError
 
@@ -63,9 +63,38 @@ def _check_rest_pose(arm) -> None:
                               "(Pose > Clear Transform > All) to mirror a muscle")
 
 
+def snapshot() -> tuple:
+    """What exists now (objects and meshes), for `roll_back`."""
+    return ({o.as_pointer() for o in bpy.data.objects}, {m.as_pointer() for m in bpy.data.meshes})
+
+
+def roll_back(before: tuple) -> list[str]:
+    """Removes every object and mesh made since `before` (a failed mirror leaves nothing half-made:
+    no muscle, no empties, no mesh to block the name the next try needs). Returns their names."""
+    objects, meshes = before
+    gone = []
+    for o in [o for o in bpy.data.objects if o.as_pointer() not in objects]:
+        gone.append(o.name)
+        runtime.drop(o.name)
+        runtime.forget_edits(o.name)
+        bpy.data.objects.remove(o)
+    for m in [m for m in bpy.data.meshes if m.as_pointer() not in meshes and not m.users]:
+        bpy.data.meshes.remove(m)
+    return gone
+
+
 def mirror_muscle(context, obj, name: str = "") -> bpy.types.Object:
     """The mirrored twin of muscle `obj`; returns the new muscle object. Raises MuscleError naming
-    the muscle and bone when it cannot be mirrored."""
+    the muscle and bone when it cannot be mirrored, having removed whatever it made."""
+    before = snapshot()
+    try:
+        return _mirror_muscle(context, obj, name)
+    except BaseException:
+        roll_back(before)
+        raise
+
+
+def _mirror_muscle(context, obj, name: str = "") -> bpy.types.Object:
     s = obj.musclerig_muscle
     arm = s.armature
     if arm is None or not len(s.lines):
@@ -128,7 +157,6 @@ def mirror_muscle(context, obj, name: str = "") -> bpy.types.Object:
                 chord = np.asarray(spine[-1], float) - np.asarray(spine[0], float)
             mine.rotation = mirrored_rotation(chord, line.rotation, np.array(M3))
         runtime.params_changed(new)
-    except MuscleError:
-        binding.delete_muscle(new)
-        raise
+    except native.native.MuscleRigError as exc:  # rolled back by mirror_muscle
+        raise MuscleError(str(exc)) from None
     return new

@@ -63,9 +63,30 @@ def _checked(obj, scene, dupes, on_error, bone_names):
         return None
 
 
+def once_per_cause(on_error):
+    """`on_error` for one frame's muscles, saying each message once: muscles stopped by the same
+    cause (one armature's non-uniform scale stops all its muscles with one message) are stopped
+    with it, the message kept on each, but printed for the first only."""
+    said = set()
+
+    def report(obj, message):
+        if message not in said:
+            said.add(message)
+            on_error(obj, message)
+            return
+        runtime.drop(obj.name)
+        status.ERRORS[obj.name] = message
+        try:
+            obj.musclerig_muscle.error = message
+        except Exception:  # writing ID data is refused in some contexts (a render's locked interface)
+            pass
+    return report
+
+
 def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
     """Brings these muscles to the scene's current (sub)frame; `on_error(obj, message)` stops one.
     With write=False the meshes are left alone (a bake keeps the states only)."""
+    on_error = once_per_cause(on_error)
     timing = Timing()
     t0 = time.perf_counter()
     frame, frac = split_frame(scene.frame_current + scene.frame_subframe)

@@ -479,11 +479,14 @@ class MUSCLERIG_OT_mirror_muscle(MuscleOperator, bpy.types.Operator):
         if active is not None and active not in targets:
             targets.append(active)
         made = []
+        before = mirror.snapshot()
         for obj in targets:
             try:
                 made.append(mirror.mirror_muscle(context, obj).name)
             except MuscleError as exc:
-                self.report({"ERROR"}, str(exc))
+                mirror.roll_back(before)  # the twins already made go too: all or nothing
+                self.report({"ERROR"}, str(exc) + (f" (nothing was mirrored: {', '.join(made)} removed again)"
+                                                   if made else ""))
                 return {"CANCELLED"}
         self.report({"INFO"}, f"mirrored {len(made)} muscle(s): {', '.join(made)}")
         return {"FINISHED"}

@@ -112,3 +112,53 @@ def test_free_bake_asks_and_is_undone_with_a_working_bake(addon, tmp_path):
     assert obj.musclerig_muscle.error == ""
     assert runtime.RUNTIME["biceps"].last_decision == "baked"
     assert np.array_equal(mesh_coords(obj), baked)
+
+
+# ---- part 8: habits ---------------------------------------------------------------------------------------
+
+def _more_muscles(arm, count):
+    for i in range(count):
+        assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder",
+                                                      insertion_bone="r_elbow", radius=0.01,
+                                                      offset=0.01 * (i + 1), name=f"extra{i}") == {"FINISHED"}
+    return [bpy.data.objects[f"extra{i}"] for i in range(count)]
+
+
+def test_a_non_uniform_scale_is_said_once_per_armature_not_per_muscle(addon, capsys):
+    arm, obj = body_arm(FLEX, frames=12, mode="QUASI_STATIC")
+    muscles = [obj] + _more_muscles(arm, 4)
+    bpy.context.scene.frame_set(2)
+    assert all(m.musclerig_muscle.error == "" for m in muscles)
+    capsys.readouterr()
+    arm.scale = (1.0, 1.0, 1.5)
+    bpy.context.scene.frame_set(3)
+    out = capsys.readouterr().out
+    assert out.count("non-uniform scale") == 1, out
+    assert "armature 'BODY'" in out and "same scale on X, Y and Z" in out
+    assert all("non-uniform scale" in m.musclerig_muscle.error for m in muscles)  # each panel says why
+    bpy.context.scene.frame_set(4)
+    assert capsys.readouterr().out.count("non-uniform scale") == 0  # and not again every frame
+
+
+@pytest.mark.parametrize("missing", ["forearm.L", "shoulder.L"])
+def test_a_failed_mirror_leaves_nothing_half_made_and_the_next_mirror_works(addon, missing):
+    """The insertion's mirror bone missing (found before anything is made) or a control point's
+    (found after the twin, its empties and its lines are made): nothing of the twin stays."""
+    arm, obj = rigify_biceps(frames=10, name="biceps.R")
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.musclerig.add_control_point(bone="shoulder.R") == {"FINISHED"}
+    objects, meshes = set(bpy.data.objects.keys()), set(bpy.data.meshes.keys())
+    arm.data.bones[missing].name = "spare"
+    for o in bpy.context.selected_objects:
+        o.select_set(False)
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    with pytest.raises(RuntimeError, match=f"'{missing}'"):
+        bpy.ops.musclerig.mirror_muscle()
+    assert set(bpy.data.objects.keys()) == objects  # no biceps.L, no empties
+    assert set(bpy.data.meshes.keys()) == meshes
+    arm.data.bones["spare"].name = missing
+    assert bpy.ops.musclerig.mirror_muscle() == {"FINISHED"}
+    twin = bpy.data.objects["biceps.L"]
+    bpy.context.scene.frame_set(2)
+    assert twin.musclerig_muscle.error == ""
