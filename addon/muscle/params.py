@@ -2,6 +2,10 @@
 Blender sees it: the properties of MuscleRigMuscle, the conversions to and from native
 MuscleParams, the preset values and the panel's rows all come from here.
 
+Only the rows flagged animated (PARAM_ANIMATED: activation) are animatable in Blender: every other
+parameter is the muscle's set-up, read when its runtime is built (Slices and Points are its grid's
+topology, which bound meshes and bakes are made on), so it cannot be keyframed.
+
 A row's unit says how it crosses: "mm" lengths are Blender lengths (unit="LENGTH", shown in the
 scene's unit system) and cross multiplied by mm per unit; enums are Blender enums whose
 identifiers are the choices in capitals ("quasi-static" -> "QUASI_STATIC").
@@ -57,8 +61,11 @@ def blender_properties(update) -> dict:
     for r in table():
         doc = f"{r['doc']} ({r['mms_key']}; valid: {r['range']})"
         kw = {"name": label(r), "description": doc}
-        if not flag(r, "animated"):
+        if flag(r, "animated"):  # read every frame: keyframe it
+            kw["options"] = {"ANIMATABLE"}
+        else:  # the muscle's set-up, read when it is built (Slices and Points its topology): not keyframable
             kw["update"] = update
+            kw["options"] = set()
         if r["kind"] == "enum":
             items = [(enum_id(c), c.replace("-", " ").title() if c != "rk4" else "RK4", d)
                      for c, d in zip(r["choices"], r["choice_docs"])]

@@ -29,15 +29,26 @@ class BoundRuntime:
     scratch: np.ndarray  # float32 [n, 3]
     reference: np.ndarray  # float32 [n * 3]: the reference key as this frame reads it
     missing: list        # bound muscles that are not running now
+    regrid: dict = None  # bound muscles resampled since binding: name -> (nodes now, nodes bound)
 
 
 RUNTIME: dict = {}
+SAID: dict = {}  # bound mesh name -> the note last printed for it (each note printed once)
+
+
+def say(name: str, message: str) -> None:
+    """A note on a bound mesh that does not stop it: in the panel, and printed once."""
+    status.warn(name, message)
+    if SAID.get(name) != message:
+        SAID[name] = message
+        print(f"MuscleRig: warning: {message}")
 
 
 def changed(name: str | None = None) -> None:
     """A binding's settings or muscles changed: built again on the next frame."""
     if name is None:
         RUNTIME.clear()
+        SAID.clear()
     else:
         RUNTIME.pop(name, None)
         status.resume(name)
@@ -91,8 +102,14 @@ def build(obj, scene) -> BoundRuntime:
         raise BoundError(f"bound mesh '{obj.name}': its shape key '{s.key_name}' was removed; "
                          "press Bind to Muscles again")
     running = running_muscles(obj, scene)
+    regrid = {}  # muscles resampled since binding (Slices or Points changed): their nodes are not the bound ones
+    for n in list(running):
+        now = muscle_runtime.RUNTIME[n].grid.node_count
+        if now != len(nodes[n]):
+            regrid[n] = (now, len(nodes[n]))
+            del running[n]
     names = list(running)
-    missing = [n for n in sorted(nodes) if n not in running]
+    missing = [n for n in sorted(nodes) if n not in running and n not in regrid]
     mm = units.mm_per_unit(scene)
     basis, rest_normals = _reference(obj)
     # mm of push along the world normal -> object units along the rest normal (the object's scale).
@@ -107,7 +124,29 @@ def build(obj, scene) -> BoundRuntime:
     except N.MuscleRigError as exc:
         raise BoundError(str(exc)) from None
     return BoundRuntime(binding, structure(obj, scene), np.empty((len(V), 3), dtype=np.float32),
-                        np.empty(3 * len(V), dtype=np.float32), missing)
+                        np.empty(3 * len(V), dtype=np.float32), missing, regrid)
+
+
+def armature_problem(obj) -> str:
+    """Why the bulge cannot be written now, or ''. The bulge is a shape key under the mesh's Armature
+    modifier: without that modifier (or with it on another armature) the key would push a mesh that no
+    longer follows the muscles' rig. The mesh waits, said once, and goes on when the modifier is back."""
+    bound_to = obj.musclerig_bound.armature
+    mods = [m for m in obj.modifiers if m.type == "ARMATURE"]
+    using = next((m.object for m in mods if m.object is not None), None)
+    name = f"armature '{bound_to.name}'" if bound_to is not None else "its armature"
+    if not mods:
+        return (f"bound mesh '{obj.name}': its Armature modifier was removed, so it no longer follows {name} and "
+                f"the muscles' bulge is not written; add an Armature modifier on {name} back (it follows the "
+                f"muscles again at once), or Unbind the mesh")
+    if using is None:
+        return (f"bound mesh '{obj.name}': its Armature modifier '{mods[0].name}' has no armature, so the muscles' "
+                f"bulge is not written; set its Object to {name} again, or Unbind the mesh")
+    if bound_to is not None and using != bound_to:
+        return (f"bound mesh '{obj.name}': its Armature modifier now uses armature '{using.name}', not "
+                f"'{bound_to.name}' it was bound to, so the muscles' bulge is not written; press Bind to Muscles "
+                f"again to follow '{using.name}''s muscles")
+    return ""
 
 
 def runtime_for(obj, scene) -> BoundRuntime:
@@ -133,6 +172,10 @@ def evaluate(objects, scene, on_error, write: bool = True) -> Timing:
     N = native.native
     for obj in objects:
         t0 = time.perf_counter()
+        problem = armature_problem(obj)
+        if problem:
+            say(obj.name, problem)
+            continue
         try:
             rt = runtime_for(obj, scene)
             rt.binding.evaluate_scene(muscle_runtime.system())
@@ -148,12 +191,21 @@ def evaluate(objects, scene, on_error, write: bool = True) -> Timing:
         except N.MuscleRigError as exc:
             on_error(obj, f"bound mesh '{obj.name}': {exc}")
             continue
+        notes = []
+        if rt.regrid:
+            notes.append("; ".join(
+                f"bound mesh '{obj.name}': muscle '{n}' was resampled since binding (its Slices or Points changed: "
+                f"{now} grid nodes, {was} when bound), so the mesh no longer follows it: set them back, or press "
+                f"Bind to Muscles again on '{obj.name}' at the rest pose" for n, (now, was) in sorted(rt.regrid.items())))
         if rt.missing:
-            status.warn(obj.name, f"bound mesh '{obj.name}': muscles {', '.join(rt.missing)} are not running "
-                                  "(deleted, renamed or switched off since binding); it does not follow them: "
-                                  "bind it again to follow the muscles as they are")
+            notes.append(f"bound mesh '{obj.name}': muscles {', '.join(rt.missing)} are not running "
+                         "(deleted, renamed or switched off since binding); it does not follow them: "
+                         "bind it again to follow the muscles as they are")
+        if notes:
+            say(obj.name, "; ".join(notes))
         else:
             status.unwarn(obj.name)
+            SAID.pop(obj.name, None)
         t1 = time.perf_counter()
         if write:
             try:

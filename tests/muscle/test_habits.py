@@ -162,3 +162,66 @@ def test_a_failed_mirror_leaves_nothing_half_made_and_the_next_mirror_works(addo
     twin = bpy.data.objects["biceps.L"]
     bpy.context.scene.frame_set(2)
     assert twin.musclerig_muscle.error == ""
+
+
+def _bulge(obj):
+    key = obj.data.shape_keys.key_blocks[obj.musclerig_bound.key_name]
+    co = np.empty(3 * len(key.data), dtype=np.float32)
+    key.data.foreach_get("co", co)
+    return co
+
+
+def _bound_sleeve(frames=30):
+    arm, biceps = body_arm(FLEX, frames=frames, radius=0.03, mode="QUASI_STATIC")
+    bpy.context.scene.frame_set(1)
+    char = sleeve(arm)
+    bpy.context.view_layer.objects.active = char
+    assert bpy.ops.musclerig.bind_to_muscles() == {"FINISHED"}
+    return arm, biceps, char
+
+
+def test_topology_parameters_cannot_be_keyframed_and_a_resampled_muscle_is_named_on_its_bound_mesh(addon, capsys):
+    from addon import status
+    arm, biceps, char = _bound_sleeve()
+    s = biceps.musclerig_muscle
+    for name in ("slices", "points"):
+        assert not s.bl_rna.properties[name].is_animatable, name
+        with pytest.raises(TypeError):
+            s.keyframe_insert(name, frame=1)
+    assert s.bl_rna.properties["activation"].is_animatable  # the one parameter read every frame
+    scene = bpy.context.scene
+    scene.frame_set(10)
+    capsys.readouterr()
+    s.slices = 6  # mid-animation: the muscle is resampled, the sleeve was bound to its old grid
+    for f in (11, 12, 13):
+        scene.frame_set(f)
+    out = capsys.readouterr().out
+    assert char.musclerig_bound.error == ""  # the sleeve is not stopped...
+    note = status.WARNINGS.get("Sleeve", "")
+    assert "'Sleeve'" in note and "'biceps'" in note and "Slices or Points" in note and "Bind to Muscles" in note, note
+    assert out.count("resampled since binding") == 1, out  # ...and it is said once
+    bpy.context.view_layer.objects.active = char
+    assert bpy.ops.musclerig.bind_to_muscles() == {"FINISHED"}  # the remedy it names
+    scene.frame_set(14)
+    assert "Sleeve" not in status.WARNINGS and char.musclerig_bound.error == ""
+
+
+def test_a_deleted_armature_modifier_on_a_bound_mesh_is_said_and_the_bulge_waits(addon, capsys):
+    from addon import status
+    arm, biceps, char = _bound_sleeve()
+    scene = bpy.context.scene
+    scene.frame_set(5)
+    char.modifiers.remove(char.modifiers["Armature"])
+    capsys.readouterr()
+    scene.frame_set(20)
+    held = _bulge(char).copy()
+    scene.frame_set(30)
+    out = capsys.readouterr().out
+    note = status.WARNINGS.get("Sleeve", "")
+    assert "'Sleeve'" in note and "Armature modifier" in note and "armature 'BODY'" in note, note
+    assert out.count("Armature modifier was removed") == 1, out
+    assert np.array_equal(_bulge(char), held)  # no longer written
+    char.modifiers.new("Armature", "ARMATURE").object = arm
+    scene.frame_set(29)
+    assert "Sleeve" not in status.WARNINGS
+    assert not np.array_equal(_bulge(char), held)  # follows the muscles again
