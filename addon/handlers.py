@@ -13,7 +13,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from . import pipeline, status
-from .muscle import migrate, runtime
+from .muscle import binding, migrate, runtime
 from .skeleton import osim_rig
 from .skin import runtime as skin_runtime
 
@@ -65,11 +65,41 @@ def musclerig_depsgraph_update_post(scene, depsgraph=None):
     """A muscle entering Edit Mode: its vertices are remembered, so edits made there are found."""
     if depsgraph is None or status.is_running():
         return
+    rigs = []
     for update in depsgraph.updates:
         obj = getattr(update.id, "original", None)
         if isinstance(obj, bpy.types.Object) and obj.type == "MESH" and obj.mode == "EDIT" \
                 and obj.musclerig_muscle.enabled:
             runtime.note_edit_mode(obj)
+        elif isinstance(obj, bpy.types.Armature):
+            rigs.append(obj)
+    if rigs:
+        with status.running():
+            rigs_changed(rigs)
+
+
+def rigs_changed(datas) -> None:
+    """Armature data changed (bones edited, renamed, a scale applied): MuscleRig's data follows."""
+    for arm in [o for o in bpy.data.objects if o.type == "ARMATURE" and o.data in datas and o.mode != "EDIT"]:
+        if arm.data.name in runtime.BONE_LENGTHS:
+            k = binding.applied_scale(arm)
+            if k == 0.0:
+                names = [o.name for o in bpy.data.objects if o.type == "MESH"
+                         and o.musclerig_muscle.armature == arm and o.musclerig_muscle.bound_vertices]
+                if names:
+                    print(f"MuscleRig: warning: armature '{arm.name}': its bones changed length unevenly (a "
+                          f"non-uniform scale applied?), so its muscles ({', '.join(names)}) no longer fit the rig "
+                          f"they were bound on: undo it, or put the rig in its rest pose and Rebind each of them")
+            elif k != 1.0:
+                carried, lost = binding.follow_applied_scale(arm, k)
+                if carried:
+                    print(f"MuscleRig: armature '{arm.name}': its scale was applied (its bones {k:.4g} times "
+                          f"longer, the rig the same size): its muscles follow it ({', '.join(carried)})")
+                if lost:
+                    print(f"MuscleRig: warning: armature '{arm.name}': its scale was applied, and muscles "
+                          f"{', '.join(lost)} had not run since the file was loaded, so their points are not "
+                          f"where they were on their bones: undo the Apply Scale, play a frame, then apply it "
+                          f"again (or make those muscles again)")
 
 
 @persistent

@@ -489,3 +489,68 @@ def delete_muscle(obj) -> int:
     runtime.drop(obj.name)
     bpy.data.objects.remove(obj)
     return remove_points(points)
+
+
+# ---- Apply Scale on a rig ------------------------------------------------------------------------------
+
+def applied_scale(arm) -> float:
+    """The factor every bone of the armature grew by since MuscleRig last saw it (Object > Apply >
+    Scale, or the whole rig scaled in Edit Mode); 1.0 when unchanged or some bones were edited; 0.0
+    when most bones changed length unevenly (a non-uniform scale applied)."""
+    before = runtime.BONE_LENGTHS.get(arm.data.name)
+    now = runtime.bone_lengths(arm)
+    runtime.BONE_LENGTHS[arm.data.name] = now
+    if before is None or before.shape != now.shape or not np.all(before > 0):
+        return 1.0
+    ratio = now / before
+    k = float(np.median(ratio))
+    if np.abs(ratio - k).max() > 1e-5 * k:
+        changed = np.abs(ratio - 1.0) > 1e-6
+        return 0.0 if changed.mean() > 0.5 else 1.0  # most bones changed, unevenly: a non-uniform scale applied
+    return 1.0 if abs(k - 1.0) < 1e-6 else k
+
+
+def _set_local(target, where) -> None:
+    """Puts a bone-parented empty at `where` in its bone's frame (armature units), keeping its own
+    transform (the artist's handle) and its turn on the bone: through its parent inverse."""
+    length = target.parent.data.bones[target.parent_bone].length
+    tail = Matrix.Translation((0.0, length, 0.0))
+    local = tail @ target.matrix_parent_inverse @ target.matrix_basis
+    local.translation = where
+    target.matrix_parent_inverse = tail.inverted() @ local @ target.matrix_basis.inverted()
+
+
+def follow_applied_scale(arm, k: float) -> tuple[list, list]:
+    """The armature's bones grew k times in its own space (its scale applied: the rig the same size in
+    the world): every muscle on it is carried over, its points put back at their places on their bones
+    (k times further from the bones' tails), its rest scale and own transform re-expressed. Returns
+    (muscles carried, muscles whose points could not be put back: they had not run since loading)."""
+    carried, lost = [], []
+    for obj in [o for o in bpy.data.objects if o.type == "MESH" and o.musclerig_muscle.armature == arm
+                and o.musclerig_muscle.bound_vertices]:
+        s = obj.musclerig_muscle
+        rt = runtime.RUNTIME.get(obj.name)
+        data = rt.extra.get("attach") if rt is not None else None
+        if data is None:
+            lost.append(obj.name)
+            continue
+        mm, values = data
+        i = 0
+        for _, points, wraps in rt.structure.lines:
+            for h, size in [(h, 3) for h in points] + [(h, 6) for h in wraps]:
+                if h.armature == arm.name and h.target is not None and h.target.parent == arm:
+                    _set_local(h.target, Vector(values[i:i + 3]) * (k / mm))
+                i += size
+        s.rest_scale = s.rest_scale / k
+        values = list(s.rest_basis)
+        if any(values) and obj.parent == arm:  # its own transform, re-expressed by Blender for the applied scale
+            from .. import status
+            if "moved after binding" not in status.WARNINGS.get(obj.name, ""):
+                s.rest_basis = [v for row in obj.matrix_basis for v in row]  # where it was bound, as it is now
+            else:  # moved since binding: its bound transform scaled in its parent's space
+                P = obj.matrix_parent_inverse
+                B = Matrix([values[4 * r:4 * r + 4] for r in range(4)])
+                s.rest_basis = [v for row in P.inverted() @ Matrix.Diagonal((k, k, k, 1.0)) @ P @ B for v in row]
+        runtime.params_changed(obj)
+        carried.append(obj.name)
+    return carried, lost

@@ -92,6 +92,7 @@ def clear() -> None:
     EDIT_SNAPSHOTS.clear()
     EDIT_FRAMES.clear()
     EDIT_BASES.clear()
+    BONE_LENGTHS.clear()
 
 
 def drop(name: str) -> None:
@@ -373,6 +374,22 @@ def build(obj, scene) -> Runtime:
     return rt
 
 
+BONE_LENGTHS: dict[str, np.ndarray] = {}  # armature data name -> its bones' rest lengths when last seen
+
+
+def bone_lengths(arm) -> np.ndarray:
+    out = np.empty(len(arm.data.bones), dtype=np.float64)
+    arm.data.bones.foreach_get("length", out)
+    return out
+
+
+def note_rig(arm) -> None:
+    """Remembers the armature's bone lengths (a muscle on it is built): a later Apply Scale is
+    recognised from them (handlers.py, binding.follow_applied_scale)."""
+    if arm is not None and arm.data.name not in BONE_LENGTHS:
+        BONE_LENGTHS[arm.data.name] = bone_lengths(arm)
+
+
 def runtime_for(obj, scene) -> Runtime:
     """The muscle's runtime, built when missing or when the frame range or unit scale changed.
     Parameter edits drop it through their update callbacks (properties.py)."""
@@ -387,6 +404,7 @@ def runtime_for(obj, scene) -> Runtime:
         return rt
     drop(obj.name)
     rt = build(obj, scene)
+    note_rig(obj.musclerig_muscle.armature)
     rt.extra["start"] = scene.frame_start
     RUNTIME[obj.name] = rt
     return rt

@@ -113,6 +113,7 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
             ev = obj.evaluated_get(depsgraph) if depsgraph is not None else obj
             mine = []
             drive.attachments(rt.structure, mm, mine)
+            rt.extra["attach"] = (mm, mine)  # each point's place on its bone: Apply Scale keeps them (binding.py)
             for row in ev.matrix_world:  # inverted natively
                 object_world.extend(row)
             attach.extend(mine)

@@ -225,3 +225,41 @@ def test_a_deleted_armature_modifier_on_a_bound_mesh_is_said_and_the_bulge_waits
     scene.frame_set(29)
     assert "Sleeve" not in status.WARNINGS
     assert not np.array_equal(_bulge(char), held)  # follows the muscles again
+
+
+def test_apply_scale_on_the_armature_keeps_its_muscles_on_their_bones(addon, capsys):
+    """A rig scaled as a whole and then Object > Apply > Scale: the same rig in the world, its bones
+    longer in its own space. The muscles stay exactly where they were, frame by frame."""
+    from addon.skeleton.armature import set_dofs
+    assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+    arm = bpy.context.active_object
+    arm.scale = (1.28, 1.28, 1.28)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 20
+    item = arm.data.musclerig.dofs["r_elbow_flexion"]
+    for f, v in ((1, 0.0), (20, 1.5)):
+        set_dofs(arm, {"r_elbow_flexion": v})
+        arm.pose.bones[item.bone].keyframe_insert("rotation_euler", index=item.channel, frame=f)
+    scene.frame_set(1)
+    assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder",
+                                                  insertion_bone="r_elbow", radius=0.02, name="biceps") == {"FINISHED"}
+    obj = bpy.data.objects["biceps"]
+    obj.musclerig_muscle.mode = "QUASI_STATIC"
+    before = {}
+    for f in (1, 10, 20):
+        scene.frame_set(f)
+        before[f] = world_vertices(obj).copy()
+    for o in bpy.context.selected_objects:
+        o.select_set(False)
+    arm.select_set(True)
+    bpy.context.view_layer.objects.active = arm
+    capsys.readouterr()
+    assert bpy.ops.object.transform_apply(location=False, rotation=False, scale=True) == {"FINISHED"}
+    assert tuple(arm.scale) == pytest.approx((1.0, 1.0, 1.0))
+    out = capsys.readouterr().out
+    assert out.count("its scale was applied") == 1 and "armature 'BODY'" in out and "biceps" in out, out
+    from addon import status
+    for f in (20, 1, 10):
+        scene.frame_set(f)
+        assert obj.musclerig_muscle.error == "" and "biceps" not in status.WARNINGS, status.WARNINGS
+        assert np.abs(world_vertices(obj) - before[f]).max() < 1e-5, f  # metres: where it was, at its size
