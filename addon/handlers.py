@@ -15,6 +15,7 @@ from bpy.app.handlers import persistent
 from . import pipeline, status
 from .muscle import binding, migrate, runtime
 from .skeleton import osim_rig
+from .skeleton import properties as skeleton_properties
 from .skin import runtime as skin_runtime
 
 
@@ -52,6 +53,9 @@ def musclerig_load_post(*_args):
     for scene in bpy.data.scenes:
         for message in migrate.upgrade_scene(scene):
             print(f"MuscleRig: {message}")
+    skeleton_properties.BONE_NAMES.clear()
+    for data in bpy.data.armatures:  # renames from here on are recognised
+        skeleton_properties.remember_bones(data)
 
 
 @persistent
@@ -73,6 +77,8 @@ def musclerig_depsgraph_update_post(scene, depsgraph=None):
             runtime.note_edit_mode(obj)
         elif isinstance(obj, bpy.types.Armature):
             rigs.append(obj)
+        elif isinstance(obj, bpy.types.Object) and obj.type == "ARMATURE":
+            skeleton_properties.remember_bones(obj.data)  # so that a later rename is recognised
     if rigs:
         with status.running():
             rigs_changed(rigs)
@@ -80,6 +86,11 @@ def musclerig_depsgraph_update_post(scene, depsgraph=None):
 
 def rigs_changed(datas) -> None:
     """Armature data changed (bones edited, renamed, a scale applied): MuscleRig's data follows."""
+    for data in datas:
+        renamed = skeleton_properties.follow_renames(data)
+        if renamed and (len(data.musclerig.joint_map) or len(data.musclerig.dofs)):
+            print(f"MuscleRig: armature '{data.name}': the BODY joint map follows the renamed bones "
+                  + ", ".join(f"'{a}' -> '{b}'" for a, b in renamed))
     for arm in [o for o in bpy.data.objects if o.type == "ARMATURE" and o.data in datas and o.mode != "EDIT"]:
         if arm.data.name in runtime.BONE_LENGTHS:
             k = binding.applied_scale(arm)
@@ -147,6 +158,11 @@ def register():
     for handler_list, fn in HANDLERS:
         _remove_by_name(handler_list, fn.__name__)
         handler_list.append(fn)
+    try:  # the open file's armatures: renames from here on are recognised
+        for data in bpy.data.armatures:
+            skeleton_properties.remember_bones(data)
+    except AttributeError:  # registering at start-up: no file data yet (load_post does it)
+        pass
 
 
 def unregister():

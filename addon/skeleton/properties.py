@@ -44,6 +44,47 @@ class MuscleRigArmature(bpy.types.PropertyGroup):
     def unmapped(self) -> list[str]:
         return [item.name for item in self.joint_map if not item.bone]
 
+    def lost(self) -> list[tuple[str, str]]:
+        """(joint, bone) of joints mapped to a bone this armature no longer has (renamed or deleted
+        where MuscleRig could not see it: follow_renames keeps the map when it can)."""
+        bones = self.id_data.bones
+        return [(item.name, item.bone) for item in self.joint_map if item.bone and item.bone not in bones]
+
+
+# Armature data name -> its bones' names in order, when MuscleRig last saw it: a bone renamed keeps its
+# place in the order, so a rename is recognised and the BODY joint map and DOF channels follow it.
+BONE_NAMES: dict[str, list] = {}
+
+
+def remember_bones(data) -> None:
+    if data.name not in BONE_NAMES:
+        BONE_NAMES[data.name] = data.bones.keys()
+
+
+def follow_renames(data) -> list[tuple[str, str]]:
+    """Bones of this armature renamed since MuscleRig last saw it: its joint map and DOF channels
+    (and primitives' reference bones) follow them. Returns the (old, new) names."""
+    before = BONE_NAMES.get(data.name)
+    now = data.bones.keys()
+    BONE_NAMES[data.name] = now
+    if before is None or before == now or len(before) != len(now):
+        return []
+    gone, came = set(before) - set(now), set(now) - set(before)
+    renames = [(a, b) for a, b in zip(before, now) if a != b and a in gone and b in came]
+    if not renames or len(renames) != len(gone) or len(renames) != len(came):
+        return []  # reordered, or bones added and removed at once: not a rename MuscleRig can be sure of
+    new = dict(renames)
+    s = data.musclerig
+    for item in list(s.joint_map) + list(s.dofs):
+        if item.bone in new:
+            item.bone = new[item.bone]
+    for obj in bpy.data.objects:
+        skin = getattr(obj, "musclerig_skin", None)
+        if obj.parent is not None and obj.parent.data == data and skin is not None \
+                and getattr(skin, "reference_bone", "") in new:
+            skin.reference_bone = new[skin.reference_bone]
+    return renames
+
 
 CLASSES = (MuscleRigDof, MuscleRigJointMap, MuscleRigArmature)
 

@@ -62,6 +62,12 @@ class MUSCLERIG_PT_mapping(_Sidebar, bpy.types.Panel):
         if len(settings.joint_map):
             layout.template_list("MUSCLERIG_UL_joint_map", "", settings, "joint_map", settings, "joint_map_index",
                                  rows=6)
+            lost = lost_bones_text(context.active_object)
+            if lost:
+                col = layout.column(align=True)
+                col.alert = True
+                for i, line in enumerate(_wrap(lost, 48)):
+                    col.label(text=line, icon="ERROR" if i == 0 else "BLANK1")
             missing = settings.unmapped()
             if missing:
                 from ..skeleton.rigmap import UNMAPPED_COST
@@ -71,6 +77,15 @@ class MUSCLERIG_PT_mapping(_Sidebar, bpy.types.Panel):
                     col.label(text=line)
                 for line in _wrap(UNMAPPED_COST, 48):
                     col.label(text=line)
+
+
+def lost_bones_text(arm) -> str:
+    """What the mapping panel says of joints mapped to bones the armature no longer has."""
+    lost = arm.data.musclerig.lost()
+    if not lost:
+        return ""
+    return (f"armature '{arm.name}' has no bone " + ", ".join(f"'{b}' (joint {j})" for j, b in lost)
+            + ": renamed or deleted; pick each joint's bone again in the list, or Map Armature to BODY")
 
 
 class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):

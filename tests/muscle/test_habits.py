@@ -263,3 +263,50 @@ def test_apply_scale_on_the_armature_keeps_its_muscles_on_their_bones(addon, cap
         scene.frame_set(f)
         assert obj.musclerig_muscle.error == "" and "biceps" not in status.WARNINGS, status.WARNINGS
         assert np.abs(world_vertices(obj) - before[f]).max() < 1e-5, f  # metres: where it was, at its size
+
+
+def test_the_body_joint_map_and_dof_channels_follow_a_renamed_bone(addon, capsys):
+    from addon.skin import rig
+    from muscle_scenes import enable_rigify
+    enable_rigify()
+    bpy.ops.object.armature_human_metarig_add()
+    arm = bpy.context.active_object
+    assert bpy.ops.musclerig.map_armature() == {"FINISHED"}
+    s = arm.data.musclerig
+    assert s.joint_bone("r_elbow") == "forearm.R"
+    bpy.context.view_layer.update()
+    capsys.readouterr()
+    arm.data.bones["forearm.R"].name = "lowerarm.R"  # as a rigger does, in the Bone tab or the Outliner
+    bpy.context.view_layer.update()
+    assert s.joint_bone("r_elbow") == "lowerarm.R"
+    assert rig.joint_bones(arm)["r_elbow"] == "lowerarm.R"  # the skin sees it mapped
+    assert "r_elbow" not in s.unmapped() and not s.lost()
+    assert "'forearm.R' -> 'lowerarm.R'" in capsys.readouterr().out
+    # The BODY skeleton's own DOF channels follow too.
+    from addon.skeleton.armature import set_dofs
+    assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+    body = bpy.context.active_object
+    bpy.context.view_layer.update()
+    item = body.data.musclerig.dofs["r_elbow_flexion"]
+    old = item.bone
+    body.data.bones[old].name = old + "_renamed"
+    bpy.context.view_layer.update()
+    assert item.bone == old + "_renamed"
+    set_dofs(body, {"r_elbow_flexion": 0.5})  # and drives the renamed bone
+    assert body.pose.bones[old + "_renamed"].rotation_euler[item.channel] == pytest.approx(0.5 * item.sign)
+
+
+def test_a_joint_mapped_to_a_bone_renamed_unseen_is_named_in_the_mapping_panel(addon):
+    from muscle_scenes import enable_rigify
+    enable_rigify()
+    bpy.ops.object.armature_human_metarig_add()
+    arm = bpy.context.active_object
+    assert bpy.ops.musclerig.map_armature() == {"FINISHED"}
+    from addon.skeleton import properties
+    properties.BONE_NAMES.clear()  # renamed where MuscleRig did not see it (another session without it)
+    arm.data.bones["forearm.R"].name = "lowerarm.R"
+    properties.BONE_NAMES.clear()
+    bpy.context.view_layer.update()
+    assert arm.data.musclerig.lost() == [("r_elbow", "forearm.R")]
+    from addon.ui import panels
+    assert "forearm.R" in panels.lost_bones_text(arm) and "r_elbow" in panels.lost_bones_text(arm)
