@@ -4,7 +4,9 @@ import contextlib
 import importlib
 import sys
 
-import bpy
+from conftest import require_bpy
+
+bpy = require_bpy()  # an error if bpy does not import, unless MUSCLERIG_NO_BPY=1 (then a skip)
 
 
 def reset_scene():

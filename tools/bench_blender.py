@@ -16,6 +16,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 HANDLER_TARGET_MS = 8.0     # the handler's share of a frame
+OSIM_IMPORT_CEILING_S = 30.0  # gait2392 with meshes and 92 muscles: beyond this the import is broken, not slow
 FRAME_SET_TARGET_MS = 14.0  # the whole frame_set, Blender's own evaluation included
 ANIMATED = ("r_elbow_flexion", "l_elbow_flexion", "r_knee_flexion", "l_knee_flexion", "r_hip_flexion",
             "l_hip_flexion", "r_shoulder_flexion", "l_shoulder_flexion", "vt5_torsion", "vl2_tilt")
@@ -329,6 +330,9 @@ def main() -> int:
             print(f"  target: import <= 10 s: {'met' if imported <= 10 else 'NOT met'} ({imported:.1f} s); "
                   f"pose + muscle stages <= 16 ms: {'met' if pose_ms + muscle_ms <= 16 else 'NOT met'} "
                   f"({pose_ms + muscle_ms:.2f} ms)")
+            print(f"  ceiling: import <= {OSIM_IMPORT_CEILING_S:.0f} s (once asserted by "
+                  f"tests/osim/test_osim_in_blender.py): {'met' if imported <= OSIM_IMPORT_CEILING_S else 'NOT met'} "
+                  f"({imported:.1f} s)")
     finally:
         sys.stdout.flush()
         os._exit(0)

@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
+from conftest import require_bpy  # noqa: E402
+
+bpy = require_bpy()  # bpy is part of the environment: its absence is an error (MUSCLERIG_NO_BPY=1: a skip)
 
 from blender_env import reset_scene  # noqa: E402
 from addon.muscle import drive  # noqa: E402

@@ -14,7 +14,9 @@ import time
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
+from conftest import require_bpy  # noqa: E402
+
+bpy = require_bpy()  # bpy is part of the environment: its absence is an error (MUSCLERIG_NO_BPY=1: a skip)
 
 from musclerig import osim  # noqa: E402
 
@@ -79,9 +81,7 @@ def set_coordinates(arm, values):
 # ---- the import ---------------------------------------------------------------------------------
 
 def test_gait2392_imports_bones_coordinates_meshes_and_muscles(addon):
-    arm, warnings, seconds = import_gait()
-    print(f"\ngait2392 import with meshes and 92 muscles: {seconds:.2f} s")
-    assert seconds < 30.0
+    arm, warnings, _ = import_gait()  # its time is measured by make bench (tools/bench_blender.py)
     assert warnings == []
     model = osim.read_model(str(MODEL))
     s = arm.musclerig_osim

@@ -91,7 +91,7 @@ def _faces(obj):
 
 
 def test_the_model_runs_in_blender_at_rest_and_walking_under_a_closed_skin(addon):
-    bpy = pytest.importorskip("bpy")
+    import bpy
     from addon import status
     from addon.muscle import runtime
     from addon.skeleton.armature import key_dofs
@@ -127,7 +127,11 @@ def test_the_model_runs_in_blender_at_rest_and_walking_under_a_closed_skin(addon
         scene.frame_set(frame)
         failed = {o.name: o.musclerig_muscle.error for o in muscles if o.musclerig_muscle.error}
         assert failed == {} and not status.ERRORS, (failed, status.ERRORS)
-        assert all(runtime.RUNTIME[o.name].last_decision for o in muscles)
+        # body.M makes every part quasi-static (each of its 105 mms says `mode quasi-static`): each frame,
+        # met for the first time, is solved on its own line.
+        assert MODEL.read_text().count("mode quasi-static ,") == len(muscles)
+        assert {o.musclerig_muscle.mode for o in muscles} == {"QUASI_STATIC"}
+        assert {runtime.RUNTIME[o.name].last_decision for o in muscles} == {"static"}, frame
         assert skin.musclerig_skin.error == "" and "Skin" not in status.WARNINGS, status.WARNINGS.get("Skin")
         V = world_vertices(skin)
         assert np.isfinite(V).all()

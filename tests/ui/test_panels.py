@@ -7,7 +7,9 @@ checks each name against the real RNA of the data and the registered operators."
 
 import pytest
 
-bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
+from conftest import require_bpy  # noqa: E402
+
+bpy = require_bpy()  # bpy is part of the environment: its absence is an error (MUSCLERIG_NO_BPY=1: a skip)
 
 from muscle_scenes import rigify_biceps  # noqa: E402
 from recording_layout import RecordingLayout, draw  # noqa: E402
