@@ -136,6 +136,124 @@ def render_warnings(scene) -> list[str]:
     return out
 
 
+# ---- the file says when its muscles are not live ---------------------------------------------------------
+# A .blend opened (or rendered) where MuscleRig is not enabled shows its muscles, skins and bound meshes
+# frozen in the shapes last written. The file carries a text "MuscleRig README" that says so (Text
+# Editor, Outliner > Blender File) and, registered as a module, warns where Python may run (a farm's
+# `blender -b -y`, or Allow Execution): in the console on load, in every render's log, and in the 3D
+# viewport. Where MuscleRig runs it stays silent. Written when the file is saved and when MuscleRig
+# is disabled (docs/muscles-in-blender.md, "When MuscleRig is not running").
+
+README = "MuscleRig README"
+README_MARK = "# MuscleRig: this text is written by MuscleRig"
+
+_README_CODE = '''
+import bpy
+
+MESSAGE = {message!r}
+
+
+def _live():
+    return any(getattr(h, "__name__", "") == "musclerig_frame_change_post"
+               for h in bpy.app.handlers.frame_change_post)
+
+
+def musclerig_readme_render_init(*_args):
+    if not _live() and {name!r} in bpy.data.texts:
+        print("MuscleRig: warning: " + MESSAGE)
+
+
+def _draw():
+    if _live() or {name!r} not in bpy.data.texts:
+        return
+    import blf
+    region = bpy.context.region
+    blf.size(0, 15)
+    blf.color(0, 1.0, 0.45, 0.25, 1.0)
+    blf.position(0, 24, region.height - 72, 0)
+    blf.draw(0, "MuscleRig is not running: the muscles are frozen (see the text {name})")
+
+
+def install():
+    handlers = bpy.app.handlers.render_init
+    for h in list(handlers):
+        if getattr(h, "__name__", "") == "musclerig_readme_render_init":
+            handlers.remove(h)
+    handlers.append(musclerig_readme_render_init)
+    if not bpy.app.background:
+        ns = bpy.app.driver_namespace
+        old = ns.pop("musclerig_readme_draw", None)
+        if old is not None:
+            try:
+                bpy.types.SpaceView3D.draw_handler_remove(old, "WINDOW")
+            except (ValueError, RuntimeError):
+                pass
+        ns["musclerig_readme_draw"] = bpy.types.SpaceView3D.draw_handler_add(_draw, (), "WINDOW", "POST_PIXEL")
+    if not _live():
+        print("MuscleRig: warning: " + MESSAGE)
+
+
+install()
+'''
+
+
+def live_objects() -> dict:
+    """What MuscleRig keeps live in this file: {'muscles': [...], 'skins': [...], 'bound meshes': [...]}."""
+    out = {"muscles": [], "skins": [], "bound meshes": []}
+    for obj in bpy.data.objects:
+        if obj.type != "MESH":
+            continue
+        if obj.musclerig_muscle.enabled:
+            out["muscles"].append(obj.name)
+        if obj.musclerig_skin.enabled:
+            out["skins"].append(obj.name)
+        if obj.musclerig_bound.enabled:
+            out["bound meshes"].append(obj.name)
+    return out
+
+
+def not_live_message(found: dict, frame: int) -> str:
+    what = "; ".join(f"{k}: {', '.join(v[:8])}{' and %d more' % (len(v) - 8) if len(v) > 8 else ''}"
+                     for k, v in found.items() if v)
+    return (f"this file's muscles are simulated by the MuscleRig extension, which is not running here ({what}): they "
+            f"do not follow their rigs and show the shapes last written (frame {frame}), centimetres off on other "
+            f"frames, in the viewport and in renders. Enable MuscleRig, or render a copy made by Swap to Cache "
+            f"(MuscleRig > Pipeline), which needs no MuscleRig")
+
+
+def write_readme(frame: int | None = None) -> str:
+    """Writes (or removes, when nothing is live) the file's "MuscleRig README" text; returns its message."""
+    found = live_objects()
+    text = bpy.data.texts.get(README)
+    ours = text is not None and text.as_string().startswith('"""' + README)
+    if not any(found.values()):
+        if ours:
+            bpy.data.texts.remove(text)
+        return ""
+    if frame is None:
+        frame = bpy.context.scene.frame_current if bpy.context.scene is not None else 0
+    message = not_live_message(found, frame)
+    if text is None:
+        text = bpy.data.texts.new(README)
+    elif not ours:
+        return message  # the artist's own text of that name: left alone
+    text.clear()
+    text.write(f'"""{README}\n\n{message[0].upper() + message[1:]}.\n\nWhere Python may run (Allow Execution, or blender -y), this text says so on\n'
+               f'loading, in every render\'s log and in the 3D viewport; where MuscleRig runs it is silent.\n"""\n'
+               f"{README_MARK}; edits are replaced when the file is saved.\n" + _README_CODE.format(
+                   message=message, name=README))
+    text.use_module = True
+    return message
+
+
+@persistent
+def musclerig_save_pre(*_args):
+    try:
+        write_readme()
+    except Exception as exc:  # never stop a save
+        print(f"MuscleRig: the text '{README}' could not be written ({exc})")
+
+
 HANDLERS = (
     (bpy.app.handlers.frame_change_pre, musclerig_frame_change_pre),
     (bpy.app.handlers.frame_change_post, musclerig_frame_change_post),
@@ -144,6 +262,7 @@ HANDLERS = (
     (bpy.app.handlers.redo_post, musclerig_undo_post),
     (bpy.app.handlers.depsgraph_update_post, musclerig_depsgraph_update_post),
     (bpy.app.handlers.render_init, musclerig_render_init),
+    (bpy.app.handlers.save_pre, musclerig_save_pre),
 )
 
 
@@ -170,3 +289,12 @@ def unregister():
         _remove_by_name(handler_list, fn.__name__)
     runtime.clear()
     skin_runtime.clear()
+    try:
+        message = write_readme()
+    except Exception:  # restricted data (Blender quitting), or a file without MuscleRig's properties
+        message = ""
+    if message:  # disabled with live muscles in the file: they freeze, and the file says so from now on
+        try:  # says it in the console, and in renders and the viewport from now on
+            exec(compile(bpy.data.texts[README].as_string(), README, "exec"), {"__name__": README})
+        except Exception as exc:
+            print(f"MuscleRig: warning: {message} (the text '{README}' could not mark the file: {exc})")

@@ -310,3 +310,76 @@ def test_a_joint_mapped_to_a_bone_renamed_unseen_is_named_in_the_mapping_panel(a
     assert arm.data.musclerig.lost() == [("r_elbow", "forearm.R")]
     from addon.ui import panels
     assert "forearm.R" in panels.lost_bones_text(arm) and "r_elbow" in panels.lost_bones_text(arm)
+
+
+_OPEN_AND_RENDER = """
+import os, sys
+sys.path[:0] = [{root!r}, {python!r}]
+import bpy
+if {with_addon!r}:
+    import addon
+    addon.register()
+bpy.context.preferences.filepaths.use_scripts_auto_execute = {autoexec!r}
+bpy.ops.wm.open_mainfile(filepath={blend!r})
+print("TEXTS", sorted(bpy.data.texts.keys()))
+scene = bpy.context.scene
+scene.render.engine = "CYCLES"
+scene.cycles.samples = 1
+scene.cycles.device = "CPU"
+scene.render.resolution_x = scene.render.resolution_y = 16
+cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+scene.collection.objects.link(cam)
+scene.camera = cam
+scene.frame_set(30)
+scene.render.filepath = {still!r}
+bpy.ops.render.render(write_still=True)
+print("RENDERED")
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def _open_and_render(blend, tmp_path, with_addon, autoexec=True):
+    from conftest import ROOT
+    script = _OPEN_AND_RENDER.format(root=str(ROOT), python=str(ROOT / "python"), with_addon=with_addon,
+                                     autoexec=autoexec, blend=str(blend), still=str(tmp_path / "still.png"))
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert "RENDERED" in proc.stdout, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return proc.stdout
+
+
+def test_a_file_rendered_where_muscle_rig_is_not_running_says_its_muscles_are_frozen(addon, tmp_path):
+    arm, obj = body_arm(FLEX, frames=48, mode="QUASI_STATIC")
+    bpy.context.scene.frame_set(20)
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    text = bpy.data.texts["MuscleRig README"]
+    assert text.use_module and "biceps" in text.as_string() and "Swap to Cache" in text.as_string()
+    # A farm's process without MuscleRig (blender -b -y): said on loading and in the render's log.
+    out = _open_and_render(blend, tmp_path, with_addon=False)
+    lines = [line for line in out.splitlines() if "MuscleRig is not running" in line or "not running here" in line]
+    assert len(lines) == 2 and "muscles: biceps" in lines[0] and "frame 20" in lines[0], out[-3000:]
+    render_part = out[out.index("TEXTS"):]
+    assert "not running here" in render_part  # the render's own log says it
+    # Where Python may not run, the file still carries the text (Text Editor, Outliner > Blender File).
+    out = _open_and_render(blend, tmp_path, with_addon=False, autoexec=False)
+    assert "'MuscleRig README'" in out and "not running here" not in out
+    # Where MuscleRig runs, nothing is said.
+    out = _open_and_render(blend, tmp_path, with_addon=True)
+    assert "not running here" not in out, out[-3000:]
+
+
+def test_disabling_muscle_rig_with_live_muscles_marks_the_file(addon, capsys):
+    arm, obj = body_arm(FLEX, frames=48, mode="QUASI_STATIC")
+    bpy.context.scene.frame_set(12)
+    assert "MuscleRig README" not in bpy.data.texts
+    capsys.readouterr()
+    addon.unregister()
+    try:
+        out = capsys.readouterr().out
+        assert out.count("not running here") == 1 and "muscles: biceps" in out and "frame 12" in out, out
+        assert "MuscleRig README" in bpy.data.texts
+        handlers = [h.__name__ for h in bpy.app.handlers.render_init]
+        assert "musclerig_readme_render_init" in handlers  # renders from now on say it too
+    finally:
+        addon.register()
