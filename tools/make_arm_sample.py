@@ -537,7 +537,7 @@ def model_text(L: Landmarks) -> str:
         make_field("high_lateral_scale", _r(norm["high_lateral_scale"])),
         make_field("low_lateral_scale", _r(norm["low_lateral_scale"])),
         make_field("frontal_ratio", _r(norm["frontal_ratio"])), make_field("gender", "male"),
-        make_field("template", Quoted("../newton.tpl"))])]
+        make_field("template", Quoted("newton.tpl"))])]
     for k, (name, dof, groups) in enumerate(BONE_FILES):
         inst.append(make_instance("bone", 100 + k, [make_field("name", Quoted(name)), make_field("parent", "joint", dof),
                                                    make_field("file", Quoted(name + ".obj")),
@@ -607,6 +607,9 @@ def sample_texts(template: str = TEMPLATE) -> dict:
             texts[h["file"] + ".mms"] = (f"# {what} (samples/arm/arm.M). Written by tools/make_arm_sample.py.\n"
                                          + mms_params(h).to_text())
     texts[MODEL] = model_text(L)
+    # the skeleton beside the model: a model reads its files only from its own folder
+    for name in ("newton.tpl", "newton.jts"):
+        texts[name] = open(os.path.join(os.path.dirname(template), name), encoding="ascii").read()
     return texts
 
 

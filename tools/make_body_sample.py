@@ -663,7 +663,7 @@ def build(template: str = TEMPLATE) -> Written:
     instances = [make_instance("skeleton", 1, [
         make_field("high", 1749.790039), make_field("spine_ratio", 1.0), make_field("high_lateral_scale", 1.0),
         make_field("low_lateral_scale", 1.0), make_field("frontal_ratio", 1.0), make_field("gender", "male"),
-        make_field("template", Quoted("../newton.tpl"))])]
+        make_field("template", Quoted("newton.tpl"))])]
     mms_id = 0
     for k, (side, m) in enumerate(sided_muscles()):
         name = muscle_name(side, m)
@@ -705,6 +705,7 @@ def build(template: str = TEMPLATE) -> Written:
                                                           list(p.groups), shape)))
     instances.append(skin_instance(SKIN, 1))
     out.files[MODEL] = model_file_text(MODEL, instances)
+    out.files.update(skeleton_files(template))  # the skeleton beside the model: the folder is self-contained
     out.files["README.md"] = readme(out)
     return out
 
@@ -726,7 +727,7 @@ def readme(w: Written) -> str:
     return "\n".join([
         "# The full-body sample",
         "",
-        "`body.M` is a whole body of muscles on the newton BODY skeleton (`../newton.tpl`) at the scale of the",
+        "`body.M` is a whole body of muscles on the newton BODY skeleton (`newton.tpl`, a copy of `samples/newton.tpl` beside it, as a model reads its files only from its own folder) at the scale of the",
         f"thesis's section 5.5: {w.muscles} muscles made of {w.parts} fusiform parts on {w.lines} action lines, "
         "with the volume",
         "primitives that fill the body under them and the skin's settings. Import it with *File > Import >",
@@ -758,6 +759,12 @@ def readme(w: Written) -> str:
         f"Primitives (metaballs; `r_`/`l_` ones on both sides): {prims}. Skin: {skin}.",
         "",
     ])
+
+
+def skeleton_files(template: str = TEMPLATE) -> dict:
+    """The template and its joint limits, copied beside the model (name -> text)."""
+    folder = os.path.dirname(template)
+    return {name: open(os.path.join(folder, name), encoding="utf-8").read() for name in ("newton.tpl", "newton.jts")}
 
 
 def write(out_dir: str = OUT, template: str = TEMPLATE) -> Written:

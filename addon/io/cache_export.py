@@ -249,7 +249,8 @@ def export_cache(scene, objects, filepath: str, fmt: str, frame_start=None, fram
     Unit Scale); returns the file's absolute path. Selection, active object, frame and frame range
     are given back. Raises MuscleError naming what would make the file wrong (a dynamic muscle not
     baked over the range, a stale bake, a stopped object, ...): refused before, nothing is written;
-    found wrong while the exporter plays the frames, the file is deleted."""
+    found wrong while the exporter plays the frames, nothing is written either: the exporter writes
+    beside the file, and the result replaces a cache already there only once it is whole."""
     fmt = (fmt or "").upper()
     if fmt not in FORMATS:
         raise MuscleError(f"cache format '{fmt}': choose ABC (Alembic) or USD")
@@ -263,6 +264,9 @@ def export_cache(scene, objects, filepath: str, fmt: str, frame_start=None, fram
         raise MuscleError(f"cache file '{path}': an {_name(fmt)} file ends in {' or '.join(EXTENSIONS[fmt])}")
     if not os.path.isdir(os.path.dirname(path)):
         raise MuscleError(f"cache file '{path}': its folder does not exist")
+    # written beside the cache and renamed over it once whole: a failed export keeps the one there
+    stem, ext = os.path.splitext(os.path.basename(path))
+    part = os.path.join(os.path.dirname(path), f".{stem}.musclerig-part{ext}")
     objects = list(objects)
     feeding = _check_objects(scene, objects, start, end)
     view_layer = bpy.context.view_layer if scene == bpy.context.scene else scene.view_layers[0]
@@ -290,7 +294,7 @@ def export_cache(scene, objects, filepath: str, fmt: str, frame_start=None, fram
             with _markers(objects), bpy.context.temp_override(scene=scene, view_layer=view_layer):
                 if fmt == "ABC":
                     result = bpy.ops.wm.alembic_export(
-                        filepath=path, check_existing=False, start=start, end=end, init_scene_frame_range=False,
+                        filepath=part, check_existing=False, start=start, end=end, init_scene_frame_range=False,
                         selected=True, visible_objects_only=False, flatten=False, uvs=True, normals=True,
                         vcolors=False, face_sets=False, subdiv_schema=False, apply_subdiv=False,
                         use_instancing=False, global_scale=scale, triangulate=False, export_hair=False,
@@ -301,7 +305,7 @@ def export_cache(scene, objects, filepath: str, fmt: str, frame_start=None, fram
                     # unit as a metre: it scales lengths by 1 / meters_per_unit and records that.
                     _set_range(scene, start, end)
                     result = bpy.ops.wm.usd_export(
-                        filepath=path, check_existing=False, selected_objects_only=True,
+                        filepath=part, check_existing=False, selected_objects_only=True,
                         visible_objects_only=False, export_animation=True, export_hair=False,
                         export_uvmaps=True, export_normals=True, export_materials=False,
                         export_subdivision="BEST_MATCH", export_armatures=False, export_shapekeys=False,
@@ -309,17 +313,24 @@ def export_cache(scene, objects, filepath: str, fmt: str, frame_start=None, fram
                         convert_scene_units="CUSTOM", meters_per_unit=1.0 / scale, export_lights=False,
                         export_cameras=False, merge_parent_xform=False)
         except RuntimeError as exc:
-            _remove(path)
-            raise MuscleError(f"the {_name(fmt)} exporter failed on '{path}': {exc}") from None
+            _remove(part)
+            raise MuscleError(f"the {_name(fmt)} exporter failed on '{path}': {exc}; a cache already there is "
+                              f"kept") from None
         finally:
             bpy.app.handlers.frame_change_post.remove(watch)
     problems = [watch.problems[f] for f in sorted(watch.problems) if start <= f <= end]
     problems += [f"frame {f} was not evaluated by the exporter" for f in range(start, end + 1) if f not in watch.seen]
     stopped = [f"'{o.name}' stopped: {stop_message(o)}" for o in objects if kind(o) and stop_message(o)]
-    if result != {"FINISHED"} or not os.path.exists(path) or problems or stopped:
-        _remove(path)
+    if result != {"FINISHED"} or not os.path.exists(part) or problems or stopped:
+        _remove(part)
         why = "; ".join((stopped + problems)[:3]) or f"the {_name(fmt)} exporter did not finish"
-        raise MuscleError(f"cache '{os.path.basename(path)}' not written: {why}")
+        raise MuscleError(f"cache '{os.path.basename(path)}' not written: {why}" +
+                          ("; the cache already there is kept" if os.path.exists(path) else ""))
+    try:
+        os.replace(part, path)
+    except OSError as exc:
+        _remove(part)
+        raise MuscleError(f"cache '{path}' not written: {exc.strerror or exc}; a cache already there is kept") from None
     return path
 
 

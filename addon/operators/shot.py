@@ -94,6 +94,10 @@ class MUSCLERIG_OT_unpack_bakes(_BakesOperator, bpy.types.Operator):
     bl_idname = "musclerig.unpack_bakes"
     bl_label = "Unpack Muscle Bakes"
 
+    overwrite: BoolProperty(name="Overwrite", default=False,
+                            description="Replace a different bake already at a muscle's bake file (else that muscle's "
+                                        "bake stays packed and is named)")
+
     def execute(self, context):
         muscles = [o for o in self.baked_muscles(context) if bake.is_packed(o)]
         if not muscles:
@@ -101,7 +105,7 @@ class MUSCLERIG_OT_unpack_bakes(_BakesOperator, bpy.types.Operator):
             return {"CANCELLED"}
         for obj in muscles:
             try:
-                path = bake.unpack(obj)
+                path = bake.unpack(obj, overwrite=self.overwrite)
             except (MuscleError, OSError) as exc:
                 self.report({"ERROR"}, f"unpacking '{obj.name}': {exc}")
                 return {"CANCELLED"}

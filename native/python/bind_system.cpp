@@ -301,6 +301,8 @@ void bind_system(py::module_& m) {
            }, py::arg("handle"), py::arg("frame"), "(state, key) kept for that frame, or None")
       .def("set_bake", &set_bake, py::arg("handle"), py::arg("frames"), py::arg("states"), py::arg("keys"))
       .def("clear_bake", &MuscleSystem::clear_bake, py::arg("handle"))
+      .def("seed_frame", &MuscleSystem::seed_frame, py::arg("handle"), py::arg("frame"), py::arg("state"),
+           py::arg("key"), "keep (state, key) as the live frame a dynamic chain continues from (chunked bakes)")
       .def("has_bake", &MuscleSystem::has_bake, py::arg("handle"))
       .def("replace_drive", &MuscleSystem::replace_drive, py::arg("handle"), py::arg("drive"))
       .def("shown_nodes", [](const MuscleSystem& s, int h) {

@@ -44,6 +44,7 @@ def addon():
 def installed_extension() -> str:
     """The module name of a MuscleRig extension installed in this Blender's user repositories
     (`bl_ext.<repository>.musclerig`), or ""."""
+    import bpy  # noqa: F401 - addon_utils is importable once bpy is
     import addon_utils
     for module in addon_utils.modules(refresh=True):
         name = module.__name__
@@ -54,7 +55,14 @@ def installed_extension() -> str:
 
 def load_addon():
     """The registered add-on; when none is, enables the MuscleRig extension installed in this
-    Blender if there is one, else registers the copy installed with this package."""
+    Blender if there is one, else registers the copy installed with this package. Imports bpy
+    itself, so it may come first in a script. The add-on it registers unregisters itself when the
+    script ends, so a `python` script that loaded it exits by itself, with its own exit status."""
+    try:
+        import bpy  # noqa: F401 - Blender's own modules (addon_utils) are importable once bpy is
+    except ImportError as exc:
+        raise AddonMissing(f"the bpy module does not import ({exc}): run this in Blender, or in a Python with "
+                           f"the bpy module (`make setup` installs it into .venv)") from exc
     module = registered()
     if module is not None:
         return module
@@ -80,29 +88,36 @@ def addon_folder() -> str:
 
 
 def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_dir: str = "", pack: bool = False,
-              log=print) -> int:
+              log=print, error=None) -> int:
     """`musclerig bake`: opens SHOT.blend in the bpy module, bakes its muscles, saves it (Blender keeps
     the previous version as SHOT.blend1) and optionally exports a cache. Returns the exit code: 0 all
-    baked, 1 some muscle failed (named; the others are baked and saved), 2 bad input."""
+    baked, 1 some muscle failed (named; the others are baked and saved) or the .blend could not be
+    saved, 2 bad input. Errors go to `error` (default: `log`)."""
+    error = error or log
+
+    def fail(message: str, code: int) -> int:
+        error(f"musclerig bake: error: {message}")
+        return code
+
     blend = os.path.abspath(blend)
     if not os.path.isfile(blend):
-        log(f"musclerig bake: error: {blend}: no such file")
-        return 2
+        return fail(f"{blend}: no such file", 2)
+    if out_dir:
+        problem = _unwritable(out_dir)
+        if problem:
+            return fail(f"--out {out_dir}: {problem}; give a folder you can write to", 2)
     try:
         import bpy
     except ImportError as exc:
-        log(f"musclerig bake: error: the bpy module is missing ({exc}); `make setup` installs it")
-        return 2
+        return fail(f"the bpy module is missing ({exc}); `make setup` installs it", 2)
     try:
         bpy.ops.wm.open_mainfile(filepath=blend, load_ui=False)
     except RuntimeError as exc:
-        log(f"musclerig bake: error: {blend}: not a .blend Blender can open ({exc})")
-        return 2
+        return fail(f"{blend}: not a .blend Blender can open ({exc})", 2)
     try:
         mr = load_addon()
     except AddonMissing as exc:
-        log(f"musclerig bake: error: {exc}")
-        return 2
+        return fail(str(exc), 2)
     from importlib import import_module
     shot = import_module(mr.__name__ + ".io.shot")
     MuscleError = import_module(mr.__name__ + ".muscle.runtime").MuscleError
@@ -120,9 +135,7 @@ def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_di
 
         report = shot.bake_shot(scene, muscles, span, export, out_dir, pack, progress=progress)
     except MuscleError as exc:
-        log(f"musclerig bake: error: {exc}")
-        return 2
-    bpy.ops.wm.save_mainfile()
+        return fail(str(exc), 2)
     for path in report.bake_files:
         log(f"musclerig bake: wrote {path}")
     for name in report.packed:
@@ -131,11 +144,103 @@ def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_di
         log(f"musclerig bake: wrote {report.export} ({len(report.exported)} objects)")
     for name, why in report.skipped.items():
         log(f"musclerig bake: not exported: '{name}': {why}")
-    log(f"musclerig bake: saved {blend}")
+    code = 0
+    try:
+        bpy.ops.wm.save_mainfile()
+        log(f"musclerig bake: saved {blend}")
+    except RuntimeError as exc:
+        code = fail(f"{blend}: not saved ({str(exc).strip()}); the bake files written are kept, and the .blend "
+                    f"on disk is as it was. Free some disk space and bake again", 1)
     for name, message in report.failed.items():
-        log(f"musclerig bake: error: {message}")
+        error(f"musclerig bake: error: {message}")
     if report.failed:
-        log(f"musclerig bake: {len(report.failed)} muscle(s) failed: {', '.join(sorted(report.failed))}; "
-            f"the other {len(report.baked)} are baked")
+        error(f"musclerig bake: {len(report.failed)} muscle(s) failed: {', '.join(sorted(report.failed))}; "
+              f"the other {len(report.baked)} are baked")
+        return 1
+    return code
+
+
+def _unwritable(folder: str) -> str:
+    """Why bake files cannot be written in `folder` (made if missing), or ""."""
+    import tempfile
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return ""
+
+
+def render_file(blend: str, frames: str = "", out_dir: str = "", log=print, error=None) -> int:
+    """`musclerig render`: opens SHOT.blend in the bpy module with MuscleRig loaded and renders its
+    frames as `blender -b SHOT.blend -a` does (the scene's engine and settings; baked muscles read
+    their bake, quasi-static ones are solved on each frame). Writes the scene's output path, or
+    DIR/<shot>_NNNN.<ext> with `out_dir`. Does not save the .blend. Returns the exit code: 0 every
+    frame written, 1 a frame not written or a muscle, skin or bound mesh stopped by an error
+    (named), 2 bad input. Errors go to `error` (default: `log`)."""
+    error = error or log
+
+    def fail(message: str, code: int) -> int:
+        error(f"musclerig render: error: {message}")
+        return code
+
+    blend = os.path.abspath(blend)
+    if not os.path.isfile(blend):
+        return fail(f"{blend}: no such file", 2)
+    if out_dir:
+        out_dir = os.path.abspath(out_dir)
+        try:
+            os.makedirs(out_dir, exist_ok=True)
+        except OSError as exc:
+            return fail(f"--out {out_dir}: {exc.strerror or exc}; give a folder you can write to", 2)
+        if not os.access(out_dir, os.W_OK):
+            return fail(f"--out {out_dir}: not writable; give a folder you can write to", 2)
+    try:
+        import bpy
+    except ImportError as exc:
+        return fail(f"the bpy module is missing ({exc}); `make setup` installs it", 2)
+    try:
+        bpy.ops.wm.open_mainfile(filepath=blend, load_ui=False)
+    except RuntimeError as exc:
+        return fail(f"{blend}: not a .blend Blender can open ({str(exc).strip()})", 2)
+    try:
+        mr = load_addon()
+    except AddonMissing as exc:
+        return fail(str(exc), 2)
+    from importlib import import_module
+    shot = import_module(mr.__name__ + ".io.shot")
+    status = import_module(mr.__name__ + ".status")
+    MuscleError = import_module(mr.__name__ + ".muscle.runtime").MuscleError
+    scene = bpy.context.scene
+    if scene.camera is None:
+        return fail(f"{os.path.basename(blend)}: scene '{scene.name}' has no camera to render from", 2)
+    try:
+        first, last = shot.parse_frames(frames) if frames else (scene.frame_start, scene.frame_end)
+    except MuscleError as exc:
+        return fail(str(exc), 2)
+    if out_dir:
+        scene.render.filepath = os.path.join(out_dir, os.path.splitext(os.path.basename(blend))[0] + "_")
+    log(f"musclerig render: {os.path.basename(blend)}: frames {first}-{last}, {scene.render.engine}, "
+        f"{scene.render.resolution_x}x{scene.render.resolution_y}")
+    missing, stopped = [], {}
+    for frame in range(first, last + 1):
+        # As `blender -f N`: one frame rendered as an animation of that frame, numbered by the output path.
+        scene.frame_start = scene.frame_end = frame
+        path = bpy.path.abspath(scene.render.frame_path(frame=frame))
+        try:
+            bpy.ops.render.render(animation=True, scene=scene.name)
+        except RuntimeError as exc:
+            return fail(f"frame {frame}: the render failed ({str(exc).strip()})", 1)
+        for name, message in status.ERRORS.items():
+            stopped.setdefault(name, (frame, message))
+        if os.path.isfile(path):
+            log(f"musclerig render: wrote {path}")
+        else:
+            missing.append(frame)
+            error(f"musclerig render: error: frame {frame}: {path} was not written")
+    for name, (frame, message) in stopped.items():
+        error(f"musclerig render: error: from frame {frame}: {message}")
+    if missing or stopped:
         return 1
     return 0

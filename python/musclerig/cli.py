@@ -255,11 +255,40 @@ def _cmd_osim(args) -> int:
 
 
 def _cmd_bake(args) -> int:
-    from . import blender
-    code = blender.bake_file(args.blend, args.frames, args.objects, args.export or "", args.out, args.pack,
-                             log=lambda line: print(line, flush=True))
-    sys.stdout.flush()
-    os._exit(code)  # the bpy module can hang at interpreter exit; everything is written and flushed
+    """Always ends, with 0, 1 or 2 (blender.bake_file), whatever happens: an unexpected error is
+    printed on stderr and exits 1; a farm job never hangs."""
+    code = 1
+    try:
+        from . import blender
+        code = blender.bake_file(args.blend, args.frames, args.objects, args.export or "", args.out, args.pack,
+                                 log=lambda line: print(line, flush=True),
+                                 error=lambda line: print(line, file=sys.stderr, flush=True))
+    except BaseException:  # noqa: BLE001 - the job must end: say what went wrong, exit 1
+        import traceback
+        print("musclerig bake: error: unexpected failure (please report it):", file=sys.stderr)
+        traceback.print_exc()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:  # noqa: BLE001 - a closed or full stream must not stop the exit
+                pass
+        os._exit(code)  # the bpy module can hang at interpreter exit; everything is written and flushed
+
+
+def _cmd_render(args) -> int:
+    """Renders a .blend's frames with the bpy module and MuscleRig; always ends, with 0, 1 or 2
+    (blender.render_file): an unexpected error is printed on stderr and exits 1. It leaves as any
+    bpy script does (the add-on unregisters itself at exit), with no os._exit."""
+    try:
+        from . import blender
+        return blender.render_file(args.blend, args.frames, args.out, log=lambda line: print(line, flush=True),
+                                   error=lambda line: print(line, file=sys.stderr, flush=True))
+    except Exception:  # noqa: BLE001 - say what went wrong, exit 1
+        import traceback
+        print("musclerig render: error: unexpected failure (please report it):", file=sys.stderr)
+        traceback.print_exc()
+        return 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -369,6 +398,21 @@ def build_parser() -> argparse.ArgumentParser:
                     "(the .blend records the folder, relative to itself)")
     bk.add_argument("--pack", action="store_true", help="pack the bakes into the .blend (a one-file shot)")
     bk.set_defaults(func=_cmd_bake)
+
+    rn = sub.add_parser(
+        "render", help="render a .blend shot's frames in the bpy module, with MuscleRig (for CI and farms)",
+        description="Opens SHOT.blend with the bpy module and MuscleRig loaded and renders its frames (the scene's "
+                    "range, or --frames) with the scene's engine and settings, as `blender -b SHOT.blend -a` does: "
+                    "baked muscles read their bake, quasi-static ones are solved on each frame. Frames go to the "
+                    "scene's output path, or to DIR/SHOT_NNNN.png (the scene's file format) with --out. The .blend "
+                    "is not saved. Exits 1 when a frame is not written or a muscle stopped on an error (named), "
+                    "2 on bad input; errors go to stderr.")
+    rn.add_argument("blend", metavar="SHOT.blend")
+    rn.add_argument("--frames", default="", metavar="A-B", help="the frames, A-B or one frame N (default: the "
+                    "scene's range)")
+    rn.add_argument("--out", default="", metavar="DIR", help="write the frames here as SHOT_NNNN.<ext> (default: "
+                    "the scene's output path)")
+    rn.set_defaults(func=_cmd_render)
 
     cv = sub.add_parser("convert", help="read a .tpl, .jts or .mms and write it in canonical form")
     cv.add_argument("input")

@@ -581,9 +581,14 @@ class LoadedModel:
     warnings: list
 
 
-def resolve(base: str, name: str) -> str:
-    import os
-    return name if os.path.isabs(name) else os.path.join(base, name)
+def resolve(base: str, name: str, what: str = "file", model: str = "", roots=()) -> str:
+    """A file the model in folder `base` names, if it may be read (musclerig.file_refs: the model's
+    folder, `roots`, or one the user allowed); else ModelFileError naming the model and the reference."""
+    from .file_refs import OutsideModelFolder, referenced
+    try:
+        return referenced(base, name, what, model, roots)
+    except OutsideModelFolder as exc:
+        raise ModelFileError(str(exc)) from None
 
 
 def load_model(path: str, fallback_template: str | None = None) -> LoadedModel:
@@ -599,8 +604,12 @@ def load_model(path: str, fallback_template: str | None = None) -> LoadedModel:
     sk_spec = first.skeleton or {}
     template = sk_spec.get("template") or ""
     fallback = fallback_template or bundled_template()
-    tpl = resolve(base, template) if template else fallback
     warnings = []
+    try:  # a template may also be one of MuscleRig's own (the samples' `../newton.tpl`)
+        tpl = resolve(base, template, "template", path, [os.path.dirname(fallback)]) if template else fallback
+    except ModelFileError as exc:
+        warnings.append(f"{exc}; using the bundled newton.tpl")
+        tpl = fallback
     if not os.path.exists(tpl):
         warnings.append(f"{path}: template '{template}' not found beside it; using the bundled newton.tpl")
         tpl = fallback

@@ -138,13 +138,13 @@ def model_bones(sk, state, bones, base: str) -> tuple[list, list]:
     """A model file's bones (model.BoneSpec: meshes in their DOF nodes' frames, files relative to
     `base`) as rigid sources (name, groups, joint, vertices [n, 3] mm in the joint's frame, faces),
     placed as model_primitives places primitives; and a warning per mesh that could not be read."""
-    from .model import resolve
+    from .model import ModelFileError, resolve
     out, warnings = [], []
     for b in bones:
         j, M = dof_in_joint(sk, state, b.dof)
         try:
-            V, F = native.read_mesh(resolve(base, b.file))
-        except native.MuscleRigError as exc:
+            V, F = native.read_mesh(resolve(base, b.file, f"bone '{b.name}' file"))
+        except (native.MuscleRigError, ModelFileError) as exc:
             warnings.append(f"bone '{b.name}': {exc}; left out of the skin")
             continue
         out.append((b.name, _joint_groups(b.groups, sk, j), j, np.asarray(V, dtype=np.float64) @ M.T,

@@ -7,7 +7,7 @@ inst skeleton 1 {
   low_lateral_scale 1 ,
   frontal_ratio 1 ,
   gender male ,
-  template "../newton.tpl" ,
+  template "newton.tpl" ,
 } ;
 inst bone 100 {
   name "r_clavicle" ,

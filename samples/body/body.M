@@ -5,7 +5,7 @@ inst skeleton 1 {
   low_lateral_scale 1 ,
   frontal_ratio 1 ,
   gender male ,
-  template "../newton.tpl" ,
+  template "newton.tpl" ,
 } ;
 inst model 100 {
   name "right_trapezius" ,

@@ -41,7 +41,7 @@ def test_the_measures_on_an_ellipsoid():
 
 def test_the_generator_rewrites_the_sample_byte_for_byte():
     texts = make_arm_sample.sample_texts()
-    on_disk = sorted(p.name for p in ARM.iterdir() if p.suffix in (".obj", ".mms", ".M"))
+    on_disk = sorted(p.name for p in ARM.iterdir() if p.suffix in (".obj", ".mms", ".M", ".tpl", ".jts"))
     assert sorted(texts) == on_disk
     changed = [name for name, text in texts.items() if (ARM / name).read_bytes() != text.encode("ascii")]
     assert not changed, f"samples/arm differs from tools/make_arm_sample.py's output: {changed}"

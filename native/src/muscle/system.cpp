@@ -1,5 +1,7 @@
 #include "musclerig/muscle/system.h"
 
+#include <cmath>
+
 #include <algorithm>
 #include <exception>
 #include <mutex>
@@ -128,6 +130,19 @@ void MuscleSystem::set_bake(int h, std::map<int, CachedFrame> frames) {
 }
 
 void MuscleSystem::clear_bake(int h) { slot(h).bake.clear(); }
+
+void MuscleSystem::seed_frame(int h, int frame, const std::vector<double>& state, const std::vector<double>& key) {
+  Slot& s = slot(h);
+  if (static_cast<int>(state.size()) != s.muscle->state_size())
+    throw ValidationError("muscle '" + s.muscle->name() + "': the state to continue from at frame " +
+                          std::to_string(frame) + " holds " + std::to_string(state.size()) + " values, " +
+                          std::to_string(s.muscle->state_size()) + " expected");
+  for (double v : state)
+    if (!std::isfinite(v))
+      throw ValidationError("muscle '" + s.muscle->name() + "': the state to continue from at frame " +
+                            std::to_string(frame) + " holds NaN or infinity");
+  s.cache.store(frame, state, key);
+}
 bool MuscleSystem::has_bake(int h) const { return !slot(h).bake.empty(); }
 const std::vector<double>& MuscleSystem::shown_nodes(int h) const { return slot(h).shown; }
 const double* MuscleSystem::shown_matrix(int h) const { return slot(h).matrix; }

@@ -76,6 +76,9 @@ class MuscleSystem {
   const FrameCache& cache(int handle) const;
   void set_bake(int handle, std::map<int, CachedFrame> frames);
   void clear_bake(int handle);
+  // Keeps `state` (flat MuscleState) as the live frame `frame`, made with drive `key`: the frame a
+  // dynamic chain continues from when a bake is made in chunks (the next frame steps from it).
+  void seed_frame(int handle, int frame, const std::vector<double>& state, const std::vector<double>& key);
   bool has_bake(int handle) const;
   // What a driven muscle showed at its last evaluation: grid nodes in the rest frame [n*3] and
   // the world matrix (4x4 row-major, world mm from rest-frame mm).

@@ -1,0 +1,296 @@
+"""Bakes from anyone are safe, and a good bake is never lost (the real bpy).
+
+A .blend is written by a stranger: its muscles' Bake Folder and Bake File are whatever the sender
+put there. Free Bake, Delete Muscle, Pack and Unpack touch only MuscleRig's own bake files in a
+folder the user chose; a bad bake stops its own muscle only; a failing bake or export keeps the
+earlier one; `musclerig bake` always ends, merging chunks (also run at once) into one bake."""
+
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
+
+from test_shot_bake import FRAMES, MUSCLES, assert_same, build_shot, musclerig_command, played, run_bake  # noqa: E402
+
+
+def _stranger(shot):
+    """Reopens the shot as a file from someone else: nothing set in this session is trusted."""
+    from addon.muscle import bake
+    bpy.ops.wm.open_mainfile(filepath=str(shot))
+    bake.CHOSEN.clear()
+    return bake
+
+
+def _baked_shot(tmp_path):
+    shot = tmp_path / "shot" / "shot.blend"
+    shot.parent.mkdir()
+    live = build_shot(shot)
+    assert bpy.ops.musclerig.bake_shot(frames=f"1-{FRAMES}") == {"FINISHED"}
+    bpy.ops.wm.save_mainfile()
+    return shot, live
+
+
+def _crafted(shot, directory, file):
+    """The sender's edit: every muscle's bake pointed at (directory, file), saved, reopened."""
+    for name in MUSCLES:
+        s = bpy.data.objects[name].musclerig_muscle
+        s["bake_directory"] = directory  # as stored in the file: no update callback runs on load
+        s["bake_file"] = file
+    bpy.ops.wm.save_mainfile()
+    return _stranger(shot)
+
+
+@pytest.mark.parametrize("where", ["traversal", "absolute"])
+def test_free_bake_and_delete_muscle_never_delete_outside_the_shot(addon, tmp_path, where):
+    shot, _ = _baked_shot(tmp_path)
+    victim = tmp_path / "private" / "thesis.npz"
+    victim.parent.mkdir()
+    victim.write_bytes(b"years of work")
+    directory, file = (("//musclerig_cache", "../../private/thesis.npz") if where == "traversal"
+                       else (str(victim.parent), victim.name))
+    _crafted(shot, directory, file)
+    biceps = bpy.data.objects["biceps"]
+    bpy.context.view_layer.objects.active = biceps
+    assert bpy.ops.musclerig.free_bake() == {"FINISHED"}
+    assert victim.read_bytes() == b"years of work"
+    from addon.muscle import binding
+    binding.delete_muscle(bpy.data.objects["l_biceps"])
+    assert victim.read_bytes() == b"years of work"
+    assert os.listdir(victim.parent) == ["thesis.npz"]
+
+
+def test_pack_never_takes_a_file_outside_the_shot(addon, tmp_path):
+    shot, _ = _baked_shot(tmp_path)
+    secret = tmp_path / "home" / "keys.npz"
+    secret.parent.mkdir()
+    np.savez(secret, format=np.array(2), frames=np.arange(3), states=np.ones((3, 4)), keys=np.ones((3, 1)),
+             signature=np.array("looks like a bake"))
+    _crafted(shot, str(secret.parent), secret.name)
+    from addon.muscle import bake
+    with pytest.raises(RuntimeError, match="outside the shot's folder"):  # the operator's error report
+        bpy.ops.musclerig.pack_bakes()
+    assert not any(bake.is_packed(bpy.data.objects[n]) for n in MUSCLES)
+    with pytest.raises(bake.runtime.MuscleError, match="outside the shot's folder"):
+        bake.pack(bpy.data.objects["biceps"])
+    # inside the shot, a file that is not a bake is not packed either
+    notes = shot.parent / "musclerig_cache" / "notes.npz"
+    notes.write_bytes(b"private notes")
+    _crafted(shot, "//musclerig_cache", "notes.npz")
+    with pytest.raises(bake.runtime.MuscleError, match="not a bake"):
+        bake.pack(bpy.data.objects["biceps"])
+    assert not bake.is_packed(bpy.data.objects["biceps"])
+
+
+@pytest.mark.parametrize("where", ["startup scripts", "traversal", "python file"])
+def test_unpack_never_writes_outside_the_shot(addon, tmp_path, where):
+    shot, _ = _baked_shot(tmp_path)
+    assert bpy.ops.musclerig.pack_bakes() == {"FINISHED"}
+    bpy.ops.wm.save_mainfile()
+    startup = tmp_path / "config" / "blender" / "scripts" / "startup"
+    directory, file = {"startup scripts": (str(startup), "x.npz"),
+                       "traversal": ("//musclerig_cache", "../../config/evil.npz"),
+                       "python file": ("//musclerig_cache", "evil.py")}[where]
+    bake = _crafted(shot, directory, file)
+    with pytest.raises(RuntimeError, match="outside the shot's folder|not a bake's"):  # the operator's error report
+        bpy.ops.musclerig.unpack_bakes()
+    assert not (tmp_path / "config").exists()  # no folder made, nothing written
+    assert not (shot.parent / "musclerig_cache" / "evil.py").exists()
+    assert bake.is_packed(bpy.data.objects["biceps"])  # and the packed bake is kept
+
+
+def test_unpack_does_not_overwrite_a_different_bake_unless_asked(addon, tmp_path):
+    shot, _ = _baked_shot(tmp_path)
+    assert bpy.ops.musclerig.pack_bakes() == {"FINISHED"}
+    from addon.muscle import bake
+    path = bake.bake_path(bpy.data.objects["biceps"])
+    assert bpy.ops.musclerig.bake_shot(frames="1-4") == {"FINISHED"}  # the file now differs from the packed bytes
+    assert bake.is_packed(bpy.data.objects["biceps"])
+    packed = bytes(bpy.data.objects["biceps"][bake.PACKED])
+    from musclerig import bake_files
+    # the re-bake of frames 1-4 replaced the packed copy whole, the same chain's later frames kept
+    assert list(bake_files.read(packed, "packed").frames) == list(range(1, FRAMES + 1))
+    with open(path, "wb") as f:  # someone else's newer bake of the same muscle
+        f.write(open(bake.bake_path(bpy.data.objects["l_biceps"]), "rb").read())
+    before = open(path, "rb").read()
+    assert before != packed
+    with pytest.raises(bake.runtime.MuscleError, match="a different bake is already at"):
+        bake.unpack(bpy.data.objects["biceps"])
+    assert open(path, "rb").read() == before
+    assert bake.unpack(bpy.data.objects["biceps"], overwrite=True) == path
+    assert open(path, "rb").read() == packed
+
+
+def test_a_bad_bake_stops_only_its_own_muscle(addon, tmp_path):
+    shot, live = _baked_shot(tmp_path)
+    from addon.muscle import bake
+    bad = bake.bake_path(bpy.data.objects["biceps"])
+    with open(bad, "r+b") as f:  # truncated, as a broken copy would be
+        f.truncate(200)
+    baked, _ = played(shot)
+    from addon import status
+    assert "biceps" in status.ERRORS and "l_biceps" not in status.ERRORS
+    assert "the bake of 'biceps'" in status.ERRORS["biceps"] and bad in status.ERRORS["biceps"]
+    for f in range(1, FRAMES + 1):
+        assert np.abs(baked["l_biceps"][f] - live["l_biceps"][f]).max() < 1e-6
+
+
+def test_a_packed_bake_with_nan_states_is_refused(addon, tmp_path):
+    shot, _ = _baked_shot(tmp_path)
+    from musclerig import bake_files
+    assert bpy.ops.musclerig.pack_bakes() == {"FINISHED"}
+    from addon.muscle import bake
+    obj = bpy.data.objects["biceps"]
+    data = bake_files.read(bytes(obj[bake.PACKED]), "x")
+    data.states[5, 7] = np.nan
+    del obj[bake.PACKED]  # (bytes assigned over an existing property are cut at the first zero byte)
+    obj[bake.PACKED] = bake_files.to_bytes(data)
+    bpy.ops.wm.save_mainfile()
+    played(shot)
+    from addon import status
+    assert "state at frame 6 holds NaN" in status.ERRORS.get("biceps", ""), status.ERRORS
+    assert "packed in the .blend" in status.ERRORS["biceps"]
+    assert "l_biceps" not in status.ERRORS
+
+
+def test_names_that_clean_name_merged_keep_their_own_bakes(addon, tmp_path):
+    shot = tmp_path / "shot.blend"
+    build_shot(shot)
+    bpy.data.objects["biceps"].name = "biceps.R"
+    bpy.data.objects["l_biceps"].name = "biceps_R"
+    bpy.ops.wm.save_mainfile()
+    assert bpy.ops.musclerig.bake_shot(frames="1-3") == {"FINISHED"}
+    files = {bpy.data.objects[n].musclerig_muscle.bake_file for n in ("biceps.R", "biceps_R")}
+    assert len(files) == 2 and files <= set(os.listdir(tmp_path / "musclerig_cache"))
+
+
+def test_a_failed_bake_keeps_the_earlier_one(addon, tmp_path, monkeypatch):
+    shot, _ = _baked_shot(tmp_path)
+    from addon.muscle import bake
+    from musclerig import bake_files
+    obj = bpy.data.objects["biceps"]
+    path = bake.bake_path(obj)
+    before = open(path, "rb").read()
+
+    def disk_full(path, data, what):
+        raise bake_files.BakeFileError(f"{what}: writing {path} failed (No space left on device); the previous "
+                                       f"bake is kept")
+    monkeypatch.setattr(bake_files, "write_atomic", disk_full)
+    written, failed = bake.bake([obj], bpy.context.scene, 1, 4)
+    assert not written and "No space left" in failed["biceps"]
+    assert obj.musclerig_muscle.baked and (obj.musclerig_muscle.bake_start, obj.musclerig_muscle.bake_end) == (1, FRAMES)
+    assert open(path, "rb").read() == before
+
+
+def test_a_failed_re_export_keeps_the_previous_cache(addon, tmp_path):
+    shot, _ = _baked_shot(tmp_path)
+    from addon.io import cache_export
+    scene = bpy.context.scene
+    objects = [bpy.data.objects[n] for n in MUSCLES]
+    path = str(tmp_path / "shot" / "shot.abc")
+    cache_export.export_cache(scene, objects, path, "ABC", 1, FRAMES)
+    before = open(path, "rb").read()
+
+    def stop_at_5(scene_, depsgraph=None):
+        if scene_.frame_current == 5:
+            bpy.data.objects["biceps"].musclerig_muscle.error = "stopped on purpose"
+    bpy.app.handlers.frame_change_post.append(stop_at_5)
+    try:
+        with pytest.raises(cache_export.MuscleError, match="not written"):
+            cache_export.export_cache(scene, objects, path, "ABC", 1, FRAMES)
+    finally:
+        bpy.app.handlers.frame_change_post.remove(stop_at_5)
+    assert open(path, "rb").read() == before
+    assert [f for f in os.listdir(tmp_path / "shot") if "abc" in f] == ["shot.abc"]  # no part-written file left
+
+
+# ---- `musclerig bake` on a farm -----------------------------------------------------------------------
+
+def test_command_line_bake_on_an_unwritable_out_ends_with_2(addon, tmp_path):
+    shot = tmp_path / "shot.blend"
+    build_shot(shot)
+    (tmp_path / "a_file").write_text("not a folder")
+    t0 = time.monotonic()
+    proc = subprocess.run([musclerig_command(), "bake", str(shot), "--out", str(tmp_path / "a_file" / "bakes")],
+                          capture_output=True, text=True, timeout=60)
+    assert time.monotonic() - t0 < 60
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "--out" in proc.stderr and "give a folder you can write to" in proc.stderr
+
+
+def test_command_line_bake_on_a_full_disk_ends_with_1_and_keeps_the_bakes(addon, tmp_path):
+    shot = tmp_path / "shot.blend"
+    build_shot(shot)
+    assert run_bake(shot, "--frames", f"1-{FRAMES}")[0] == 0
+    cache = tmp_path / "musclerig_cache"
+    before = {f: (cache / f).read_bytes() for f in os.listdir(cache)}
+    blend_before = shot.read_bytes()
+    limit = min(len(b) for b in before.values()) // 2  # a disk with less room left than one bake takes
+
+    def full_disk():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    proc = subprocess.run([musclerig_command(), "bake", str(shot), "--frames", f"1-{FRAMES}"], capture_output=True,
+                          text=True, timeout=300, preexec_fn=full_disk)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "the previous bake is kept" in proc.stderr and "muscle 'biceps'" in proc.stderr
+    assert {f: (cache / f).read_bytes() for f in os.listdir(cache)} == before
+    assert shot.read_bytes() == blend_before  # the .blend could not be saved: it is as it was
+
+
+def test_command_line_bake_ends_on_an_unexpected_error(tmp_path):
+    script = ("import sys\nfrom musclerig import blender, cli\n"
+              "def broken(*a, **k):\n    raise KeyError('something nobody expected')\n"
+              "blender.bake_file = broken\n"
+              f"cli.main(['bake', {str(tmp_path / 'x.blend')!r}])\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 1
+    assert "unexpected failure" in proc.stderr and "something nobody expected" in proc.stderr
+
+
+def _chunks(tmp_path, mode):
+    shot = tmp_path / "shot.blend"
+    live = build_shot(shot)
+    for name in MUSCLES:
+        bpy.data.objects[name].musclerig_muscle.mode = mode
+    bpy.ops.wm.save_mainfile()
+    if mode == "QUASI_STATIC":  # the live frames of the quasi-static set-up
+        live = played(shot)[0]
+    return shot, live
+
+
+def test_concurrent_chunks_of_a_quasi_static_shot_merge(addon, tmp_path):
+    shot, live = _chunks(tmp_path, "QUASI_STATIC")
+    half = FRAMES // 2
+    cmd = [musclerig_command(), "bake", str(shot), "--frames"]
+    procs = [subprocess.Popen(cmd + [r], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for r in (f"1-{half}", f"{half + 1}-{FRAMES}")]
+    outs = [p.communicate(timeout=600)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    from musclerig import bake_files
+    for name in MUSCLES:
+        data = bake_files.read(str(tmp_path / "musclerig_cache" / f"shot.{name}.npz"), name)
+        assert list(data.frames) == list(range(1, FRAMES + 1))
+    baked, _ = played(shot)
+    from addon.muscle import runtime
+    assert runtime.RUNTIME["biceps"].last_decision == "baked"
+    assert_same(baked, live)
+
+
+def test_dynamic_chunks_continue_or_are_refused(addon, tmp_path):
+    shot, live = _chunks(tmp_path, "DYNAMIC")
+    half = FRAMES // 2
+    code, out = run_bake(shot, "--frames", f"{half + 1}-{FRAMES}")  # the later chunk first: nothing to follow
+    assert code == 1 and f"frame {half + 1} follows from frame {half}, which is not in its bake" in out, out
+    assert not (tmp_path / "musclerig_cache").exists() or not os.listdir(tmp_path / "musclerig_cache")
+    assert run_bake(shot, "--frames", f"1-{half}")[0] == 0
+    code, out = run_bake(shot, "--frames", f"{half + 1}-{FRAMES}")
+    assert code == 0, out
+    baked, _ = played(shot)
+    from addon.muscle import runtime
+    assert runtime.RUNTIME["biceps"].last_decision == "baked"
+    assert_same(baked, live)  # the chunks together are the chain played from frame 1
