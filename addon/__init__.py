@@ -34,6 +34,9 @@ if "bpy" in locals():  # Reload Scripts: pick up edited modules
         if _module is not None:
             importlib.reload(_module)
 
+import atexit  # noqa: E402
+import sys  # noqa: E402
+
 import bpy  # noqa: E402
 
 from . import handlers, native, operators  # noqa: E402
@@ -52,6 +55,35 @@ def is_registered() -> bool:
     return _registered
 
 
+# ---- leaving a `python` script that loaded MuscleRig -------------------------------------------------
+# The bpy module (Blender as a Python module: `python script.py`, `musclerig bake`) shuts Blender down
+# only when the `bpy` module object is freed as the interpreter finalizes (its m_free runs WM_exit, which
+# among others stops the audio device's delayed-close thread). Anything Blender itself holds a reference
+# to (registered classes, app handlers, timers) keeps functions alive whose globals hold `bpy`, so the
+# module is never freed, WM_exit never runs, and the process blocks for ever in exit() (destroying the
+# audio thread's condition variable while the thread still waits on it). So the add-on unregisters
+# itself at interpreter exit, before that teardown (atexit runs first). Blender itself (the `blender`
+# executable) disables add-ons when it quits, which unregisters this hook first.
+
+def _unregister_at_exit():
+    try:
+        if _registered:
+            # No 'MuscleRig README' text (and its warning) for a file that is not saved after this.
+            handlers.write_readme = lambda frame=None: ""
+            unregister()
+    except Exception as exc:  # the interpreter is leaving: say it, never stop the exit
+        print(f"MuscleRig: unregistering at exit: {exc}", file=sys.stderr)
+    try:  # and a README text's own handler, armed by a file opened with Python allowed
+        for name in dir(bpy.app.handlers):
+            handler_list = getattr(bpy.app.handlers, name)
+            if isinstance(handler_list, list):
+                for h in list(handler_list):
+                    if getattr(h, "__name__", "").startswith("musclerig_"):
+                        handler_list.remove(h)
+    except Exception as exc:
+        print(f"MuscleRig: removing handlers at exit: {exc}", file=sys.stderr)
+
+
 def register():
     global _registered
     skeleton_properties.register()
@@ -66,6 +98,9 @@ def register():
     handlers.register()
     overlay.register()
     _registered = True
+    if bpy.app.module:  # Blender as a Python module: see _unregister_at_exit
+        atexit.unregister(_unregister_at_exit)
+        atexit.register(_unregister_at_exit)
     if not native.available():
         print(f"MuscleRig: {native.problem()}")
 
@@ -73,6 +108,7 @@ def register():
 def unregister():
     global _registered
     _registered = False
+    atexit.unregister(_unregister_at_exit)
     overlay.unregister()
     handlers.unregister()
     osim_panels.unregister()
