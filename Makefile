@@ -14,7 +14,7 @@ APT_PACKAGES := build-essential libeigen3-dev libopenmesh-dev libgtest-dev \
 NATIVE_SOURCES := $(shell find native python addon -type f \( -name '*.cpp' -o -name '*.h' -o -name '*.py' \) 2>/dev/null) \
   CMakeLists.txt pyproject.toml
 
-.PHONY: setup apt venv native test test-cpp test-py demo bench package docs-images fuzz clean
+.PHONY: setup apt venv native test test-cpp test-py demo bench package docs-images fuzz fuzz-apt fuzz-build fuzz-smoke clean
 
 setup: apt $(VENV)/.native.stamp
 
@@ -50,7 +50,7 @@ test-cpp: setup
 test-py: setup
 	$(PY) -m pytest tests -q
 
-test: test-cpp test-py
+test: test-cpp test-py fuzz-smoke
 
 demo: setup
 	$(PY) tools/demo.py --out out/demo
@@ -67,22 +67,40 @@ docs-images: setup
 	$(PY) tools/docs_tables.py
 	$(PY) tools/docs_images.py --out docs/images
 
-# Fuzz every reader for FUZZ_SECONDS under ASan/UBSan (needs Debian's clang-14 and libclang-rt-14-dev;
-# not part of `make test`). Crashes are written to build/fuzz/ as crash-* files.
+# Fuzzing (docs/fuzzing.md): one libFuzzer target per reader family, built with clang, ASan and UBSan
+# in build/fuzz (native/fuzz/targets), and atheris targets over the Python readers (tools/fuzz_python.py).
+# `make fuzz-smoke` (part of `make test`) runs each target once over its seeds (native/fuzz/seeds/);
+# `make fuzz FUZZ_SECONDS=600` fuzzes all of them for about that long in total. Both install what they
+# need (Debian's clang and its runtime libraries, atheris into .venv).
 FUZZ_SECONDS ?= 120
-fuzz: setup
-	@dpkg-query -W -f='$${Status}' clang-14 libclang-rt-14-dev 2>/dev/null | grep -c "install ok installed" | grep -q 2 || \
-	  { SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); $$SUDO apt-get install -y -q clang-14 libclang-rt-14-dev; }
-	PATH="$(abspath $(BIN)):$$PATH" cmake -S . -B build/fuzz -G Ninja -DCMAKE_CXX_COMPILER=clang++-14 \
-	  -DMUSCLERIG_BUILD_FUZZ=ON -DMUSCLERIG_BUILD_TESTS=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-	PATH="$(abspath $(BIN)):$$PATH" cmake --build build/fuzz -j2 --target fuzz_inputs
-	mkdir -p build/fuzz/corpus build/fuzz/samples
-	# The samples as seeds: the first byte picks the reader (see native/fuzz/fuzz_inputs.cpp).
-	for pair in 0:newton.tpl 1:newton.jts 2:muscles/biceps.mms 5:muscles/triceps_longhead.iv; do \
-	  { printf "\\$$(printf %o $${pair%%:*})"; cat samples/$${pair#*:}; } > build/fuzz/samples/$$(basename $${pair#*:}); \
-	done
-	cd build/fuzz && ./fuzz_inputs -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=4096 \
-	  corpus samples $(abspath native/fuzz/seeds)
+FUZZ_CLANG ?= 14
+FUZZ_APT_PACKAGES := clang-$(FUZZ_CLANG) libclang-rt-$(FUZZ_CLANG)-dev
+
+fuzz-apt:
+	@missing=""; for p in $(FUZZ_APT_PACKAGES); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:$$missing"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -q && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q $$missing; \
+	fi
+
+$(VENV)/.fuzz.stamp: requirements-fuzz.txt $(VENV)/.requirements.stamp
+	$(PIP) install -q -r requirements-fuzz.txt
+	touch $@
+
+fuzz-build: setup fuzz-apt $(VENV)/.fuzz.stamp
+	PATH="$(abspath $(BIN)):$$PATH" cmake -S . -B build/fuzz -G Ninja -DCMAKE_CXX_COMPILER=clang++-$(FUZZ_CLANG) \
+	  -DMUSCLERIG_BUILD_FUZZ=ON -DMUSCLERIG_BUILD_TESTS=OFF -DMUSCLERIG_BUILD_PYTHON=OFF \
+	  -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+	PATH="$(abspath $(BIN)):$$PATH" cmake --build build/fuzz -j2 --target fuzz_targets
+
+fuzz-smoke: fuzz-build
+	$(PY) tools/fuzz_run.py smoke
+
+fuzz: fuzz-build
+	nice -n 10 $(PY) tools/fuzz_run.py fuzz --seconds $(FUZZ_SECONDS)
 
 clean:
 	rm -rf build dist out
