@@ -174,12 +174,20 @@ def _draw():
     blf.draw(0, "MuscleRig is not running: the muscles are frozen (see the text {name})")
 
 
-def install():
+def uninstall():
+    """Removes this text's handler (also at a bpy-module script's exit, which it would otherwise block)."""
     handlers = bpy.app.handlers.render_init
     for h in list(handlers):
         if getattr(h, "__name__", "") == "musclerig_readme_render_init":
             handlers.remove(h)
-    handlers.append(musclerig_readme_render_init)
+
+
+def install():
+    uninstall()
+    bpy.app.handlers.render_init.append(musclerig_readme_render_init)
+    if bpy.app.module:
+        import atexit
+        atexit.register(uninstall)
     if not bpy.app.background:
         ns = bpy.app.driver_namespace
         old = ns.pop("musclerig_readme_draw", None)

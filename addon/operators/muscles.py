@@ -425,7 +425,7 @@ class MUSCLERIG_OT_rebind(MuscleOperator, bpy.types.Operator):
         obj = active_muscle(context)
         _, ok = _run(self, binding.rebind, context, obj)
         if ok:
-            self.report({"INFO"}, f"'{obj.name}' rebound: its current shape is its rest shape")
+            self.report({"INFO"}, f"'{obj.name}' rebound: its rest shape on its lines as they are now")
         return {"FINISHED"} if ok else {"CANCELLED"}
 
 

@@ -335,7 +335,9 @@ scene.render.filepath = {still!r}
 bpy.ops.render.render(write_still=True)
 print("RENDERED")
 sys.stdout.flush()
-os._exit(0)
+if {with_addon!r}:
+    os._exit(0)
+# Without MuscleRig the script ends by itself: the text's render handler does not hold Blender open.
 """
 
 
@@ -343,8 +345,8 @@ def _open_and_render(blend, tmp_path, with_addon, autoexec=True):
     from conftest import ROOT
     script = _OPEN_AND_RENDER.format(root=str(ROOT), python=str(ROOT / "python"), with_addon=with_addon,
                                      autoexec=autoexec, blend=str(blend), still=str(tmp_path / "still.png"))
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
-    assert "RENDERED" in proc.stdout, proc.stdout[-2000:] + proc.stderr[-2000:]
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert "RENDERED" in proc.stdout and proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     return proc.stdout
 
 
