@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-native = pytest.importorskip("musclerig_native")
+import musclerig_native as native  # the native core is part of every install: missing, the suite must fail
 
 from addon.muscle.stage import split_frame  # noqa: E402
 
