@@ -1,7 +1,6 @@
 """Time rules of live simulation: the native frame cache (muscle/frame_cache.h), from Python."""
 
 import numpy as np
-import pytest
 
 import musclerig_native as native  # the native core is part of every install: missing, the suite must fail
 
