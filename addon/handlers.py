@@ -53,6 +53,8 @@ def musclerig_load_post(*_args):
     for scene in bpy.data.scenes:
         for message in migrate.upgrade_scene(scene):
             print(f"MuscleRig: {message}")
+        for message in migrate.keyed_set_up(scene):
+            print(f"MuscleRig: warning: {message}")
     skeleton_properties.BONE_NAMES.clear()
     for data in bpy.data.armatures:  # renames from here on are recognised
         skeleton_properties.remember_bones(data)

@@ -59,3 +59,30 @@ def upgrade_scene(scene) -> list[str]:
         done.append(f"muscle '{obj.name}': settings from an earlier version converted (lengths in scene units, "
                     f"rest places on the points)")
     return done
+
+
+def _fcurves(obj) -> list:
+    ad = obj.animation_data
+    if ad is None or ad.action is None:
+        return []
+    try:
+        return list(ad.action.fcurves)
+    except AttributeError:  # a layered action without the legacy view
+        return []
+
+
+def keyed_set_up(scene) -> list[str]:
+    """Muscles of `scene` whose set-up parameters carry keys (files from versions that let them be
+    keyframed): only activation is read per frame, so those keys do nothing; said once per muscle."""
+    from . import params
+    fixed = {f"musclerig_muscle.{r['name']}": params.label(r) for r in params.table() if not params.flag(r, "animated")}
+    out = []
+    for obj in scene.objects:
+        if obj.type != "MESH" or not obj.musclerig_muscle.bound_vertices:
+            continue
+        keyed = sorted({fixed[fc.data_path] for fc in _fcurves(obj) if fc.data_path in fixed})
+        if keyed:
+            out.append(f"muscle '{obj.name}': {', '.join(keyed)} {'is' if len(keyed) == 1 else 'are'} keyframed, but only "
+                       f"Activation is animatable: the keys are ignored (the muscle uses the value in the panel); "
+                       f"delete them in the Graph Editor")
+    return out

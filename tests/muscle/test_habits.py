@@ -385,3 +385,23 @@ def test_disabling_muscle_rig_with_live_muscles_marks_the_file(addon, capsys):
         assert "musclerig_readme_render_init" in handlers  # renders from now on say it too
     finally:
         addon.register()
+
+
+def test_keys_on_set_up_parameters_from_older_files_are_said_once_on_loading(addon, tmp_path, capsys):
+    """A file from a version that let Slices be keyframed: the keys do nothing now, and loading says so."""
+    arm, obj = body_arm(FLEX, frames=12, mode="QUASI_STATIC")
+    action = bpy.data.actions.new("biceps keys")
+    obj.animation_data_create()
+    obj.animation_data.action = action
+    fc = action.fcurve_ensure_for_datablock(obj, "musclerig_muscle.slices")
+    fc.keyframe_points.insert(1, 12)
+    fc.keyframe_points.insert(10, 6)
+    blend = tmp_path / "old.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    capsys.readouterr()
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    out = capsys.readouterr().out
+    assert out.count("keyframed") == 1 and "muscle 'biceps'" in out and "Slices (Y)" in out, out
+    bpy.context.scene.frame_set(10)
+    obj = bpy.data.objects["biceps"]
+    assert obj.musclerig_muscle.slices == 12 and obj.musclerig_muscle.error == ""  # the keys do nothing
