@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import io
 import os
-import pickle
 import sys
 import tempfile
 import warnings
@@ -29,7 +28,7 @@ import musclerig_native as native
 # Coverage-guided: MuscleRig's readers and the standard library they parse with (XML, zip, base64).
 with atheris.instrument_imports(include=["musclerig", "zipfile", "xml", "base64", "zlib"]):
     import zipfile  # noqa: F811 (np.load's .npz reader)
-    from musclerig import osim, vtp
+    from musclerig import bake_files, osim, vtp
 
 warnings.simplefilter("ignore")  # numpy's casting and overflow warnings are not findings
 TMP = "/dev/shm" if os.access("/dev/shm", os.W_OK) else tempfile.gettempdir()
@@ -97,7 +96,8 @@ def motion(data: bytes) -> None:
         raise AssertionError(f"read_motion returned values {m.values.shape} for {len(m.time)} rows, {len(m.columns)} columns")
 
 
-# ---- .npz bakes: np.load and the checks addon/muscle/bake.py:load_into makes, then set_bake -----
+# ---- .npz bakes: musclerig.bake_files.read (np.load + validate_bake_arrays), as addon/muscle/bake.py's
+# load_into reads a bake, then the state-size check and MuscleSystem.set_bake it makes -----------
 
 _BAKE = None
 
@@ -116,22 +116,14 @@ def bake_muscle():
     return _BAKE
 
 
-BAKE_ERRORS = (ValueError, OSError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, KeyError)
-
-
 def bake_npz(data: bytes) -> None:
     system, handle = bake_muscle()
-    validate = getattr(__import__("musclerig"), "validate_bake_arrays", None)  # python/musclerig, when it exists
-    with np.load(io.BytesIO(data)) as bake:  # allow_pickle=False, as load_into
-        if "states" not in bake:
-            return  # load_into: an earlier version's bake, reported by name
-        frames, states, keys, sig = bake["frames"], bake["states"], bake["keys"], str(bake["signature"])
-    if validate is not None:
-        validate(frames, states, keys)
-    if states.ndim < 2 or states.shape[1] != system.muscle(handle).state_size:
+    bake = bake_files.read(data, "fuzz bake")  # the bytes as a packed bake is read
+    if bake.states.shape[1] != system.muscle(handle).state_size:
         return  # load_into: "made on another grid"
-    system.set_bake(handle, frames, states, keys)
+    system.set_bake(handle, bake.frames.astype(np.int32), bake.states, bake.keys)
     system.clear_bake(handle)
+    bake_files.is_bake(data)  # documented never to raise
 
 
 # ---- the bindings' array checks: every argument an array of any shape and dtype ----------------
@@ -143,6 +135,7 @@ class _Arrays:
     def __init__(self, data: bytes):
         self.f = atheris.FuzzedDataProvider(data)
 
+    @atheris.instrument_func
     def array(self, cols: int | None = 3, dims: int | None = None):
         f = self.f
         r = f.ConsumeIntInRange(0, 15)
@@ -183,6 +176,7 @@ def _osim_fixture():
 _OSIM = None
 
 
+@atheris.instrument_func  # the native module is not instrumented: the harness's own branches guide
 def bindings(data: bytes) -> None:
     global _OSIM
     if _OSIM is None:
@@ -243,7 +237,7 @@ TARGETS = {
     "osim_xml": (osim_xml, (osim.OsimError,)),
     "vtp": (vtp_mesh, (vtp.VtpError,)),
     "motion": (motion, (osim.OsimError,)),
-    "bake_npz": (bake_npz, BAKE_ERRORS),
+    "bake_npz": (bake_npz, (bake_files.BakeFileError,)),
     "bindings": (bindings, (native.MuscleRigError, TypeError, ValueError, KeyError, RuntimeError)),
 }
 

@@ -232,6 +232,8 @@ def bake_npz() -> dict:
     buf = io.BytesIO()
     np.savez(buf, nodes=np.zeros((2, 3)))  # format 1: no states
     out["format1.npz"] = buf.getvalue()
+    from musclerig import bake_files  # the writer's own bytes, with the marker
+    out["marked.npz"] = bake_files.to_bytes(bake_files.Bake(np.array([3, 4, 5]), np.ones((3, size)), np.zeros((3, 2)), "s"))
     return out
 
 
