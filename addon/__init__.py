@@ -61,19 +61,28 @@ def is_registered() -> bool:
 # among others stops the audio device's delayed-close thread). Anything Blender itself holds a reference
 # to (registered classes, app handlers, timers) keeps functions alive whose globals hold `bpy`, so the
 # module is never freed, WM_exit never runs, and the process blocks for ever in exit() (destroying the
-# audio thread's condition variable while the thread still waits on it). So the add-on unregisters
-# itself at interpreter exit, before that teardown (atexit runs first). Blender itself (the `blender`
-# executable) disables add-ons when it quits, which unregisters this hook first.
+# audio thread's condition variable while the thread still waits on it). bpy's own atexit hook,
+# addon_utils.disable_all, disables the add-ons addon_utils enabled; one registered by register()
+# itself (musclerig.blender.load_addon's fallback, a checkout's `addon`) it does not know, and the
+# handler the text 'MuscleRig README' arms when MuscleRig is disabled with live muscles outlives both.
+# So at interpreter exit, before that teardown (atexit runs first, the latest registered first), the
+# add-on unregisters itself (through addon_utils when addon_utils enabled it, so it is disabled once)
+# and removes MuscleRig's handlers. The hook stays armed after unregister() for that README handler.
+# Blender itself (the `blender` executable) quits through WM_exit directly: no hook there.
 
-def _unregister_at_exit():
+def _at_exit():
     try:
         if _registered:
             # No 'MuscleRig README' text (and its warning) for a file that is not saved after this.
             handlers.write_readme = lambda frame=None: ""
-            unregister()
+            if getattr(sys.modules.get(__name__), "__addon_enabled__", False):
+                import addon_utils
+                addon_utils.disable(__name__, default_set=False)
+            else:
+                unregister()
     except Exception as exc:  # the interpreter is leaving: say it, never stop the exit
         print(f"MuscleRig: unregistering at exit: {exc}", file=sys.stderr)
-    try:  # and a README text's own handler, armed by a file opened with Python allowed
+    try:
         for name in dir(bpy.app.handlers):
             handler_list = getattr(bpy.app.handlers, name)
             if isinstance(handler_list, list):
@@ -98,9 +107,9 @@ def register():
     handlers.register()
     overlay.register()
     _registered = True
-    if bpy.app.module:  # Blender as a Python module: see _unregister_at_exit
-        atexit.unregister(_unregister_at_exit)
-        atexit.register(_unregister_at_exit)
+    if bpy.app.module:  # Blender as a Python module: see _at_exit (armed once, kept after unregister)
+        atexit.unregister(_at_exit)
+        atexit.register(_at_exit)
     if not native.available():
         print(f"MuscleRig: {native.problem()}")
 
@@ -108,7 +117,6 @@ def register():
 def unregister():
     global _registered
     _registered = False
-    atexit.unregister(_unregister_at_exit)
     overlay.unregister()
     handlers.unregister()
     osim_panels.unregister()

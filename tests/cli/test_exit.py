@@ -2,8 +2,9 @@
 
 The bpy module shuts Blender down only when the `bpy` module object is freed as the interpreter
 finalizes; while Blender holds the add-on's classes and handlers (whose functions' globals hold
-`bpy`) it is never freed, and the process blocked for ever in exit(). The add-on now unregisters
-itself at exit (addon/__init__.py, `_unregister_at_exit`). Each script here runs in a fresh Python
+`bpy`) it is never freed, WM_exit never runs, and the process blocked for ever in exit() (on the
+audio device's delayed-close thread). The add-on now unregisters itself at exit and removes its
+handlers (addon/__init__.py, `_at_exit`). Each script here runs in a fresh Python
 with the bpy module, as a reader runs one, without os._exit, and must end within TIMEOUT seconds.
 `musclerig render` is such a script too."""
 
@@ -104,15 +105,16 @@ def test_a_script_that_fails_exits_1_with_its_traceback(env, tmp_path):
     assert "Traceback" in proc.stderr and "nothing" in proc.stderr, proc.stderr[-2000:]
 
 
-def test_registering_twice_and_unregistering_leaves_nothing_at_exit(env, tmp_path):
-    """The exit hook is registered once per registration and removed by unregister(), so a script that
-    disables MuscleRig itself (or enables it again) exits too, and a disabled add-on is not touched."""
+def test_registering_again_or_disabling_musclerig_in_the_script_exits_too(env, tmp_path):
+    """A script that disables MuscleRig itself, enables it again, or disables it with live muscles (the
+    text 'MuscleRig README' then arms a handler of its own) exits too, unregistering nothing twice."""
     code = ONE_LINER + ("\nfrom musclerig.blender import addon\nmr = addon()\nmr.unregister()\nmr.register()\n"
-                        "mr.unregister()\nmr.register()\nimport atexit\nprint('hooks', atexit._ncallbacks())\n")
+                        "mr.unregister()\nmr.register()\n")
     proc = python(code, env, tmp_path)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    proc = python(ONE_LINER + "\nfrom musclerig.blender import addon\naddon().unregister()\n", env, tmp_path)
-    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stdout[-2000:] + proc.stderr[-2000:]
+    proc = python(MUSCLE_AND_FRAME + "from musclerig.blender import addon\naddon().unregister()\n", env, tmp_path)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "MuscleRig: warning: this file's muscles" in proc.stdout  # the README's warning, as designed
 
 
 def test_the_installed_extension_exits_by_itself(installed_extension, tmp_path):
@@ -122,6 +124,12 @@ def test_the_installed_extension_exits_by_itself(installed_extension, tmp_path):
     proc = run([sys.executable, "-c", ONE_LINER + "; print('loaded', load_addon().__name__)"], env, tmp_path)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert "loaded bl_ext.user_default.musclerig" in proc.stdout
+    # Disabled once at exit (addon_utils enabled it, and bpy's own exit hook disables what it enabled).
+    assert "Traceback" not in proc.stderr and "Exception in module unregister" not in proc.stdout, proc.stderr[-2000:]
+    proc = python(MUSCLE_AND_FRAME + "import sys\nsys.exit(3)\n", env, tmp_path)
+    assert proc.returncode == 3 and "Traceback" not in proc.stderr, proc.stdout[-2000:] + proc.stderr[-2000:]
+    proc = python(MUSCLE_AND_FRAME + "import addon_utils\naddon_utils.disable(mr.__name__)\n", env, tmp_path)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stdout[-2000:] + proc.stderr[-2000:]
 
 
 # ---- musclerig render ---------------------------------------------------------------------------
