@@ -155,6 +155,8 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
             try:
                 obj.data.attributes["position"].data.foreach_set("vector", rt.scratch.ravel())
                 obj.data.update()
+                if runtime.EDIT_BASES:  # edits found earlier are overwritten now (Retry): nothing to keep
+                    runtime.EDIT_BASES.pop(obj.name, None)
             except (KeyError, RuntimeError) as exc:
                 on_error(obj, f"muscle '{obj.name}': its mesh could not be written ({exc})")
     for obj in set_aside:  # solved again this frame, live, with its bake set aside
