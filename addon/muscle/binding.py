@@ -232,6 +232,7 @@ def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin
         raise MuscleError(f"'{obj.name}' has shape keys: MuscleRig writes the mesh's vertex positions; apply or "
                           f"remove them")
     runtime.check_object(obj)
+    runtime.check_uniform(arm)
     mm = units.mm_per_unit(context.scene)
     shape = shape_to_bind(context, obj, "Make Muscle")
     world_mm, co = _world_mm(obj, mm, shape)
@@ -314,6 +315,7 @@ def rebind(context, obj) -> None:
         raise MuscleError(f"muscle '{obj.name}': its armature was removed; make the muscle again")
     mm = units.mm_per_unit(context.scene)
     runtime.check_object(obj)
+    runtime.check_uniform(s.armature)
     world_mm, co = _world_mm(obj, mm, shape_to_bind(context, obj, "Rebind"))
     _closed_faces(obj, world_mm)
     context.view_layer.update()

@@ -412,6 +412,16 @@ def runtime_for(obj, scene) -> Runtime:
 
 # ---- binding ------------------------------------------------------------------------------------------
 
+def check_uniform(arm) -> None:
+    """Muscles scale with their rig only uniformly: a MuscleError naming the armature otherwise (checked
+    before a binding changes anything)."""
+    scale = arm.matrix_world.to_scale()
+    if max(scale) / max(min(scale), 1e-30) > 1.001:
+        raise MuscleError(f"armature '{arm.name}' has a non-uniform scale {tuple(round(v, 4) for v in scale)}: "
+                          f"muscles scale with their rig only uniformly; give it the same scale on X, Y and Z "
+                          f"(Object > Transform > Scale)")
+
+
 def save_rest_frame(obj, arm, origin_point) -> None:
     """Records where the muscle is bound: the object's transforms, the rotation of the first line's
     origin point and the armature's scale. Call with the rig in the pose the sculpt was made in."""
@@ -422,11 +432,7 @@ def save_rest_frame(obj, arm, origin_point) -> None:
     if rt is not None:
         rt.extra.pop("bound_basis", None)
     s.rest_turn = tuple(origin_point.matrix_world.to_quaternion())
-    scale = arm.matrix_world.to_scale()
-    if max(scale) / max(min(scale), 1e-30) > 1.001:
-        raise MuscleError(f"armature '{arm.name}' has a non-uniform scale {tuple(round(v, 4) for v in scale)}: "
-                          f"muscles scale with their rig only uniformly; give it the same scale on X, Y and Z "
-                          f"(Object > Transform > Scale)")
+    check_uniform(arm)
     s.rest_scale = float(arm.matrix_world.median_scale)
     s.rest_mm_per_unit = units.mm_per_unit(bpy.context.scene)
     s.rest_frame = bpy.context.scene.frame_current

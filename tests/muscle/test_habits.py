@@ -405,3 +405,14 @@ def test_keys_on_set_up_parameters_from_older_files_are_said_once_on_loading(add
     bpy.context.scene.frame_set(10)
     obj = bpy.data.objects["biceps"]
     assert obj.musclerig_muscle.slices == 12 and obj.musclerig_muscle.error == ""  # the keys do nothing
+
+
+def test_a_muscle_refused_on_a_non_uniform_rig_leaves_nothing_behind(addon):
+    assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+    arm = bpy.context.active_object
+    arm.scale = (1.0, 1.0, 1.5)
+    before = set(bpy.data.objects.keys())
+    with pytest.raises(RuntimeError, match="armature 'BODY' has a non-uniform scale"):
+        bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder", insertion_bone="r_elbow",
+                                               radius=0.02, name="biceps")
+    assert set(bpy.data.objects.keys()) == before  # no muscle, and none of its empties
