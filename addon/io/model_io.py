@@ -70,9 +70,19 @@ def _attach_world(arm, sk, state, attach, mm: float) -> Vector:
     return arm.matrix_world @ Vector(p / mm)
 
 
-def _mesh_object(name, world_vertices, faces, collection):
+def _mesh_object(name, world_vertices, faces, collection, warnings: list, who: str):
+    """A mesh object from checked arrays (check_mesh: ValueError naming the row of a face that names
+    no vertex; triangles that repeat a corner or another triangle, which draw nothing, left out);
+    anything Blender's validation still changes is said in `warnings` under `who` and the object's
+    name."""
+    V = np.ascontiguousarray(world_vertices, dtype=np.float64)
+    F = native.native.check_mesh(V, np.ascontiguousarray(faces, dtype=np.int32), name)
     mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata([tuple(v) for v in world_vertices], [], [tuple(int(i) for i in f) for f in faces])
+    mesh.from_pydata(V.tolist(), [], F.tolist())
+    before = len(mesh.polygons)
+    if mesh.validate(verbose=False, clean_customdata=False):
+        warnings.append(f"{who}: Blender's mesh validation changed it (object '{name}': {before} faces, "
+                        f"{len(mesh.polygons)} kept)")
     mesh.update()
     obj = bpy.data.objects.new(name, mesh)
     collection.objects.link(obj)
@@ -220,7 +230,7 @@ def import_model(context, path: str) -> list[str]:
             continue
         d = sk.dof_index(b.dof)
         body = state.joint_origin[sk.dof_joint[d]] + V.astype(np.float64) @ state.dof_frame[d].T
-        obj = _mesh_object(b.name, body_to_world(body), F, collection)
+        obj = _mesh_object(b.name, body_to_world(body), F, collection, warnings, f"bone '{b.name}'")
         mwo = obj.matrix_world.copy()
         obj.parent, obj.parent_type, obj.parent_bone = arm, "BONE", joint_bone(b.dof)
         obj.matrix_world = mwo
@@ -252,7 +262,7 @@ def import_model(context, path: str) -> list[str]:
                 axis = (i_world - o_world).normalized()
                 rot = np.array(Vector((0, 0, 1)).rotation_difference(axis).to_matrix())
                 world = (V.astype(np.float64) / mm) @ rot.T + np.array((o_world + i_world) / 2)
-            obj = _mesh_object(obj_name, world, F, collection)
+            obj = _mesh_object(obj_name, world, F, collection, warnings, f"muscle '{m.name}'")
             s = obj.musclerig_muscle
             s.lines.clear()
             try:

@@ -86,8 +86,12 @@ def _material(name: str, color) -> bpy.types.Material:
     return mat
 
 
-def _mesh(name: str, V: np.ndarray, F: np.ndarray) -> bpy.types.Mesh:
-    """A mesh from vertices [n, 3] (scene units) and triangles [m, 3], written in bulk."""
+def _mesh(name: str, V: np.ndarray, F: np.ndarray, warnings: list) -> bpy.types.Mesh:
+    """A mesh from vertices [n, 3] (scene units) and triangles [m, 3], written in bulk once checked
+    (check_mesh: ValueError naming the mesh and the row of a face that names no vertex; triangles
+    that repeat a corner or another triangle, which draw nothing, left out). Anything Blender's
+    validation still changes is said in `warnings` by the mesh's name."""
+    F = native.native.check_mesh(np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int32), name)
     me = bpy.data.meshes.new(name)
     V = np.ascontiguousarray(V, dtype=np.float32)
     F = np.ascontiguousarray(F, dtype=np.int32)
@@ -98,7 +102,9 @@ def _mesh(name: str, V: np.ndarray, F: np.ndarray) -> bpy.types.Mesh:
     me.polygons.add(len(F))
     me.polygons.foreach_set("loop_start", np.arange(0, F.size, 3, dtype=np.int32))
     me.update(calc_edges=True)
-    me.validate(clean_customdata=False)  # degenerate triangles from fanned polygons go
+    if me.validate(verbose=False, clean_customdata=False):
+        warnings.append(f"mesh '{name}': Blender's mesh validation changed it ({len(F)} faces, {len(me.polygons)} "
+                        f"kept)")
     return me
 
 
@@ -231,7 +237,13 @@ def _bone_meshes(model: osim.OsimModel, path: str, arm, frames: dict, u: float, 
                 continue
             V = (np.asarray(V, dtype=np.float64) * scale) @ X_BG[:3, :3].T + X_BG[:3, 3]
             name = os.path.splitext(os.path.basename(file))[0]
-            obj = bpy.data.objects.new(name, _mesh(name, V * u, F))
+            try:
+                me = _mesh(name, V * u, F, warnings)
+            except ValueError as exc:
+                warnings.append(f"{path}: body '{body}': mesh file '{file}' could not be built ({exc}); the body is "
+                                f"imported without it")
+                continue
+            obj = bpy.data.objects.new(name, me)
             obj.data.materials.append(bone_mat)
             obj.data.shade_smooth()
             coll.objects.link(obj)
@@ -379,7 +391,7 @@ def _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_muscl
         b_w = Vector((mw[:3, :3] @ (b_end * u) + mw[:3, 3]).tolist())
         rot = np.array(Vector((0, 0, 1)).rotation_difference((b_w - a_w).normalized()).to_matrix())
         verts = (V / mm) @ rot.T + np.array((a_w + b_w) / 2)
-        obj = bpy.data.objects.new(m.name, _mesh(m.name, verts, F))
+        obj = bpy.data.objects.new(m.name, _mesh(m.name, verts, F, warnings))
         obj.data.materials.append(muscle_mat)
         obj.data.shade_smooth()
         coll_muscles.objects.link(obj)

@@ -7,6 +7,7 @@
 #include <pybind11/numpy.h>
 
 #include "musclerig/core/errors.h"
+#include "musclerig/io/limits.h"
 #include "musclerig/mesh/trimesh.h"
 
 namespace musclerig::python {
@@ -27,8 +28,15 @@ inline mesh::Vertices to_vertices(const ArrayD& a, const char* what = "vertices"
   return Eigen::Map<const mesh::Vertices>(a.data(), a.shape(0), 3);
 }
 
-inline mesh::Faces to_faces(const ArrayI& a, const char* what = "faces") {
+// Faces of a mesh of `vertex_count` vertices: ValidationError (a ValueError) naming `who`, the
+// argument, the row and the index of a face that names no vertex.
+inline void check_faces(const ArrayI& a, py::ssize_t vertex_count, const std::string& who, const char* what = "faces") {
   check_shape(a, 3, what);
+  io::check_face_indices(a.data(), a.shape(0), 3, vertex_count, who, what);
+}
+
+inline mesh::Faces to_faces(const ArrayI& a, py::ssize_t vertex_count, const std::string& who, const char* what = "faces") {
+  check_faces(a, vertex_count, who, what);
   return Eigen::Map<const mesh::Faces>(a.data(), a.shape(0), 3);
 }
 

@@ -1,4 +1,9 @@
 // Meshes: files, checks, ellipsoids. Vertices cross as float32 [n, 3] (mm), faces as int32 [m, 3].
+#include <algorithm>
+#include <array>
+#include <set>
+#include <vector>
+
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
@@ -21,15 +26,40 @@ py::tuple ellipsoid_arrays(double a, double b, double c, int rings, int segments
 
 // Validates (and orients outward) a closed mesh; returns the possibly flipped faces.
 py::array_t<int> validate_closed_arrays(const ArrayD& V, const ArrayI& F, const std::string& name) {
-  mesh::TriMesh m{to_vertices(V), to_faces(F), name};
+  mesh::TriMesh m{to_vertices(V), to_faces(F, V.shape(0), "mesh '" + name + "'"), name};
   mesh::validate_closed(m);
   return faces_i32(m.F);
 }
 
-double volume_arrays(const ArrayD& V, const ArrayI& F) { return mesh::enclosed_volume(to_vertices(V), to_faces(F)); }
+double volume_arrays(const ArrayD& V, const ArrayI& F) {
+  return mesh::enclosed_volume(to_vertices(V), to_faces(F, V.shape(0), "mesh_volume"));
+}
 
 void write_obj_arrays(const std::string& path, const ArrayD& V, const ArrayI& F) {
-  io::write_obj(path, to_vertices(V), to_faces(F));
+  io::write_obj(path, to_vertices(V), to_faces(F, V.shape(0), "write_obj '" + path + "'"));
+}
+
+// A mesh about to be built elsewhere (Blender): shapes, finite coordinates, every face's indices;
+// returns the triangles less those that repeat a corner or another triangle's corners (which
+// change nothing drawn, and which Blender's Mesh.validate() would remove).
+py::array_t<int> check_mesh_arrays(const ArrayD& V, const ArrayI& F, const std::string& name) {
+  const mesh::Vertices v = to_vertices(V);
+  for (Eigen::Index i = 0; i < v.rows(); ++i)
+    if (!v.row(i).allFinite())
+      throw ValidationError("mesh '" + name + "': vertices: row " + std::to_string(i) + " is not finite");
+  const mesh::Faces f = to_faces(F, V.shape(0), "mesh '" + name + "'");
+  std::vector<int> kept;
+  kept.reserve(static_cast<size_t>(f.size()));
+  std::set<std::array<int, 3>> seen;
+  for (Eigen::Index r = 0; r < f.rows(); ++r) {
+    std::array<int, 3> t{f(r, 0), f(r, 1), f(r, 2)};
+    std::sort(t.begin(), t.end());
+    if (t[0] == t[1] || t[1] == t[2] || !seen.insert(t).second) continue;
+    kept.insert(kept.end(), {f(r, 0), f(r, 1), f(r, 2)});
+  }
+  py::array_t<int> out({static_cast<py::ssize_t>(kept.size() / 3), py::ssize_t(3)});
+  std::copy(kept.begin(), kept.end(), out.mutable_data());
+  return out;
 }
 
 }  // namespace
@@ -43,6 +73,10 @@ void bind_mesh(py::module_& m) {
   m.def("validate_closed_mesh", &validate_closed_arrays, py::arg("vertices"), py::arg("faces"),
         py::arg("name") = "mesh", "raise ValidationError unless closed and manifold; returns outward faces");
   m.def("mesh_volume", &volume_arrays, py::arg("vertices"), py::arg("faces"));
+  m.def("check_mesh", &check_mesh_arrays, py::arg("vertices"), py::arg("faces"), py::arg("name") = "mesh",
+        "raise ValidationError (a ValueError) naming the mesh, the argument and the row unless the vertices are "
+        "finite [n, 3] and every face [m, 3] names one of them; returns the faces less those that repeat a corner "
+        "or another face's corners (what Blender's Mesh.validate() would remove), int32 [k, 3]");
 }
 
 }  // namespace musclerig::python

@@ -22,14 +22,14 @@ using namespace musclerig::muscle;
 
 MuscleGrid resample_arrays(const ArrayD& V, const ArrayI& F, int slices, int points, const ArrayD& origin,
                            const ArrayD& insertion, double rotation, const std::string& name) {
-  mesh::TriMesh m{to_vertices(V), to_faces(F), name};
+  mesh::TriMesh m{to_vertices(V), to_faces(F, V.shape(0), "resample '" + name + "'"), name};
   const Eigen::Vector3d o = to_vec3(origin, "origin"), i = to_vec3(insertion, "insertion");
   py::gil_scoped_release release;
   return resample(m, slices, points, o, i, rotation);
 }
 
 py::tuple principal_axis_arrays(const ArrayD& V, const ArrayI& F) {
-  mesh::TriMesh m{to_vertices(V), to_faces(F), "mesh"};
+  mesh::TriMesh m{to_vertices(V), to_faces(F, V.shape(0), "principal_axis"), "mesh"};
   Eigen::Vector3d a, b;
   principal_axis(m, a, b);
   return py::make_tuple(xyz_f32(a.data(), 1), xyz_f32(b.data(), 1));

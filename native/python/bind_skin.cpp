@@ -10,6 +10,7 @@
 //    "legs": [right, left] each {"hip", "knee", "ankle", "toe_tip": (frame, xyz),
 //             "upper", "lower", "foot": mask}}
 #include <cmath>
+#include <limits>
 #include <memory>
 
 #include <pybind11/pybind11.h>
@@ -354,7 +355,7 @@ void bind_skin(py::module_& m) {
       .def("add_rigid_source", [](PySkin& s, const std::string& name, const py::object& groups, int frame,
                                   const ArrayD& V, const ArrayI& F) {
              check_shape(V, 3, "vertices");
-             check_shape(F, 3, "faces");
+             check_faces(F, V.shape(0), "bone '" + name + "'");
              return s.skin->add_rigid_source(name, mask_of(groups, "bone '" + name + "'"), frame, V.data(),
                                              static_cast<int>(V.shape(0)), F.data(), static_cast<int>(F.shape(0)));
            }, py::arg("name"), py::arg("groups"), py::arg("frame"), py::arg("vertices"), py::arg("faces"),
@@ -362,7 +363,7 @@ void bind_skin(py::module_& m) {
       .def("add_deforming_source", [](PySkin& s, const std::string& name, const py::object& groups, const ArrayD& V,
                                       const ArrayI& F) {
              check_shape(V, 3, "vertices");
-             check_shape(F, 3, "faces");
+             check_faces(F, V.shape(0), "muscle '" + name + "'");
              return s.skin->add_deforming_source(name, mask_of(groups, "muscle '" + name + "'"), V.data(),
                                                  static_cast<int>(V.shape(0)), F.data(), static_cast<int>(F.shape(0)));
            }, py::arg("name"), py::arg("groups"), py::arg("vertices"), py::arg("faces"),
@@ -593,6 +594,8 @@ void bind_skin(py::module_& m) {
 
   m.def("mesh_edge_report", [](const ArrayI& F) {
     check_shape(F, 3, "faces");
+    // No vertices given: any index from 0 up names one.
+    check_faces(F, std::numeric_limits<int>::max(), "mesh_edge_report");
     const mesh::EdgeReport r = mesh::edge_report(F.data(), static_cast<int>(F.shape(0)));
     py::dict d;
     d["edges"] = r.edges;
@@ -605,7 +608,7 @@ void bind_skin(py::module_& m) {
   }, py::arg("faces"), "edges used once, more than twice, or twice the same way, and degenerate faces");
   m.def("mesh_self_intersections", [](const ArrayD& V, const ArrayI& F, int limit) {
     check_shape(V, 3, "vertices");
-    check_shape(F, 3, "faces");
+    check_faces(F, V.shape(0), "mesh_self_intersections");
     std::vector<std::pair<int, int>> p;
     {
       py::gil_scoped_release release;

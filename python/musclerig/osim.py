@@ -266,17 +266,34 @@ class OsimModel:
 # ---- XML helpers ----------------------------------------------------------------------------------------
 
 class _Element(ET.Element):
-    """An element that knows its source line."""
+    """An element that knows its source line and column (`_line`, `_column`, from 1) and where its
+    text starts (`_text_at`: line, column)."""
 
 
-def _parse_with_lines(path: str):
-    """The XML as ElementTree elements, each with its source line (`_line`), read with expat."""
+# Limits of every XML file read here (.osim, .vtp): a file past them is refused by name and line
+# before it can take the memory or the stack it asks for (docs/file-formats.md).
+MAX_XML_DEPTH = 100
+MAX_XML_ELEMENTS = 200_000
+
+
+def parse_xml(path: str, error=None, data: bytes | None = None):
+    """The XML of `path` (or `data`, named `path`) as ElementTree elements that know their source
+    line and column, read with expat; `error` (OsimError by default) naming the file and line for
+    malformed XML, nesting deeper than MAX_XML_DEPTH or more than MAX_XML_ELEMENTS elements."""
     import xml.parsers.expat as expat
-    stack, root = [], []
+    error = error or OsimError
+    stack, root, count = [], [], [0]
 
     def start(tag, attrs):
+        count[0] += 1
+        where = f"{path}:{parser.CurrentLineNumber}:{parser.CurrentColumnNumber + 1}"
+        if len(stack) >= MAX_XML_DEPTH:
+            raise error(f"{where}: <{tag}>: elements nested deeper than {MAX_XML_DEPTH} levels")
+        if count[0] > MAX_XML_ELEMENTS:
+            raise error(f"{where}: <{tag}>: more than {MAX_XML_ELEMENTS} elements")
         el = _Element(tag, attrs)
         el._line = parser.CurrentLineNumber  # type: ignore[attr-defined]
+        el._column = parser.CurrentColumnNumber + 1  # type: ignore[attr-defined]
         if stack:
             stack[-1].append(el)
         else:
@@ -292,18 +309,23 @@ def _parse_with_lines(path: str):
             if len(el):
                 el[-1].tail = (el[-1].tail or "") + data
             else:
+                if el.text is None:
+                    el._text_at = (parser.CurrentLineNumber, parser.CurrentColumnNumber + 1)  # type: ignore[attr-defined]
                 el.text = (el.text or "") + data
     parser = expat.ParserCreate()
     parser.StartElementHandler, parser.EndElementHandler, parser.CharacterDataHandler = start, end, text
     try:
-        with open(path, "rb") as f:
-            parser.ParseFile(f)
+        if data is not None:
+            parser.Parse(data, True)
+        else:
+            with open(path, "rb") as f:
+                parser.ParseFile(f)
     except expat.ExpatError as exc:
-        raise OsimError(f"{path}:{exc.lineno}: malformed XML: {expat.ErrorString(exc.code)}") from None
+        raise error(f"{path}:{exc.lineno}: malformed XML: {expat.ErrorString(exc.code)}") from None
     except OSError as exc:
-        raise OsimError(f"{path}: {exc.strerror}") from None
+        raise error(f"{path}: {exc.strerror}") from None
     if not root:
-        raise OsimError(f"{path}: empty XML")
+        raise error(f"{path}: empty XML")
     return root[0]
 
 
@@ -435,7 +457,7 @@ PATH_POINT_KINDS = ("PathPoint", "ConditionalPathPoint", "MovingPathPoint")
 
 
 def read_model(path: str) -> OsimModel:
-    root = _parse_with_lines(path)
+    root = parse_xml(path)
     m = root.find("Model") if root.tag == "OpenSimDocument" else (root if root.tag == "Model" else None)
     if m is None:
         raise OsimError(f"{path}: not an OpenSim model (no <Model>)")
@@ -448,6 +470,8 @@ def read_model(path: str) -> OsimModel:
                         "again")
     unsupported = []
     body_els = {b.get("name"): b for b in m.iter("Body")}
+    if not body_els:
+        raise OsimError(f"{_where(path, m)}: model '{m.get('name', '')}' has no bodies (no <Body> in its BodySet)")
     bodies = ["ground"] + list(body_els)
     joints, coords = {}, {}
     joint_set = m.find("JointSet")
@@ -974,6 +998,15 @@ class Motion:
     in_degrees: bool
 
 
+def _first_non_finite(line: str) -> tuple[int, str]:
+    """The column (from 1) and the text of the first value of a line that is not a finite number."""
+    import re
+    for m in re.finditer(r"\S+", line):
+        if not math.isfinite(float(m.group())):
+            return m.start() + 1, m.group()
+    return 1, line
+
+
 def read_motion(path: str, model: OsimModel | None = None) -> Motion:
     """A .mot/.sto table: time and columns; degrees (inDegrees=yes) turned to radians for the
     model's rotational coordinates (with no model given: every column but those named like
@@ -1006,6 +1039,9 @@ def read_motion(path: str, model: OsimModel | None = None) -> Motion:
             raise OsimError(f"{path}:{k}: not numbers: '{line[:60]}'") from None
         if len(row) != len(columns):
             raise OsimError(f"{path}:{k}: {len(row)} values for {len(columns)} columns")
+        if not all(map(math.isfinite, row)):
+            at, word = _first_non_finite(line)
+            raise OsimError(f"{path}:{k}:{at}: '{word}' is not a finite number")
         rows.append(row)
     data = np.array(rows, float).reshape(-1, len(columns))
     names = [c.split("/")[-2] if c.endswith("/value") else c for c in columns[1:]]  # .sto state paths

@@ -99,7 +99,7 @@ def test_cut_short_big_endian_and_disordered_files_are_named(tmp_path):
     write(p, "appended", compressed=False)
     data = p.read_bytes()
     p.write_bytes(data[:data.index(b"</AppendedData>") - 20] + b"</AppendedData></VTKFile>")
-    with pytest.raises(VtpError, match="cut.vtp: DataArray .* cut short"):
+    with pytest.raises(VtpError, match=r"cut.vtp:\d+:\d+: DataArray .* cut short"):
         read_vtp(str(p))
     write(p, "ascii")
     p.write_bytes(p.read_bytes().replace(b'byte_order="LittleEndian"', b'byte_order="BigEndian"'))

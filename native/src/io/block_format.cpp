@@ -9,6 +9,7 @@
 
 #include "musclerig/core/errors.h"
 #include "musclerig/core/text_file.h"
+#include "musclerig/io/limits.h"
 
 namespace musclerig::io {
 namespace {
@@ -114,7 +115,7 @@ class Parser {
       std::vector<Token> words = header_words();
       if (cur_.type != Tok::LBrace)
         fail(words.front().pos, "a value outside any block (expected NAME{ ... })");
-      doc.blocks.push_back(block(words));
+      doc.blocks.push_back(block(words, 1));
     }
     if (doc.blocks.empty()) fail(cur_.pos, "the file is empty: expected at least one NAME{ ... } block");
     return doc;
@@ -133,10 +134,12 @@ class Parser {
     return words;
   }
 
-  // Called with cur_ at '{' after the header words.
-  Block block(const std::vector<Token>& words) {
+  // Called with cur_ at '{' after the header words; `depth` counts this block (1 at the top level).
+  Block block(const std::vector<Token>& words, int depth) {
     Block b;
     b.pos = words.front().pos;
+    if (depth > kMaxBlockDepth)
+      fail(b.pos, "blocks nested deeper than " + std::to_string(kMaxBlockDepth) + " levels");
     for (size_t k = 0; k < words.size(); ++k) b.header += (k ? " " : "") + words[k].text;
     shift();  // '{'
     for (;;) {
@@ -154,7 +157,7 @@ class Parser {
       if (cur_.type == Tok::Word) {
         std::vector<Token> ws = header_words();
         if (cur_.type == Tok::LBrace) {
-          b.blocks.push_back(block(ws));
+          b.blocks.push_back(block(ws, depth + 1));
           continue;
         }
         if (ws.size() > 1)

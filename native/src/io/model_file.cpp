@@ -1,5 +1,6 @@
 #include "musclerig/io/model_file.h"
 
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -86,6 +87,12 @@ bool as_number(const std::string& w, double& v) {
   return end && *end == '\0';
 }
 
+// nan, inf, infinity in any case: a number that is not finite, never a word.
+bool names_non_finite(std::string w) {
+  for (char& c : w) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return w == "nan" || w == "inf" || w == "infinity";
+}
+
 }  // namespace
 
 ModelFile parse_model_file(const std::string& text, const std::string& file) {
@@ -128,6 +135,8 @@ ModelFile parse_model_file(const std::string& text, const std::string& file) {
         v.text = t.text;
         if (t.type == T::String) {
           v.kind = ModelValue::Kind::String;
+        } else if (names_non_finite(t.text)) {
+          fail(t, "'" + t.text + "' is not a finite number");
         } else if (as_number(t.text, v.number)) {
           if (!std::isfinite(v.number) || errno == ERANGE) fail(t, "number '" + t.text + "' is not finite");
           v.kind = ModelValue::Kind::Number;

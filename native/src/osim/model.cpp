@@ -434,7 +434,39 @@ double evaluate(const OsimModel& m, int f, double v) {
 void OsimModel::validate() const {
   const int nf = static_cast<int>(functions.size()), nq = static_cast<int>(defaults.size());
   const auto fn_ok = [&](int f) { return f >= -1 && f < nf; };
+  if (body_count < 1) throw ValidationError("OpenSim model: no bodies (ground is body 0)");
   if (static_cast<int>(joints.size()) != body_count) throw ValidationError("OpenSim model: one joint per body");
+  // Every function's data is what its evaluation reads; multipliers end in a function that is none.
+  for (int i = 0; i < nf; ++i) {
+    const Function& f = functions[i];
+    const size_t n = f.x.size();
+    const std::string who = "OpenSim model: function " + std::to_string(i);
+    switch (f.kind) {
+      case FunctionKind::Constant:
+      case FunctionKind::Linear:
+        break;
+      case FunctionKind::PiecewiseConstant:
+        if (n < 1 || f.y.size() != n) throw ValidationError(who + ": needs as many y as x values, at least 1");
+        break;
+      case FunctionKind::PiecewiseLinear:
+        if (n < 2 || f.y.size() != n) throw ValidationError(who + ": needs as many y as x values, at least 2");
+        break;
+      case FunctionKind::Spline:
+        if (n < 2 || f.y.size() != n || f.cb.size() != n || f.cc.size() != n || f.cd.size() != n)
+          throw ValidationError(who + ": a spline needs x, y and coefficients of one length, at least 2");
+        break;
+      case FunctionKind::Multiplier: {
+        int g = i;
+        for (int steps = 0; g >= 0 && g < nf && functions[g].kind == FunctionKind::Multiplier; ++steps) {
+          if (steps > nf) throw ValidationError(who + ": multipliers multiply each other in a loop");
+          g = functions[g].inner;
+        }
+        break;
+      }
+      default:
+        throw ValidationError(who + ": unknown kind " + std::to_string(static_cast<int>(f.kind)));
+    }
+  }
   for (int b = 1; b < body_count; ++b) {
     if (joints[b].parent < 0 || joints[b].parent >= b)
       throw ValidationError("OpenSim model: body " + std::to_string(b) + "'s parent comes after it");
@@ -450,6 +482,10 @@ void OsimModel::validate() const {
         c.function >= nf)
       throw ValidationError("OpenSim model: a coupler names a coordinate or function out of range");
   for (const Muscle& mu : muscles) {
+    if (mu.points.size() < 2) throw ValidationError("OpenSim model: muscle '" + mu.name + "' has fewer than 2 points");
+    for (const PathWrap& pw : mu.wraps)
+      if (static_cast<int>(pw.method) < 0 || static_cast<int>(pw.method) > 2)
+        throw ValidationError("OpenSim model: muscle '" + mu.name + "' names an unknown wrap method");
     for (const PathPoint& p : mu.points) {
       if (p.body < 0 || p.body >= body_count || p.condition >= nq)
         throw ValidationError("OpenSim model: muscle '" + mu.name + "' has a point out of range");
@@ -461,8 +497,12 @@ void OsimModel::validate() const {
       if (pw.object < 0 || pw.object >= static_cast<int>(wraps.size()))
         throw ValidationError("OpenSim model: muscle '" + mu.name + "' wraps over an object out of range");
   }
-  for (const WrapObject& w : wraps)
+  for (const WrapObject& w : wraps) {
     if (w.body < 0 || w.body >= body_count) throw ValidationError("OpenSim model: a wrap object's body is out of range");
+    if (static_cast<int>(w.kind) < 0 || static_cast<int>(w.kind) > 3 || w.axis < 0 || w.axis > 2 || w.sign < -1 ||
+        w.sign > 1)
+      throw ValidationError("OpenSim model: a wrap object's kind, axis or sign is out of range");
+  }
 }
 
 void resolve(const OsimModel& m, double* q) {

@@ -1,5 +1,6 @@
-// Mesh files. OBJ, PLY, OFF and STL through OpenMesh; Open Inventor (.iv) triangle sets
-// (Coordinate3 + IndexedFaceSet, the thesis's muscle files) with our own reader.
+// Mesh files: OBJ, PLY (ASCII and binary), OFF and STL (ASCII and binary), and Open Inventor (.iv) triangle sets
+// (Coordinate3 + IndexedFaceSet, the thesis's muscle files), each read by our own reader within the
+// limits of io/limits.h: counts checked against the bytes that could hold them, every index checked.
 #pragma once
 
 #include <string>
@@ -8,10 +9,12 @@
 
 namespace musclerig::io {
 
-// Reads a triangle mesh (polygons are fan-triangulated). Throws ParseError naming the file (with
-// line and column for .iv) and ValidationError for unusable content. Does not check closedness.
+// Reads a triangle mesh (polygons are fan-triangulated; STL's equal corners merged). Throws
+// ParseError naming the file, line and column (binary data: the element's header line, or the
+// byte) for malformed content: counts the file cannot hold, non-finite numbers, indices out of
+// range. Does not check closedness.
 mesh::TriMesh read_mesh(const std::string& path);
-// Writes OBJ (1-based indices).
+// Writes OBJ (1-based indices); ValidationError for a face naming no vertex.
 void write_obj(const std::string& path, const mesh::Vertices& V, const mesh::Faces& F);
 
 }  // namespace musclerig::io
