@@ -20,6 +20,7 @@ import numpy as np
 from mathutils import Matrix, Quaternion, Vector
 
 from musclerig import model as model_file
+from musclerig import naming
 from musclerig.model import ModelFileError, Quoted, make_field, make_instance
 
 from .. import native, units
@@ -222,10 +223,10 @@ def import_model(context, path: str) -> list[str]:
         return sk.joint_names[sk.dof_joint[sk.dof_index(dof)]]
 
     for b in spec.bones:
-        file = model_file.resolve(base, b.file)
         try:
+            file = model_file.resolve(base, b.file, f"bone '{b.name}' file", path)
             V, F = native.native.read_mesh(file)
-        except native.native.MuscleRigError as exc:
+        except (native.native.MuscleRigError, ModelFileError) as exc:
             warnings.append(f"bone '{b.name}': {exc}")
             continue
         d = sk.dof_index(b.dof)
@@ -251,11 +252,11 @@ def import_model(context, path: str) -> list[str]:
             obj_name = m.name if len(shaped) == 1 else _part_name(m, k, mms)
             o_world = _attach_world(arm, sk, state, line.origin, mm)
             i_world = _attach_world(arm, sk, state, line.insertion, mm)
-            file = model_file.resolve(base, mms.file) if mms.file else ""
             try:
+                file = model_file.resolve(base, mms.file, f"mms {mms.id} file", path) if mms.file else ""
                 V, F = native.native.read_mesh(file)
                 world = body_to_world(V.astype(np.float64))
-            except native.native.MuscleRigError as exc:
+            except (native.native.MuscleRigError, ModelFileError) as exc:
                 warnings.append(f"muscle '{m.name}': {exc}; an ellipsoid stands in for its shape")
                 length = (i_world - o_world).length * mm
                 V, F = native.native.ellipsoid(0.12 * length, 0.12 * length, 0.5 * length, 16, 24)
@@ -377,6 +378,8 @@ def export_model(context, path: str) -> list[str]:
                and o.musclerig_muscle.armature == arm]
     bones = [o for o in context.scene.objects if o.type == "MESH" and o.parent == arm and o.parent_type == "BONE"
              and not o.musclerig_muscle.bound_vertices]
+    # one file per object, one to one (bpy.path.clean_name made 'biceps.R' and 'biceps_R' one file)
+    files = naming.unique_files([o.name for o in bones + muscles], ".obj")
     for k, b in enumerate(bones):
         j = sk.joint_names.index(b.parent_bone) if b.parent_bone in sk.joint_names else -1
         if j < 0:
@@ -392,7 +395,7 @@ def export_model(context, path: str) -> list[str]:
         b.data.calc_loop_triangles()
         tris = np.empty(3 * len(b.data.loop_triangles), dtype=np.int32)
         b.data.loop_triangles.foreach_get("vertices", tris)
-        file = bpy.path.clean_name(b.name) + ".obj"
+        file = files[b.name]
         N.write_obj(os.path.join(base, file), local, tris.reshape(-1, 3))
         instances.append(inst("bone", 100 + k, [field("name", Quoted(b.name)), field("parent", "joint", sk.dof_names[d]),
                                                 field("file", Quoted(file)), *groups_field(b)]))
@@ -404,7 +407,7 @@ def export_model(context, path: str) -> list[str]:
         m.data.calc_loop_triangles()
         tris = np.empty(3 * len(m.data.loop_triangles), dtype=np.int32)
         m.data.loop_triangles.foreach_get("vertices", tris)
-        file = bpy.path.clean_name(m.name) + ".obj"
+        file = files[m.name]
         N.write_obj(os.path.join(base, file), world_mm_to_body(world), tris.reshape(-1, 3))
         mms_id = k + 1
         fields = [field("name", Quoted(m.name)), field("type", "muscle"), *groups_field(m)]

@@ -31,7 +31,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
-from musclerig import osim, vtp
+from musclerig import file_refs, osim, vtp
 
 from .. import native, units
 from ..muscle import binding, runtime
@@ -117,11 +117,24 @@ def _bone_tail(bone_length: float) -> np.ndarray:
 
 def find_mesh(model_dir: str, file: str) -> str:
     """Where OpenSim finds a geometry file: as given (absolute), beside the model, then in the
-    model's Geometry folder; "" when it is nowhere."""
+    model's Geometry folder; "" when it is nowhere. Only places the model may read from count
+    (musclerig.file_refs: its folder, or one the user allowed): a mesh named elsewhere is refused
+    (OutsideModelFolder) when it is found nowhere allowed."""
     candidates = [file] if os.path.isabs(file) else []
     candidates += [os.path.join(model_dir, file), os.path.join(model_dir, "Geometry", file),
                    os.path.join(model_dir, "Geometry", os.path.basename(file))]
-    return next((c for c in candidates if os.path.isfile(c)), "")
+    refused = None
+    for c in candidates:
+        try:
+            c = file_refs.referenced(model_dir, c, "mesh file")
+        except file_refs.OutsideModelFolder as exc:
+            refused = refused or exc
+            continue
+        if os.path.isfile(c):
+            return c
+    if refused is not None and not os.path.isfile(os.path.join(model_dir, "Geometry", os.path.basename(file))):
+        raise refused
+    return ""
 
 
 def read_mesh(path: str) -> tuple[np.ndarray, np.ndarray]:
@@ -221,7 +234,11 @@ def _bone_meshes(model: osim.OsimModel, path: str, arm, frames: dict, u: float, 
         for item in items:
             file, scale = item[0], np.asarray(item[1], dtype=np.float64)
             X_BG = np.asarray(item[2], dtype=np.float64) if len(item) > 2 else np.eye(4)
-            found = find_mesh(model_dir, file)
+            try:
+                found = find_mesh(model_dir, file)
+            except file_refs.OutsideModelFolder as exc:
+                warnings.append(f"{path}: body '{body}': {exc}; the body is imported without it")
+                continue
             if not found:
                 warnings.append(f"{path}: body '{body}': mesh file '{file}' is missing (looked beside the model and in "
                                 f"its Geometry folder); the body is imported without it")
