@@ -91,3 +91,27 @@ def test_osim_mesh_outside_the_model_is_refused(addon, tmp_path):
     for ref in ("../private.vtp", str(tmp_path / "private.vtp")):
         with pytest.raises(file_refs.OutsideModelFolder, match="outside the model's folder"):
             osim_import.find_mesh(str(folder), ref)
+
+
+def test_export_gives_each_object_its_own_file(addon, tmp_path):
+    """`bpy.path.clean_name` made 'biceps.R' and 'biceps_R' one `biceps_R.obj`, so one muscle's shape
+    overwrote the other's and both imported as the same muscle."""
+    import bpy
+    import numpy as np
+    assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+    arm = bpy.context.active_object
+    for name, bones, r in (("biceps.R", ("r_shoulder", "r_elbow"), 0.02), ("biceps_R", ("l_shoulder", "l_elbow"), 0.03)):
+        assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone=bones[0], insertion_bone=bones[1],
+                                                      radius=r, name=name) == {"FINISHED"}
+    path = tmp_path / "two.M"
+    assert bpy.ops.musclerig.export_model(filepath=str(path)) == {"FINISHED"}
+    objs = sorted(p.name for p in tmp_path.glob("*.obj"))
+    assert objs == ["biceps.R.obj", "biceps_R.obj"], objs
+    widths = {}
+    from addon.io import model_io
+    bpy.ops.wm.read_homefile(use_empty=True)
+    model_io.import_model(bpy.context, str(path))
+    for name in ("biceps.R", "biceps_R"):
+        co = np.array([v.co for v in bpy.data.objects[name].data.vertices])
+        widths[name] = np.ptp(co, axis=0).min()
+    assert widths["biceps_R"] > 1.3 * widths["biceps.R"]  # radius 30 mm against 20 mm: each kept its own shape
