@@ -118,7 +118,7 @@ def fuzz(target: str, build: str, out: str, seconds: int) -> dict:
         os.unlink(log)
     seeds = os.path.join(SEEDS, target)
     before = set(artifacts(crashes))
-    common = ["-timeout=10", "-rss_limit_mb=4096", "-max_len=65536", f"-artifact_prefix={crashes}/"]
+    common = ["-timeout=10", "-rss_limit_mb=4096", "-max_len=65536", "-print_funcs=0", f"-artifact_prefix={crashes}/"]
     t0 = time.time()
     r = {"target": target, "execs": 0, "cov": 0, "ft": 0, "signatures": []}
     if target in NATIVE:

@@ -7,7 +7,9 @@
 #include <fuzzer/FuzzedDataProvider.h>
 
 #include <cmath>
+#include <algorithm>
 #include <cstdint>
+#include <cstdlib>
 #include <limits>
 #include <vector>
 
@@ -23,10 +25,14 @@ namespace {
 
 struct Bytes {
   FuzzedDataProvider& in;
+  // MUSCLERIG_FUZZ_OSIM_TABLES=1: functions' tables always as the Python reader makes them (x
+  // rising, as many y and coefficients as x, at least 2 points) and no NaN, to look past finding
+  // osim-1 (a piecewise linear function read past its table at NaN or on a bad table).
+  const bool tables_ok = std::getenv("MUSCLERIG_FUZZ_OSIM_TABLES") != nullptr;
   // Mostly small, sometimes anything (huge, tiny, NaN, infinite): the numbers a model file may hold.
   double real(double scale = 1.0) {
     switch (in.ConsumeIntegralInRange<int>(0, 15)) {  // no bytes left: 0, a small number
-      case 11: return std::numeric_limits<double>::quiet_NaN();
+      case 11: return tables_ok ? 0.0 : std::numeric_limits<double>::quiet_NaN();
       case 12: return in.ConsumeBool() ? INFINITY : -INFINITY;
       case 13: return in.ConsumeFloatingPoint<double>();
       case 14: return 0.0;
@@ -57,9 +63,10 @@ struct Bytes {
     return X;
   }
   std::vector<double> list(int max) {
-    std::vector<double> v(in.ConsumeIntegralInRange<int>(0, max));
+    std::vector<double> v(in.ConsumeIntegralInRange<int>(tables_ok ? 2 : 0, std::max(max, 2)));
     double x = real();
-    for (double& e : v) e = in.ConsumeBool() ? (x += std::fabs(real()) + 1e-3) : real();  // mostly rising
+    if (!std::isfinite(x) && tables_ok) x = 0.0;
+    for (double& e : v) e = tables_ok || in.ConsumeBool() ? (x += std::fabs(std::tanh(real())) + 1e-3) : real();  // mostly rising
     return v;
   }
 };
@@ -77,9 +84,10 @@ OsimModel make(Bytes& b) {
     fn.a = b.real();
     fn.b = b.real();
     const size_t k = b.in.ConsumeIntegralInRange<int>(0, 8);
-    const bool consistent = b.in.ConsumeIntegralInRange<int>(0, 7) != 7;
+    const bool consistent = b.tables_ok || b.in.ConsumeIntegralInRange<int>(0, 7) != 7;
     fn.x = b.list(8);
-    if (consistent) fn.x.resize(k, fn.x.empty() ? 0.0 : fn.x.back() + 1.0);
+    if (b.tables_ok && k < 2) fn.x.resize(std::max<size_t>(fn.x.size(), 2), fn.x.back() + 1.0);
+    if (consistent && !b.tables_ok) fn.x.resize(k, fn.x.empty() ? 0.0 : fn.x.back() + 1.0);
     for (auto* v : {&fn.y, &fn.cb, &fn.cc, &fn.cd}) {
       *v = b.list(8);
       if (consistent) v->resize(fn.x.size(), 0.0);
