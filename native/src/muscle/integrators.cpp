@@ -279,10 +279,21 @@ void StaticSolver::init(const Dynamics& d) {
   sol_.resize(Q.rows(), 3);
   xk_.resize(coupling_.cols(), 3);
   jd_.assign(3 * d.n, 0.0);
+  unit_ = Eigen::VectorXd::Zero(Q.rows());
+  column_ = Eigen::VectorXd::Zero(Q.rows());
+  ++generation_;
   ready_ = true;
 }
 
-int StaticSolver::solve(const Dynamics& d, double* x, double tolerance, int max_iterations) {
+void StaticSolver::inverse_column(int row, double* out) {
+  unit_[row] = 1.0;
+  column_ = solver_.solve(unit_);
+  unit_[row] = 0.0;
+  std::copy(column_.data(), column_.data() + column_.size(), out);
+}
+
+int StaticSolver::solve(const Dynamics& d, double* x, double tolerance, int max_iterations,
+                        StaticConstraint* constraint) {
   for (int i = 0; i < d.n; ++i)
     if (kin_index_[i] >= 0)
       for (int k = 0; k < 3; ++k) xk_(kin_index_[i], k) = x[3 * i + k];
@@ -297,6 +308,7 @@ int StaticSolver::solve(const Dynamics& d, double* x, double tolerance, int max_
       for (int k = 0; k < 3; ++k) rhs_(f, k) = jd_[3 * i + k] + (d.external ? d.external[3 * i + k] : 0.0);
     }
     solve_global(solver_, coupling_, xk_, rhs_, sol_);
+    if (constraint) constraint->global_step(*this, x, sol_);
     double moved2 = 0.0;
     for (int i = 0; i < d.n; ++i) {
       const int f = free_index_[i];

@@ -184,7 +184,14 @@ void Muscle::init_workspace() {
   state_.x = goal_to_;
   moved_ = true;
   state_.at_rest = false;
+  contact_.init(n_, M.free);
   update_world();
+}
+
+void Muscle::set_colliders(const std::vector<const RigidCollider*>& colliders) {
+  contact_.set_colliders(colliders);
+  moved_ = true;
+  state_.at_rest = false;
 }
 
 void Muscle::apply_activation() {
@@ -540,9 +547,22 @@ void Muscle::solve_static() {
   } catch (const ValidationError& e) {
     throw ValidationError("muscle '" + model_->name + "': " + e.what());
   }
-  last_iterations_ = static_.solve(d, state_.x.data(), kStaticTolerance * model_->rest_extent, kStaticIterations);
+  const bool contact = contact_enabled();
+  if (contact)
+    contact_.begin(frame_.origin, frame_.rotation, frame_.scale, model_->c0, params_.contact_thickness,
+                   params_.contact_friction);
+  last_iterations_ = static_.solve(d, state_.x.data(), kStaticTolerance * model_->rest_extent, kStaticIterations,
+                                   contact ? &contact_ : nullptr);
   steps_ += last_iterations_;
-  if (params_.volume == VolumeMode::Exact) project_volume(model_->volume_faces, model_->free, 2.0 * model_->rest_volume, 1e-5, 6, state_.x.data(), scratch_);
+  if (params_.volume == VolumeMode::Exact) {
+    if (contact)
+      contact_.project_volume_and_contact(model_->volume_faces, 2.0 * model_->rest_volume, 1e-5, state_.x.data(), scratch_);
+    else
+      project_volume(model_->volume_faces, model_->free, 2.0 * model_->rest_volume, 1e-5, 6, state_.x.data(), scratch_);
+  } else if (contact) {
+    contact_.project_positions(state_.x.data());
+  }
+  if (contact) contact_.measure(state_.x.data());
   ok = healthy();
   if (!ok) {
     ++instabilities_;
@@ -557,6 +577,7 @@ void Muscle::integrate(double dt, int nsub) {
   jiggle_forces(dt);
   map_to_spine(goal_to_.data());
   const bool goals_moved = !std::equal(goal_to_.begin(), goal_to_.end(), state_.goal.begin());
+  if (contact_enabled() && contact_.colliders_moved()) moved_ = true;
   if (state_.at_rest && !moved_ && !goals_moved) {
     update_world();
     return;
@@ -580,6 +601,10 @@ void Muscle::integrate(double dt, int nsub) {
   const double h = dt / nsub;
   const bool rk4 = params_.integrator == Integrator::RK4;
   const bool exact = params_.volume == VolumeMode::Exact;
+  const bool contact = contact_enabled();
+  if (contact)
+    contact_.begin(frame_.origin, frame_.rotation, frame_.scale, model_->c0, params_.contact_thickness,
+                   params_.contact_friction);
   Dynamics d = dynamics();
   d.external = params_.jiggle > 0 ? external_.data() : nullptr;
   if (!rk4 && !implicit_.ready_for(h)) implicit_.init(d, h);
@@ -598,7 +623,7 @@ void Muscle::integrate(double dt, int nsub) {
     const double f0 = static_cast<double>(s) / nsub, f1 = static_cast<double>(s + 1) / nsub;
     if (rk4) {
       grid_rk4_.step(h, a0, b0, a1, b1, f0, f1);
-      if (exact) grid_rk4_.store(state_.x.data(), state_.v.data());
+      if (exact || contact) grid_rk4_.store(state_.x.data(), state_.v.data());
     } else {
       for (int i = 0; i < 3 * n_; ++i) goal_now_[i] = goal_from[i] + f1 * (goal_to[i] - goal_from[i]);
       implicit_.step(d, KinematicPath{goal_from, goal_to, f0, f1}, h, state_.x.data(), state_.v.data());
@@ -608,12 +633,18 @@ void Muscle::integrate(double dt, int nsub) {
       std::copy(state_.x.begin(), state_.x.end(), before_projection_.begin());
       project_volume(model_->volume_faces, model_->free, 2.0 * model_->rest_volume, 1e-5, 6, state_.x.data(), scratch_);
       for (int i = 0; i < 3 * n_; ++i) state_.v[i] += (state_.x[i] - before_projection_[i]) / h;
+      if (rk4 && !contact) grid_rk4_.load(state_.x.data(), state_.v.data());
+    }
+    if (contact) {
+      // Position-based, like the volume: penetrating nodes to the gap, their velocity inward removed.
+      contact_.project_positions(state_.x.data(), state_.v.data(), h);
       if (rk4) grid_rk4_.load(state_.x.data(), state_.v.data());
     }
     ++steps_;
     ok = rk4 ? grid_rk4_.healthy(centre.data(), reach) : healthy();
   }
   if (rk4) grid_rk4_.store(state_.x.data(), state_.v.data());
+  if (contact) contact_.measure(state_.x.data());
   if (!ok || !healthy()) {
     ++instabilities_;
     ++unstable_run_;

@@ -65,6 +65,28 @@ std::string instability_message(const Muscle& m, int frames) {
 }
 
 MuscleSystem::MuscleSystem(int threads) : pool_(std::make_unique<ThreadPool>(threads)) {}
+
+int MuscleSystem::add_collider(std::shared_ptr<RigidCollider> collider) {
+  if (!collider) throw ValidationError("add_collider: no collider");
+  colliders_.push_back(std::move(collider));
+  return static_cast<int>(colliders_.size()) - 1;
+}
+
+const RigidCollider& MuscleSystem::collider(int id) const {
+  if (id < 0 || id >= collider_count()) throw ValidationError("no collider " + std::to_string(id));
+  return *colliders_[id];
+}
+
+void MuscleSystem::set_collider_transform(int id, const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+  collider(id);
+  colliders_[id]->set_transform(R, t);
+}
+
+void MuscleSystem::set_muscle_colliders(int handle, const std::vector<int>& ids) {
+  std::vector<const RigidCollider*> list;
+  for (int id : ids) list.push_back(&collider(id));
+  muscle(handle).set_colliders(list);
+}
 MuscleSystem::~MuscleSystem() = default;
 
 MuscleSystem::Slot& MuscleSystem::slot(int h) {
@@ -158,6 +180,11 @@ void MuscleSystem::evaluate_one(Slot& s, int frame, double frac, double dt, cons
   if (in.attachments) s.drive.set_attachments(in.attachments);
   s.drive.validate(pose);
   evaluate_drive(s.drive, pose, in.activation, s.value, s.line, &s.paths);
+  if (m.contact_enabled())  // the colliders' places are inputs of the frame too
+    for (const RigidCollider* c : m.contact().colliders()) {
+      s.value.key.insert(s.value.key.end(), c->rotation().data(), c->rotation().data() + 9);
+      s.value.key.insert(s.value.key.end(), c->translation().data(), c->translation().data() + 3);
+    }
   const auto baked = s.bake.find(frame);
   out.decision = s.cache.decide(frame, s.value.key, baked != s.bake.end());
   const auto place = [&] {

@@ -88,6 +88,18 @@ class ImplicitStepper {
   bool ready_ = false;
 };
 
+class StaticSolver;
+
+// A constraint enforced inside StaticSolver's global step (contact.h): after the unconstrained
+// solve, it corrects the free nodes' new positions `sol` (rows in the solver's free order) with
+// columns of the prefactored matrix's inverse (StaticSolver::inverse_column), so that the global
+// step solves the constrained problem exactly. x [n*3] is the iterate the local step used.
+class StaticConstraint {
+ public:
+  virtual ~StaticConstraint() = default;
+  virtual void global_step(StaticSolver& solver, const double* x, Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) = 0;
+};
+
 // The equilibrium f(x) = 0 of the springs, fibres and goals with the kinematic nodes held
 // (quasi-static mode), by the local/global iterations of ImplicitStepper without inertia: the matrix
 // L_ff + diag(goal + fibre stiffness) is factored once. Iterations start from the x given and stop
@@ -100,7 +112,16 @@ class StaticSolver {
   bool ready() const { return ready_; }
   void invalidate() { ready_ = false; }
   // Kinematic nodes of x must hold their prescribed positions; returns the iterations taken.
-  int solve(const Dynamics& d, double* x, double tolerance, int max_iterations);
+  // `constraint` (null: none) corrects every global step.
+  int solve(const Dynamics& d, double* x, double tolerance, int max_iterations,
+            StaticConstraint* constraint = nullptr);
+  // For constraints: node -> row among the free nodes (-1: kinematic); column `row` of the
+  // inverse of the factored matrix into out [free_count()] (allocates nothing); a counter that
+  // changes whenever the matrix is factored again (cached columns are then stale).
+  const std::vector<int>& free_index() const { return free_index_; }
+  int free_count() const { return static_cast<int>(rhs_.rows()); }
+  void inverse_column(int row, double* out);
+  long long generation() const { return generation_; }
 
  private:
   using Sparse = Eigen::SparseMatrix<double>;
@@ -109,6 +130,8 @@ class StaticSolver {
   std::vector<int> free_index_, kin_index_;
   Eigen::Matrix<double, Eigen::Dynamic, 3> rhs_, sol_, xk_;
   std::vector<double> jd_;
+  Eigen::VectorXd unit_, column_;
+  long long generation_ = 0;
   bool ready_ = false;
 };
 

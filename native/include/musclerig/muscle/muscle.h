@@ -29,6 +29,7 @@
 #include <Eigen/Core>
 
 #include "musclerig/mesh/trimesh.h"
+#include "musclerig/muscle/contact.h"
 #include "musclerig/muscle/grid_rk4.h"
 #include "musclerig/muscle/integrators.h"
 #include "musclerig/muscle/params.h"
@@ -142,6 +143,12 @@ class Muscle {
   void set_goal_stiffness(const std::vector<double>& k);
   void set_goal_positions(const double* goals);
   const std::vector<double>& goal_stiffness() const { return user_k_; }
+  // Rigid colliders (contact.h; not owned, they must outlive the muscle) its free nodes are kept
+  // CONTACT THICKNESS mm outside of; contact is on when that is above 0 and colliders are given.
+  // A collider's new transform is an input of the next step like a new line.
+  void set_colliders(const std::vector<const RigidCollider*>& colliders);
+  bool contact_enabled() const { return params_.contact_thickness > 0 && !contact_.colliders().empty(); }
+  const MuscleContact& contact() const { return contact_; }  // its figures of the last step
   // Changes stiffness, mass, damping, integrator, mode or volume mode (not the grid dimensions).
   void set_params(const MuscleParams& p);
   // Dynamic mode: advances by dt seconds, in substeps no longer than time_step; the extremities
@@ -236,6 +243,7 @@ class Muscle {
   GridRK4 grid_rk4_;
   ImplicitStepper implicit_;
   StaticSolver static_;
+  MuscleContact contact_;
 };
 
 }  // namespace musclerig::muscle

@@ -77,7 +77,12 @@ enum class ParamKind { Real, Int, Enum };
     0, "stiffness", 0, "",                                                                                     \
     "Pull toward the rest shape laid on the current line: keeps the belly on its line and the ends in shape")  \
   P(jiggle, double, Real, "Jiggle", "JIGGLE", "jiggle", 0, 1, 1, 0, 0, "", kDynamicOnly, "",                    \
-    "How much of the rig's acceleration the muscle feels as inertia (0 = rides with the rig exactly)")
+    "How much of the rig's acceleration the muscle feels as inertia (0 = rides with the rig exactly)")         \
+  P(contact_thickness, double, Real, "Contact Thickness", "CONTACT THICKNESS", "contact_thickness", 0, 1000,   \
+    20, 0, 0, "mm", 0, "",                                                                                     \
+    "Gap kept between the muscle's surface and the colliders it is given; 0 = no contact")                     \
+  P(contact_friction, double, Real, "Contact Friction", "CONTACT FRICTION", "contact_friction", 0, 1, 1, 0, 0, \
+    "", kDynamicOnly, "", "How much sliding over a collider is slowed, 0 (frictionless) to 1")
 
 // The .mms parameters (Figure 4.19) and MuscleRig's extensions, at the defaults of the table.
 struct MuscleParams {

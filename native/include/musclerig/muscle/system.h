@@ -99,6 +99,17 @@ class MuscleSystem {
   // Deforms every job's mesh, in parallel across jobs (each writes only its own output).
   void deform(const std::vector<DeformJob>& jobs);
 
+  // ---- rigid colliders (contact.h) ----
+  // Kept for the system's life (ids from 0); muscles given them by id. Move them between frames,
+  // never during evaluate/step. A driven muscle's frame key includes its colliders' transforms,
+  // so a cached frame is not shown once a collider it touches has moved.
+  int add_collider(std::shared_ptr<RigidCollider> collider);
+  int collider_count() const { return static_cast<int>(colliders_.size()); }
+  const RigidCollider& collider(int id) const;
+  void set_collider_transform(int id, const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
+  // The colliders a muscle keeps out of (ids; empty: none). Contact needs its CONTACT THICKNESS > 0.
+  void set_muscle_colliders(int handle, const std::vector<int>& ids);
+
  private:
   struct Slot;
   Slot& slot(int handle);
@@ -106,6 +117,7 @@ class MuscleSystem {
   void evaluate_one(Slot& s, int frame, double frac, double dt, const RigPose& pose, const FrameInput& in,
                     FrameOutcome& out);
   std::vector<std::unique_ptr<Slot>> slots_;
+  std::vector<std::shared_ptr<RigidCollider>> colliders_;
   std::unique_ptr<ThreadPool> pool_;
 };
 

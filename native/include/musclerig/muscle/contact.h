@@ -1,0 +1,152 @@
+// Contact of a muscle's surface nodes against rigid colliders (issue 19, first native piece).
+//
+// A collider is a closed triangle mesh (its own rest frame, mm) placed in the world each frame by
+// a rigid transform: world = R q + t. Its closest-point tree (mesh/closest_point.h) is built once;
+// a new transform costs nothing (queries are mapped into the collider's frame, no refit). A
+// muscle's free nodes are kept at least `contact_thickness` mm outside every collider it is given.
+//
+// Method: constraint projection, not penalty springs.
+//   Quasi-static solve (StaticSolver's local/global iterations): after each unconstrained global
+//   solve, every free node within reach of a collider is tested (closest point, sign from the
+//   feature's pseudonormal). A node closer than the thickness gets a half-space constraint
+//   n . x >= n . (c + thickness n) on the collider's tangent plane at its closest point c
+//   (frictionless: only the normal is held, the node slides freely along the plane). The global
+//   step is then solved *with* these constraints, exactly, by an active-set method on the small
+//   capacitance system S lambda = r, S_ab = (Q^-1)_ab n_a . n_b, using columns of the inverse of
+//   the prefactored matrix Q (cached per node: Q never changes while the factorization lives).
+//   lambda >= 0 is the contact force; nodes whose lambda would pull are released. So the springs
+//   distribute the contact over the whole muscle in the same step, and the prefactored matrix is
+//   kept: no refactoring when contacts come and go.
+//   Why not stiff penalty springs: a penalty k (depth) must be stiff to keep penetration small,
+//   which (a) in the quasi-static solve changes the matrix with every contact set (a refactor) or,
+//   kept on the right-hand side, makes the local/global fixed point iteration diverge once k is
+//   above the springs' stiffness; (b) in the explicit RK4 it bounds the time step by
+//   sqrt(m / k), far below a frame, and at a frame-sized step it throws nodes through thin
+//   colliders or explodes; and (c) it never reaches zero penetration, only depth ~ force / k.
+//   Projection has no stiffness to tune and no step limit: at any step size the nodes end at the
+//   gap, and a node can not tunnel because inside/outside comes from the closest point, not from
+//   the path it took.
+//   Exact volume (VOLUME = exact) still holds: after the solve, the volume projection moves only
+//   the nodes not in contact (those on a collider are held), alternating with the contact
+//   projection until both hold, so a pressed muscle bulges elsewhere.
+//   Dynamic steps (RK4, implicit): after every substep (and its volume projection), penetrating
+//   nodes are projected to the gap and their velocity into the collider removed; friction
+//   (contact_friction, 0..1) then takes off tangential speed in proportion to the normal
+//   correction (Coulomb-like). The quasi-static solve has no history, so it is frictionless.
+//
+// Broad phase: per solve, each collider's box in the muscle's frame; per iteration, the muscle's
+// box against it (expanded by the thickness); per node, the node against it. Nothing allocates
+// while solving once the first contact has sized the column cache.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "musclerig/mesh/closest_point.h"
+#include "musclerig/mesh/trimesh.h"
+#include "musclerig/muscle/integrators.h"
+
+namespace musclerig::muscle {
+
+class RigidCollider {
+ public:
+  // V [nv*3] mm in the collider's rest frame, F [nf*3] counter-clockwise from outside (closed).
+  // Throws ValidationError naming the collider for empty or non-finite meshes.
+  RigidCollider(const double* V, int nv, const int* F, int nf, std::string name = "collider");
+  // Where the collider is this frame: world = R q + t (R a rotation; throws otherwise).
+  void set_transform(const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
+  const Eigen::Matrix3d& rotation() const { return R_; }
+  const Eigen::Vector3d& translation() const { return t_; }
+  const std::string& name() const { return name_; }
+  const mesh::ClosestPointTree& tree() const { return tree_; }
+  // The closest point of the surface to world point p (world mm, normal in the world).
+  bool closest_world(const Eigen::Vector3d& p, mesh::ClosestPoint& out) const;
+  // Generalized winding number at world point p (independent inside test, O(triangles)).
+  double winding_number_world(const Eigen::Vector3d& p) const;
+  // The world box of the collider this frame (its rest box's corners transformed).
+  void world_bounds(Eigen::Vector3d& lo, Eigen::Vector3d& hi) const;
+
+ private:
+  std::string name_;
+  mesh::ClosestPointTree tree_;
+  Eigen::Matrix3d R_ = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t_ = Eigen::Vector3d::Zero();
+};
+
+// Figures of the last contact solve.
+struct ContactStats {
+  int colliders_near = 0;       // colliders whose box met the muscle's
+  int in_contact = 0;           // free nodes at the gap (within 1e-3 of it) at the end
+  int constraint_passes = 0;    // active-set passes over all iterations
+  double max_penetration = 0;   // world mm: deepest free node inside the gap at the end (0: none)
+  double max_depth = 0;         // world mm: deepest free node inside a collider itself (0: none)
+};
+
+// One muscle's contact: its colliders (not owned: they must outlive it), scratch sized once.
+class MuscleContact : public StaticConstraint {
+ public:
+  void set_colliders(const std::vector<const RigidCollider*>& colliders);
+  const std::vector<const RigidCollider*>& colliders() const { return colliders_; }
+  // Sizes the scratch for n nodes (free[i] != 0 for the free ones).
+  void init(int n, const std::vector<unsigned char>& free);
+  // Before a solve or step: the muscle's frame (world = origin + scale R (local - c0)), the gap and
+  // friction. Computes each collider's map and box in the muscle's frame.
+  void begin(const Eigen::Vector3d& origin, const Eigen::Matrix3d& R, double scale, const Eigen::Vector3d& c0,
+             double thickness, double friction);
+  // True when any collider moved since the last call (or the set changed).
+  bool colliders_moved();
+
+  // StaticConstraint: the constrained global step (see the top of this file).
+  void global_step(StaticSolver& solver, const double* x, Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) override;
+  // After the solve, exact volume with contact: the volume projection on the nodes not in contact,
+  // alternated with the contact projection. F, target, tolerance as mesh::project_volume.
+  void project_volume_and_contact(const mesh::Faces& F, double target, double tolerance, double* x,
+                                  std::vector<double>& grad);
+  // Penetrating free nodes to the gap; with v (dynamic, step h), their velocity into the collider
+  // removed and friction applied. Returns the nodes moved.
+  int project_positions(double* x, double* v = nullptr, double h = 0.0);
+  // Measures x (local [n*3]) into stats().max_penetration / max_depth / in_contact.
+  void measure(const double* x);
+  const ContactStats& stats() const { return stats_; }
+  void reset_stats() { stats_ = ContactStats(); }
+
+ private:
+  struct Map {
+    Eigen::Matrix3d A, Ainv, N;  // local -> collider frame: q = A l + b; back: l = Ainv (q - b); normals N
+    Eigen::Vector3d b, lo, hi;   // the collider's box in the local frame, expanded by the reach
+    bool near = false;
+  };
+  // The most violated collider at local y within `reach` world mm beyond the gap: normal (local,
+  // unit), plane offset h (n . x >= h), the target point (local) and depth = thickness - distance
+  // (world mm). False when no collider is within reach.
+  bool detect(const Eigen::Vector3d& y, double reach, bool only_near, Eigen::Vector3d& n, double& h,
+              Eigen::Vector3d& target, double& depth, double& distance) const;
+  void broad_phase(const Eigen::Matrix<double, Eigen::Dynamic, 3>& sol);
+  int slot_for(StaticSolver& solver, int row);
+
+  std::vector<const RigidCollider*> colliders_;
+  std::vector<Eigen::Matrix3d> seen_R_;
+  std::vector<Eigen::Vector3d> seen_t_;
+  bool set_changed_ = true;
+  std::vector<Map> maps_;
+  int n_ = 0;
+  std::vector<unsigned char> free_, mask_;
+  double thickness_ = 0.0, friction_ = 0.0, scale_ = 1.0;
+  // Candidates of one global step: node, free row, normal, plane offset, active flag.
+  std::vector<int> cand_node_, cand_row_, active_;
+  std::vector<Eigen::Vector3d> cand_n_;
+  std::vector<double> cand_h_, cand_y_;  // cand_y_: [3 * candidates] their unconstrained positions
+  // Cached columns of Q^-1 (one per node in contact), their slot per free row.
+  Eigen::MatrixXd columns_;
+  std::vector<int> slot_of_, slot_row_;
+  int used_slots_ = 0;
+  long long generation_ = -1;
+  Eigen::MatrixXd S_;
+  Eigen::VectorXd lambda_, r_;
+  std::vector<int> act_;  // active candidates of the current pass
+  ContactStats stats_;
+};
+
+}  // namespace musclerig::muscle

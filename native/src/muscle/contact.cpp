@@ -1,0 +1,365 @@
+#include "musclerig/muscle/contact.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <Eigen/LU>
+
+#include "musclerig/core/errors.h"
+#include "musclerig/mesh/volume.h"
+
+namespace musclerig::muscle {
+
+using Eigen::Matrix3d;
+using Eigen::Vector3d;
+
+namespace {
+
+// At most this many nodes are constrained in one global step (their Q^-1 columns are cached).
+constexpr int kMaxColumns = 256;
+// Active-set passes per global step.
+constexpr int kMaxPasses = 16;
+
+Vector3d node(const double* x, int i) { return {x[3 * i], x[3 * i + 1], x[3 * i + 2]}; }
+
+void put(double* x, int i, const Vector3d& p) {
+  x[3 * i] = p[0];
+  x[3 * i + 1] = p[1];
+  x[3 * i + 2] = p[2];
+}
+
+}  // namespace
+
+RigidCollider::RigidCollider(const double* V, int nv, const int* F, int nf, std::string name) : name_(std::move(name)) {
+  try {
+    tree_.build(V, nv, F, nf);
+  } catch (const ValidationError& e) {
+    throw ValidationError("collider '" + name_ + "': " + e.what());
+  }
+}
+
+void RigidCollider::set_transform(const Matrix3d& R, const Vector3d& t) {
+  if (!R.allFinite() || !t.allFinite() || (R * R.transpose() - Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 ||
+      R.determinant() < 0)
+    throw ValidationError("collider '" + name_ + "': the transform is not a rigid motion");
+  R_ = R;
+  t_ = t;
+}
+
+bool RigidCollider::closest_world(const Vector3d& p, mesh::ClosestPoint& out) const {
+  if (!tree_.closest(R_.transpose() * (p - t_), out)) return false;
+  out.point = R_ * out.point + t_;
+  out.normal = R_ * out.normal;
+  return true;
+}
+
+double RigidCollider::winding_number_world(const Vector3d& p) const {
+  return tree_.winding_number(R_.transpose() * (p - t_));
+}
+
+void RigidCollider::world_bounds(Vector3d& lo, Vector3d& hi) const {
+  lo.setConstant(std::numeric_limits<double>::infinity());
+  hi = -lo;
+  for (int c = 0; c < 8; ++c) {
+    const Vector3d q((c & 1) ? tree_.hi()[0] : tree_.lo()[0], (c & 2) ? tree_.hi()[1] : tree_.lo()[1],
+                     (c & 4) ? tree_.hi()[2] : tree_.lo()[2]);
+    const Vector3d w = R_ * q + t_;
+    lo = lo.cwiseMin(w);
+    hi = hi.cwiseMax(w);
+  }
+}
+
+void MuscleContact::set_colliders(const std::vector<const RigidCollider*>& colliders) {
+  colliders_.clear();
+  for (const RigidCollider* c : colliders)
+    if (c) colliders_.push_back(c);
+  maps_.assign(colliders_.size(), Map());
+  seen_R_.assign(colliders_.size(), Matrix3d::Identity());
+  seen_t_.assign(colliders_.size(), Vector3d::Zero());
+  set_changed_ = true;
+}
+
+void MuscleContact::init(int n, const std::vector<unsigned char>& free) {
+  n_ = n;
+  free_ = free;
+  mask_ = free;
+  cand_node_.assign(n, 0);
+  cand_row_.assign(n, 0);
+  active_.assign(n, 0);
+  act_.assign(n, 0);
+  cand_n_.assign(n, Vector3d::Zero());
+  cand_h_.assign(n, 0.0);
+  cand_y_.assign(3 * n, 0.0);
+  generation_ = -1;
+}
+
+bool MuscleContact::colliders_moved() {
+  bool moved = set_changed_;
+  set_changed_ = false;
+  for (size_t c = 0; c < colliders_.size(); ++c) {
+    if (colliders_[c]->rotation() != seen_R_[c] || colliders_[c]->translation() != seen_t_[c]) moved = true;
+    seen_R_[c] = colliders_[c]->rotation();
+    seen_t_[c] = colliders_[c]->translation();
+  }
+  return moved;
+}
+
+void MuscleContact::begin(const Vector3d& origin, const Matrix3d& R, double scale, const Vector3d& c0,
+                          double thickness, double friction) {
+  thickness_ = thickness;
+  friction_ = friction;
+  scale_ = scale;
+  stats_ = ContactStats();
+  // Nodes are candidates within twice the gap of a collider: its box grows by that (local mm).
+  const double reach = 2.0 * thickness / scale;
+  for (size_t c = 0; c < colliders_.size(); ++c) {
+    const RigidCollider& col = *colliders_[c];
+    Map& m = maps_[c];
+    const Matrix3d& Rc = col.rotation();
+    m.A = scale * Rc.transpose() * R;
+    m.b = Rc.transpose() * (origin - scale * R * c0 - col.translation());
+    m.N = R.transpose() * Rc;
+    m.Ainv = m.N / scale;
+    m.lo.setConstant(std::numeric_limits<double>::infinity());
+    m.hi = -m.lo;
+    const mesh::ClosestPointTree& t = col.tree();
+    for (int k = 0; k < 8; ++k) {
+      const Vector3d q((k & 1) ? t.hi()[0] : t.lo()[0], (k & 2) ? t.hi()[1] : t.lo()[1], (k & 4) ? t.hi()[2] : t.lo()[2]);
+      const Vector3d l = m.Ainv * (q - m.b);
+      m.lo = m.lo.cwiseMin(l);
+      m.hi = m.hi.cwiseMax(l);
+    }
+    m.lo.array() -= reach;
+    m.hi.array() += reach;
+    m.near = true;
+  }
+}
+
+bool MuscleContact::detect(const Vector3d& y, double reach, bool only_near, Vector3d& n, double& h, Vector3d& target,
+                           double& depth, double& distance) const {
+  bool found = false;
+  depth = -std::numeric_limits<double>::infinity();
+  for (size_t c = 0; c < maps_.size(); ++c) {
+    const Map& m = maps_[c];
+    if (only_near && !m.near) continue;
+    if ((y.array() < m.lo.array()).any() || (y.array() > m.hi.array()).any()) continue;
+    const Vector3d q = m.A * y + m.b;
+    mesh::ClosestPoint cp;
+    if (!colliders_[c]->tree().closest(q, cp)) continue;
+    if (cp.distance >= thickness_ + reach) continue;
+    const double d = thickness_ - cp.distance;
+    if (found && d <= depth) continue;
+    found = true;
+    depth = d;
+    distance = cp.distance;
+    n = m.N * cp.normal;
+    target = m.Ainv * (cp.point + thickness_ * cp.normal - m.b);
+    h = n.dot(target);
+  }
+  return found;
+}
+
+void MuscleContact::broad_phase(const Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) {
+  if (sol.rows() == 0) return;
+  const Vector3d lo = sol.colwise().minCoeff().transpose(), hi = sol.colwise().maxCoeff().transpose();
+  int near = 0;
+  for (Map& m : maps_) {
+    m.near = (lo.array() <= m.hi.array()).all() && (hi.array() >= m.lo.array()).all();
+    near += m.near;
+  }
+  stats_.colliders_near = std::max(stats_.colliders_near, near);
+}
+
+int MuscleContact::slot_for(StaticSolver& solver, int row) {
+  if (slot_of_[row] >= 0) return slot_of_[row];
+  const int s = used_slots_++;
+  solver.inverse_column(row, columns_.col(s).data());
+  slot_of_[row] = s;
+  slot_row_[s] = row;
+  return s;
+}
+
+void MuscleContact::global_step(StaticSolver& solver, const double*, Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) {
+  if (maps_.empty() || !(thickness_ > 0)) return;
+  const int nf = solver.free_count();
+  const int cap = std::min(nf, kMaxColumns);
+  if (solver.generation() != generation_ || columns_.rows() != nf) {
+    // A new factorization: the cached columns are stale (sized once per factorization).
+    if (columns_.rows() != nf || columns_.cols() != cap) columns_.resize(nf, cap);
+    if (S_.rows() != cap) {
+      S_.resize(cap, cap);
+      lambda_.resize(cap);
+      r_.resize(cap);
+    }
+    slot_of_.assign(nf, -1);
+    slot_row_.assign(cap, -1);
+    used_slots_ = 0;
+    generation_ = solver.generation();
+  }
+  broad_phase(sol);
+  const std::vector<int>& free_index = solver.free_index();
+  // Candidates: free nodes within twice the gap of a collider, at the unconstrained solution.
+  int nc = 0;
+  for (int i = 0; i < n_; ++i) {
+    const int row = free_index[i];
+    if (row < 0) continue;
+    const Vector3d y = sol.row(row).transpose();
+    Vector3d nrm, target;
+    double h, depth, dist;
+    if (!detect(y, thickness_, true, nrm, h, target, depth, dist)) continue;
+    cand_node_[nc] = i;
+    cand_row_[nc] = row;
+    cand_n_[nc] = nrm;
+    cand_h_[nc] = h;
+    put(cand_y_.data(), nc, y);
+    active_[nc] = nrm.dot(y) < h ? 1 : 0;
+    ++nc;
+  }
+  if (nc == 0) return;
+  const double eps = 1e-9 * std::max(1.0, thickness_ / scale_);
+  int k = 0;
+  for (int pass = 0;; ++pass) {
+    ++stats_.constraint_passes;
+    k = 0;
+    for (int c = 0; c < nc && k < cap; ++c)
+      if (active_[c]) act_[k++] = c;
+    if (k == 0) break;
+    // Columns of the active nodes; when the cache cannot hold them too, it starts again.
+    int missing = 0;
+    for (int a = 0; a < k; ++a) missing += slot_of_[cand_row_[act_[a]]] < 0;
+    if (used_slots_ + missing > cap) {
+      for (int s = 0; s < used_slots_; ++s) slot_of_[slot_row_[s]] = -1;
+      used_slots_ = 0;
+    }
+    for (int a = 0; a < k; ++a) slot_for(solver, cand_row_[act_[a]]);
+    // S lambda = r, S_ab = (Q^-1)_ab n_a . n_b, r_a = h_a - n_a . y_a; Cholesky in place.
+    for (int a = 0; a < k; ++a) {
+      const int ca = act_[a];
+      r_[a] = cand_h_[ca] - cand_n_[ca].dot(node(cand_y_.data(), ca));
+      for (int b = 0; b <= a; ++b) {
+        const int cb = act_[b];
+        S_(a, b) = columns_(cand_row_[ca], slot_of_[cand_row_[cb]]) * cand_n_[ca].dot(cand_n_[cb]);
+      }
+    }
+    for (int j = 0; j < k; ++j) {
+      double d = S_(j, j);
+      for (int m = 0; m < j; ++m) d -= S_(j, m) * S_(j, m);
+      d = std::sqrt(std::max(d, 1e-14 * std::abs(S_(j, j)) + 1e-300));
+      S_(j, j) = d;
+      for (int i = j + 1; i < k; ++i) {
+        double s = S_(i, j);
+        for (int m = 0; m < j; ++m) s -= S_(i, m) * S_(j, m);
+        S_(i, j) = s / d;
+      }
+    }
+    for (int i = 0; i < k; ++i) {
+      double s = r_[i];
+      for (int m = 0; m < i; ++m) s -= S_(i, m) * lambda_[m];
+      lambda_[i] = s / S_(i, i);
+    }
+    for (int i = k - 1; i >= 0; --i) {
+      double s = lambda_[i];
+      for (int m = i + 1; m < k; ++m) s -= S_(m, i) * lambda_[m];
+      lambda_[i] = s / S_(i, i);
+    }
+    if (pass + 1 >= kMaxPasses) break;
+    // Release the nodes the solution would pull onto the collider; then hold the ones it pushes in.
+    bool changed = false;
+    for (int a = 0; a < k; ++a)
+      if (lambda_[a] < 0) active_[act_[a]] = 0, changed = true;
+    if (changed) continue;
+    for (int c = 0; c < nc; ++c) {
+      if (active_[c]) continue;
+      Vector3d y = node(cand_y_.data(), c);
+      for (int a = 0; a < k; ++a) y += columns_(cand_row_[c], slot_of_[cand_row_[act_[a]]]) * lambda_[a] * cand_n_[act_[a]];
+      if (cand_n_[c].dot(y) < cand_h_[c] - eps) active_[c] = 1, changed = true;
+    }
+    if (!changed) break;
+  }
+  // The correction: every free node moves by sum_a (Q^-1)_{., a} lambda_a n_a.
+  for (int a = 0; a < k; ++a) {
+    const double l = std::max(lambda_[a], 0.0);
+    if (l == 0) continue;
+    const int s = slot_of_[cand_row_[act_[a]]];
+    const Vector3d f = l * cand_n_[act_[a]];
+    for (int r = 0; r < nf; ++r) {
+      const double g = columns_(r, s);
+      sol(r, 0) += g * f[0];
+      sol(r, 1) += g * f[1];
+      sol(r, 2) += g * f[2];
+    }
+  }
+}
+
+int MuscleContact::project_positions(double* x, double* v, double h) {
+  if (maps_.empty() || !(thickness_ > 0)) return 0;
+  int moved = 0;
+  for (int i = 0; i < n_; ++i) {
+    if (!free_[i]) continue;
+    const Vector3d y = node(x, i);
+    Vector3d nrm, target;
+    double hp, depth, dist;
+    if (!detect(y, 0.0, false, nrm, hp, target, depth, dist) || !(depth > 0)) continue;
+    put(x, i, target);
+    ++moved;
+    if (!v) continue;
+    Vector3d vi = node(v, i);
+    const double vn = nrm.dot(vi);
+    if (vn < 0) vi -= vn * nrm;
+    if (friction_ > 0 && h > 0) {
+      // Coulomb-like: the tangential speed loses friction times the normal correction's speed.
+      const Vector3d vt = vi - nrm.dot(vi) * nrm;
+      const double st = vt.norm(), dv = friction_ * (target - y).norm() / h;
+      vi -= st <= dv ? vt : Vector3d(vt * (dv / st));
+    }
+    put(v, i, vi);
+  }
+  return moved;
+}
+
+void MuscleContact::project_volume_and_contact(const mesh::Faces& F, double target, double tolerance, double* x,
+                                               std::vector<double>& grad) {
+  const double tol = 1e-3 * thickness_;
+  double worst = 0.0;
+  for (int round = 0; round < 8; ++round) {
+    // Hold the nodes at (or inside) the gap where the contact puts them; the others keep the volume.
+    mask_ = free_;
+    for (int i = 0; i < n_; ++i) {
+      if (!free_[i]) continue;
+      Vector3d nrm, tgt;
+      double hp, depth, dist;
+      if (!detect(node(x, i), tol, false, nrm, hp, tgt, depth, dist)) continue;
+      mask_[i] = 0;
+      if (depth > 0) put(x, i, tgt);
+    }
+    mesh::project_volume(F, mask_, target, tolerance, 6, x, grad);
+    worst = 0.0;
+    for (int i = 0; i < n_; ++i) {
+      if (!free_[i]) continue;
+      Vector3d nrm, tgt;
+      double hp, depth, dist;
+      if (detect(node(x, i), 0.0, false, nrm, hp, tgt, depth, dist)) worst = std::max(worst, depth);
+    }
+    if (worst <= tol) break;
+  }
+  if (worst > tol) project_positions(x);
+}
+
+void MuscleContact::measure(const double* x) {
+  const double tol = 1e-3 * thickness_;
+  stats_.in_contact = 0;
+  stats_.max_penetration = stats_.max_depth = 0.0;
+  if (maps_.empty() || !(thickness_ > 0)) return;
+  for (int i = 0; i < n_; ++i) {
+    if (!free_[i]) continue;
+    Vector3d nrm, tgt;
+    double hp, depth, dist;
+    if (!detect(node(x, i), tol, false, nrm, hp, tgt, depth, dist)) continue;
+    ++stats_.in_contact;
+    stats_.max_penetration = std::max(stats_.max_penetration, depth);
+    stats_.max_depth = std::max(stats_.max_depth, -dist);
+  }
+}
+
+}  // namespace musclerig::muscle
