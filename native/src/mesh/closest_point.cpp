@@ -164,12 +164,19 @@ bool ClosestPointTree::closest(const Vector3d& p, ClosestPoint& out) const {
   return closest_within(p, std::numeric_limits<double>::infinity(), out);
 }
 
-bool ClosestPointTree::closest_within(const Vector3d& p, double max_distance, ClosestPoint& out) const {
+bool ClosestPointTree::closest_within(const Vector3d& p, double max_distance, ClosestPoint& out, int hint) const {
   if (nodes_.empty()) return false;
   double best2 = max_distance * max_distance;
   if (!(best2 < std::numeric_limits<double>::infinity())) best2 = std::numeric_limits<double>::infinity();
   int best_tri = -1, best_feature = 6;
   Vector3d best_point = Vector3d::Zero();
+  if (hint >= 0 && hint < triangle_count()) {
+    const int* t = &faces_[3 * hint];
+    int feature = 6;
+    const Vector3d c = closest_on_triangle(p, at(verts_.data(), t[0]), at(verts_.data(), t[1]), at(verts_.data(), t[2]), feature);
+    const double d2 = (p - c).squaredNorm();
+    if (d2 <= best2) best2 = d2, best_tri = hint, best_feature = feature, best_point = c;
+  }
   // Node indices with their box distances; a median split keeps the depth near log2(nf / 4), so
   // the near-first stack never holds more than one pending sibling per level.
   int stack[2 * kMaxDepth + 8];

@@ -111,6 +111,10 @@ void MuscleContact::begin(const Vector3d& origin, const Matrix3d& R, double scal
   friction_ = friction;
   scale_ = scale;
   stats_ = ContactStats();
+  // Hints start again with every solve: its answers depend on this frame's input only.
+  hint_.assign(colliders_.size() * n_, -1);
+  last_q_.assign(colliders_.size() * n_, Vector3d::Zero());
+  last_d_.assign(colliders_.size() * n_, -std::numeric_limits<double>::infinity());
   // Nodes are candidates within twice the gap of a collider: its box grows by that (local mm).
   const double reach = 2.0 * thickness / scale;
   for (size_t c = 0; c < colliders_.size(); ++c) {
@@ -136,8 +140,8 @@ void MuscleContact::begin(const Vector3d& origin, const Matrix3d& R, double scal
   }
 }
 
-bool MuscleContact::detect(const Vector3d& y, double reach, bool only_near, Vector3d& n, double& h, Vector3d& target,
-                           double& depth, double& distance) const {
+bool MuscleContact::detect(int i, const Vector3d& y, double reach, bool only_near, Vector3d& n, double& h,
+                           Vector3d& target, double& depth, double& distance) {
   bool found = false;
   depth = -std::numeric_limits<double>::infinity();
   for (size_t c = 0; c < maps_.size(); ++c) {
@@ -146,7 +150,12 @@ bool MuscleContact::detect(const Vector3d& y, double reach, bool only_near, Vect
     if ((y.array() < m.lo.array()).any() || (y.array() > m.hi.array()).any()) continue;
     const Vector3d q = m.A * y + m.b;
     mesh::ClosestPoint cp;
-    if (!colliders_[c]->tree().closest(q, cp)) continue;
+    const size_t k = c * n_ + i;
+    if (last_d_[k] - (q - last_q_[k]).norm() >= thickness_ + reach) continue;  // still out of reach
+    if (!colliders_[c]->tree().closest_within(q, std::numeric_limits<double>::infinity(), cp, hint_[k])) continue;
+    hint_[k] = cp.triangle;
+    last_q_[k] = q;
+    last_d_[k] = cp.distance;
     if (cp.distance >= thickness_ + reach) continue;
     const double d = thickness_ - cp.distance;
     if (found && d <= depth) continue;
@@ -207,7 +216,7 @@ void MuscleContact::global_step(StaticSolver& solver, const double*, Eigen::Matr
     const Vector3d y = sol.row(row).transpose();
     Vector3d nrm, target;
     double h, depth, dist;
-    if (!detect(y, thickness_, true, nrm, h, target, depth, dist)) continue;
+    if (!detect(i, y, thickness_, true, nrm, h, target, depth, dist)) continue;
     cand_node_[nc] = i;
     cand_row_[nc] = row;
     cand_n_[nc] = nrm;
@@ -300,7 +309,7 @@ int MuscleContact::project_positions(double* x, double* v, double h) {
     const Vector3d y = node(x, i);
     Vector3d nrm, target;
     double hp, depth, dist;
-    if (!detect(y, 0.0, false, nrm, hp, target, depth, dist) || !(depth > 0)) continue;
+    if (!detect(i, y, 0.0, false, nrm, hp, target, depth, dist) || !(depth > 0)) continue;
     put(x, i, target);
     ++moved;
     if (!v) continue;
@@ -329,7 +338,7 @@ void MuscleContact::project_volume_and_contact(const mesh::Faces& F, double targ
       if (!free_[i]) continue;
       Vector3d nrm, tgt;
       double hp, depth, dist;
-      if (!detect(node(x, i), tol, false, nrm, hp, tgt, depth, dist)) continue;
+      if (!detect(i, node(x, i), tol, false, nrm, hp, tgt, depth, dist)) continue;
       mask_[i] = 0;
       if (depth > 0) put(x, i, tgt);
     }
@@ -339,7 +348,7 @@ void MuscleContact::project_volume_and_contact(const mesh::Faces& F, double targ
       if (!free_[i]) continue;
       Vector3d nrm, tgt;
       double hp, depth, dist;
-      if (detect(node(x, i), 0.0, false, nrm, hp, tgt, depth, dist)) worst = std::max(worst, depth);
+      if (detect(i, node(x, i), 0.0, false, nrm, hp, tgt, depth, dist)) worst = std::max(worst, depth);
     }
     if (worst <= tol) break;
   }
@@ -355,7 +364,7 @@ void MuscleContact::measure(const double* x) {
     if (!free_[i]) continue;
     Vector3d nrm, tgt;
     double hp, depth, dist;
-    if (!detect(node(x, i), tol, false, nrm, hp, tgt, depth, dist)) continue;
+    if (!detect(i, node(x, i), tol, false, nrm, hp, tgt, depth, dist)) continue;
     ++stats_.in_contact;
     stats_.max_penetration = std::max(stats_.max_penetration, depth);
     stats_.max_depth = std::max(stats_.max_depth, -dist);

@@ -17,6 +17,9 @@
 #include "musclerig/muscle/contact.h"
 #include "musclerig/muscle/muscle.h"
 #include "musclerig/muscle/resample.h"
+#include "musclerig/muscle/binding.h"
+#include "musclerig/muscle/rig.h"
+#include "musclerig/muscle/system.h"
 
 using namespace musclerig;
 using namespace musclerig::muscle;
@@ -391,4 +394,66 @@ TEST(Contact, Timings) {
                 m.contact().stats().max_penetration);
     m.set_colliders({});
   }
+}
+
+namespace {
+
+// Bone frames of a still armature of two bones along z (Blender units = m), column by column.
+std::vector<float> still_pose() {
+  std::vector<float> out(32, 0.0f);
+  for (int b = 0; b < 2; ++b)
+    for (int k = 0; k < 4; ++k) out[16 * b + 5 * k] = 1.0f;
+  out[16 + 14] = 0.3f;  // bone 1's head at z = 0.3
+  return out;
+}
+
+}  // namespace
+
+TEST(Contact, TheFrameStepSolvesAgainWhenAColliderMovesAndNotOtherwise) {
+  MuscleSystem system(1);
+  MuscleParams p;
+  p.slices = 10;
+  p.points = 12;
+  p.contact_thickness = 1.0;
+  mesh::TriMesh e = mesh::ellipsoid(15, 15, 120, 16, 24);
+  for (Eigen::Index i = 0; i < e.V.rows(); ++i) e.V(i, 2) += 150.0;  // from z = 30 mm to 270 mm
+  MuscleGrid g = resample(e, p.slices, p.points, {0, 0, 30}, {0, 0, 270});
+  MuscleDrive d;
+  d.name = "m";
+  ActionLine line;
+  line.points = {{0, {0, 0, 30}}, {1, {0, 0, -30}}};
+  d.lines = {line};
+  d.turn_frame = 0;
+  const int h = system.add_driven(std::make_shared<Muscle>(g, p, "m"), d, bind_surface(g, e.V), 1);
+  const Soup b = box(Eigen::Vector3d(8, -30, 110), Eigen::Vector3d(40, 30, 190), 2);
+  const int wall = system.add_collider(std::make_shared<RigidCollider>(b.V.data(), b.nv(), b.F.data(), b.nf(), "wall"));
+  system.set_muscle_colliders(h, {wall});
+  const auto frame = [&](int f) {
+    RigPose rig;
+    const double world[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    const std::vector<float> bones = still_pose();
+    rig.add_armature("arm", world, bones.data(), 2, 1000.0);
+    FrameInput in;
+    in.to_object = world;
+    const FrameOutcome o = system.evaluate(f, 0.0, 1.0 / 24, rig, {h}, {in})[0];
+    EXPECT_EQ(o.error, "");
+    return o.decision;
+  };
+  const auto max_x = [&] {
+    const std::vector<double>& x = system.shown_nodes(h);
+    double m = -1e9;
+    for (size_t i = 0; i < x.size(); i += 3)
+      if (x[i + 2] > 112 && x[i + 2] < 188) m = std::max(m, x[i]);  // beside the wall
+    return m;
+  };
+  EXPECT_EQ(frame(1), Decision::Static);
+  const std::vector<double> pressed = system.shown_nodes(h);
+  EXPECT_LT(max_x(), 7.0 + 1e-3);
+  EXPECT_EQ(frame(1), Decision::Cached);  // nothing moved
+  system.set_collider_transform(wall, Eigen::Matrix3d::Identity(), Eigen::Vector3d(100, 0, 0));
+  EXPECT_EQ(frame(1), Decision::Static);  // the collider moved: solved again
+  EXPECT_GT(max_x(), 12.0);
+  system.set_collider_transform(wall, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+  frame(1);
+  EXPECT_EQ(pressed, system.shown_nodes(h));
 }

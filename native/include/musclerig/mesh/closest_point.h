@@ -32,7 +32,10 @@ class ClosestPointTree {
   // The closest point of the surface to p, with its sign; false only for an empty tree.
   bool closest(const Eigen::Vector3d& p, ClosestPoint& out) const;
   // As closest, but only if the surface is within max_distance of p (boxes farther are skipped).
-  bool closest_within(const Eigen::Vector3d& p, double max_distance, ClosestPoint& out) const;
+  // `hint`: a triangle likely to be near (e.g. the last answer for a point that moved a little),
+  // tried first so that farther boxes are skipped sooner; ties between equally close triangles may
+  // then resolve differently, so callers that need bit-reproducible answers reset their hints.
+  bool closest_within(const Eigen::Vector3d& p, double max_distance, ClosestPoint& out, int hint = -1) const;
   // Bounds of all triangles.
   const Eigen::Vector3d& lo() const { return lo_; }
   const Eigen::Vector3d& hi() const { return hi_; }

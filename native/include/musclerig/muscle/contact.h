@@ -121,8 +121,9 @@ class MuscleContact : public StaticConstraint {
   // The most violated collider at local y within `reach` world mm beyond the gap: normal (local,
   // unit), plane offset h (n . x >= h), the target point (local) and depth = thickness - distance
   // (world mm). False when no collider is within reach.
-  bool detect(const Eigen::Vector3d& y, double reach, bool only_near, Eigen::Vector3d& n, double& h,
-              Eigen::Vector3d& target, double& depth, double& distance) const;
+  // `i`: the node (its closest triangles of this solve are tried first).
+  bool detect(int i, const Eigen::Vector3d& y, double reach, bool only_near, Eigen::Vector3d& n, double& h,
+              Eigen::Vector3d& target, double& depth, double& distance);
   void broad_phase(const Eigen::Matrix<double, Eigen::Dynamic, 3>& sol);
   int slot_for(StaticSolver& solver, int row);
 
@@ -131,6 +132,12 @@ class MuscleContact : public StaticConstraint {
   std::vector<Eigen::Vector3d> seen_t_;
   bool set_changed_ = true;
   std::vector<Map> maps_;
+  // [colliders * n] per node, this solve: its last closest triangle (-1: none), where it was asked
+  // (collider frame) and its signed distance then. A node that was d from the surface and moved
+  // less than d - (gap + reach) since can not be within reach: it is not asked again.
+  std::vector<int> hint_;
+  std::vector<Eigen::Vector3d> last_q_;
+  std::vector<double> last_d_;
   int n_ = 0;
   std::vector<unsigned char> free_, mask_;
   double thickness_ = 0.0, friction_ = 0.0, scale_ = 1.0;
