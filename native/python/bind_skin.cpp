@@ -140,6 +140,9 @@ py::array_t<double> cast_rays(const std::vector<Primitive>& prims, const ArrayD&
   const FrameSet f = frames_of(origins, rots);
   check_shape(ray_o, 3, "ray origins");
   check_shape(ray_d, 3, "ray directions");
+  if (ray_d.shape(0) != ray_o.shape(0))
+    throw ValidationError("ray directions: " + std::to_string(ray_d.shape(0)) + " rows for " +
+                          std::to_string(ray_o.shape(0)) + " ray origins");
   std::vector<PlacedPrimitive> placed;
   for (const Primitive& p : prims) {
     p.validate(threshold);

@@ -130,6 +130,11 @@ def test_node_and_frame_indices_from_python_are_checked():
         native.bind_zonal(m, O, R, 5, [0], 1.0)
 
 
+def test_ray_arrays_from_python_must_agree():
+    with pytest.raises(ValueError, match=r"ray directions: 1 rows for 5 ray origins"):
+        native.skin_cast_rays([], np.zeros((1, 3)), np.eye(3)[None], 0.5, np.zeros((5, 3)), np.zeros((1, 3)), 100.0)
+
+
 def test_mesh_edge_report_refuses_negative_indices():
     with pytest.raises(ValueError, match=r"faces: row 0"):
         native.mesh_edge_report(np.array([[0, -5, 1]], np.int32))

@@ -57,7 +57,6 @@ struct MeshParts {
 struct Word {
   std::string text;
   TextPos pos;
-  size_t end = 0;  // offset just past it
 };
 
 // Words of a text file, separated by white space (and `separators`), `comment` to the end of a line
@@ -69,7 +68,6 @@ class Words {
         const char* singles = "")
       : c_(text), file_(file), comment_(comment), separators_(separators), singles_(singles) {}
 
-  const std::string& file() const { return file_; }
   TextPos pos() const { return c_.pos(); }
   size_t offset() const { return c_.i; }
   std::int64_t remaining() const { return static_cast<std::int64_t>(c_.text.size() - c_.i); }
@@ -133,7 +131,6 @@ class Words {
         c_.advance();
     }
     w.text = c_.text.substr(a, c_.i - a);
-    w.end = c_.i;
   }
 
   TextCursor c_;

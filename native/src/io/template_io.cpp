@@ -131,7 +131,9 @@ Section read_section(const std::string& file, const Block& b, const std::vector<
         v.number = e.numbers[0];
         break;
       case FieldKind::Integer:
-        if (e.kind != Entry::Kind::Number || e.numbers[0] != std::floor(e.numbers[0]))
+        // Whole and exact in a double (and so in a long long when written back).
+        if (e.kind != Entry::Kind::Number || e.numbers[0] != std::floor(e.numbers[0]) ||
+            std::abs(e.numbers[0]) > 9007199254740992.0)
           fail(file, e.pos, label + " must be a whole number, found " + found_text(e));
         v.number = e.numbers[0];
         break;
