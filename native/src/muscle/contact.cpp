@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include <Eigen/Cholesky>
 #include <Eigen/LU>
 
 #include "musclerig/core/errors.h"
@@ -152,6 +153,7 @@ bool MuscleContact::detect(int i, const Vector3d& y, double reach, bool only_nea
     mesh::ClosestPoint cp;
     const size_t k = c * n_ + i;
     if (last_d_[k] - (q - last_q_[k]).norm() >= thickness_ + reach) continue;  // still out of reach
+    ++stats_.queries;
     if (!colliders_[c]->tree().closest_within(q, std::numeric_limits<double>::infinity(), cp, hint_[k])) continue;
     hint_[k] = cp.triangle;
     last_q_[k] = q;
@@ -251,26 +253,18 @@ void MuscleContact::global_step(StaticSolver& solver, const double*, Eigen::Matr
         S_(a, b) = columns_(cand_row_[ca], slot_of_[cand_row_[cb]]) * cand_n_[ca].dot(cand_n_[cb]);
       }
     }
-    for (int j = 0; j < k; ++j) {
-      double d = S_(j, j);
-      for (int m = 0; m < j; ++m) d -= S_(j, m) * S_(j, m);
-      d = std::sqrt(std::max(d, 1e-14 * std::abs(S_(j, j)) + 1e-300));
-      S_(j, j) = d;
-      for (int i = j + 1; i < k; ++i) {
-        double s = S_(i, j);
-        for (int m = 0; m < j; ++m) s -= S_(i, m) * S_(j, m);
-        S_(i, j) = s / d;
+    {
+      // In place on S's corner (Eigen's blocked Cholesky; no allocation at these sizes).
+      Eigen::Ref<Eigen::MatrixXd> block = S_.topLeftCorner(k, k);
+      const double tiny = 1e-14 * block.diagonal().cwiseAbs().maxCoeff() + 1e-300;
+      block.diagonal().array() += tiny;
+      Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(block);
+      lambda_.head(k) = r_.head(k);
+      if (llt.info() == Eigen::Success) {
+        llt.solveInPlace(lambda_.head(k));
+      } else {  // not positive definite to rounding (nearly parallel duplicate planes): no push this pass
+        lambda_.head(k).setZero();
       }
-    }
-    for (int i = 0; i < k; ++i) {
-      double s = r_[i];
-      for (int m = 0; m < i; ++m) s -= S_(i, m) * lambda_[m];
-      lambda_[i] = s / S_(i, i);
-    }
-    for (int i = k - 1; i >= 0; --i) {
-      double s = lambda_[i];
-      for (int m = i + 1; m < k; ++m) s -= S_(m, i) * lambda_[m];
-      lambda_[i] = s / S_(i, i);
     }
     if (pass + 1 >= kMaxPasses) break;
     // Release the nodes the solution would pull onto the collider; then hold the ones it pushes in.

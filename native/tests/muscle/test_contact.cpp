@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
+#include <map>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -63,14 +65,17 @@ Soup box(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, int n = 1) {
   // Weld the shared edges: the mesh must be closed for the pseudonormals.
   std::vector<int> remap(s.nv());
   Soup w;
+  std::map<std::array<long long, 3>, int> index;
   for (int i = 0; i < s.nv(); ++i) {
-    int found = -1;
-    for (int j = 0; j < w.nv() && found < 0; ++j)
-      if (std::abs(w.V[3 * j] - s.V[3 * i]) + std::abs(w.V[3 * j + 1] - s.V[3 * i + 1]) +
-              std::abs(w.V[3 * j + 2] - s.V[3 * i + 2]) < 1e-9)
-        found = j;
-    if (found < 0) found = w.nv(), w.vert(s.V[3 * i], s.V[3 * i + 1], s.V[3 * i + 2]);
-    remap[i] = found;
+    const std::array<long long, 3> key{std::llround(s.V[3 * i] * 1e6), std::llround(s.V[3 * i + 1] * 1e6),
+                                       std::llround(s.V[3 * i + 2] * 1e6)};
+    const auto it = index.find(key);
+    if (it != index.end()) {
+      remap[i] = it->second;
+    } else {
+      remap[i] = index[key] = w.nv();
+      w.vert(s.V[3 * i], s.V[3 * i + 1], s.V[3 * i + 2]);
+    }
   }
   for (int f = 0; f < s.nf(); ++f) w.tri(remap[s.F[3 * f]], remap[s.F[3 * f + 1]], remap[s.F[3 * f + 2]]);
   return w;
@@ -355,8 +360,9 @@ TEST(Contact, DynamicStepsKeepNodesOutside) {
     }
 }
 
-// Timings (printed, not asserted): one quasi-static solve of a ~500-node muscle, without and with a
-// bar through it of about 1k, 10k and 100k triangles.
+// Timings (printed, not asserted): one quasi-static solve of a ~500-node muscle on a line
+// shortened by 10%, without colliders, with a bar through it and with a wall pressing 8 mm into
+// one side, the colliders of about 1k, 10k and 100k triangles.
 TEST(Contact, Timings) {
   MuscleParams p = contact_params(24, 20);
   p.contact_thickness = 1.0;
@@ -364,7 +370,7 @@ TEST(Contact, Timings) {
   const auto time_solves = [&](int reps) {
     double best = 1e30;
     for (int r = 0; r < reps; ++r) {
-      m.set_belly(Eigen::Vector3d(0, 0, -60 + 0.01 * (r % 2)), Eigen::Vector3d(0, 0, 60));
+      m.set_belly(Eigen::Vector3d(0, 0, -54 + 0.01 * (r % 2)), Eigen::Vector3d(0, 0, 54));
       const auto t0 = std::chrono::steady_clock::now();
       m.step(0.04);
       const auto t1 = std::chrono::steady_clock::now();
@@ -373,26 +379,32 @@ TEST(Contact, Timings) {
     return best;
   };
   const double none = time_solves(9);
-  const int iters_none = m.last_iterations();
-  std::printf("[contact] %d nodes, no colliders: %.3f ms per solve, %d iterations\n", m.node_count(), none, iters_none);
+  std::printf("[contact] %d nodes, no colliders: %.3f ms per solve, %d iterations\n", m.node_count(), none,
+              m.last_iterations());
   for (int target : {1000, 10000, 100000}) {
     const int seg = static_cast<int>(std::sqrt(target / 2.0 * 4)), rings = std::max(1, target / (2 * seg));
+    const int n = static_cast<int>(std::round(std::sqrt(target / 12.0)));
     const Soup c = cylinder_x(8, 40, seg, rings);
-    const auto b0 = std::chrono::steady_clock::now();
-    RigidCollider bar(c.V.data(), c.nv(), c.F.data(), c.nf(), "bar");
-    const auto b1 = std::chrono::steady_clock::now();
-    // Far away: the broad phase alone.
-    bar.set_transform(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 500, 0));
-    m.set_colliders({&bar});
-    const double far = time_solves(5);
-    bar.set_transform(Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
-    const double with = time_solves(5);
-    std::printf("[contact] bar of %d triangles (built in %.2f ms): %.3f ms per solve far away, %.3f ms through the "
-                "muscle (%d iterations, %d nodes in contact, %d active-set passes, deepest %.2g mm past the gap)\n",
-                bar.tree().triangle_count(), std::chrono::duration<double, std::milli>(b1 - b0).count(), far, with,
-                m.last_iterations(), m.contact().stats().in_contact, m.contact().stats().constraint_passes,
-                m.contact().stats().max_penetration);
-    m.set_colliders({});
+    const Soup w = box(Eigen::Vector3d(12, -40, -70), Eigen::Vector3d(52, 40, 70), n);
+    for (int kind = 0; kind < 2; ++kind) {
+      const Soup& s = kind ? w : c;
+      const auto b0 = std::chrono::steady_clock::now();
+      RigidCollider col(s.V.data(), s.nv(), s.F.data(), s.nf(), kind ? "wall" : "bar");
+      const auto b1 = std::chrono::steady_clock::now();
+      col.set_transform(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 500, 0));  // far away: the broad phase alone
+      m.set_colliders({&col});
+      const double far = time_solves(5);
+      col.set_transform(Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+      const double with = time_solves(5);
+      const ContactStats& st = m.contact().stats();
+      std::printf("[contact] %s of %d triangles (tree built in %.1f ms): %.3f ms per solve far away, %.3f ms in contact "
+                  "(%d iterations, %d nodes in contact, %d active-set passes, %lld queries, %.2g mm past the gap, "
+                  "volume %.6f)\n",
+                  kind ? "wall" : "bar", col.tree().triangle_count(),
+                  std::chrono::duration<double, std::milli>(b1 - b0).count(), far, with, m.last_iterations(),
+                  st.in_contact, st.constraint_passes, st.queries, st.max_penetration, m.volume() / m.rest_volume());
+      m.set_colliders({});
+    }
   }
 }
 
@@ -456,4 +468,29 @@ TEST(Contact, TheFrameStepSolvesAgainWhenAColliderMovesAndNotOtherwise) {
   system.set_collider_transform(wall, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
   frame(1);
   EXPECT_EQ(pressed, system.shown_nodes(h));
+}
+
+TEST(Contact, TheGapIsInWorldMillimetresOnATurnedScaledRig) {
+  // The whole scene turned, moved and scaled by 1.5: the muscle (its line, turn and scale) and the
+  // bar (its transform, its mesh scaled by the caller). The gap stays 1 world mm.
+  const double s = 1.5, r = 8.0 * s, half = 40.0 * s, gap = 1.0;
+  const Soup c = cylinder_x(r, half, 32, 8);
+  RigidCollider bar(c.V.data(), c.nv(), c.F.data(), c.nf(), "bar");
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Eigen::Vector3d t(100, -50, 30);
+  bar.set_transform(R, t);
+  MuscleParams p = contact_params();
+  p.contact_thickness = gap;
+  Muscle m = ellipsoid_muscle(p);
+  m.set_colliders({&bar});
+  const Eigen::Vector3d a = t + R * Eigen::Vector3d(0, 0, -60 * s), b = t + R * Eigen::Vector3d(0, 0, 60 * s);
+  const double line[6] = {a[0], a[1], a[2], b[0], b[1], b[2]};
+  m.set_line(line, 2, R, s);
+  m.step(0.04);
+  double worst = -1e9;
+  for (int i = 1; i < m.node_count() - 1; ++i)
+    worst = std::max(worst, cylinder_depth(R.transpose() * (at(m.positions(), i) - t), r, half));
+  EXPECT_LT(worst, -gap + r * (1 - std::cos(kPi / 32)) + 1e-3);
+  EXPECT_GT(worst, -gap - 0.2);  // touching: the gap, not more
+  EXPECT_NEAR(m.volume() / m.rest_volume(), 1.0, 0.01);
 }

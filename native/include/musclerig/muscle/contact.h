@@ -80,6 +80,7 @@ struct ContactStats {
   int colliders_near = 0;       // colliders whose box met the muscle's
   int in_contact = 0;           // free nodes at the gap (within 1e-3 of it) at the end
   int constraint_passes = 0;    // active-set passes over all iterations
+  long long queries = 0;        // closest-point queries (nodes near a collider's box, per pass)
   double max_penetration = 0;   // world mm: deepest free node inside the gap at the end (0: none)
   double max_depth = 0;         // world mm: deepest free node inside a collider itself (0: none)
 };
