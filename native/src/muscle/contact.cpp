@@ -33,10 +33,17 @@ void put(double* x, int i, const Vector3d& p) {
 }  // namespace
 
 RigidCollider::RigidCollider(const double* V, int nv, const int* F, int nf, std::string name) : name_(std::move(name)) {
+  // Inside/outside needs a closed, consistently oriented surface: checked (and turned outward) once.
+  mesh::TriMesh m;
+  m.name = "collider '" + name_ + "'";
+  if (nv < 3 || nf < 1) throw ValidationError(m.name + ": no triangles");
+  m.V = Eigen::Map<const mesh::Vertices>(V, nv, 3);
+  m.F = Eigen::Map<const mesh::Faces>(F, nf, 3);
+  mesh::validate_closed(m);
   try {
-    tree_.build(V, nv, F, nf);
+    tree_.build(m.V.data(), nv, m.F.data(), nf);
   } catch (const ValidationError& e) {
-    throw ValidationError("collider '" + name_ + "': " + e.what());
+    throw ValidationError(m.name + ": " + e.what());
   }
 }
 

@@ -14,6 +14,7 @@
 
 #include <Eigen/Geometry>
 
+#include "musclerig/core/errors.h"
 #include "musclerig/mesh/closest_point.h"
 #include "musclerig/mesh/trimesh.h"
 #include "musclerig/muscle/contact.h"
@@ -493,4 +494,19 @@ TEST(Contact, TheGapIsInWorldMillimetresOnATurnedScaledRig) {
   EXPECT_LT(worst, -gap + r * (1 - std::cos(kPi / 32)) + 1e-3);
   EXPECT_GT(worst, -gap - 0.2);  // touching: the gap, not more
   EXPECT_NEAR(m.volume() / m.rest_volume(), 1.0, 0.01);
+}
+
+TEST(Contact, CollidersMustBeClosedAndAreTurnedOutward) {
+  Soup b = box(Eigen::Vector3d(-5, -5, -5), Eigen::Vector3d(5, 5, 5), 2);
+  Soup open = b;
+  open.F.resize(open.F.size() - 3);  // one triangle missing
+  EXPECT_THROW(RigidCollider(open.V.data(), open.nv(), open.F.data(), open.nf(), "open"), ValidationError);
+  Soup flipped = b;
+  for (int f = 0; f < flipped.nf(); ++f) std::swap(flipped.F[3 * f + 1], flipped.F[3 * f + 2]);
+  RigidCollider c(flipped.V.data(), flipped.nv(), flipped.F.data(), flipped.nf(), "flipped");
+  mesh::ClosestPoint cp;
+  ASSERT_TRUE(c.closest_world(Eigen::Vector3d(1, 2, 3), cp));
+  EXPECT_NEAR(cp.distance, -2.0, 1e-12);  // inside, 2 mm from the face z = 5
+  ASSERT_TRUE(c.closest_world(Eigen::Vector3d(1, 2, 8), cp));
+  EXPECT_NEAR(cp.distance, 3.0, 1e-12);
 }

@@ -52,8 +52,9 @@ namespace musclerig::muscle {
 
 class RigidCollider {
  public:
-  // V [nv*3] mm in the collider's rest frame, F [nf*3] counter-clockwise from outside (closed).
-  // Throws ValidationError naming the collider for empty or non-finite meshes.
+  // V [nv*3] mm in the collider's rest frame, F [nf*3] (a mesh inside out is turned outward).
+  // Throws ValidationError naming the collider unless the mesh is closed, manifold, consistently
+  // oriented and finite (mesh::validate_closed).
   RigidCollider(const double* V, int nv, const int* F, int nf, std::string name = "collider");
   // Where the collider is this frame: world = R q + t (R a rotation; throws otherwise).
   void set_transform(const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
