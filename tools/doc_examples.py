@@ -2,13 +2,14 @@
 
 Every fenced block says what it is:
 - ```sh: shell commands, run as written (bash -e) from a scratch folder that holds the repository's
-  `samples/`, `docs/` and `tools/`, with `.venv/bin` (musclerig, python) and a `blender` command
-  (the bpy module with the add-on enabled) on PATH;
+  `samples/`, `docs/` and `tools/`, with `.venv/bin` (musclerig, python) on PATH and, for `blender`
+  (Blender's executable, which the test does not have), the stand-in that install.md's "The
+  `blender` command" names;
 - ```console: `$ command` lines, each followed by the output it must print (a `...` line stands for
   any lines); figures the docs quote from a command are quoted from one of these;
-- ```python: steps of one script per file (each block continues the blocks before it), run in
-  background Blender with the MuscleRig add-on enabled, before the file's shell blocks (which may
-  use what it saved);
+- ```python: steps of one script per file (each block continues the blocks before it), run as
+  written by a fresh `python` with the bpy module (nothing added: the script loads MuscleRig itself
+  and must end by itself), before the file's shell blocks (which may use what it saved);
 - ```text (or another language: ini, toml, cpp): shown, not run (file contents, synopses).
 A block preceded by `<!-- not run: reason -->` is shown and not run; the test lists those reasons.
 """

@@ -235,7 +235,7 @@ def render_file(blend: str, frames: str = "", out_dir: str = "", log=print, erro
         for name, message in status.ERRORS.items():
             stopped.setdefault(name, (frame, message))
         if os.path.isfile(path):
-            log(f"musclerig render: wrote {path}")
+            log(f"musclerig render: wrote {_shown(path)}")
         else:
             missing.append(frame)
             error(f"musclerig render: error: frame {frame}: {path} was not written")
@@ -244,3 +244,9 @@ def render_file(blend: str, frames: str = "", out_dir: str = "", log=print, erro
     if missing or stopped:
         return 1
     return 0
+
+
+def _shown(path: str) -> str:
+    """A path as said to the user: relative to the current folder when it is inside it."""
+    rel = os.path.relpath(path)
+    return path if rel.startswith("..") else rel

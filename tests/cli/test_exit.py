@@ -170,7 +170,7 @@ def test_render_writes_the_frames_and_exits_0(env, shot, tmp_path):
     proc = render(env, tmp_path, str(shot), "--frames", "2-3", "--out", "frames")
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert sorted(os.listdir(tmp_path / "frames")) == ["shot_0002.png", "shot_0003.png"]
-    assert f"musclerig render: wrote {tmp_path / 'frames' / 'shot_0003.png'}" in proc.stdout
+    assert "musclerig render: wrote frames/shot_0003.png" in proc.stdout  # relative to where it runs
     assert "musclerig render: error" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr[-2000:]
     proc = render(env, tmp_path, str(shot), "--frames", "1", "--out", "one")
     assert proc.returncode == 0 and os.listdir(tmp_path / "one") == ["shot_0001.png"], proc.stderr[-2000:]

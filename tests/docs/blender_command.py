@@ -1,6 +1,7 @@
-"""A `blender` command for the docs' examples: the bpy module with the MuscleRig add-on enabled,
-taking the command-line options the docs use (`-b`, a .blend, `--python-expr`, `--python`, `-o`,
-`-f N`, `-s`/`-e`, `-a`), applied in order as Blender applies them."""
+"""The docs test's stand-in for Blender's executable `blender` (which CI does not have; the docs say
+so in install.md, "The `blender` command"): the bpy module with the MuscleRig add-on enabled, taking
+the command-line options the docs use (`-b`, a .blend, `--python-expr`, `--python`, `-o`, `-f N`,
+`-s`/`-e`, `-a`), applied in order as Blender applies them."""
 
 import os
 import sys
@@ -44,13 +45,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    code = 1
-    try:
-        code = main(sys.argv[1:])
-    except BaseException:  # said, then out: the bpy module can hang at a normal interpreter exit
-        import traceback
-        traceback.print_exc()
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
+    sys.exit(main(sys.argv[1:]))  # an error: its traceback, exit 1; it ends by itself (MuscleRig unregisters at exit)
