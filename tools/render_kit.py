@@ -6,9 +6,7 @@ Run in background Blender (bpy)."""
 from __future__ import annotations
 
 import math
-import os
 import sys
-import traceback
 
 
 def stick_mesh(obj, radius=0.018):
@@ -156,14 +154,7 @@ def contact_sheet(images: list[tuple[str, str]], out_path: str, columns: int = 3
 
 
 def exit_with(fn) -> None:
-    """Runs fn() (returning an exit code) and leaves the process with it, the traceback printed if
-    it raised: the bpy module can hang or crash while freeing memory at a normal interpreter exit."""
-    code = 1
-    try:
-        code = fn()
-    except BaseException:  # os._exit below would swallow the traceback
-        traceback.print_exc()
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
+    """Runs fn() (returning an exit code) and exits with it; if it raises, its traceback is printed
+    and the exit status is 1. The process ends by itself: MuscleRig unregisters itself at exit, so
+    the bpy module shuts Blender down (addon/__init__.py, _at_exit)."""
+    sys.exit(fn())
