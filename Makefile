@@ -50,7 +50,8 @@ test-cpp: setup
 test-py: setup
 	$(PY) -m pytest tests -q
 
-test: test-cpp test-py fuzz-smoke
+# fuzz-smoke (docs/fuzzing.md) before pytest, so that pytest's summary is the run's closing line.
+test: test-cpp fuzz-smoke test-py
 
 demo: setup
 	$(PY) tools/demo.py --out out/demo

@@ -28,10 +28,10 @@ SEEDS = os.path.join(ROOT, "native", "fuzz", "seeds")
 
 # target -> what it reads (the table in docs/fuzzing.md)
 NATIVE = {
-    "mesh_off": "OFF meshes (OpenMesh, io::read_mesh) + closedness check",
-    "mesh_obj": "OBJ meshes (OpenMesh, io::read_mesh) + closedness check",
-    "mesh_ply": "PLY meshes, ASCII and binary (OpenMesh, io::read_mesh) + closedness check",
-    "mesh_stl": "STL meshes, ASCII and binary (OpenMesh, io::read_mesh) + closedness check",
+    "mesh_off": "OFF meshes (io::read_mesh) + closedness check",
+    "mesh_obj": "OBJ meshes (io::read_mesh) + closedness check",
+    "mesh_ply": "PLY meshes, ASCII and binary (io::read_mesh) + closedness check",
+    "mesh_stl": "STL meshes, ASCII and binary (io::read_mesh) + closedness check",
     "iv": "Open Inventor .iv meshes (MuscleRig's reader) + closedness check",
     "tpl": ".tpl templates: block format, template, skeleton, forward kinematics",
     "jts": ".jts joint limits: limits, newton skeleton built and posed with them",
@@ -199,6 +199,8 @@ def main() -> int:
               (args.mode == "smoke" and r["rc"])]
     print(f"{args.mode}: {len(results)} targets in {total} s; " +
           (f"crashes in {', '.join(failed)}: files in {os.path.relpath(build, ROOT)}/crashes/<target>/" if failed else "no crashes"))
+    if args.mode == "smoke":  # the plain closing line CI reads
+        print(f"fuzz-smoke: {len(results) - len(failed)} passed, {len(failed)} failed")
     return 1 if failed else 0
 
 
