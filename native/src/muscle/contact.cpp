@@ -189,7 +189,7 @@ void MuscleContact::broad_phase(const Eigen::Matrix<double, Eigen::Dynamic, 3>& 
   stats_.colliders_near = std::max(stats_.colliders_near, near);
 }
 
-int MuscleContact::slot_for(StaticSolver& solver, int row) {
+int MuscleContact::slot_for(FactoredSystem& solver, int row) {
   if (slot_of_[row] >= 0) return slot_of_[row];
   const int s = used_slots_++;
   solver.inverse_column(row, columns_.col(s).data());
@@ -198,7 +198,7 @@ int MuscleContact::slot_for(StaticSolver& solver, int row) {
   return s;
 }
 
-void MuscleContact::global_step(StaticSolver& solver, const double*, Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) {
+void MuscleContact::global_step(FactoredSystem& solver, const double*, Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) {
   if (maps_.empty() || !(thickness_ > 0)) return;
   const int nf = solver.free_count();
   const int cap = std::min(nf, kMaxColumns);

@@ -1,12 +1,19 @@
 #include "musclerig/muscle/integrators.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 
 #include "musclerig/core/errors.h"
 
 namespace musclerig::muscle {
 namespace {
+
+// Factorizations are numbered across all solvers (FactoredSystem::generation).
+long long next_generation() {
+  static std::atomic<long long> counter{0};
+  return ++counter;
+}
 
 void set_kinematic(const Dynamics& d, const KinematicPath& p, double frac, double* x) {
   const auto& kin = *d.kinematic;
@@ -221,12 +228,23 @@ void ImplicitStepper::init(const Dynamics& d, double h, int iterations) {
   y_.assign(3 * d.n, 0.0);
   xprev_.assign(3 * d.n, 0.0);
   jd_.assign(3 * d.n, 0.0);
+  unit_ = Eigen::VectorXd::Zero(Q.rows());
+  column_ = Eigen::VectorXd::Zero(Q.rows());
+  generation_ = next_generation();
   h_ = h;
   iterations_ = iterations;
   ready_ = true;
 }
 
-void ImplicitStepper::step(const Dynamics& d, const KinematicPath& p, double h, double* x, double* v) {
+void ImplicitStepper::inverse_column(int row, double* out) {
+  unit_[row] = 1.0;
+  column_ = solver_.solve(unit_);
+  unit_[row] = 0.0;
+  std::copy(column_.data(), column_.data() + column_.size(), out);
+}
+
+void ImplicitStepper::step(const Dynamics& d, const KinematicPath& p, double h, double* x, double* v,
+                           GlobalConstraint* constraint) {
   const int m = 3 * d.n;
   const double mh = d.mass / (h * h);
   const double damp = 1.0 / (1.0 + h * d.damping / d.mass);
@@ -251,6 +269,7 @@ void ImplicitStepper::step(const Dynamics& d, const KinematicPath& p, double h, 
       for (int k = 0; k < 3; ++k) rhs_(f, k) = mh * y_[3 * i + k] + jd_[3 * i + k];
     }
     solve_global(solver_, coupling_, xk_, rhs_, sol_);
+    if (constraint) constraint->global_step(*this, x, sol_);
     for (int i = 0; i < d.n; ++i) {
       const int f = free_index_[i];
       if (f >= 0)
@@ -281,7 +300,7 @@ void StaticSolver::init(const Dynamics& d) {
   jd_.assign(3 * d.n, 0.0);
   unit_ = Eigen::VectorXd::Zero(Q.rows());
   column_ = Eigen::VectorXd::Zero(Q.rows());
-  ++generation_;
+  generation_ = next_generation();
   ready_ = true;
 }
 
@@ -293,7 +312,7 @@ void StaticSolver::inverse_column(int row, double* out) {
 }
 
 int StaticSolver::solve(const Dynamics& d, double* x, double tolerance, int max_iterations,
-                        StaticConstraint* constraint) {
+                        GlobalConstraint* constraint) {
   for (int i = 0; i < d.n; ++i)
     if (kin_index_[i] >= 0)
       for (int k = 0; k < 3; ++k) xk_(kin_index_[i], k) = x[3 * i + k];

@@ -626,7 +626,8 @@ void Muscle::integrate(double dt, int nsub) {
       if (exact || contact) grid_rk4_.store(state_.x.data(), state_.v.data());
     } else {
       for (int i = 0; i < 3 * n_; ++i) goal_now_[i] = goal_from[i] + f1 * (goal_to[i] - goal_from[i]);
-      implicit_.step(d, KinematicPath{goal_from, goal_to, f0, f1}, h, state_.x.data(), state_.v.data());
+      implicit_.step(d, KinematicPath{goal_from, goal_to, f0, f1}, h, state_.x.data(), state_.v.data(),
+                     contact ? &contact_ : nullptr);
     }
     if (exact) {
       // Position-based: the correction also enters the velocity, so the dynamics do not fight it.

@@ -358,6 +358,10 @@ TEST(Contact, DynamicStepsKeepNodesOutside) {
       EXPECT_NEAR(m.volume() / m.rest_volume(), 1.0, 0.01);
       EXPECT_EQ(m.instability_count(), 0);
       EXPECT_LT(m.contact().stats().max_penetration, 1e-4);  // RK4 keeps positions in float32
+      std::printf("[contact] dynamic %s, friction %.1f: largest winding number of a node %.2g, volume %.5f of rest, "
+                  "%.2g mm past the gap\n",
+                  integ ? "implicit" : "rk4", friction, worst, m.volume() / m.rest_volume(),
+                  m.contact().stats().max_penetration);
     }
 }
 

@@ -29,8 +29,10 @@
 //   Exact volume (VOLUME = exact) still holds: after the solve, the volume projection moves only
 //   the nodes not in contact (those on a collider are held), alternating with the contact
 //   projection until both hold, so a pressed muscle bulges elsewhere.
-//   Dynamic steps (RK4, implicit): after every substep (and its volume projection), penetrating
-//   nodes are projected to the gap and their velocity into the collider removed; friction
+//   Dynamic steps: the implicit integrator's local/global iterations take the same constrained
+//   global step (its own prefactored matrix, M/h^2 + L). After every substep, RK4's and the
+//   implicit one's (and its volume projection), nodes still inside the gap are projected to it and
+//   their velocity into the collider removed; friction
 //   (contact_friction, 0..1) then takes off tangential speed in proportion to the normal
 //   correction (Coulomb-like). The quasi-static solve has no history, so it is frictionless.
 //
@@ -87,7 +89,7 @@ struct ContactStats {
 };
 
 // One muscle's contact: its colliders (not owned: they must outlive it), scratch sized once.
-class MuscleContact : public StaticConstraint {
+class MuscleContact : public GlobalConstraint {
  public:
   void set_colliders(const std::vector<const RigidCollider*>& colliders);
   const std::vector<const RigidCollider*>& colliders() const { return colliders_; }
@@ -100,8 +102,8 @@ class MuscleContact : public StaticConstraint {
   // True when any collider moved since the last call (or the set changed).
   bool colliders_moved();
 
-  // StaticConstraint: the constrained global step (see the top of this file).
-  void global_step(StaticSolver& solver, const double* x, Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) override;
+  // GlobalConstraint: the constrained global step (see the top of this file).
+  void global_step(FactoredSystem& solver, const double* x, Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) override;
   // After the solve, exact volume with contact: the volume projection on the nodes not in contact,
   // alternated with the contact projection. F, target, tolerance as mesh::project_volume.
   void project_volume_and_contact(const mesh::Faces& F, double target, double tolerance, double* x,
@@ -127,7 +129,7 @@ class MuscleContact : public StaticConstraint {
   bool detect(int i, const Eigen::Vector3d& y, double reach, bool only_near, Eigen::Vector3d& n, double& h,
               Eigen::Vector3d& target, double& depth, double& distance);
   void broad_phase(const Eigen::Matrix<double, Eigen::Dynamic, 3>& sol);
-  int slot_for(StaticSolver& solver, int row);
+  int slot_for(FactoredSystem& solver, int row);
 
   std::vector<const RigidCollider*> colliders_;
   std::vector<Eigen::Matrix3d> seen_R_;

@@ -66,14 +66,43 @@ class RK4Stepper {
   std::vector<double> x0_, v0_, xt_, vt_, kx_[4], kv_[4];
 };
 
-class ImplicitStepper {
+// What a constraint of the global step may ask of the factored system (StaticSolver,
+// ImplicitStepper): node -> row among the free nodes (-1: kinematic); column `row` of the inverse of
+// the factored matrix into out [free_count()] (allocates nothing); and a number that identifies the
+// factorization, unique across all solvers (cached columns of another one are stale).
+class FactoredSystem {
+ public:
+  virtual ~FactoredSystem() = default;
+  virtual const std::vector<int>& free_index() const = 0;
+  virtual int free_count() const = 0;
+  virtual void inverse_column(int row, double* out) = 0;
+  virtual long long generation() const = 0;
+};
+
+// A constraint enforced inside the global step (contact.h): after the unconstrained solve, it
+// corrects the free nodes' new positions `sol` (rows in the solver's free order) with columns of
+// the factored matrix's inverse, so that the global step solves the constrained problem exactly.
+// x [n*3] is the iterate the local step used.
+class GlobalConstraint {
+ public:
+  virtual ~GlobalConstraint() = default;
+  virtual void global_step(FactoredSystem& solver, const double* x, Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) = 0;
+};
+
+class ImplicitStepper : public FactoredSystem {
  public:
   // Factors the system for this time step; call again when h, stiffness, masses or the kinematic
   // set change. Throws ValidationError if the system is not positive definite.
   void init(const Dynamics& d, double h, int iterations = 10);
   bool ready_for(double h) const { return ready_ && h == h_; }
   void invalidate() { ready_ = false; }
-  void step(const Dynamics& d, const KinematicPath& path, double h, double* x, double* v);
+  // `constraint` (null: none) corrects every global step.
+  void step(const Dynamics& d, const KinematicPath& path, double h, double* x, double* v,
+            GlobalConstraint* constraint = nullptr);
+  const std::vector<int>& free_index() const override { return free_index_; }
+  int free_count() const override { return static_cast<int>(rhs_.rows()); }
+  void inverse_column(int row, double* out) override;
+  long long generation() const override { return generation_; }
 
  private:
   using Sparse = Eigen::SparseMatrix<double>;
@@ -83,21 +112,11 @@ class ImplicitStepper {
   std::vector<int> kin_index_;      // node -> column among kinematic nodes, or -1
   Eigen::Matrix<double, Eigen::Dynamic, 3> rhs_, sol_, xk_;
   std::vector<double> y_, xprev_, jd_;
+  Eigen::VectorXd unit_, column_;
+  long long generation_ = 0;
   double h_ = 0.0;
   int iterations_ = 10;
   bool ready_ = false;
-};
-
-class StaticSolver;
-
-// A constraint enforced inside StaticSolver's global step (contact.h): after the unconstrained
-// solve, it corrects the free nodes' new positions `sol` (rows in the solver's free order) with
-// columns of the prefactored matrix's inverse (StaticSolver::inverse_column), so that the global
-// step solves the constrained problem exactly. x [n*3] is the iterate the local step used.
-class StaticConstraint {
- public:
-  virtual ~StaticConstraint() = default;
-  virtual void global_step(StaticSolver& solver, const double* x, Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) = 0;
 };
 
 // The equilibrium f(x) = 0 of the springs, fibres and goals with the kinematic nodes held
@@ -105,7 +124,7 @@ class StaticConstraint {
 // L_ff + diag(goal + fibre stiffness) is factored once. Iterations start from the x given and stop
 // when no node moves more than `tolerance` mm, or after `max_iterations`. The result depends only
 // on the start and the inputs, never on an earlier solve.
-class StaticSolver {
+class StaticSolver : public FactoredSystem {
  public:
   // Throws ValidationError if the system is singular (nothing holds some nodes in place).
   void init(const Dynamics& d);
@@ -114,14 +133,11 @@ class StaticSolver {
   // Kinematic nodes of x must hold their prescribed positions; returns the iterations taken.
   // `constraint` (null: none) corrects every global step.
   int solve(const Dynamics& d, double* x, double tolerance, int max_iterations,
-            StaticConstraint* constraint = nullptr);
-  // For constraints: node -> row among the free nodes (-1: kinematic); column `row` of the
-  // inverse of the factored matrix into out [free_count()] (allocates nothing); a counter that
-  // changes whenever the matrix is factored again (cached columns are then stale).
-  const std::vector<int>& free_index() const { return free_index_; }
-  int free_count() const { return static_cast<int>(rhs_.rows()); }
-  void inverse_column(int row, double* out);
-  long long generation() const { return generation_; }
+            GlobalConstraint* constraint = nullptr);
+  const std::vector<int>& free_index() const override { return free_index_; }
+  int free_count() const override { return static_cast<int>(rhs_.rows()); }
+  void inverse_column(int row, double* out) override;
+  long long generation() const override { return generation_; }
 
  private:
   using Sparse = Eigen::SparseMatrix<double>;
