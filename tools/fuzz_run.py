@@ -45,7 +45,7 @@ PYTHON = {
     "osim_xml": ".osim XML reader (musclerig.osim) + build_osim_model + lengths, moment arms",
     "vtp": ".vtp PolyData reader (musclerig.vtp), every encoding",
     "motion": ".mot/.sto motions (musclerig.osim.read_motion), with and without a model",
-    "bake_npz": ".npz bakes: np.load + load_into's checks + MuscleSystem.set_bake",
+    "bake_npz": ".npz bakes: musclerig.bake_files.read (np.load, validate_bake_arrays) + MuscleSystem.set_bake",
     "bindings": "the bindings' array and index checks (meshes, resample, RigPose, set_bake, OsimModel)",
 }
 TARGETS = {**NATIVE, **PYTHON}
