@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <map>
 #include <numeric>
 #include <utility>
 
@@ -76,7 +75,12 @@ void ClosestPointTree::build(const double* V, int nv, const int* F, int nf) {
   face_normal_.assign(3 * nf, 0.0);
   edge_normal_.assign(9 * nf, 0.0);
   vert_normal_.assign(3 * nv, 0.0);
-  std::map<std::pair<int, int>, Vector3d> edge_sum;
+  // Each edge's pseudonormal is the sum of its faces' normals: the half-edges sorted by edge.
+  struct HalfEdge {
+    long long key;
+    int slot;  // 3 * face + j: edge (t[j], t[j + 1]) of face
+  };
+  std::vector<HalfEdge> half(3 * static_cast<size_t>(nf));
   for (int f = 0; f < nf; ++f) {
     const int* t = &faces_[3 * f];
     const Vector3d a = at(V, t[0]), b = at(V, t[1]), c = at(V, t[2]);
@@ -89,21 +93,20 @@ void ClosestPointTree::build(const double* V, int nv, const int* F, int nf) {
       const double den = e1.norm() * e2.norm();
       const double angle = den > 0 ? std::acos(std::clamp(e1.dot(e2) / den, -1.0, 1.0)) : 0.0;
       for (int k = 0; k < 3; ++k) vert_normal_[3 * t[j] + k] += angle * n[k];
-      const int u = t[j], w = t[(j + 1) % 3];
-      // (Eigen vectors are not zeroed on construction: the first face sets, the second adds.)
-      const auto key = std::make_pair(std::min(u, w), std::max(u, w));
-      const auto it = edge_sum.find(key);
-      if (it == edge_sum.end()) edge_sum.emplace(key, n);
-      else it->second += n;
+      const long long u = t[j], w = t[(j + 1) % 3];
+      half[3 * f + j] = {std::min(u, w) * nv + std::max(u, w), 3 * f + j};
     }
   }
-  for (int f = 0; f < nf; ++f) {
-    const int* t = &faces_[3 * f];
-    for (int j = 0; j < 3; ++j) {
-      const int u = t[j], w = t[(j + 1) % 3];
-      const Vector3d& s = edge_sum[{std::min(u, w), std::max(u, w)}];
-      for (int k = 0; k < 3; ++k) edge_normal_[9 * f + 3 * j + k] = s[k];
-    }
+  std::sort(half.begin(), half.end(), [](const HalfEdge& p, const HalfEdge& q) {
+    return p.key < q.key || (p.key == q.key && p.slot < q.slot);
+  });
+  for (size_t a = 0; a < half.size();) {
+    size_t b = a;
+    Vector3d sum = Vector3d::Zero();
+    for (; b < half.size() && half[b].key == half[a].key; ++b) sum += at(face_normal_.data(), half[b].slot / 3);
+    for (size_t e = a; e < b; ++e)
+      for (int k = 0; k < 3; ++k) edge_normal_[3 * static_cast<size_t>(half[e].slot) + k] = sum[k];
+    a = b;
   }
   std::vector<double> centroids(3 * nf);
   for (int f = 0; f < nf; ++f)
