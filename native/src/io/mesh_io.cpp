@@ -513,7 +513,7 @@ mesh::TriMesh read_stl(const std::string& data, const std::string& file) {
       double p[3];
       for (double& x : p) x = real(in, in.need("a vertex coordinate"), "a vertex coordinate");
       poly.push_back(parts.corner(p[0], p[1], p[2]));
-    } else if (w.text == "endloop") {
+    } else if (w.text == "endloop" || (w.text == "endfacet" && !poly.empty())) {
       if (poly.size() < 3) in.fail(w.pos, "a facet needs at least 3 vertices, has " + std::to_string(poly.size()));
       parts.facet(poly);
       poly.clear();
