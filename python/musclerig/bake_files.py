@@ -30,8 +30,10 @@ import contextlib
 import io
 import os
 import stat
+import struct
 import tempfile
 import zipfile
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,15 +113,23 @@ def check_folder(folder: str, allowed, what: str) -> str:
 
 # ---- reading --------------------------------------------------------------------------------------
 
+# What reading a stranger's zip can raise besides BadZipFile: unsupported versions, methods and
+# encryption (NotImplementedError, RuntimeError), corrupt deflate streams (zlib.error), cut files.
+_ZIP_ERRORS = (zipfile.BadZipFile, OSError, ValueError, EOFError, NotImplementedError, RuntimeError, zlib.error,
+               KeyError, struct.error)
+
+
 def _zip_members(source, what: str) -> dict:
     try:
         with zipfile.ZipFile(source) as z:
             infos = z.infolist()
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+    except _ZIP_ERRORS as exc:
         raise BakeFileError(f"{what}: not a bake (not an .npz archive: {exc}); bake it again") from None
     total = 0
     members = {}
     for info in infos:
+        if not info.filename.endswith(".npy") or info.flag_bits & 0x1:
+            raise BakeFileError(f"{what}: not a bake (member '{info.filename}' is not a plain array); bake it again")
         if info.file_size > MAX_RATIO * max(info.compress_size, 1 << 16):
             raise BakeFileError(f"{what}: member '{info.filename}' would expand {info.compress_size} bytes to "
                                 f"{info.file_size} (a zip bomb); it is not read")
@@ -154,7 +164,7 @@ def is_bake(source) -> bool:
                 with np.load(f, allow_pickle=False) as data:
                     return str(data["musclerig"]) == MARKER
             return members == LEGACY_MEMBERS
-    except (BakeFileError, OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+    except (BakeFileError, *_ZIP_ERRORS):
         return False
 
 
@@ -168,6 +178,9 @@ def validate_bake_arrays(arrays, what: str, state_size: int | None = None) -> Ba
             raise BakeFileError(f"{what}: made by an earlier version of MuscleRig and holds no states; bake it again")
         raise BakeFileError(f"{what}: not a bake (missing {', '.join(missing)}); bake it again")
     frames, states, keys, sig = (arrays[k] for k in ("frames", "states", "keys", "signature"))
+    for name in ("frames", "states", "keys", "signature"):
+        if not isinstance(arrays[name], np.ndarray):  # np.load gives a member that is no .npy array as bytes
+            raise BakeFileError(f"{what}: not a bake (its {name} are not an array); bake it again")
     if frames.ndim != 1 or frames.dtype.kind not in "iu" or len(frames) == 0:
         raise BakeFileError(f"{what}: its frames are not a list of whole frame numbers; bake it again")
     if states.ndim != 2 or keys.ndim != 2 or states.dtype.kind != "f" or keys.dtype.kind != "f":
@@ -199,7 +212,7 @@ def read(source, what: str, state_size: int | None = None) -> Bake:
         try:
             with np.load(f, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in members if k in MEMBERS}
-        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+        except _ZIP_ERRORS as exc:
             raise BakeFileError(f"{what}: not a bake ({exc}); bake it again") from None
     if "musclerig" in arrays and str(arrays["musclerig"]) != MARKER:
         raise BakeFileError(f"{what}: not a MuscleRig bake; bake it again")

@@ -230,3 +230,52 @@ def test_concurrent_chunks_both_land(tmp_path):
         p.join(120)
         assert p.exitcode == 0
     assert list(bake_files.read(path, "m").frames) == list(range(1, 101))
+
+
+def _zip_with(member: str, data: bytes, method=zipfile.ZIP_STORED, flag_bits=0) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", method) as z:
+        info = zipfile.ZipInfo(member)
+        info.compress_type = method
+        z.writestr(info, data)
+    raw = bytearray(buf.getvalue())
+    if flag_bits:  # set them in both headers, as a crafted file would
+        for sig in (b"PK\x03\x04", b"PK\x01\x02"):
+            at = raw.find(sig)
+            offset = 6 if sig == b"PK\x03\x04" else 8
+            raw[at + offset] |= flag_bits
+    return bytes(raw)
+
+
+def _bake_with(member: str, data: bytes) -> bytes:
+    """A whole bake whose one member's bytes are replaced."""
+    src = zipfile.ZipFile(io.BytesIO(bake_files.to_bytes(a_bake(range(1, 4)))))
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        for info in src.infolist():
+            z.writestr(info.filename, data if info.filename == member else src.read(info))
+    return buf.getvalue()
+
+
+@pytest.mark.parametrize("data", [
+    _bake_with("frames.npy", b"not an array at all"),      # np.load hands such a member back as bytes
+    _zip_with("frames", b"\x93NUMPY"),                     # a member that is no .npy
+    _zip_with("states.npy", b"x" * 100, flag_bits=0x1),   # encrypted
+    _zip_with("states.npy", b"x" * 100, flag_bits=0x20),  # compressed patched data
+], ids=["bytes member", "no .npy", "encrypted", "patched"])
+def test_zips_python_cannot_read_are_refused_as_bakes(data):
+    """What the bake_npz fuzz target found: each escaped as another exception type."""
+    with pytest.raises(BakeFileError, match="not a bake"):
+        bake_files.read(data, "the bake of 'biceps'")
+
+
+
+def test_the_fuzzers_bake_findings_are_refused():
+    """The bake_npz fuzz target's findings (kept in its corpus, native/fuzz/seeds/bake_npz/found-*):
+    each escaped bake_files.read as another exception type, past load_into's handling."""
+    from pathlib import Path
+    found = sorted((Path(__file__).resolve().parents[2] / "native" / "fuzz" / "seeds" / "bake_npz").glob("found-*"))
+    assert len(found) == 7
+    for path in found:
+        with pytest.raises(BakeFileError):
+            bake_files.read(path.read_bytes(), str(path))
