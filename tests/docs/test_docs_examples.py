@@ -1,7 +1,7 @@
 """The docs' examples run as written, as a reader runs them (tools/doc_examples.py says how each kind
 of block runs).
 
-Per Markdown file, in one scratch folder holding the repository's samples/, docs/ and tools/, with
+Per Markdown file, in one scratch folder holding the repository's samples/ (a copy), docs/ and tools/, with
 .venv/bin (`python` with the bpy module, `musclerig`) on PATH:
 
 - first the file's Python blocks, as one script (each block continues the one before, as steps of a
@@ -21,6 +21,7 @@ command, which every page that runs `blender` must link to (test_a_page_that_run
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -83,7 +84,10 @@ def test_the_cli_commands_the_docs_use_exist():
 
 @pytest.fixture
 def scratch(tmp_path, installed_extension):
-    for name in ("samples", "docs", "tools"):
+    # samples/ copied, as a checkout holds it: a model reads the files it names only from its own folder
+    # (a symlink out of it is refused); docs/ and tools/ only read.
+    shutil.copytree(ROOT / "samples", tmp_path / "samples")
+    for name in ("docs", "tools"):
         (tmp_path / name).symlink_to(ROOT / name)
     bin_dir = tmp_path / ".bin"  # the stand-in for Blender's executable (install.md#the-blender-command)
     bin_dir.mkdir()
