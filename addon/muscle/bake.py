@@ -58,7 +58,7 @@ def folder_chosen(settings, context=None) -> None:
 def _folder(obj) -> str:
     s = obj.musclerig_muscle
     if s.bake_directory.startswith("//") and not bpy.data.filepath:
-        raise runtime.MuscleError("save the .blend first: the bake is stored next to it")
+        raise runtime.MuscleError(f"muscle '{obj.name}': save the .blend first: its bake is stored next to it")
     return os.path.abspath(bpy.path.abspath(s.bake_directory))
 
 
@@ -75,10 +75,10 @@ def bake_path(obj, new: bool = False) -> str:
             name = bake_files.check_name(s.bake_file, f"muscle '{obj.name}'")
         except BakeFileError as exc:
             raise runtime.MuscleError(str(exc)) from None
-    elif new and bpy.data.filepath:
-        shot = os.path.splitext(os.path.basename(bpy.data.filepath))[0]
+    elif new:
+        shot = os.path.splitext(os.path.basename(bpy.data.filepath))[0] if bpy.data.filepath else ""
         name = bake_files.bake_name(shot, obj.name)
-    else:
+    else:  # the first versions recorded no file name: theirs was `<object>.npz`
         name = bpy.path.clean_name(obj.name) + ".npz"
     return os.path.join(folder, name)
 
@@ -115,11 +115,13 @@ def load_into(obj, rt) -> None:
     else:
         try:
             source = bake_path(obj)
-        except runtime.MuscleError:
+        except runtime.MuscleError as exc:  # a recorded name that is a path: said, the muscle solved live
+            if bpy.data.filepath or not str(exc).endswith("stored next to it"):
+                rt.extra["bake_warning"] = f"{exc}; it is solved live"
             return
         where = source
         if not os.path.lexists(source) and os.path.isfile(_freed(source)):
-            os.replace(_freed(source), source)  # Free Bake was undone: its file comes back
+            _undo_free(obj, source, rt)
         if not os.path.exists(source):
             rt.extra["bake_warning"] = (f"the bake of '{obj.name}' is missing ({source}) and not packed; copy the "
                                         f"bake folder with the .blend, or bake it again")
@@ -142,6 +144,16 @@ def load_into(obj, rt) -> None:
     system.set_bake(rt.handle, data.frames.astype(np.int32), data.states, data.keys)
     rt.extra["bake_signature"] = data.signature
     rt.bake_stale = data.signature != rt.signature
+
+
+def _undo_free(obj, path: str, rt) -> None:
+    """Free Bake was undone (the muscle says baked again): its file, set aside, comes back, where
+    MuscleRig may write."""
+    try:
+        writable_path(obj)
+        os.replace(_freed(path), path)
+    except (runtime.MuscleError, OSError) as exc:
+        rt.extra["bake_warning"] = f"the freed bake of '{obj.name}' could not be put back ({exc})"
 
 
 def stale_message(obj) -> str:
@@ -284,6 +296,41 @@ def bake(objects, scene, frame_start: int, frame_end: int, progress=None) -> lis
     return written, failed
 
 
+def files_locked(objects):
+    """The locks of these muscles' bake folders, all held (in one order, so two processes never
+    wait on each other): held while a shot that baked chunks records what its files now hold."""
+    import contextlib
+    stack = contextlib.ExitStack()
+    folders = set()
+    for obj in objects:
+        try:
+            folders.add(os.path.dirname(writable_path(obj)))
+        except runtime.MuscleError:
+            pass
+    for folder in sorted(folders):
+        stack.enter_context(bake_files.locked(os.path.join(folder, "x.npz")))
+    return stack
+
+
+def record_files(objects) -> None:
+    """Records in each baked muscle what its bake file holds now (its frames, and a packed copy
+    replaced by the file's bytes): another process baking a chunk of the same shot may have merged
+    frames into it since this one wrote. Call it under files_locked, just before saving."""
+    for obj in objects:
+        s = obj.musclerig_muscle
+        if not s.baked:
+            continue
+        try:
+            path = writable_path(obj)
+            data = _read(path)
+            bake = bake_files.read(data, f"the bake of '{obj.name}' ({path})")
+        except (runtime.MuscleError, BakeFileError, OSError):
+            continue
+        s.bake_start, s.bake_end = bake.span
+        if is_packed(obj) and bytes(obj[PACKED]) != data:
+            _set_packed(obj, data)
+
+
 def _read(path: str) -> bytes:
     with open(path, "rb") as f:
         return f.read()
@@ -307,6 +354,17 @@ def pack(obj) -> int:
             raise runtime.MuscleError(f"{exc}; it is not packed") from None
         _set_packed(obj, data)
     return len(obj[PACKED])
+
+
+def unpack_conflict(obj) -> str:
+    """The path where unpacking this muscle's bake would replace a different bake ("" if none)."""
+    try:
+        path = writable_path(obj)
+    except runtime.MuscleError:
+        return ""
+    if is_packed(obj) and os.path.isfile(path) and bake_files.is_bake(path) and _read(path) != bytes(obj[PACKED]):
+        return path
+    return ""
 
 
 def unpack(obj, overwrite: bool = False) -> str:

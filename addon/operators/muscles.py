@@ -7,6 +7,8 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 from mathutils import Vector
 
+from musclerig.naming import file_stem
+
 from .. import native, units
 from ..muscle import bake, binding, mirror, params, runtime
 from ..muscle.runtime import MuscleError
@@ -374,14 +376,14 @@ class MUSCLERIG_OT_save_mms(MuscleOperator, bpy.types.Operator):
     filter_glob: StringProperty(default="*.mms", options={"HIDDEN"})
 
     def invoke(self, context, event):
-        self.filepath = bpy.path.clean_name(active_muscle(context).name) + ".mms"
+        self.filepath = file_stem(active_muscle(context).name) + ".mms"
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
     def execute(self, context):
         obj = active_muscle(context)
         p = params.to_native(obj.musclerig_muscle, units.mm_per_unit(context.scene))
-        p.mesh_file = bpy.path.clean_name(obj.name) + ".obj"
+        p.mesh_file = file_stem(obj.name) + ".obj"  # one to one: 'biceps.R' and 'biceps_R' differ
         try:
             with open(bpy.path.abspath(self.filepath), "w", encoding="utf-8") as f:
                 f.write(p.to_text())

@@ -98,19 +98,38 @@ class MUSCLERIG_OT_unpack_bakes(_BakesOperator, bpy.types.Operator):
                             description="Replace a different bake already at a muscle's bake file (else that muscle's "
                                         "bake stays packed and is named)")
 
+    def packed(self, context):
+        return [o for o in self.baked_muscles(context) if bake.is_packed(o)]
+
+    def invoke(self, context, event):
+        """Asks first when a different bake is already where a packed one would go."""
+        self.conflicts = [(o.name, bake.unpack_conflict(o)) for o in self.packed(context)]
+        self.conflicts = [(n, p) for n, p in self.conflicts if p]
+        if self.conflicts:
+            return context.window_manager.invoke_props_dialog(self, width=480, title="Unpack Muscle Bakes")
+        return self.execute(context)
+
+    def draw(self, context):
+        layout = self.layout
+        for name, path in getattr(self, "conflicts", []):
+            layout.label(text=f"'{name}': a different bake is at {path}", icon="ERROR")
+        layout.prop(self, "overwrite", text="Replace Them with the Packed Bakes")
+
     def execute(self, context):
-        muscles = [o for o in self.baked_muscles(context) if bake.is_packed(o)]
+        muscles = self.packed(context)
         if not muscles:
             self.report({"WARNING"}, "no packed bakes")
             return {"CANCELLED"}
-        for obj in muscles:
+        done = 0
+        for obj in muscles:  # each on its own: one refused leaves the others unpacked
             try:
                 path = bake.unpack(obj, overwrite=self.overwrite)
             except (MuscleError, OSError) as exc:
                 self.report({"ERROR"}, f"unpacking '{obj.name}': {exc}")
-                return {"CANCELLED"}
+                continue
+            done += 1
             self.report({"INFO"}, f"'{obj.name}': {path}")
-        return {"FINISHED"}
+        return {"FINISHED"} if done else {"CANCELLED"}
 
 
 def _external_data_menu(self, context):

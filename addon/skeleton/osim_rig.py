@@ -35,7 +35,7 @@ from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatPrope
     StringProperty
 from mathutils import Matrix, Vector
 
-from musclerig import osim
+from musclerig import file_refs, osim
 
 from .. import paths, status
 
@@ -183,6 +183,10 @@ def model_of(arm) -> osim.OsimModel:
     hit = _MODELS.get(path)
     if hit is not None and hit[0] == mtime:
         return hit[1]
+    try:  # a path from the .blend: a regular .osim file, never a pipe or device that would block
+        file_refs.regular_file(path, (".osim",), f"OpenSim armature '{arm.name}': Model File")
+    except file_refs.NotAFile as exc:
+        raise OsimRigError(f"{exc}; point Model File at the model") from None
     try:
         model = osim.read_model(path)
     except osim.OsimError as exc:

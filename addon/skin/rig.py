@@ -4,10 +4,11 @@ are, and the rest frames a skin's layout is built on."""
 
 from __future__ import annotations
 
+import bpy
 import numpy as np
 
 from .. import native
-from musclerig import body
+from musclerig import body, file_refs
 
 
 class RigError(Exception):
@@ -47,16 +48,22 @@ def _body_site_mm(arm, site: str):
     key = (s.template_path, s.joint_limits_path, s.total_height, s.frontal_ratio, s.high_lateral_scale,
            s.low_lateral_scale, s.spine_ratio, site)
     if key not in _SITES:
-        try:
+        try:  # paths from the .blend: regular files of their kind, never a pipe or device that would block
+            file_refs.regular_file(bpy.path.abspath(s.template_path), (".tpl",), f"armature '{arm.name}': Template")
+            if s.joint_limits_path:
+                file_refs.regular_file(bpy.path.abspath(s.joint_limits_path), (".jts",),
+                                       f"armature '{arm.name}': Joint Limits")
             loaded = native.skeleton_loader.load_skeleton(
-                s.template_path, s.joint_limits_path or None, total_height=s.total_height, frontal_ratio=s.frontal_ratio,
-                high_lateral_scale=s.high_lateral_scale, low_lateral_scale=s.low_lateral_scale, spine_ratio=s.spine_ratio)
+                bpy.path.abspath(s.template_path), bpy.path.abspath(s.joint_limits_path) or None,
+                total_height=s.total_height, frontal_ratio=s.frontal_ratio, high_lateral_scale=s.high_lateral_scale,
+                low_lateral_scale=s.low_lateral_scale, spine_ratio=s.spine_ratio)
             sk = loaded.skeleton
             state = sk.state()
             sk.forward(state)
             _SITES[key] = np.asarray(state.site_pos[sk.site_index(site)], dtype=np.float64)
-        except Exception:  # the template moved: fall back to the bone's tail
-            _SITES[key] = None
+        except (file_refs.NotAFile, OSError, ValueError, KeyError, IndexError, native.native.MuscleRigError) as exc:
+            _SITES[key] = None  # the template moved or is not one: the bone's tail stands in, said once
+            print(f"MuscleRig: {exc}; the skin places site '{site}' at its bone's tail instead")
     return _SITES[key]
 
 

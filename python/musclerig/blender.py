@@ -145,8 +145,13 @@ def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_di
     for name, why in report.skipped.items():
         log(f"musclerig bake: not exported: '{name}': {why}")
     code = 0
+    bake = import_module(mr.__name__ + ".muscle.bake")
     try:
-        bpy.ops.wm.save_mainfile()
+        # another process baking a chunk of this shot may have merged frames since: record what the
+        # files hold, and save, while no one else writes them
+        with bake.files_locked(muscles):
+            bake.record_files(muscles)
+            bpy.ops.wm.save_mainfile()
         log(f"musclerig bake: saved {blend}")
     except RuntimeError as exc:
         code = fail(f"{blend}: not saved ({str(exc).strip()}); the bake files written are kept, and the .blend "

@@ -45,3 +45,23 @@ def referenced(base: str, name: str, what: str, model: str = "", roots=()) -> st
         f"{model or base}: {what} '{name}' lies outside the model's folder ({base}), so it is not read (a model from "
         f"elsewhere could name any file). If you trust it, copy the file beside the model, or add its folder to "
         f"{ROOTS_ENV}")
+
+
+class NotAFile(ValueError):
+    """A path from a file that is not a regular file of the kind expected; the message names it."""
+
+
+def regular_file(path: str, endings, what: str) -> str:
+    """`path` if it is a regular file ending in one of `endings` (a path a .blend stores for a file
+    MuscleRig reads again: an armature's template, an OpenSim armature's model), else NotAFile:
+    never a folder, a pipe or a device (which would block the reader), nor another kind of file."""
+    import stat
+    if not any(path.lower().endswith(e) for e in endings):
+        raise NotAFile(f"{what}: '{path}' is not a {' or '.join(endings)} file; it is not read")
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise NotAFile(f"{what}: '{path}': {exc.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise NotAFile(f"{what}: '{path}' is not a regular file; it is not read")
+    return path

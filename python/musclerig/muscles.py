@@ -9,6 +9,8 @@ import numpy as np
 
 import musclerig_native as native
 
+from .file_refs import OutsideModelFolder, referenced
+
 INTEGRATORS = {"rk4": native.Integrator.RK4, "implicit": native.Integrator.IMPLICIT}
 VOLUME_MODES = {"approx": native.VolumeMode.APPROX, "exact": native.VolumeMode.EXACT}
 
@@ -76,6 +78,11 @@ def load_mms_muscle(mms_path: str, origin=None, insertion=None, settings=None, *
             setattr(params, key, value)
     params.validate(mms_path)
     mesh_path = native.mms_mesh_path(mms_path, params)
+    try:  # the mesh the .mms names: beside it, or in a folder the user allowed (musclerig.file_refs)
+        mesh_path = referenced(os.path.dirname(os.path.abspath(mms_path)), os.path.abspath(mesh_path),
+                               "mesh (.IV FILE NAME)", mms_path)
+    except OutsideModelFolder as exc:
+        raise native.ValidationError(str(exc)) from None
     vertices, faces = load_mesh(mesh_path)
     origin, insertion = line_ends(vertices, faces, origin, insertion)
     grid = native.resample(vertices, faces, params.slices, params.points, origin, insertion, 0.0, mesh_path)

@@ -47,22 +47,34 @@ def _crafted(shot, directory, file):
 
 
 @pytest.mark.parametrize("where", ["traversal", "absolute"])
-def test_free_bake_and_delete_muscle_never_delete_outside_the_shot(addon, tmp_path, where):
+def test_free_bake_and_delete_muscle_never_delete_outside_the_shot(addon, tmp_path, where, capsys):
     shot, _ = _baked_shot(tmp_path)
-    victim = tmp_path / "private" / "thesis.npz"
+    from musclerig import bake_files
+    victim = tmp_path / "private" / "thesis.npz"  # a real MuscleRig bake, so only the place protects it
     victim.parent.mkdir()
-    victim.write_bytes(b"years of work")
+    work = bake_files.to_bytes(bake_files.Bake(np.arange(1, 4), np.ones((3, 5)), np.ones((3, 2)), "years of work"))
+    victim.write_bytes(work)
     directory, file = (("//musclerig_cache", "../../private/thesis.npz") if where == "traversal"
                        else (str(victim.parent), victim.name))
     _crafted(shot, directory, file)
     biceps = bpy.data.objects["biceps"]
     bpy.context.view_layer.objects.active = biceps
     assert bpy.ops.musclerig.free_bake() == {"FINISHED"}
-    assert victim.read_bytes() == b"years of work"
+    said = capsys.readouterr().out
+    assert ("not a bake's" if where == "traversal" else "outside the shot's folder") in said, said
+    assert victim.read_bytes() == work
     from addon.muscle import binding
     binding.delete_muscle(bpy.data.objects["l_biceps"])
-    assert victim.read_bytes() == b"years of work"
+    assert victim.read_bytes() == work
     assert os.listdir(victim.parent) == ["thesis.npz"]
+
+
+def test_a_crafted_bake_file_name_is_said_when_played(addon, tmp_path):
+    shot, _ = _baked_shot(tmp_path)
+    _crafted(shot, "//musclerig_cache", "../../x.npz")
+    bpy.context.scene.frame_set(3)
+    from addon import status
+    assert "not a bake's" in status.WARNINGS.get("biceps", "") and "solved live" in status.WARNINGS["biceps"]
 
 
 def test_pack_never_takes_a_file_outside_the_shot(addon, tmp_path):
@@ -169,6 +181,24 @@ def test_names_that_clean_name_merged_keep_their_own_bakes(addon, tmp_path):
     assert len(files) == 2 and files <= set(os.listdir(tmp_path / "musclerig_cache"))
 
 
+def test_an_unsaved_shot_with_an_absolute_folder_keeps_names_apart(addon, tmp_path):
+    from blender_env import reset_scene
+    from muscle_scenes import body_arm
+    reset_scene()
+    arm, _ = body_arm([(1, 0.0), (8, 1.0)], frames=12)
+    assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="l_shoulder", insertion_bone="l_elbow",
+                                                  radius=0.02, name="biceps_R") == {"FINISHED"}
+    bpy.data.objects["biceps"].name = "biceps.R"
+    assert not bpy.data.filepath  # never saved
+    from addon.muscle import bake
+    for name in ("biceps.R", "biceps_R"):
+        bpy.data.objects[name].musclerig_muscle.bake_directory = str(tmp_path / "bakes")
+    paths = {bake.bake_path(bpy.data.objects[n], new=True) for n in ("biceps.R", "biceps_R")}
+    assert len(paths) == 2, paths
+    written, failed = bake.bake([bpy.data.objects[n] for n in ("biceps.R", "biceps_R")], bpy.context.scene, 1, 3)
+    assert not failed and sorted(os.listdir(tmp_path / "bakes")) == sorted(os.path.basename(p) for p in paths)
+
+
 def test_a_failed_bake_keeps_the_earlier_one(addon, tmp_path, monkeypatch):
     shot, _ = _baked_shot(tmp_path)
     from addon.muscle import bake
@@ -185,6 +215,28 @@ def test_a_failed_bake_keeps_the_earlier_one(addon, tmp_path, monkeypatch):
     assert not written and "No space left" in failed["biceps"]
     assert obj.musclerig_muscle.baked and (obj.musclerig_muscle.bake_start, obj.musclerig_muscle.bake_end) == (1, FRAMES)
     assert open(path, "rb").read() == before
+
+
+def test_a_muscle_failing_part_way_keeps_its_earlier_bake(addon, tmp_path):
+    shot, live = _baked_shot(tmp_path)
+    from addon.muscle import bake
+    obj = bpy.data.objects["biceps"]
+    path = bake.bake_path(obj)
+    before = open(path, "rb").read()
+    insertion = obj.musclerig_muscle.lines[0].points[-1].target
+
+    def break_at_5(scene_, depsgraph=None):
+        if scene_.frame_current == 5 and insertion.name in bpy.data.objects:
+            bpy.data.objects.remove(insertion)
+    bpy.app.handlers.frame_change_pre.append(break_at_5)
+    try:
+        written, failed = bake.bake([obj, bpy.data.objects["l_biceps"]], bpy.context.scene, 1, FRAMES)
+    finally:
+        bpy.app.handlers.frame_change_pre.remove(break_at_5)
+    assert "biceps" in failed and len(written) == 1
+    assert open(path, "rb").read() == before
+    s = obj.musclerig_muscle
+    assert s.baked and (s.bake_start, s.bake_end) == (1, FRAMES)
 
 
 def test_a_failed_re_export_keeps_the_previous_cache(addon, tmp_path):
@@ -242,14 +294,19 @@ def test_command_line_bake_on_a_full_disk_ends_with_1_and_keeps_the_bakes(addon,
     assert shot.read_bytes() == blend_before  # the .blend could not be saved: it is as it was
 
 
-def test_command_line_bake_ends_on_an_unexpected_error(tmp_path):
-    script = ("import sys\nfrom musclerig import blender, cli\n"
+def test_command_line_bake_ends_on_an_unexpected_error(addon, tmp_path):
+    """An error nobody expected, raised with bpy and the add-on loaded (where a bpy process used to
+    hang at exit): the traceback on stderr, exit 1, within a minute."""
+    shot = tmp_path / "shot.blend"
+    build_shot(shot)
+    script = ("import sys\nfrom musclerig import cli\nimport musclerig.addon.io.shot as shot\n"
               "def broken(*a, **k):\n    raise KeyError('something nobody expected')\n"
-              "blender.bake_file = broken\n"
-              f"cli.main(['bake', {str(tmp_path / 'x.blend')!r}])\n")
+              "shot.bake_shot = broken\n"
+              f"cli.main(['bake', {str(shot)!r}])\n")
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 1
+    assert proc.returncode == 1, proc.stdout + proc.stderr
     assert "unexpected failure" in proc.stderr and "something nobody expected" in proc.stderr
+    assert "frames 1-" in proc.stdout  # it got as far as the bake: bpy and the add-on were loaded
 
 
 def _chunks(tmp_path, mode):
@@ -278,6 +335,30 @@ def test_concurrent_chunks_of_a_quasi_static_shot_merge(addon, tmp_path):
     baked, _ = played(shot)
     from addon.muscle import runtime
     assert runtime.RUNTIME["biceps"].last_decision == "baked"
+    assert_same(baked, live)
+    for name in MUSCLES:  # the .blend saved last records every chunk, whichever process saved last
+        s = bpy.data.objects[name].musclerig_muscle
+        assert (s.bake_start, s.bake_end) == (1, FRAMES)
+
+
+def test_concurrent_packed_chunks_pack_every_frame(addon, tmp_path):
+    shot, live = _chunks(tmp_path, "QUASI_STATIC")
+    half = FRAMES // 2
+    cmd = [musclerig_command(), "bake", str(shot), "--pack", "--frames"]
+    procs = [subprocess.Popen(cmd + [r], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for r in (f"1-{half}", f"{half + 1}-{FRAMES}")]
+    outs = [p.communicate(timeout=600)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    import shutil
+    alone = tmp_path / "farm"
+    alone.mkdir()
+    shutil.copy(shot, alone / "shot.blend")  # the .blend alone: only its packed bakes
+    baked, _ = played(alone / "shot.blend")
+    from musclerig import bake_files
+    from addon.muscle import bake
+    for name in MUSCLES:
+        packed = bake_files.read(bytes(bpy.data.objects[name][bake.PACKED]), name)
+        assert list(packed.frames) == list(range(1, FRAMES + 1))
     assert_same(baked, live)
 
 

@@ -115,3 +115,27 @@ def test_export_gives_each_object_its_own_file(addon, tmp_path):
         co = np.array([v.co for v in bpy.data.objects[name].data.vertices])
         widths[name] = np.ptp(co, axis=0).min()
     assert widths["biceps_R"] > 1.3 * widths["biceps.R"]  # radius 30 mm against 20 mm: each kept its own shape
+
+
+def test_an_mms_naming_a_mesh_outside_its_folder_is_refused(tmp_path):
+    folder = tmp_path / "muscles"
+    folder.mkdir()
+    shutil.copy(SAMPLES / "muscles" / "biceps.mms", folder / "biceps.mms")
+    (tmp_path / "private.obj").write_text(open(SAMPLES / "arm" / "r_brachialis.obj").read())
+    text = (folder / "biceps.mms").read_text()
+    import re
+    for ref in ("../private.obj", str(tmp_path / "private.obj")):
+        (folder / "biceps.mms").write_text(re.sub(r"\.IV FILE NAME = .*", f".IV FILE NAME = {ref}", text))
+        proc = subprocess.run([EXE, "simulate", str(folder / "biceps.mms"), "--frames", "2"], capture_output=True,
+                              text=True, timeout=120)
+        assert proc.returncode != 0 and "outside the model's folder" in proc.stdout + proc.stderr, proc.stderr
+
+
+def test_paths_a_blend_stores_must_be_regular_files_of_their_kind(tmp_path):
+    fifo = tmp_path / "template.tpl"
+    os.mkfifo(fifo)  # opened, it would block the reader for ever
+    with pytest.raises(file_refs.NotAFile, match="not a regular file"):
+        file_refs.regular_file(str(fifo), (".tpl",), "armature 'BODY': Template")
+    (tmp_path / "notes.txt").write_text("x")
+    with pytest.raises(file_refs.NotAFile, match="is not a .osim file"):
+        file_refs.regular_file(str(tmp_path / "notes.txt"), (".osim",), "OpenSim armature 'gait': Model File")

@@ -291,13 +291,15 @@ FIGURE_4_19 = {"TIME STEP FOR THE SIMULATION": 0.4, "DEGREE OF SUBDIVISION IN X"
 # The thesis's model has none of MuscleRig's extensions: dynamic, stepped by its fourth-order Runge-Kutta
 # (section 4.6), volume kept by the angular springs only, no activation, fibre, shape or jiggle forces.
 THESIS_MODEL = {"integrator": 0, "volume": 0, "mode": 0, "activation": 0.0, "substeps": 0, "fiber_stiffness": 0.0,
-                "shape_stiffness": 0.0, "jiggle": 0.0, "max_contraction": 0.3}
+                "shape_stiffness": 0.0, "jiggle": 0.0, "max_contraction": 0.3, "contact_thickness": 0.0,
+                "contact_friction": 0.0}
 # The defaults of a new muscle, as documented (docs/parameters.md; README: "New muscles are quasi-static";
 # docs/muscles-in-blender.md: exact volume). Changing one changes every artist's new muscles: do it here too.
 DEFAULTS = {"time_step": 0.01, "points": 12, "slices": 12, "elasticity_h": 2.0, "elasticity_v": 5.0,
             "curvature_h": 2.0, "curvature_v": 5.0, "total_mass": 20.0, "damping": 3.0, "length_stepsize": 5.0,
             "integrator": 0, "volume": 1, "activation": 0.0, "max_contraction": 0.3, "substeps": 0,
-            "fiber_stiffness": 2.0, "mode": 1, "shape_stiffness": 50.0, "jiggle": 0.0}
+            "fiber_stiffness": 2.0, "mode": 1, "shape_stiffness": 50.0, "jiggle": 0.0,
+            "contact_thickness": 0.0, "contact_friction": 0.0}  # contact is off until colliders are given
 FIGURE_FLAG = 1  # kFigure in native/include/musclerig/muscle/params.h
 
 
