@@ -26,17 +26,21 @@ py::tuple ellipsoid_arrays(double a, double b, double c, int rings, int segments
 
 // Validates (and orients outward) a closed mesh; returns the possibly flipped faces.
 py::array_t<int> validate_closed_arrays(const ArrayD& V, const ArrayI& F, const std::string& name) {
-  mesh::TriMesh m{to_vertices(V), to_faces(F, V.shape(0), "mesh '" + name + "'"), name};
+  mesh::Vertices v = to_vertices(V);  // V's shape first: V.shape(0) of a 0-d array is an IndexError
+  mesh::Faces f = to_faces(F, v.rows(), "mesh '" + name + "'");
+  mesh::TriMesh m{std::move(v), std::move(f), name};
   mesh::validate_closed(m);
   return faces_i32(m.F);
 }
 
 double volume_arrays(const ArrayD& V, const ArrayI& F) {
-  return mesh::enclosed_volume(to_vertices(V), to_faces(F, V.shape(0), "mesh_volume"));
+  const mesh::Vertices v = to_vertices(V);
+  return mesh::enclosed_volume(v, to_faces(F, v.rows(), "mesh_volume"));
 }
 
 void write_obj_arrays(const std::string& path, const ArrayD& V, const ArrayI& F) {
-  io::write_obj(path, to_vertices(V), to_faces(F, V.shape(0), "write_obj '" + path + "'"));
+  const mesh::Vertices v = to_vertices(V);
+  io::write_obj(path, v, to_faces(F, v.rows(), "write_obj '" + path + "'"));
 }
 
 // A mesh about to be built elsewhere (Blender): shapes, finite coordinates, every face's indices;
@@ -47,7 +51,7 @@ py::array_t<int> check_mesh_arrays(const ArrayD& V, const ArrayI& F, const std::
   for (Eigen::Index i = 0; i < v.rows(); ++i)
     if (!v.row(i).allFinite())
       throw ValidationError("mesh '" + name + "': vertices: row " + std::to_string(i) + " is not finite");
-  const mesh::Faces f = to_faces(F, V.shape(0), "mesh '" + name + "'");
+  const mesh::Faces f = to_faces(F, v.rows(), "mesh '" + name + "'");
   std::vector<int> kept;
   kept.reserve(static_cast<size_t>(f.size()));
   std::set<std::array<int, 3>> seen;

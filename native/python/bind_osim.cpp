@@ -7,6 +7,9 @@
 // muscles of {name, points [{body, local [3], condition, lo, hi, moving, coordinates [3],
 // functions [3]}], wraps [(object, start, end, method)]}; wraps of {kind, body, X [4,4], axis,
 // sign, active, radius, length, inner, outer, dims [3]}. Indices are 0-based, -1 for none.
+#include <cmath>
+#include <string>
+
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
@@ -34,6 +37,16 @@ Eigen::Vector3d vec3(const py::handle& h, const char* what) {
   const ArrayD a = h.cast<ArrayD>();
   if (a.size() != 3) throw ValidationError(std::string("OpenSim model: ") + what + " must have 3 numbers");
   return Eigen::Vector3d(a.data()[0], a.data()[1], a.data()[2]);
+}
+
+// A tuple of the description of at least `n` items: ValidationError naming `what` when shorter
+// (rather than IndexError from t[k]).
+py::tuple items(const py::handle& h, size_t n, const std::string& what) {
+  const py::tuple t = h.cast<py::tuple>();
+  if (t.size() < n)
+    throw ValidationError("OpenSim model: " + what + " has " + std::to_string(t.size()) + " items, not " +
+                          std::to_string(n));
+  return t;
 }
 
 std::vector<double> list(const py::handle& h) { return h.is_none() ? std::vector<double>() : h.cast<std::vector<double>>(); }
@@ -73,7 +86,8 @@ OsimModel build(const py::dict& d) {
     jt.X_PF = mat4(jd["X_PF"], "X_PF");
     jt.X_MB = mat4(jd["X_MB"], "X_MB");
     for (const auto& a : jd["axes"]) {
-      const py::tuple t = a.cast<py::tuple>();
+      const py::tuple t = items(a, 4, "joint " + std::to_string(m.joints.size()) + "'s axis " +
+                                          std::to_string(jt.axes.size()) + " (rotation, axis, coordinate, function)");
       Axis ax;
       ax.rotation = t[0].cast<bool>();
       ax.axis = vec3(t[1], "an axis").normalized();
@@ -84,10 +98,14 @@ OsimModel build(const py::dict& d) {
     m.joints.push_back(std::move(jt));
   }
   for (const auto& c : d["couplers"]) {
-    const py::tuple t = c.cast<py::tuple>();
+    const py::tuple t =
+        items(c, 3, "coupler " + std::to_string(m.couplers.size()) + " (dependent, independent, function)");
     m.couplers.push_back({t[0].cast<int>(), t[1].cast<int>(), t[2].cast<int>()});
   }
   m.defaults = d["defaults"].cast<std::vector<double>>();
+  for (size_t i = 0; i < m.defaults.size(); ++i)
+    if (!std::isfinite(m.defaults[i]))
+      throw ValidationError("OpenSim model: the default of coordinate " + std::to_string(i) + " is not finite");
   for (const auto& w : d["wraps"]) {
     const py::dict wd = w.cast<py::dict>();
     WrapObject o;
@@ -123,7 +141,8 @@ OsimModel build(const py::dict& d) {
       out.points.push_back(pt);
     }
     for (const auto& w : md["wraps"]) {
-      const py::tuple t = w.cast<py::tuple>();
+      const py::tuple t = items(w, 4, "muscle '" + out.name + "': wrap " + std::to_string(out.wraps.size()) +
+                                          " (object, start, end, method)");
       out.wraps.push_back({t[0].cast<int>(), t[1].cast<int>(), t[2].cast<int>(), static_cast<WrapMethod>(t[3].cast<int>())});
     }
     m.muscles.push_back(std::move(out));
@@ -132,10 +151,17 @@ OsimModel build(const py::dict& d) {
   return m;
 }
 
-std::vector<double> values_of(const OsimModel& m, const ArrayD& q) {
+// The coordinate values an entry point `who` was given: one per coordinate, each finite (NaN or an
+// infinity is refused naming the entry point and the coordinate, rather than evaluated).
+std::vector<double> values_of(const OsimModel& m, const ArrayD& q, const char* who) {
   if (q.size() != static_cast<py::ssize_t>(m.defaults.size()))
-    throw ValidationError("OpenSim model: " + std::to_string(m.defaults.size()) + " coordinates but " +
-                          std::to_string(q.size()) + " values");
+    throw ValidationError(std::string("OpenSim model: ") + who + ": " + std::to_string(m.defaults.size()) +
+                          " coordinates but " + std::to_string(q.size()) + " values");
+  for (py::ssize_t i = 0; i < q.size(); ++i)
+    if (!std::isfinite(q.data()[i]))
+      throw ValidationError(std::string("OpenSim model: ") + who + ": values[" + std::to_string(i) +
+                            "] (coordinate " + std::to_string(i) + ") is " + (std::isnan(q.data()[i]) ? "NaN" : "infinite") +
+                            ", not a finite number");
   return std::vector<double>(q.data(), q.data() + q.size());
 }
 
@@ -147,14 +173,14 @@ void bind_osim(py::module_& m) {
       .def_property_readonly("coordinate_count", [](const OsimModel& o) { return o.defaults.size(); })
       .def_property_readonly("muscle_count", [](const OsimModel& o) { return o.muscles.size(); })
       .def("resolve", [](const OsimModel& o, const ArrayD& q) {
-             std::vector<double> v = values_of(o, q);
+             std::vector<double> v = values_of(o, q, "resolve");
              resolve(o, v.data());
              py::array_t<double> out(static_cast<py::ssize_t>(v.size()));
              std::copy(v.begin(), v.end(), out.mutable_data());
              return out;
            }, py::arg("values"), "every coordinate with the couplers applied, float64 [n]")
       .def("body_frames", [](const OsimModel& o, const ArrayD& q) {
-             std::vector<double> v = values_of(o, q);
+             std::vector<double> v = values_of(o, q, "body_frames");
              std::vector<Eigen::Matrix4d> X;
              {
                py::gil_scoped_release release;
@@ -168,7 +194,7 @@ void bind_osim(py::module_& m) {
              return out;
            }, py::arg("values"), "float64 [bodies, 4, 4]: each body in ground (metres), ground first; values resolved")
       .def("lengths", [](const OsimModel& o, const ArrayD& q) {
-             std::vector<double> v = values_of(o, q);
+             std::vector<double> v = values_of(o, q, "lengths");
              py::array_t<double> out(static_cast<py::ssize_t>(o.muscles.size()));
              double* d = out.mutable_data();
              {
@@ -181,7 +207,7 @@ void bind_osim(py::module_& m) {
            }, py::arg("values"), "float64 [muscles]: every path's length (metres); values resolved")
       .def("shown_points", [](const OsimModel& o, int muscle, const ArrayD& q) {
              check_muscle(o, muscle);
-             std::vector<double> v = values_of(o, q);
+             std::vector<double> v = values_of(o, q, "shown_points");
              std::vector<Eigen::Vector3d> P;
              {
                py::gil_scoped_release release;
@@ -194,7 +220,7 @@ void bind_osim(py::module_& m) {
            "float64 [points, 3]: each path point in ground, an inactive conditional one on its neighbour")
       .def("polyline", [](const OsimModel& o, int muscle, const ArrayD& q, int arc) {
              check_muscle(o, muscle);
-             std::vector<double> v = values_of(o, q);
+             std::vector<double> v = values_of(o, q, "polyline");
              std::vector<Eigen::Vector3d> P;
              {
                py::gil_scoped_release release;
@@ -206,7 +232,9 @@ void bind_osim(py::module_& m) {
            }, py::arg("muscle"), py::arg("values"), py::arg("arc") = 16,
            "float64 [k, 3]: the path in ground with `arc` points over each engaged wrap (see path_length)");
   m.def("osim_moment_arms", [](const OsimModel& o, const ArrayD& q, int coordinate, double step) {
-          std::vector<double> v = values_of(o, q);
+          std::vector<double> v = values_of(o, q, "osim_moment_arms");
+          if (!std::isfinite(step) || step <= 0)
+            throw ValidationError("OpenSim model: osim_moment_arms: step must be a positive finite number");
           py::array_t<double> out(static_cast<py::ssize_t>(o.muscles.size()));
           double* d = out.mutable_data();
           {

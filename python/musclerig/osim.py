@@ -322,6 +322,12 @@ def parse_xml(path: str, error=None, data: bytes | None = None):
                 parser.ParseFile(f)
     except expat.ExpatError as exc:
         raise error(f"{path}:{exc.lineno}: malformed XML: {expat.ErrorString(exc.code)}") from None
+    except error:
+        raise
+    except (LookupError, ValueError) as exc:
+        # The XML declaration names an encoding Python does not know (LookupError) or one expat
+        # cannot read (ValueError: multi-byte codecs such as UTF-7); expat raises these itself.
+        raise error(f"{path}:{parser.CurrentLineNumber}: XML encoding not supported: {exc}") from None
     except OSError as exc:
         raise error(f"{path}: {exc.strerror}") from None
     if not root:

@@ -372,3 +372,114 @@ def test_meshes_are_checked_before_building_and_what_validation_changes_is_said(
                                 warnings, "bone 'rib'")
     assert len(obj.data.polygons) == 1 and warnings and "bone 'rib'" in warnings[0] and "'rib'" in warnings[0]
     assert "validation changed it" in warnings[0]
+
+
+# ---- fuzz findings (docs/fuzzing.md): each was an exception other than the reader's or a bad read --
+
+FUZZ = __import__("pathlib").Path(__file__).resolve().parents[2] / "native" / "fuzz" / "seeds"
+
+
+def _pl_model():
+    """Ground and a body on a pin whose angle is a piecewise linear function of coordinate 0 (the
+    model of osim-2.py); coordinate 1 is coupled to 0 by a linear function of slope 0."""
+    I = np.eye(4)
+    return {"body_count": 2,
+            "functions": [{"kind": 3, "a": 0.0, "b": 0.0, "x": [0.0, 1.0], "y": [0.0, 1.0], "cb": None, "cc": None,
+                           "cd": None, "inner": -1},
+                          {"kind": 1, "a": 0.0, "b": 1.0, "x": None, "y": None, "cb": None, "cc": None, "cd": None,
+                           "inner": -1}],
+            "joints": [{"parent": 0, "X_PF": I, "X_MB": I, "axes": []},
+                       {"parent": 0, "X_PF": I, "X_MB": I, "axes": [(True, np.array([0, 0, 1.0]), 0, 0)]}],
+            "couplers": [(1, 0, 1)], "defaults": [0.0, 0.0], "wraps": [],
+            "muscles": [{"name": "m", "points": [
+                {"body": 0, "local": np.zeros(3), "condition": -1, "lo": 0.0, "hi": 0.0, "moving": False,
+                 "coordinates": [-1, -1, -1], "functions": [-1, -1, -1]},
+                {"body": 1, "local": np.array([0.1, 0, 0]), "condition": -1, "lo": 0.0, "hi": 0.0, "moving": False,
+                 "coordinates": [-1, -1, -1], "functions": [-1, -1, -1]}], "wraps": []}]}
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("call", [
+    lambda m, q: m.resolve(q), lambda m, q: m.body_frames(q), lambda m, q: m.lengths(q),
+    lambda m, q: m.shown_points(0, q), lambda m, q: m.polyline(0, q),
+    lambda m, q: native.osim_moment_arms(m, q, 0),
+], ids=["resolve", "body_frames", "lengths", "shown_points", "polyline", "osim_moment_arms"])
+def test_osim_coordinate_values_must_be_finite(call, value):
+    """osim-2: body_frames([nan]) evaluated the piecewise linear function at NaN and read past its
+    table; every entry point taking coordinate values refuses a non-finite one by name."""
+    m = native.build_osim_model(_pl_model())
+    call(m, np.array([0.5, 0.0]))
+    with pytest.raises(native.ValidationError, match=r"values\[0\] \(coordinate 0\) is (NaN|infinite)"):
+        call(m, np.array([value, 0.0]))
+
+
+def test_osim_non_finite_defaults_and_steps_are_refused():
+    d = _pl_model()
+    d["defaults"] = [math.nan, 0.0]
+    with pytest.raises(native.ValidationError, match=r"default of coordinate 0 is not finite"):
+        native.build_osim_model(d)
+    m = native.build_osim_model(_pl_model())
+    for step in (0.0, -1e-6, math.nan, math.inf):
+        with pytest.raises(native.ValidationError, match=r"step must be a positive finite number"):
+            native.osim_moment_arms(m, np.array([0.5, 0.0]), 0, step)
+
+
+def test_osim_couplers_that_make_non_finite_values_are_refused():
+    """A coupler's function that turns a finite value into an infinite one (slope 1e300 at 1e300)
+    is refused by resolve, not carried on as NaN (0 * inf) by the next."""
+    d = _pl_model()
+    d["functions"][1]["a"] = 1e300
+    m = native.build_osim_model(d)
+    with pytest.raises(native.ValidationError, match=r"coupler 0 makes coordinate 1"):
+        m.resolve(np.array([1e300, 0.0]))
+    with pytest.raises(native.ValidationError, match=r"coupler 0 makes coordinate 1"):
+        native.osim_moment_arms(m, np.array([1e300, 0.0]), 0)
+
+
+@pytest.mark.parametrize("section,fix", [
+    ("axes", lambda d: d["joints"][1].__setitem__("axes", [(True, np.array([0, 0, 1.0]))])),
+    ("couplers", lambda d: d.__setitem__("couplers", [(1, 0)])),
+    ("wraps", lambda d: d["muscles"][0].__setitem__("wraps", [(0,)])),
+])
+def test_osim_description_tuples_that_are_too_short_are_refused_by_name(section, fix):
+    """bindings-2: a description tuple too short raised IndexError from t[k]."""
+    d = _pl_model()
+    fix(d)
+    with pytest.raises(native.ValidationError, match={
+            "axes": r"joint 1's axis 0 \(rotation, axis, coordinate, function\) has 2 items, not 4",
+            "couplers": r"coupler 0 \(dependent, independent, function\) has 2 items, not 3",
+            "wraps": r"muscle 'm': wrap 0 \(object, start, end, method\) has 1 items, not 4"}[section]):
+        native.build_osim_model(d)
+
+
+@pytest.mark.parametrize("call", [
+    lambda V: native.mesh_volume(V, F4), lambda V: native.validate_closed_mesh(V, F4, "m"),
+    lambda V: native.write_obj("/dev/null", V, F4), lambda V: native.check_mesh(V, F4, "m"),
+], ids=["mesh_volume", "validate_closed_mesh", "write_obj", "check_mesh"])
+@pytest.mark.parametrize("V", [np.float64(1.0), np.zeros(3)], ids=["0-d", "1-d"])
+def test_vertex_shapes_are_checked_before_their_rows_are_counted(call, V):
+    """bindings-1: V.shape(0) of a 0-d array (IndexError) was read before the vertices' shape check."""
+    with pytest.raises(native.ValidationError, match=r"vertices: expected an array of shape \(n, 3\)"):
+        call(V)
+
+
+@pytest.mark.parametrize("encoding,what", [("UTF-4", "unknown"), ("UTF-7", "multi-byte"), ("x" * 300, "unknown")])
+def test_xml_declarations_naming_encodings_expat_cannot_read_are_refused(tmp_path, encoding, what):
+    """osim_xml-1, -2: expat raised LookupError (an unknown encoding) or a plain ValueError (a
+    multi-byte one) out of parse_xml, for .osim and .vtp alike."""
+    head = f'<?xml version="1.0" encoding="{encoding}" ?>\n'
+    path = tmp_path / "e.osim"
+    path.write_text(head + '<OpenSimDocument Version="40000"><Model name="m"/></OpenSimDocument>\n')
+    with pytest.raises(osim.OsimError, match=rf"e.osim:1: .*encoding") as info:
+        osim.read_model(str(path))
+    assert type(info.value) is osim.OsimError
+    path = tmp_path / "e.vtp"
+    path.write_text(head + '<VTKFile type="PolyData"><PolyData/></VTKFile>\n')
+    with pytest.raises(VtpError, match=rf"e.vtp:1: .*encoding"):
+        read_vtp(str(path))
+
+
+@pytest.mark.parametrize("name", ["found-1", "found-2"])
+def test_the_osim_xml_fuzz_findings_are_osim_errors(name):
+    with pytest.raises(osim.OsimError):
+        osim.read_model(str(FUZZ / "osim_xml" / name))

@@ -400,6 +400,9 @@ Vector3d place(const Matrix4d& X, const Vector3d& p) { return X.topLeftCorner<3,
 
 double evaluate(const OsimModel& m, int f, double v) {
   const Function& fn = m.functions[f];
+  // NaN in, NaN out: no table lookup at NaN (it compares false with every x, so a search would
+  // find no interval and read past the table).
+  if (std::isnan(v) && fn.kind != FunctionKind::Constant) return std::numeric_limits<double>::quiet_NaN();
   switch (fn.kind) {
     case FunctionKind::Constant: return fn.a;
     case FunctionKind::Linear: return fn.a * v + fn.b;
@@ -414,7 +417,10 @@ double evaluate(const OsimModel& m, int f, double v) {
       const size_t n = x.size();
       if (v <= x[0]) return y[0] + (v - x[0]) * (y[1] - y[0]) / (x[1] - x[0]);
       if (v >= x[n - 1]) return y[n - 1] + (v - x[n - 1]) * (y[n - 1] - y[n - 2]) / (x[n - 1] - x[n - 2]);
-      const size_t k = std::upper_bound(x.begin(), x.end(), v) - x.begin() - 1;
+      // Clamped to an interval of the table whatever the search finds (a table whose x does not
+      // rise, or holds NaN, is not sorted for it).
+      const size_t u = std::upper_bound(x.begin(), x.end(), v) - x.begin();
+      const size_t k = std::min(std::max<size_t>(u, 1), n - 1) - 1;
       return y[k] + (v - x[k]) * (y[k + 1] - y[k]) / (x[k + 1] - x[k]);
     }
     case FunctionKind::Spline: {
@@ -506,7 +512,17 @@ void OsimModel::validate() const {
 }
 
 void resolve(const OsimModel& m, double* q) {
-  for (const Coupler& c : m.couplers) q[c.dependent] = evaluate(m, c.function, q[c.independent]);
+  for (size_t i = 0; i < m.couplers.size(); ++i) {
+    const Coupler& c = m.couplers[i];
+    const double v = q[c.independent], out = evaluate(m, c.function, v);
+    // An infinite or NaN value, or one a function turns into one (0 * inf, a slope times 1e300), is
+    // refused here rather than carried into the frames as NaN.
+    if (!std::isfinite(out))
+      throw ValidationError("OpenSim model: coupler " + std::to_string(i) + " makes coordinate " +
+                            std::to_string(c.dependent) + " " + std::to_string(out) + " from coordinate " +
+                            std::to_string(c.independent) + " = " + std::to_string(v));
+    q[c.dependent] = out;
+  }
 }
 
 void body_frames(const OsimModel& m, const double* q, std::vector<Matrix4d>& X) {

@@ -1,6 +1,7 @@
 #include "musclerig/skin/params.h"
 
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "musclerig/core/errors.h"
@@ -34,6 +35,17 @@ double get_skin_param(const SkinParams& p, int i) {
 }
 
 void set_skin_param(SkinParams& p, int i, double v) {
+  // An Int setting is rounded and cast to int: NaN, infinities and numbers past int's range have no
+  // int (the cast would be undefined), so they are refused here, before it; in-range values are
+  // checked against the setting's limits by validate().
+  const auto& t = skin_param_table();
+  if (i >= 0 && i < static_cast<int>(t.size()) && t[i].kind == SkinParamKind::Int &&
+      !(std::abs(v) <= static_cast<double>(std::numeric_limits<int>::max()))) {
+    std::ostringstream m;
+    m << "skin parameters: " << t[i].model_key << " = " << v << " is not a whole number in range (" << t[i].min
+      << " to " << t[i].max << ")";
+    throw ValidationError(m.str());
+  }
   int k = 0;
 #define MUSCLERIG_SKIN_SET(field, type, kind, label, key, lo, hi, soft, def, unit, doc)        \
   if (i == k++) {                                                                              \

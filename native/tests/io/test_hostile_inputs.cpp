@@ -2,7 +2,9 @@
 // file, line and column, before anything is allocated for what they claim.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
+#include <limits>
 #include <string>
 
 #include "musclerig/core/errors.h"
@@ -10,6 +12,7 @@
 #include "musclerig/io/limits.h"
 #include "musclerig/io/mesh_io.h"
 #include "musclerig/io/model_file.h"
+#include "musclerig/skin/params.h"
 
 using namespace musclerig;
 
@@ -145,4 +148,27 @@ TEST(HostileInputs, GoodMeshesStillRead) {
   const mesh::TriMesh o = io::read_mesh(write("q.off", "OFF 4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n"));
   EXPECT_EQ(o.F, q.F);
   EXPECT_EQ(o.V, q.V);
+}
+
+// Fuzz finding skin-1 (docs/fuzzing.md): an Int skin setting given NaN or 1e300 was cast to int
+// (undefined; UBSan float-cast-overflow). Refused by name before the cast; in range it is rounded.
+TEST(HostileInputs, IntSkinSettingsRefuseValuesNoIntHolds) {
+  skin::SkinParams p;
+  const int rays = skin::find_skin_param("rays");
+  ASSERT_GE(rays, 0);
+  for (double v : {std::numeric_limits<double>::quiet_NaN(), 1e300, -1e300, std::numeric_limits<double>::infinity(),
+                   3e9}) {
+    try {
+      skin::set_skin_param(p, rays, v);
+      FAIL() << v << " was set: " << p.rays;
+    } catch (const ValidationError& e) {
+      EXPECT_NE(std::string(e.what()).find("rays = "), std::string::npos) << e.what();
+    }
+  }
+  skin::set_skin_param(p, rays, 23.6);
+  EXPECT_EQ(p.rays, 24);
+  skin::set_skin_param(p, rays, 1e6);  // an int, out of the setting's range: validate says so
+  EXPECT_THROW(p.validate("skin"), ValidationError);
+  const int real = skin::find_skin_param("ray_length");
+  if (real >= 0) EXPECT_NO_THROW(skin::set_skin_param(p, real, 1e300));  // Real settings: validate's to refuse
 }

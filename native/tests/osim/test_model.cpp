@@ -3,6 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
 
 #include <Eigen/Geometry>
 
@@ -111,4 +114,74 @@ TEST(OsimModel, BadIndicesAreRefused) {
   OsimModel m = pin_model();
   m.joints[1].axes[0].coordinate = 3;
   EXPECT_THROW(m.validate(), musclerig::ValidationError);
+}
+
+// Fuzz findings osim-2 / osim-3 (docs/fuzzing.md): a piecewise linear function evaluated at NaN read
+// y[n], past its table (upper_bound finds no x above NaN). NaN in is NaN out, and a table whose x
+// does not rise is still read inside itself.
+TEST(OsimModel, FunctionsAtNaNGiveNaNAndStayInTheirTables) {
+  OsimModel m = pin_model();
+  Function pl;
+  pl.kind = FunctionKind::PiecewiseLinear;
+  pl.x = {0.0, 1.0};
+  pl.y = {0.0, 1.0};
+  m.functions.push_back(pl);
+  Function pc = pl;
+  pc.kind = FunctionKind::PiecewiseConstant;
+  m.functions.push_back(pc);
+  Function sp = pl;
+  sp.kind = FunctionKind::Spline;
+  sp.cb = {1.0, 1.0};
+  sp.cc = {0.0, 0.0};
+  sp.cd = {0.0, 0.0};
+  m.functions.push_back(sp);
+  Function mul;
+  mul.kind = FunctionKind::Multiplier;
+  mul.a = 2.0;
+  mul.inner = 0;
+  m.functions.push_back(mul);
+  m.joints[1].axes[0].function = 0;
+  m.validate();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (int f = 0; f < 4; ++f) EXPECT_TRUE(std::isnan(evaluate(m, f, nan))) << "function " << f;
+  EXPECT_DOUBLE_EQ(evaluate(m, 0, 0.25), 0.25);
+  EXPECT_DOUBLE_EQ(evaluate(m, 3, 0.25), 0.5);
+  std::vector<Matrix4d> X;
+  const double q[] = {nan};
+  body_frames(m, q, X);  // ASan: heap-buffer-overflow here before
+  EXPECT_TRUE(std::isnan(X[1](0, 0)));
+  // x falling, and NaN inside the table: whatever the search finds, an interval of the table.
+  m.functions[0].x = {1.0, nan, 0.0};
+  m.functions[0].y = {0.0, 1.0, 2.0};
+  for (double v : {0.5, -1.0, 2.0, 1e300}) evaluate(m, 0, v);
+}
+
+// Couplers do not make NaN from infinities (0 * inf) or overflow silently: resolve refuses.
+TEST(OsimModel, ResolveRefusesCouplersThatMakeNonFiniteValues) {
+  OsimModel m = pin_model();
+  Function lin;
+  lin.kind = FunctionKind::Linear;
+  lin.a = 0.0;
+  lin.b = 1.0;
+  m.functions.push_back(lin);
+  m.defaults = {0.0, 0.0};
+  m.couplers.push_back({1, 0, 0});
+  m.validate();
+  double ok[] = {5.0, 0.0};
+  resolve(m, ok);
+  EXPECT_DOUBLE_EQ(ok[1], 1.0);
+  double inf[] = {std::numeric_limits<double>::infinity(), 0.0};
+  try {
+    resolve(m, inf);
+    FAIL() << "resolved to " << inf[1];
+  } catch (const musclerig::ValidationError& e) {
+    EXPECT_NE(std::string(e.what()).find("coupler 0 makes coordinate 1"), std::string::npos) << e.what();
+  }
+  double nan[] = {std::numeric_limits<double>::quiet_NaN(), 0.0};
+  EXPECT_THROW(resolve(m, nan), musclerig::ValidationError);
+  m.functions[0].a = 1e300;
+  double big[] = {1e300, 0.0};
+  EXPECT_THROW(resolve(m, big), musclerig::ValidationError);
+  double arms[1];
+  EXPECT_THROW(moment_arms(m, inf, 0, 1e-6, arms), musclerig::ValidationError);
 }
