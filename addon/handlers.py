@@ -301,7 +301,9 @@ def unregister():
     skin_runtime.clear()
     try:
         message = write_readme()
-    except Exception:  # restricted data (Blender quitting), or a file without MuscleRig's properties
+    except Exception as exc:  # restricted data (Blender quitting), or a file without MuscleRig's properties
+        print(f"MuscleRig: the 'MuscleRig README' text could not be written ({exc}); a file saved now does not "
+              f"say its muscles are not live")
         message = ""
     if message:  # disabled with live muscles in the file: they freeze, and the file says so from now on
         try:  # says it in the console, and in renders and the viewport from now on

@@ -78,6 +78,12 @@ def bake_path(obj, new: bool = False) -> str:
     elif new:
         shot = os.path.splitext(os.path.basename(bpy.data.filepath))[0] if bpy.data.filepath else ""
         name = bake_files.bake_name(shot, obj.name)
+        # names that differ only in case ('Biceps', 'biceps') are one file on macOS and Windows:
+        # the later one by name gets '~2', '~3', ...
+        same = sorted(o.name for o in bpy.data.objects if o.type == "MESH" and o.musclerig_muscle.enabled
+                      and bake_files.bake_name(shot, o.name).casefold() == name.casefold())
+        if obj.name in same and same.index(obj.name):
+            name = f"{name[:-4]}~{same.index(obj.name) + 1}.npz"  # "~" + a digit: no name's stem (file_stem)
     else:  # the first versions recorded no file name: theirs was `<object>.npz`
         name = bpy.path.clean_name(obj.name) + ".npz"
     return os.path.join(folder, name)

@@ -27,8 +27,8 @@ def _enabled_changed(self, context):
     if not self.enabled and self.bound_vertices:  # off: the mesh shows the artist's sculpt again
         try:
             runtime.restore_rest(self.id_data)
-        except runtime.MuscleError:
-            pass
+        except runtime.MuscleError as exc:  # the sculpt cannot be shown: say why, once, on switching off
+            print(f"MuscleRig: {exc}")
 
 
 def _error_changed(self, context):

@@ -61,6 +61,11 @@ def _checked(obj, scene, dupes, on_error, bone_names):
     except (runtime.MuscleError, drive.DriveError, native.native.MuscleRigError) as exc:
         on_error(obj, str(exc))
         return None
+    except Exception as exc:  # a bug: stop this muscle alone, naming it, never the whole stage
+        import traceback
+        traceback.print_exc()
+        on_error(obj, f"muscle '{obj.name}': internal error ({type(exc).__name__}: {exc}); please report it")
+        return None
 
 
 def once_per_cause(on_error):

@@ -36,10 +36,7 @@ TIMEOUT = int(os.environ.get("MUSCLERIG_DOCS_TIMEOUT", "600"))  # seconds per co
 BLENDER_NOTE = "install.md#the-blender-command"  # where the docs say what `blender` is, and the stand-in
 CALLS_BLENDER = re.compile(r"(?:^|[;&|(]|\$\(|\bthen|\bdo)\s*blender\s", re.M)
 # Pages that run `blender` and do not link to the note yet, with why; each must still need it.
-PENDING_NOTE = {
-    "docs/pipeline.md": "edited by another change of issue 18; its farm examples should link to "
-                        "install.md#the-blender-command",
-}
+PENDING_NOTE: dict = {}
 
 
 def test_every_code_block_says_what_it_is():

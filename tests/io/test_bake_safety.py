@@ -179,6 +179,11 @@ def test_names_that_clean_name_merged_keep_their_own_bakes(addon, tmp_path):
     assert bpy.ops.musclerig.bake_shot(frames="1-3") == {"FINISHED"}
     files = {bpy.data.objects[n].musclerig_muscle.bake_file for n in ("biceps.R", "biceps_R")}
     assert len(files) == 2 and files <= set(os.listdir(tmp_path / "musclerig_cache"))
+    # names that differ only in case are one file where the file system ignores case (macOS, Windows)
+    bpy.data.objects["biceps_R"].name = "Biceps.R"
+    from addon.muscle import bake
+    paths = [bake.bake_path(bpy.data.objects[n], new=True) for n in ("biceps.R", "Biceps.R")]
+    assert len({p.casefold() for p in paths}) == 2, paths
 
 
 def test_an_unsaved_shot_with_an_absolute_folder_keeps_names_apart(addon, tmp_path):
