@@ -13,14 +13,13 @@ option(MUSCLERIG_BUILD_TESTS "Build the C++ unit tests" ON)
 option(MUSCLERIG_BUILD_FUZZ "Build the libFuzzer targets over the readers (clang; see docs/fuzzing.md)" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenMesh REQUIRED)
 find_package(Threads REQUIRED)
 
 # ---- core library: no Python, no Blender ---------------------------------
 file(GLOB_RECURSE MUSCLERIG_CORE_SOURCES CONFIGURE_DEPENDS native/src/*.cpp)
 add_library(musclerig_core STATIC ${MUSCLERIG_CORE_SOURCES})
 target_include_directories(musclerig_core PUBLIC native/include)
-target_link_libraries(musclerig_core PUBLIC Eigen3::Eigen OpenMeshCore Threads::Threads)
+target_link_libraries(musclerig_core PUBLIC Eigen3::Eigen Threads::Threads)
 target_compile_definitions(musclerig_core PUBLIC _USE_MATH_DEFINES)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(musclerig_core PRIVATE -Wall -Wextra -Wpedantic -fno-math-errno)
@@ -40,10 +39,7 @@ if(MUSCLERIG_BUILD_PYTHON)
   file(GLOB MUSCLERIG_BINDING_SOURCES CONFIGURE_DEPENDS native/python/*.cpp)
   pybind11_add_module(musclerig_native ${MUSCLERIG_BINDING_SOURCES})
   target_link_libraries(musclerig_native PRIVATE musclerig_core)
-  # Debian ships OpenMesh as shared libraries only: the wheel carries them beside the module.
-  set_target_properties(musclerig_native PROPERTIES INSTALL_RPATH "$ORIGIN" BUILD_WITH_INSTALL_RPATH ON)
   install(TARGETS musclerig_native LIBRARY DESTINATION .)
-  install(FILES $<TARGET_FILE:OpenMeshCore> DESTINATION .)
   # The bundled BODY template, for `musclerig skin` on a model file without its template beside it.
   install(FILES samples/newton.tpl samples/newton.jts DESTINATION musclerig/data)
   # The add-on's sources, so `musclerig bake` (and musclerig.blender.load_addon) can run it with the bpy module.

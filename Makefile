@@ -6,8 +6,8 @@ PIP := $(VENV)/bin/pip
 BIN := $(VENV)/bin
 PYTHON_BASE ?= python3.11
 
-# Eigen/OpenMesh/GoogleTest for the native core, and the X/GL runtime libraries `import bpy` needs.
-APT_PACKAGES := build-essential libeigen3-dev libopenmesh-dev libgtest-dev \
+# Eigen/GoogleTest for the native core, and the X/GL runtime libraries `import bpy` needs.
+APT_PACKAGES := build-essential libeigen3-dev libgtest-dev \
   libx11-6 libxext6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 \
   libgl1 libegl1 libglu1-mesa libgomp1
 
