@@ -753,15 +753,22 @@ def _muscle(file, f, gp, body_els, coords, unsupported):
 
 def resolve(model: OsimModel, values: dict | None = None) -> dict:
     """Every coordinate's value: the given ones, the defaults for the rest, couplers applied.
-    Raises OsimError for a name the model does not have."""
+    Raises OsimError for a name the model does not have, a value that is not finite (NaN, an
+    infinity) and a coupler whose function makes one (as the native resolve refuses them)."""
     out = model.default_values()
     for k, v in (values or {}).items():
         if k not in out:
             raise OsimError(f"{model.file}: no coordinate '{k}' (the model's: {', '.join(list(out)[:8])}, ...)")
         if not model.coordinates[k].locked:  # a locked coordinate stays at its default, as in OpenSim
             out[k] = float(v)
+            if not math.isfinite(out[k]):
+                raise OsimError(f"{model.file}: coordinate '{k}' is {out[k]}, not a finite number")
     for c in coupler_order(model):
-        out[c.dependent] = c.function(out[c.independent[0]])
+        v = out[c.independent[0]]
+        out[c.dependent] = float(c.function(v))
+        if not math.isfinite(out[c.dependent]):
+            raise OsimError(f"{model.file}: the coupler of '{c.dependent}' makes {out[c.dependent]} from "
+                            f"'{c.independent[0]}' = {v}")
     return out
 
 

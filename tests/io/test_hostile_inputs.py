@@ -483,3 +483,22 @@ def test_xml_declarations_naming_encodings_expat_cannot_read_are_refused(tmp_pat
 def test_the_osim_xml_fuzz_findings_are_osim_errors(name):
     with pytest.raises(osim.OsimError):
         osim.read_model(str(FUZZ / "osim_xml" / name))
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf])
+def test_osim_resolve_in_python_refuses_non_finite_values_by_name(value):
+    """The Python resolve (couplers evaluated in Python, before the native frames) refuses what the
+    native bindings refuse: a non-finite coordinate, and a coupler that would make one."""
+    model = osim.read_model(str(FUZZ.parents[2] / "tests" / "data" / "opensim" / "small" / "joints.osim"))
+    with pytest.raises(osim.OsimError, match=r"coordinate 'free_rx' is (nan|inf), not a finite number"):
+        osim.body_frames(model, {"free_rx": value})
+    with pytest.raises(osim.OsimError, match=r"coordinate 'pin_angle' is"):
+        osim.resolve(model, {"pin_angle": value})
+
+
+def test_osim_resolve_in_python_refuses_a_coupler_that_makes_a_non_finite_value(monkeypatch):
+    model = osim.read_model(str(FUZZ.parents[2] / "tests" / "data" / "opensim" / "small" / "joints.osim"))
+    (c,) = osim.coupler_order(model)
+    monkeypatch.setattr(c, "function", lambda v: v * 1e300)
+    with pytest.raises(osim.OsimError, match=r"the coupler of 'universal_y' makes inf from 'pin_angle' = 1e\+300"):
+        osim.resolve(model, {"pin_angle": 1e300})
