@@ -281,13 +281,16 @@ Vector3d circle_closest(double R, const Vector3d& a, const Vector3d& b, double& 
   };
   double step = 1e-3 * std::max(mag, 1e-6);
   if (f(step) > f(0.0)) step = -step;
+  // Downhill in steps of `step` (a thousandth of the segment) for the first few segment lengths, then
+  // in doubling steps: a segment tiny against its distance from the circle (points almost together,
+  // far from the torus) would otherwise take up to 1e12 steps to reach the bound of 1e3.
   double lo = 0.0, mid = step;
-  while (f(2 * mid - lo) < f(mid) && std::abs(mid) < 1e3) {
-    const double next = 2 * mid - lo;
+  for (int n = 0; f(mid + step) < f(mid) && std::abs(mid) < 1e3; ++n) {
     lo = mid;
-    mid = next;
+    mid += step;
+    if (n >= 4000) step *= 2;
   }
-  double hi = 2 * mid - lo;
+  double hi = mid + step;
   if (lo > hi) std::swap(lo, hi);
   const double g = (std::sqrt(5.0) - 1) / 2;
   for (int i = 0; i < 200 && hi - lo >= 1e-13; ++i) {

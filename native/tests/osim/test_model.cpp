@@ -2,6 +2,7 @@
 // function, a conditional point, a path over a sphere (tangents and a great-circle arc).
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -184,4 +185,32 @@ TEST(OsimModel, ResolveRefusesCouplersThatMakeNonFiniteValues) {
   EXPECT_THROW(resolve(m, big), musclerig::ValidationError);
   double arms[1];
   EXPECT_THROW(moment_arms(m, inf, 0, 1e-6, arms), musclerig::ValidationError);
+}
+
+// Fuzz finding osim-4 (docs/fuzzing.md): a torus wrap's closest point on a segment was searched
+// downhill in steps of a thousandth of the segment: a segment of a micrometre 0.1 m from the torus
+// took some 1e8 steps per end (a path length, and a moment arm's two, over ten seconds under ASan).
+// The steps double after the first few segment lengths.
+TEST(OsimModel, ATorusWrapOfATinySegmentFarAwayEndsQuickly) {
+  OsimModel m;
+  m.body_count = 1;
+  m.joints.resize(1);
+  WrapObject t;
+  t.kind = WrapKind::Torus;
+  t.inner = 0.01;
+  t.outer = 0.05;
+  m.wraps.push_back(t);
+  Muscle mu;
+  const Vector3d a(0.2, 0.0, 0.001);
+  mu.points.push_back({0, a});
+  mu.points.push_back({0, a + Vector3d(-1e-9, 0, 0)});
+  mu.wraps.push_back({0, -1, -1, WrapMethod::Hybrid});
+  m.muscles.push_back(mu);
+  m.validate();
+  std::vector<Matrix4d> X;
+  body_frames(m, nullptr, X);
+  const auto t0 = std::chrono::steady_clock::now();
+  const double L = path_length(m, 0, X, nullptr);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 0.5);
+  EXPECT_TRUE(std::isfinite(L));
 }
