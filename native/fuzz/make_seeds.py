@@ -13,7 +13,6 @@ import base64
 import io
 import os
 import random
-import shutil
 import struct
 import sys
 import zlib
@@ -249,10 +248,12 @@ TARGETS = {
 
 
 def main() -> None:
+    """Writes each target's generated seeds anew. Seeds written by hand or kept from findings
+    (`found-*`) are committed files this script does not make: they stay (`git status` shows any
+    generated seed it no longer writes)."""
     for target, make in TARGETS.items():
         d = os.path.join(SEEDS, target)
-        shutil.rmtree(d, ignore_errors=True)
-        os.makedirs(d)
+        os.makedirs(d, exist_ok=True)
         for name, data in make().items():
             if name in EXCLUDED.get(target, []):
                 continue

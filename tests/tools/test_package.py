@@ -34,12 +34,12 @@ def test_zip_layout_and_manifest(package):
     (wheel,) = manifest["wheels"]
     assert wheel.startswith("./wheels/musclerig-") and "cp311" in wheel and wheel[2:] in names
     assert "bl_info" in init  # the legacy install path too
-    # The wheel carries the OpenMesh library the module links (found through its $ORIGIN runpath).
+    # The wheel carries the native module, and no other shared library (the mesh readers are MuscleRig's own).
     import io
     with zipfile.ZipFile(package) as zf, zipfile.ZipFile(io.BytesIO(zf.read(wheel[2:]))) as whl:
         inner = whl.namelist()
-    assert any(n.startswith("libOpenMeshCore.so") for n in inner), inner
-    assert any(n.startswith("musclerig_native") and n.endswith(".so") for n in inner)
+    libs = [n for n in inner if ".so" in n]
+    assert len(libs) == 1 and libs[0].startswith("musclerig_native") and libs[0].endswith(".so"), libs
     assert not any("__pycache__" in n for n in names)
 
 

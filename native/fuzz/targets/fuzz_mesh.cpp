@@ -1,5 +1,5 @@
 // Mesh files through io::read_mesh, one target per format (MUSCLERIG_FUZZ_EXT: off, obj, ply,
-// stl through OpenMesh; iv through MuscleRig's own Open Inventor reader). The input is the file;
+// stl and iv, all MuscleRig's own readers). The input is the file;
 // a mesh read is then checked for closedness as a muscle's mesh is (mesh::validate_closed).
 #include <cstdint>
 
