@@ -100,24 +100,10 @@ def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_di
         return code
 
     blend = os.path.abspath(blend)
-    if not os.path.isfile(blend):
-        return fail(f"{blend}: no such file", 2)
-    if out_dir:
-        problem = _unwritable(out_dir)
-        if problem:
-            return fail(f"--out {out_dir}: {problem}; give a folder you can write to", 2)
-    try:
-        import bpy
-    except ImportError as exc:
-        return fail(f"the bpy module is missing ({exc}); `make setup` installs it", 2)
-    try:
-        bpy.ops.wm.open_mainfile(filepath=blend, load_ui=False)
-    except RuntimeError as exc:
-        return fail(f"{blend}: not a .blend Blender can open ({exc})", 2)
-    try:
-        mr = load_addon()
-    except AddonMissing as exc:
-        return fail(str(exc), 2)
+    mr, problem = _open_shot(blend, out_dir)
+    if problem:
+        return fail(problem, 2)
+    import bpy
     from importlib import import_module
     shot = import_module(mr.__name__ + ".io.shot")
     MuscleError = import_module(mr.__name__ + ".muscle.runtime").MuscleError
@@ -165,6 +151,29 @@ def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_di
     return code
 
 
+def _open_shot(blend: str, out_dir: str):
+    """What `musclerig bake` and `render` do first: check their input, open the .blend in the bpy
+    module and load MuscleRig. (the add-on, "") or (None, why not: bad input, exit 2)."""
+    if not os.path.isfile(blend):
+        return None, f"{blend}: no such file"
+    if out_dir:
+        problem = _unwritable(out_dir)
+        if problem:
+            return None, f"--out {out_dir}: {problem}; give a folder you can write to"
+    try:
+        import bpy
+    except ImportError as exc:
+        return None, f"the bpy module is missing ({exc}); `make setup` installs it"
+    try:
+        bpy.ops.wm.open_mainfile(filepath=blend, load_ui=False)
+    except RuntimeError as exc:
+        return None, f"{blend}: not a .blend Blender can open ({str(exc).strip()})"
+    try:
+        return load_addon(), ""
+    except AddonMissing as exc:
+        return None, str(exc)
+
+
 def _unwritable(folder: str) -> str:
     """Why bake files cannot be written in `folder` (made if missing), or ""."""
     import tempfile
@@ -191,28 +200,11 @@ def render_file(blend: str, frames: str = "", out_dir: str = "", log=print, erro
         return code
 
     blend = os.path.abspath(blend)
-    if not os.path.isfile(blend):
-        return fail(f"{blend}: no such file", 2)
-    if out_dir:
-        out_dir = os.path.abspath(out_dir)
-        try:
-            os.makedirs(out_dir, exist_ok=True)
-        except OSError as exc:
-            return fail(f"--out {out_dir}: {exc.strerror or exc}; give a folder you can write to", 2)
-        if not os.access(out_dir, os.W_OK):
-            return fail(f"--out {out_dir}: not writable; give a folder you can write to", 2)
-    try:
-        import bpy
-    except ImportError as exc:
-        return fail(f"the bpy module is missing ({exc}); `make setup` installs it", 2)
-    try:
-        bpy.ops.wm.open_mainfile(filepath=blend, load_ui=False)
-    except RuntimeError as exc:
-        return fail(f"{blend}: not a .blend Blender can open ({str(exc).strip()})", 2)
-    try:
-        mr = load_addon()
-    except AddonMissing as exc:
-        return fail(str(exc), 2)
+    out_dir = os.path.abspath(out_dir) if out_dir else out_dir
+    mr, problem = _open_shot(blend, out_dir)
+    if problem:
+        return fail(problem, 2)
+    import bpy
     from importlib import import_module
     shot = import_module(mr.__name__ + ".io.shot")
     status = import_module(mr.__name__ + ".status")
