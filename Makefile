@@ -16,10 +16,8 @@ NATIVE_SOURCES := $(shell find native python addon -type f \( -name '*.cpp' -o -
 
 .PHONY: setup apt venv native test test-cpp test-py demo bench package docs-images fuzz fuzz-apt fuzz-build fuzz-smoke clean
 
-setup: apt $(VENV)/.native.stamp
-
-apt:
-	@missing=""; for p in $(APT_PACKAGES); do \
+# $(call apt_install,PACKAGES): installs those of the Debian PACKAGES that are missing (sudo unless root).
+apt_install = missing=""; for p in $(1); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
 	done; \
 	if [ -n "$$missing" ]; then \
@@ -27,6 +25,11 @@ apt:
 	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
 	  $$SUDO apt-get update -q && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q $$missing; \
 	fi
+
+setup: apt $(VENV)/.native.stamp
+
+apt:
+	@$(call apt_install,$(APT_PACKAGES))
 
 $(VENV)/bin/python:
 	$(PYTHON_BASE) -m venv $(VENV)
@@ -78,14 +81,7 @@ FUZZ_CLANG ?= 14
 FUZZ_APT_PACKAGES := clang-$(FUZZ_CLANG) libclang-rt-$(FUZZ_CLANG)-dev
 
 fuzz-apt:
-	@missing=""; for p in $(FUZZ_APT_PACKAGES); do \
-	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
-	done; \
-	if [ -n "$$missing" ]; then \
-	  echo "installing Debian packages:$$missing"; \
-	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-	  $$SUDO apt-get update -q && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q $$missing; \
-	fi
+	@$(call apt_install,$(FUZZ_APT_PACKAGES))
 
 $(VENV)/.fuzz.stamp: requirements-fuzz.txt $(VENV)/.requirements.stamp
 	$(PIP) install -q -r requirements-fuzz.txt

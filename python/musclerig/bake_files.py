@@ -29,7 +29,6 @@ from __future__ import annotations
 import contextlib
 import io
 import os
-import stat
 import struct
 import tempfile
 import zipfile
@@ -38,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .file_refs import inside
+from .file_refs import NotAFile, inside, regular_file
 from .file_refs import real as _real
 from .naming import file_stem
 
@@ -145,11 +144,9 @@ def _open(source, what: str):
     if isinstance(source, (bytes, bytearray, memoryview)):
         return io.BytesIO(bytes(source))
     try:
-        st = os.stat(source)
-    except OSError as exc:
-        raise BakeFileError(f"{what}: {source}: {exc.strerror}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise BakeFileError(f"{what}: {source} is not a regular file; a bake is an .npz file")
+        regular_file(source, (), what)
+    except NotAFile as exc:
+        raise BakeFileError(f"{exc}; a bake is an .npz file") from None
     return open(source, "rb")
 
 

@@ -53,10 +53,11 @@ class NotAFile(ValueError):
 
 def regular_file(path: str, endings, what: str) -> str:
     """`path` if it is a regular file ending in one of `endings` (a path a .blend stores for a file
-    MuscleRig reads again: an armature's template, an OpenSim armature's model), else NotAFile:
-    never a folder, a pipe or a device (which would block the reader), nor another kind of file."""
+    MuscleRig reads again: an armature's template, an OpenSim armature's model; no `endings`: any),
+    else NotAFile: never a folder, a pipe or a device (which would block the reader), nor another
+    kind of file."""
     import stat
-    if not any(path.lower().endswith(e) for e in endings):
+    if endings and not any(path.lower().endswith(e) for e in endings):
         raise NotAFile(f"{what}: '{path}' is not a {' or '.join(endings)} file; it is not read")
     try:
         st = os.stat(path)
