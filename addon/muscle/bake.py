@@ -387,7 +387,7 @@ def unpack(obj, overwrite: bool = False) -> str:
     except BakeFileError as exc:
         raise runtime.MuscleError(f"{exc}; it is not unpacked") from None
     if os.path.lexists(path) and not (os.path.isfile(path) and _read(path) == data):
-        if not bake_files.is_bake(path) or os.path.islink(path):
+        if not bake_files.own_bake(path):
             raise runtime.MuscleError(f"{what}: {path} exists and is not a MuscleRig bake; it is left alone, and the "
                                       f"bake stays packed")
         if not overwrite:
@@ -413,11 +413,11 @@ def free_bake(obj) -> None:
         if settings.bake_file:
             print(f"MuscleRig: {exc}; the bake file is left where it is")
         path = None
-    if path and os.path.lexists(path):
-        if os.path.islink(path) or not bake_files.is_bake(path):
-            print(f"MuscleRig: the bake of '{obj.name}': {path} is not a MuscleRig bake; it is left alone")
-        else:
-            os.replace(path, _freed(path))
+    if path:
+        try:
+            bake_files.remove(path, f"the bake of '{obj.name}'", keep_as=_freed(path))
+        except BakeFileError as exc:
+            print(f"MuscleRig: {exc}")
     if PACKED in obj:
         del obj[PACKED]
     runtime.STALE_BAKES.discard(obj.name)

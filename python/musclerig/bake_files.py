@@ -262,15 +262,24 @@ def write_atomic(path: str, data: bytes, what: str) -> None:
     _fsync_folder(folder)
 
 
-def remove(path: str, what: str) -> bool:
-    """Removes a bake file (only one `is_bake` recognizes); False when there was none. Anything
-    else at that path is refused by name and left alone."""
+def own_bake(path: str) -> bool:
+    """Whether `path` is MuscleRig's to replace or remove: a MuscleRig bake (is_bake), not a link."""
+    return not os.path.islink(path) and is_bake(path)
+
+
+def remove(path: str, what: str, keep_as: str = "") -> bool:
+    """Removes a bake file (only MuscleRig's own: own_bake), or with `keep_as` moves it there (a
+    freed bake kept for Undo); False when there was none. Anything else at that path is refused by
+    name and left alone."""
     if not os.path.lexists(path):
         return False
-    if os.path.islink(path) or not is_bake(path):
+    if not own_bake(path):
         raise BakeFileError(f"{what}: {path} is not a MuscleRig bake, so it is not deleted; remove it yourself if "
                             f"you mean to")
-    os.remove(path)
+    if keep_as:
+        os.replace(path, keep_as)
+    else:
+        os.remove(path)
     return True
 
 
