@@ -11,6 +11,7 @@ void bind_mesh(pybind11::module_& m);
 void bind_action_line(pybind11::module_& m);
 void bind_muscle(pybind11::module_& m);
 void bind_system(pybind11::module_& m);
+void bind_contact(pybind11::module_& m);  // after bind_system and bind_muscle: adds to their classes
 void bind_skin(pybind11::module_& m);
 void bind_osim(pybind11::module_& m);
 }  // namespace musclerig::python

@@ -12,6 +12,7 @@ PYBIND11_MODULE(musclerig_native, m) {
   musclerig::python::bind_action_line(m);
   musclerig::python::bind_muscle(m);
   musclerig::python::bind_system(m);
+  musclerig::python::bind_contact(m);
   musclerig::python::bind_skin(m);
   musclerig::python::bind_osim(m);
 }
