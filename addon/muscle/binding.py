@@ -338,6 +338,48 @@ def keep_rest_places(settings, mm: float) -> None:
             if w.target is not None:
                 runtime.keep_rest_place(w, w.target.matrix_world.translation, mm)
                 w.rest_axis = w.target.matrix_world.to_quaternion() @ Vector((0.0, 0.0, 1.0))
+        keep_rest_sides(settings, line, mm)
+
+
+# A wrap's fixed sides (MuscleRigWrap.side), in its surface object's local axes.
+SIDE_AXES = {"POS_X": (1.0, 0.0, 0.0), "NEG_X": (-1.0, 0.0, 0.0), "POS_Y": (0.0, 1.0, 0.0),
+             "NEG_Y": (0.0, -1.0, 0.0), "POS_Z": (0.0, 0.0, 1.0), "NEG_Z": (0.0, 0.0, -1.0)}
+
+
+def wrap_side(w) -> Vector:
+    """The side wrap `w`'s line keeps to, in its surface object's local axes (the native
+    WrapSurface's `side` once turned into the surface's frame); zero: the shorter way in each pose."""
+    if w.side == "SHORTEST":
+        return Vector((0.0, 0.0, 0.0))
+    if w.side == "REST":
+        return Vector(w.rest_side)
+    return Vector(SIDE_AXES[w.side])
+
+
+def rest_sides(settings, line, mm: float, wraps=None) -> list:
+    """The side `line` passes each of its wraps (or those in `wraps`) on at its rest places, in each
+    surface object's local axes as it is now (the rest pose): [Vector], zero where a point is inside."""
+    N = native.native
+    pts = [runtime.rest_place(p, settings, mm) for p in line.points]
+    chosen = [w for w in line.wraps if w.target is not None and (wraps is None or w in wraps)]
+    if len(pts) < 2 or not chosen:
+        return [Vector((0.0, 0.0, 0.0)) for _ in chosen]
+    nl = N.ActionLine()
+    for i in range(len(pts)):
+        nl.add_point(i, [0.0, 0.0, 0.0])
+    nl.wraps = [N.WrapSurface("cylinder" if w.kind == "CYLINDER" else "sphere", len(pts) + j, [0.0, 0.0, 0.0],
+                              w.radius * mm, [0.0, 0.0, 1.0]) for j, w in enumerate(chosen)]
+    origins = np.array(pts + [runtime.rest_place(w, settings, mm) for w in chosen], dtype=np.float64)
+    rots = np.array([np.eye(3)] * len(pts) + [np.array(w.target.matrix_world.to_3x3().normalized()) for w in chosen],
+                    dtype=np.float64)
+    return [Vector(v) for v in N.line_wrap_sides(nl, origins, rots)]
+
+
+def keep_rest_sides(settings, line, mm: float, wraps=None) -> None:
+    """Records the side `line` passes its wraps (or those in `wraps`) on at rest (MuscleRigWrap.rest_side)."""
+    chosen = [w for w in line.wraps if w.target is not None and (wraps is None or w in wraps)]
+    for w, side in zip(chosen, rest_sides(settings, line, mm, wraps)):
+        w.rest_side = side
 
 
 def _rest_mm(obj) -> float:
@@ -401,6 +443,7 @@ def add_wrap_surface(context, obj, bone: str, kind: str, radius: float, location
     w.target, w.kind, w.radius = empty, kind, radius
     runtime.keep_rest_place(w, location, _rest_mm(obj))
     w.rest_axis = Vector(axis).normalized()
+    keep_rest_sides(s, line, _rest_mm(obj), [w])
     runtime.params_changed(obj)
     return empty
 

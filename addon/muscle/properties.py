@@ -62,6 +62,24 @@ class MuscleRigWrap(bpy.types.PropertyGroup):
                                              "binding)")
     rest_axis: FloatVectorProperty(name="Rest Axis", size=3, default=(0.0, 0.0, 1.0), update=_mark_params_changed,
                                    description="A cylinder's axis in the rig's rest pose (world)")
+    # The side the line keeps to (docs/muscles.md, "Wrap sides"): binding.wrap_side reads these two.
+    side: EnumProperty(name="Side", items=[
+        ("REST", "Rest Side", "The side the line passes the surface on when the muscle is bound (or the surface "
+                              "added), kept in every pose: the line never jumps to the other side"),
+        ("SHORTEST", "Shorter Way", "The shorter way round in each pose (the line jumps to the other side where it "
+                                    "passes over the axis)"),
+        ("POS_X", "+X", "Round the surface's local +X side (OpenSim's quadrant '+x')"),
+        ("NEG_X", "-X", "Round the surface's local -X side"),
+        ("POS_Y", "+Y", "Round the surface's local +Y side"),
+        ("NEG_Y", "-Y", "Round the surface's local -Y side"),
+        ("POS_Z", "+Z", "Round the surface's local +Z side (spheres: a cylinder's axis is its Z)"),
+        ("NEG_Z", "-Z", "Round the surface's local -Z side (spheres)")],
+        default="REST", update=_mark_params_changed,
+        description="Which way round the surface the line goes: a side fixed in the surface's frame, so the path "
+                    "moves continuously with the pose")
+    rest_side: FloatVectorProperty(name="Rest Side", size=3, default=(0.0, 0.0, 0.0), update=_mark_params_changed,
+                                   description="The side the line passed the surface on when bound, in the surface "
+                                               "object's local axes (unit; zero: not recorded, the shorter way)")
 
 
 class MuscleRigActionLine(bpy.types.PropertyGroup):

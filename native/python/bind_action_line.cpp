@@ -44,7 +44,8 @@ void add_point(ActionLine& line, int frame, const ArrayD& local) {
   line.points.push_back({frame, to_vec3(local, "action line point")});
 }
 
-WrapSurface make_wrap(const std::string& kind, int frame, const ArrayD& center, double radius, const ArrayD& axis) {
+WrapSurface make_wrap(const std::string& kind, int frame, const ArrayD& center, double radius, const ArrayD& axis,
+                      const ArrayD& side) {
   WrapSurface w;
   if (kind == "cylinder") {
     w.shape.kind = WrapShape::Kind::Cylinder;
@@ -57,7 +58,22 @@ WrapSurface make_wrap(const std::string& kind, int frame, const ArrayD& center, 
   w.shape.center = to_vec3(center, "wrap centre");
   w.shape.axis = to_vec3(axis, "wrap axis");
   w.shape.radius = radius;
+  w.shape.side = to_vec3(side, "wrap side");
   return w;
+}
+
+py::array_t<double> sides_of(const ActionLine& line, const ArrayD& origin, const ArrayD& rot) {
+  const muscle::Frames f = frames_of(origin, rot);
+  line.validate(f.n);
+  std::vector<Eigen::Vector3d> sides;
+  {
+    py::gil_scoped_release release;
+    sides = muscle::wrap_sides(line, f);
+  }
+  py::array_t<double> out({static_cast<py::ssize_t>(sides.size()), py::ssize_t(3)});
+  for (size_t i = 0; i < sides.size(); ++i)
+    for (int c = 0; c < 3; ++c) out.mutable_data()[3 * i + c] = sides[i][c];
+  return out;
 }
 
 py::list points_of(const ActionLine& line) {
@@ -86,9 +102,23 @@ std::vector<double> seg_lengths(const LinePose& p) { return p.segment_length; }
 void bind_action_line(py::module_& m) {
   py::class_<WrapSurface>(m, "WrapSurface", "A cylinder or sphere fixed to a frame that lines wrap around")
       .def(py::init(&make_wrap), py::arg("kind"), py::arg("frame"), py::arg("center"), py::arg("radius"),
-           py::arg("axis") = std::vector<double>{0, 0, 1})
+           py::arg("axis") = std::vector<double>{0, 0, 1}, py::arg("side") = std::vector<double>{0, 0, 0},
+           "centre and axis (a cylinder's) in the frame, radius mm; side: the direction from the axis (or "
+           "centre) the path keeps to, in the frame (OpenSim's quadrant: e.g. [0, 1, 0] for '+y'); zeros: "
+           "the shorter way each time")
       .def_readonly("frame", &WrapSurface::frame)
-      .def_property_readonly("radius", [](const WrapSurface& w) { return w.shape.radius; });
+      .def_property_readonly("kind", [](const WrapSurface& w) {
+        return w.shape.kind == WrapShape::Kind::Cylinder ? "cylinder" : "sphere";
+      })
+      .def_property_readonly("radius", [](const WrapSurface& w) { return w.shape.radius; })
+      .def_property_readonly("center", [](const WrapSurface& w) { return xyz_f64(w.shape.center.data(), 1); },
+                             "float64 [1, 3] mm in the frame")
+      .def_property_readonly("axis", [](const WrapSurface& w) { return xyz_f64(w.shape.axis.data(), 1); },
+                             "float64 [1, 3] in the frame")
+      .def_property(
+          "side", [](const WrapSurface& w) { return xyz_f64(w.shape.side.data(), 1); },
+          [](WrapSurface& w, const ArrayD& side) { w.shape.side = to_vec3(side, "wrap side"); },
+          "float64 [1, 3] in the frame: the side the path keeps to (zeros: the shorter way each time)");
 
   py::class_<ActionLine>(m, "ActionLine", "Origin, control points and insertion, each fixed to a frame")
       .def(py::init<>())
@@ -114,6 +144,9 @@ void bind_action_line(py::module_& m) {
 
   m.def("evaluate_line", &evaluate_frames, py::arg("line"), py::arg("frame_origin"), py::arg("frame_rot"));
   m.def("evaluate_line_on_skeleton", &evaluate_state, py::arg("line"), py::arg("state"));
+  m.def("line_wrap_sides", &sides_of, py::arg("line"), py::arg("frame_origin"), py::arg("frame_rot"),
+        "float64 [wraps, 3]: the side each wrap is passed on in this pose, in the wrap's frame (unit; zeros "
+        "where a point is inside it): given back as the wraps' sides, the line keeps to them in every pose");
   m.def("moment_arm", &muscle::moment_arm, py::arg("line"), py::arg("skeleton"), py::arg("state"), py::arg("dof"),
         "-dL/dq for DOF index `dof` (mm per radian)");
   m.def("line_to_normalized", &muscle::to_normalized, py::arg("line"), py::arg("skeleton"));

@@ -1,5 +1,6 @@
 #include "musclerig/muscle/action_line.h"
 
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 
 #include <algorithm>
@@ -38,8 +39,25 @@ void ActionLine::validate(int nframe) const {
       throw ValidationError(who + ": a wrap surface radius must be positive");
     if (w.shape.kind == WrapShape::Kind::Cylinder && !(w.shape.axis.norm() > 1e-9))
       throw ValidationError(who + ": a wrap cylinder needs a non-zero axis");
+    if (!w.shape.side.allFinite()) throw ValidationError(who + ": a wrap surface's side is not finite");
+    if (w.shape.kind == WrapShape::Kind::Cylinder && w.shape.side.squaredNorm() > 0 &&
+        w.shape.side.normalized().cross(w.shape.axis.normalized()).norm() < 1e-6)
+      throw ValidationError(who + ": a wrap cylinder's side must point away from its axis, not along it");
   }
 }
+
+namespace {
+
+WrapShape world_shape(const WrapSurface& w, const Frames& frames) {
+  WrapShape s = w.shape;
+  const Eigen::Matrix3d R = skeleton::load(frames.rot + 9 * w.frame);
+  s.center = frames.to_world(w.frame, w.shape.center);
+  s.axis = (R * w.shape.axis).normalized();
+  s.side = R * w.shape.side;
+  return s;
+}
+
+}  // namespace
 
 void evaluate(const ActionLine& line, const Frames& frames, LinePose& out) {
   out.points.clear();
@@ -56,9 +74,7 @@ void evaluate(const ActionLine& line, const Frames& frames, LinePose& out) {
     best.length = (Q - P).norm();
     WrapShape used;
     for (const WrapSurface& w : line.wraps) {
-      WrapShape s = w.shape;
-      s.center = frames.to_world(w.frame, w.shape.center);
-      s.axis = (skeleton::load(frames.rot + 9 * w.frame) * w.shape.axis).normalized();
+      const WrapShape s = world_shape(w, frames);
       WrapResult r = wrap_segment(P, Q, s);
       if (r.wrapped) {
         best = r;
@@ -80,6 +96,32 @@ void evaluate(const ActionLine& line, const Frames& frames, LinePose& out) {
     total += best.length;
   }
   out.length = total;
+}
+
+std::vector<Eigen::Vector3d> wrap_sides(const ActionLine& line, const Frames& frames) {
+  std::vector<Eigen::Vector3d> out;
+  std::vector<Eigen::Vector3d> pts;
+  for (const Attachment& a : line.points) pts.push_back(frames.to_world(a.frame, a.local));
+  for (const WrapSurface& w : line.wraps) {
+    WrapShape s = world_shape(w, frames);
+    s.side.setZero();  // the side the shorter path takes here
+    Eigen::Vector3d side = Eigen::Vector3d::Zero();
+    double closest = 1e300;
+    for (size_t i = 0; i + 1 < pts.size(); ++i) {
+      double clearance = 0.0;
+      const Eigen::Vector3d d = wrap_side(pts[i], pts[i + 1], s, &clearance);
+      if (wrap_segment(pts[i], pts[i + 1], s).wrapped) {
+        side = d;
+        break;
+      }
+      if (clearance < closest) {
+        closest = clearance;
+        side = d;
+      }
+    }
+    out.push_back(skeleton::load(frames.rot + 9 * w.frame).transpose() * side);
+  }
+  return out;
 }
 
 Eigen::Vector3d LinePose::at(double s, Eigen::Vector3d* tangent) const {

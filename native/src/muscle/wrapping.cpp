@@ -41,9 +41,10 @@ struct Plane2D {  // an orthonormal frame for the 2D problem
   Eigen::Vector3d origin, e1, e2, n;
   Eigen::Vector2d to2d(const Eigen::Vector3d& p) const { return {(p - origin).dot(e1), (p - origin).dot(e2)}; }
   Eigen::Vector3d to3d(const Eigen::Vector2d& q, double h = 0.0) const { return origin + q.x() * e1 + q.y() * e2 + h * n; }
+  Eigen::Vector3d dir3d(const Eigen::Vector2d& q) const { return q.x() * e1 + q.y() * e2; }
 };
 
-// The 2D wrap: returns projected path length and the tangent points; side chosen shortest.
+// The 2D wrap: returns projected path length and the tangent points.
 struct Wrap2D {
   bool wrapped = false;
   double len2d = 0.0;
@@ -51,6 +52,7 @@ struct Wrap2D {
   double arc = 0.0;  // signed: + counter-clockwise
 };
 
+// No side: the shorter way round, when the segment enters the circle.
 Wrap2D wrap_circle(const Eigen::Vector2d& p, const Eigen::Vector2d& q, double r) {
   Wrap2D w;
   w.len2d = (q - p).norm();
@@ -74,6 +76,35 @@ Wrap2D wrap_circle(const Eigen::Vector2d& p, const Eigen::Vector2d& q, double r)
   return w;
 }
 
+// A side `d` (unit, 2D): the shortest path from p to q in the plane less the disc and the wall, the
+// half-line from the disc toward -d. Angles are measured counter-clockwise from the wall, in
+// [0, 2pi), so the path turns from p's angle to q's without crossing it: counter-clockwise when
+// q's is larger. Seen from the centre, the straight segment covers |fq - fp| (it cannot cross the
+// wall when that is below pi) and each end sees the circle over acos(r/|end|) either side of its
+// own angle: the path wraps by what the first exceeds the two, and its tangent points meet where
+// that reaches zero, so it leaves and joins the circle continuously.
+Wrap2D wrap_circle_sided(const Eigen::Vector2d& p, const Eigen::Vector2d& q, double r, const Eigen::Vector2d& d) {
+  Wrap2D w;
+  w.len2d = (q - p).norm();
+  const double np = p.norm(), nq = q.norm();
+  if (np <= r || nq <= r) return w;
+  const Eigen::Vector2d wall = -d;
+  const double fp = ccw_angle(wall, p), fq = ccw_angle(wall, q);
+  const double ap = std::acos(std::clamp(r / np, -1.0, 1.0)), aq = std::acos(std::clamp(r / nq, -1.0, 1.0));
+  const double sweep = fq - fp;
+  const double arc = std::abs(sweep) - ap - aq;
+  if (!(arc > 0)) return w;
+  const int sense = sweep >= 0 ? +1 : -1;
+  w.t1 = tangent_point(p, r, sense);
+  w.t2 = tangent_point(q, r, -sense);
+  w.arc = sense * arc;
+  w.len2d = std::sqrt(std::max(np * np - r * r, 0.0)) + r * arc + std::sqrt(std::max(nq * nq - r * r, 0.0));
+  w.wrapped = true;
+  return w;
+}
+
+bool has_side(const WrapShape& s) { return s.side.allFinite() && s.side.squaredNorm() > 0; }
+
 Plane2D plane_for(const Eigen::Vector3d& P, const Eigen::Vector3d& Q, const WrapShape& s) {
   Plane2D pl;
   pl.origin = s.center;
@@ -82,12 +113,27 @@ Plane2D plane_for(const Eigen::Vector3d& P, const Eigen::Vector3d& Q, const Wrap
     pl.e1 = any_perpendicular(pl.n);
   } else {
     Eigen::Vector3d n = (P - s.center).cross(Q - s.center);
-    if (n.norm() < 1e-12 * (P - s.center).norm() * (Q - s.center).norm() + 1e-300) n = any_perpendicular(Q - P);
+    const double tiny = 1e-12 * (P - s.center).norm() * (Q - s.center).norm() + 1e-300;
+    // P, Q and the centre in a line: with a side, the plane that holds it; else any.
+    if (n.norm() < tiny && has_side(s)) n = (P - s.center).cross(s.side);
+    if (n.norm() < tiny) n = any_perpendicular(Q - P);
     pl.n = n.normalized();
-    pl.e1 = (P - s.center).normalized();
+    pl.e1 = normalized_or(P - s.center, any_perpendicular(pl.n));
   }
   pl.e2 = pl.n.cross(pl.e1);
   return pl;
+}
+
+// The side in the plane (unit), or zero when there is none or it lies across the plane.
+Eigen::Vector2d side_in(const Plane2D& pl, const WrapShape& s) {
+  if (!has_side(s)) return Eigen::Vector2d::Zero();
+  const Eigen::Vector2d d(s.side.dot(pl.e1), s.side.dot(pl.e2));
+  return d.norm() > 1e-9 * s.side.norm() ? Eigen::Vector2d(d.normalized()) : Eigen::Vector2d::Zero();
+}
+
+Wrap2D wrap_2d(const Plane2D& pl, const Eigen::Vector2d& p, const Eigen::Vector2d& q, const WrapShape& s) {
+  const Eigen::Vector2d d = side_in(pl, s);
+  return d.squaredNorm() > 0 ? wrap_circle_sided(p, q, s.radius, d) : wrap_circle(p, q, s.radius);
 }
 
 }  // namespace
@@ -97,7 +143,7 @@ WrapResult wrap_segment(const Eigen::Vector3d& P, const Eigen::Vector3d& Q, cons
   r.length = (Q - P).norm();
   const Plane2D pl = plane_for(P, Q, s);
   const Eigen::Vector2d p = pl.to2d(P), q = pl.to2d(Q);
-  const Wrap2D w = wrap_circle(p, q, s.radius);
+  const Wrap2D w = wrap_2d(pl, p, q, s);
   if (!w.wrapped) return r;
   r.wrapped = true;
   r.arc_angle = w.arc;
@@ -114,6 +160,23 @@ WrapResult wrap_segment(const Eigen::Vector3d& P, const Eigen::Vector3d& Q, cons
     r.t2 = pl.to3d(w.t2, hp + s2 * dh);
   }
   return r;
+}
+
+Eigen::Vector3d wrap_side(const Eigen::Vector3d& P, const Eigen::Vector3d& Q, const WrapShape& s, double* clearance) {
+  const Plane2D pl = plane_for(P, Q, s);
+  const Eigen::Vector2d p = pl.to2d(P), q = pl.to2d(Q);
+  const Eigen::Vector2d d = q - p;
+  const double len2 = d.squaredNorm();
+  const double t = len2 > 0 ? std::clamp(-p.dot(d) / len2, 0.0, 1.0) : 0.0;
+  const Eigen::Vector2d c = p + t * d;  // the straight segment's closest point to the axis
+  if (clearance) *clearance = c.norm() - s.radius;
+  if (p.norm() <= s.radius || q.norm() <= s.radius) return Eigen::Vector3d::Zero();
+  const Wrap2D w = wrap_2d(pl, p, q, s);
+  if (w.wrapped) {
+    const double mid = std::atan2(w.t1.y(), w.t1.x()) + 0.5 * w.arc;
+    return pl.dir3d(Eigen::Vector2d(std::cos(mid), std::sin(mid)));
+  }
+  return c.norm() > 0 ? Eigen::Vector3d(pl.dir3d(c / c.norm())) : Eigen::Vector3d::Zero();
 }
 
 void wrap_path_points(const Eigen::Vector3d& P, const Eigen::Vector3d& Q, const WrapShape& s, const WrapResult& r,

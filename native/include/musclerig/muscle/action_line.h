@@ -36,7 +36,8 @@ struct Attachment {
 
 struct WrapSurface {
   int frame = -1;   // the frame it is fixed to
-  WrapShape shape;  // centre and axis in that frame's local coordinates
+  WrapShape shape;  // centre, axis and side in that frame's local coordinates: a side fixed in
+                    // the surface's frame turns with it, so the path keeps to it in every pose
 };
 
 struct ActionLine {
@@ -48,7 +49,8 @@ struct ActionLine {
   double rotation = 0.0;            // radians: turns the muscle shape about the line
 
   // Throws ValidationError naming the line when it has fewer than two points, a frame index out
-  // of [0, nframe), non-finite coordinates, negative tendons or a non-positive wrap radius.
+  // of [0, nframe), non-finite coordinates, negative tendons, a non-positive wrap radius or a
+  // cylinder's side along its axis.
   void validate(int nframe) const;
 };
 
@@ -72,6 +74,13 @@ struct LinePose {
 
 // Evaluates the line; `out` keeps its capacity between calls.
 void evaluate(const ActionLine& line, const Frames& frames, LinePose& out);
+
+// The side each wrap surface is passed on in this pose (WrapShape::side's meaning, in the wrap's
+// frame, unit; [wraps]): that of the first segment whose shorter path wraps round it, else of the
+// segment passing closest to it; zero where a point is inside it. Evaluated at the rest pose and
+// stored as the wraps' sides, it keeps each wrap on its rest side in every pose (a function of the
+// pose alone, not of the frames before).
+std::vector<Eigen::Vector3d> wrap_sides(const ActionLine& line, const Frames& frames);
 
 // Moment arm about one DOF: -dL/dq (mm per radian; mm per mm for slides), by central differences
 // on the skeleton's forward kinematics at `st` (which is left unchanged).
