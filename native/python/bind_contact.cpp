@@ -1,5 +1,5 @@
 // Contact (muscle/contact.h): rigid colliders, the system's colliders and which muscles keep out of
-// them, and a muscle's figures of its last contact solve. Batch queries run without the GIL.
+// them, which muscles may touch each other, and the figures of the last contact solve. Batch queries run without the GIL.
 #include <Eigen/Dense>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -111,7 +111,23 @@ void bind_contact(py::module_& m) {
            }, py::arg("id"), py::arg("rotation"), py::arg("translation"),
            "where collider `id` is this frame (R [3, 3], t [3] mm); between frames only")
       .def("set_muscle_colliders", &MuscleSystem::set_muscle_colliders, py::arg("handle"), py::arg("ids"),
-           "the colliders muscle `handle` keeps out of (its CONTACT THICKNESS > 0 turns contact on)");
+           "the colliders muscle `handle` keeps out of (its CONTACT THICKNESS > 0 turns contact on)")
+      .def("set_muscle_neighbours", &MuscleSystem::set_muscle_neighbours, py::arg("handle"), py::arg("handles"),
+           "the driven muscles muscle `handle` may touch (made symmetric: neighbours when either lists the "
+           "other); its CONTACT THICKNESS > 0 turns muscle-against-muscle contact on")
+      .def("muscle_neighbours", &MuscleSystem::muscle_neighbours, py::arg("handle"),
+           "its neighbours, the symmetric relation, sorted handles")
+      .def("contact_pairs", [](const MuscleSystem& s, int h) {
+             py::list out;
+             for (const MuscleSystem::ContactPair& p : s.contact_pairs(h)) out.append(py::make_tuple(p.other, p.max_depth, p.nodes));
+             return out;
+           }, py::arg("handle"),
+           "[(other handle, max depth mm, nodes in contact)]: per neighbour touched at the last evaluate, the "
+           "deepest of this muscle's nodes inside it (world mm) and its nodes within the gap")
+      .def("contact_passes", &MuscleSystem::contact_passes, py::arg("handle"),
+           "the contact passes its group took at the last evaluate (0: none needed)")
+      .def_property_readonly_static("contact_max_passes", [](py::object) { return MuscleSystem::kContactPasses; })
+      .def_property_readonly_static("contact_tolerance", [](py::object) { return MuscleSystem::kContactTolerance; });
 
   auto mcls = py::reinterpret_borrow<py::class_<Muscle, std::shared_ptr<Muscle>>>(m.attr("Muscle"));
   mcls.def_property_readonly("contact_enabled", &Muscle::contact_enabled)

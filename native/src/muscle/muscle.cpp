@@ -663,6 +663,26 @@ void Muscle::integrate(double dt, int nsub) {
   update_world();
 }
 
+void Muscle::contact_pass(double dt) {
+  if (!contact_enabled()) return;
+  if (params_.mode == SolveMode::QuasiStatic) {
+    if (params_.activation != applied_activation_) apply_activation();
+    solve_static();
+    state_.goal = goal_to_;
+    moved_ = false;
+    state_.at_rest = true;
+    update_world();
+    return;
+  }
+  contact_.begin(frame_.origin, frame_.rotation, frame_.scale, model_->c0, params_.contact_thickness,
+                 params_.contact_friction);
+  const double h = dt > 0 && std::isfinite(dt) ? dt / iterations_for(dt) : 0.0;
+  contact_.project_positions(state_.x.data(), state_.v.data(), h);
+  contact_.measure(state_.x.data());
+  moved_ = true;
+  update_world();
+}
+
 double Muscle::volume() const { return 0.5 * surface_volume(model_->volume_faces, state_.x.data()); }
 
 double Muscle::kinetic_energy() const {

@@ -1,12 +1,16 @@
 #include "musclerig/muscle/system.h"
 
 #include <cmath>
+#include <cstring>
 
 #include <algorithm>
+#include <limits>
 #include <exception>
 #include <mutex>
 #include <sstream>
 #include <string>
+
+#include <Eigen/Geometry>
 
 #include "musclerig/core/errors.h"
 
@@ -25,6 +29,33 @@ struct MuscleSystem::Slot {
   std::vector<std::vector<double>> paths;  // each shape line's path this frame (drawing)
   std::vector<double> state, shown, next;  // a flat state; the shown rest-frame nodes [n*3]; the next baked frame's
   double matrix[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  // This evaluation: the decision, and whether the state was made now (not restored).
+  Decision decision = Decision::Rest;
+  bool failed = false, stepped = false;
+  // Muscle against muscle: the neighbours listed for it, and the symmetric relation (sorted).
+  std::vector<int> declared, neighbours;
+  int component = -1;   // this evaluation: its contact component's root (index in the call), -1: none
+  bool resolve = false;  // solved again in the contact passes
+  int passes = 0;
+  std::vector<int> faces;                  // [m*3] its grid's triangulation, outward (made once)
+  std::vector<double> world, world_next;   // [n*3] world mm, this pass and the next
+  Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Zero();
+  mesh::ClosestPointTree tree;             // its surface this pass
+  // A neighbour measured against this muscle's surface (this one the container): per node of the
+  // neighbour its signed distance to this surface, the outward normal there and the last triangle;
+  // the deepest node, the nodes within the gap; and the neighbour's yielded surface for this one.
+  struct Link {
+    int other = -1;  // index in the call
+    std::vector<double> sd, nrm;
+    std::vector<int> hint;
+    double depth = 0.0, violation = 0.0;  // violation: the most a node of a moving neighbour is inside its gap
+    int nodes = 0;
+    std::vector<double> yielded;
+    std::unique_ptr<RigidCollider> obstacle;
+  };
+  std::vector<Link> links;
+  int link_count = 0;  // links in use this evaluation (the others keep their storage)
+  std::vector<ContactPair> pairs;
 };
 
 namespace {
@@ -44,6 +75,60 @@ void show_flat(const MuscleModel& M, const std::vector<double>& state, std::vect
     matrix[12 + r] = 0.0;
   }
   matrix[15] = 1.0;
+}
+
+// World mm of rest-frame nodes under a 4x4 row-major matrix.
+void to_world(const std::vector<double>& x, const double* T, std::vector<double>& w) {
+  w.resize(x.size());
+  for (size_t i = 0; i + 2 < x.size(); i += 3)
+    for (int r = 0; r < 3; ++r)
+      w[i + r] = T[4 * r] * x[i] + T[4 * r + 1] * x[i + 1] + T[4 * r + 2] * x[i + 2] + T[4 * r + 3];
+}
+
+void bounds(const std::vector<double>& w, Eigen::Vector3d& lo, Eigen::Vector3d& hi) {
+  lo.setConstant(std::numeric_limits<double>::infinity());
+  hi = -lo;
+  for (size_t i = 0; i + 2 < w.size(); i += 3) {
+    const Eigen::Vector3d p(w[i], w[i + 1], w[i + 2]);
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+}
+
+bool boxes_meet(const Eigen::Vector3d& alo, const Eigen::Vector3d& ahi, const Eigen::Vector3d& blo,
+                const Eigen::Vector3d& bhi, double margin) {
+  return (alo.array() - margin <= bhi.array()).all() && (blo.array() - margin <= ahi.array()).all();
+}
+
+// FNV-1a over doubles' bits: the digest of a contact component's inputs.
+void digest(unsigned long long& h, const double* v, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    unsigned long long b;
+    std::memcpy(&b, &v[i], sizeof b);
+    for (int k = 0; k < 8; ++k) {
+      h ^= (b >> (8 * k)) & 0xffu;
+      h *= 1099511628211ull;
+    }
+  }
+}
+
+// The decision a frame would have without its cached copy (the time rules of frame_cache.h).
+Decision uncached(const FrameCache& c, int frame) {
+  if (c.history_free()) return Decision::Static;
+  if (frame == c.start()) return Decision::Seed;
+  if (frame > c.start() && c.find(frame - 1)) return Decision::Step;
+  return Decision::Rest;
+}
+
+int find_root(std::vector<int>& parent, int k) {
+  while (parent[k] != k) k = parent[k] = parent[parent[k]];
+  return k;
+}
+
+void unite(std::vector<int>& parent, int a, int b) {
+  a = find_root(parent, a);
+  b = find_root(parent, b);
+  if (a != b) parent[std::max(a, b)] = std::min(a, b);
 }
 
 }  // namespace
@@ -126,7 +211,46 @@ int MuscleSystem::add_driven(std::shared_ptr<Muscle> m, MuscleDrive drive, Surfa
 void MuscleSystem::remove(int h) {
   slot(h);
   slots_[h].reset();
+  symmetrize_neighbours();
 }
+
+void MuscleSystem::set_muscle_neighbours(int h, const std::vector<int>& handles) {
+  Slot& s = slot(h);
+  std::vector<int> list;
+  for (int o : handles) {
+    if (o == h) continue;
+    if (!slot(o).driven || !s.driven)
+      throw ValidationError("muscle '" + s.muscle->name() + "': contact neighbours must be driven muscles");
+    list.push_back(o);
+  }
+  std::sort(list.begin(), list.end());
+  list.erase(std::unique(list.begin(), list.end()), list.end());
+  s.declared = std::move(list);
+  symmetrize_neighbours();
+}
+
+void MuscleSystem::symmetrize_neighbours() {
+  for (auto& s : slots_)
+    if (s) s->neighbours.clear();
+  for (size_t h = 0; h < slots_.size(); ++h) {
+    if (!slots_[h]) continue;
+    for (int o : slots_[h]->declared) {
+      if (!has(o)) continue;
+      slots_[h]->neighbours.push_back(o);
+      slots_[o]->neighbours.push_back(static_cast<int>(h));
+    }
+  }
+  for (auto& s : slots_)
+    if (s) {
+      std::sort(s->neighbours.begin(), s->neighbours.end());
+      s->neighbours.erase(std::unique(s->neighbours.begin(), s->neighbours.end()), s->neighbours.end());
+    }
+}
+
+const std::vector<int>& MuscleSystem::muscle_neighbours(int h) const { return slot(h).neighbours; }
+const std::vector<MuscleSystem::ContactPair>& MuscleSystem::contact_pairs(int h) const { return slot(h).pairs; }
+int MuscleSystem::contact_passes(int h) const { return slot(h).passes; }
+
 
 bool MuscleSystem::has(int h) const { return h >= 0 && h < static_cast<int>(slots_.size()) && slots_[h]; }
 
@@ -173,10 +297,8 @@ int MuscleSystem::vertex_count(int h) const { return slot(h).binding.vertex_coun
 const std::vector<std::vector<double>>& MuscleSystem::shown_paths(int h) const { return slot(h).paths; }
 int MuscleSystem::attachment_size(int h) const { return slot(h).drive.attachment_size(); }
 
-void MuscleSystem::evaluate_one(Slot& s, int frame, double frac, double dt, const RigPose& pose, const FrameInput& in,
-                                FrameOutcome& out) {
+void MuscleSystem::prepare_one(Slot& s, const RigPose& pose, const FrameInput& in) {
   Muscle& m = *s.muscle;
-  const MuscleModel& M = m.model();
   if (in.attachments) s.drive.set_attachments(in.attachments);
   s.drive.validate(pose);
   evaluate_drive(s.drive, pose, in.activation, s.value, s.line, &s.paths);
@@ -185,14 +307,19 @@ void MuscleSystem::evaluate_one(Slot& s, int frame, double frac, double dt, cons
       s.value.key.insert(s.value.key.end(), c->rotation().data(), c->rotation().data() + 9);
       s.value.key.insert(s.value.key.end(), c->translation().data(), c->translation().data() + 3);
     }
-  const auto baked = s.bake.find(frame);
-  out.decision = s.cache.decide(frame, s.value.key, baked != s.bake.end());
+}
+
+void MuscleSystem::run_one(Slot& s, int frame, double frac, double dt, const FrameInput& in, FrameOutcome& out) {
+  Muscle& m = *s.muscle;
+  const MuscleModel& M = m.model();
+  out.decision = s.decision;
   const auto place = [&] {
     m.set_line(s.value.spine.data(), s.drive.spine_points, s.value.turn, s.value.scale);
     m.set_activation(in.activation);
   };
-  switch (out.decision) {
+  switch (s.decision) {
     case Decision::Baked: {
+      const auto baked = s.bake.find(frame);
       show_flat(M, baked->second.state, s.shown, s.matrix);
       out.bake_stale = !same_key(baked->second.key, s.value.key);
       const auto next = s.bake.find(frame + 1);
@@ -223,19 +350,26 @@ void MuscleSystem::evaluate_one(Slot& s, int frame, double frac, double dt, cons
       break;
     case Decision::Static:
       place();
+      // A contact pass changed the state after the last solve: solve from the goals again.
+      if (s.component >= 0) m.mark_moved();
       m.step(dt);
       break;
   }
-  if (out.decision == Decision::Step || out.decision == Decision::Seed || out.decision == Decision::Rest ||
-      out.decision == Decision::Static) {
+  s.stepped = s.decision == Decision::Step || s.decision == Decision::Seed || s.decision == Decision::Rest ||
+              s.decision == Decision::Static;
+  if (s.stepped) {
     if (m.consecutive_instabilities() >= unstable_frames) {
       out.error = instability_message(m, m.consecutive_instabilities());
       return;
     }
     m.get_state(s.state.data());
-    if (out.decision != Decision::Rest) s.cache.store(frame, s.state, s.value.key);
     show_flat(M, s.state, s.shown, s.matrix);
   }
+}
+
+void MuscleSystem::finish_one(Slot& s, int frame, const FrameInput& in, FrameOutcome& out) {
+  if (!out.error.empty()) return;
+  if (s.stepped && s.decision != Decision::Rest) s.cache.store(frame, s.state, s.value.key);
   if (in.out) {
     double affine[12];
     const double* T = in.to_object;
@@ -249,26 +383,302 @@ void MuscleSystem::evaluate_one(Slot& s, int frame, double frac, double dt, cons
   }
 }
 
+void MuscleSystem::plan_contact(int frame, const std::vector<int>& handles, const std::vector<FrameOutcome>& out) {
+  const int K = static_cast<int>(handles.size());
+  std::vector<int> index(slots_.size(), -1);
+  for (int k = 0; k < K; ++k) index[handles[k]] = k;
+  std::vector<int> parent(K);
+  std::vector<unsigned char> linked(K, 0);
+  for (int k = 0; k < K; ++k) {
+    parent[k] = k;
+    Slot& s = *slots_[handles[k]];
+    s.failed = !out[k].error.empty();
+    s.component = -1;
+    s.resolve = false;
+    s.stepped = false;
+  }
+  for (int k = 0; k < K; ++k) {
+    const Slot& s = *slots_[handles[k]];
+    if (s.failed) continue;
+    for (int o : s.neighbours) {
+      const int j = o < static_cast<int>(index.size()) ? index[o] : -1;
+      if (j < 0 || slots_[o]->failed) continue;
+      if (!(s.muscle->params().contact_thickness > 0) && !(slots_[o]->muscle->params().contact_thickness > 0)) continue;
+      unite(parent, k, j);
+      linked[k] = linked[j] = 1;
+    }
+  }
+  // Each component's digest: every member's drive key (and its baked frame), in handle order.
+  std::vector<int> order;
+  for (int k = 0; k < K; ++k)
+    if (linked[k]) order.push_back(k);
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return handles[a] < handles[b]; });
+  std::vector<unsigned long long> hash(K, 1469598103934665603ull);
+  for (int k : order) {
+    Slot& s = *slots_[handles[k]];
+    const int r = find_root(parent, k);
+    s.component = r;
+    const double head[2] = {static_cast<double>(handles[k]), s.muscle->params().contact_thickness};
+    digest(hash[r], head, 2);
+    digest(hash[r], s.value.key.data(), s.value.key.size());
+    const auto baked = s.bake.find(frame);
+    if (baked != s.bake.end()) digest(hash[r], baked->second.state.data(), baked->second.state.size());
+  }
+  for (int k : order) {
+    Slot& s = *slots_[handles[k]];
+    const unsigned long long h = hash[s.component];
+    s.value.key.push_back(static_cast<double>(h >> 32));
+    s.value.key.push_back(static_cast<double>(h & 0xffffffffull));
+  }
+  std::vector<unsigned char> solve(K, 0);
+  for (int k = 0; k < K; ++k) {
+    Slot& s = *slots_[handles[k]];
+    if (s.failed) continue;
+    s.decision = s.cache.decide(frame, s.value.key, s.bake.count(frame) > 0);
+    if (s.component >= 0 && s.decision != Decision::Cached && s.decision != Decision::Baked) solve[s.component] = 1;
+  }
+  // A component is decided as a unit: one member solved, every member with a thickness solved.
+  for (int k : order) {
+    Slot& s = *slots_[handles[k]];
+    if (solve[s.component] && s.decision == Decision::Cached && s.muscle->params().contact_thickness > 0)
+      s.decision = uncached(s.cache, frame);
+  }
+}
+
+void MuscleSystem::contact_passes(double dt, const std::vector<int>& handles, std::vector<FrameOutcome>& out) {
+  const int K = static_cast<int>(handles.size());
+  std::vector<int> index(slots_.size(), -1);
+  for (int k = 0; k < K; ++k) index[handles[k]] = k;
+  std::vector<int> members;
+  for (int k = 0; k < K; ++k) {
+    Slot& s = *slots_[handles[k]];
+    s.pairs.clear();
+    s.passes = 0;
+    s.link_count = 0;
+    if (s.component < 0 || s.failed || !out[k].error.empty()) continue;
+    members.push_back(k);
+  }
+  if (members.empty()) return;
+  const auto thickness = [&](int k) { return slots_[handles[k]]->muscle->params().contact_thickness; };
+  const auto margin = [&](int a, int b) { return std::max(thickness(a), thickness(b)); };
+  // Surfaces as shown after each muscle's own step; boxes; the outward triangulation, once.
+  const std::function<void(int)> surfaces = [&](int i) {
+    const int k = members[i];
+    Slot& s = *slots_[handles[k]];
+    if (s.faces.empty()) {
+      const MuscleModel& M = s.muscle->model();
+      const mesh::Faces& F = M.faces;
+      double vol = 0.0;
+      const double* x = M.rest_x.data();
+      for (Eigen::Index f = 0; f < F.rows(); ++f) {
+        const Eigen::Vector3d a(x + 3 * F(f, 0)), b(x + 3 * F(f, 1)), c(x + 3 * F(f, 2));
+        vol += a.dot(b.cross(c));
+      }
+      s.faces.resize(3 * F.rows());
+      for (Eigen::Index f = 0; f < F.rows(); ++f) {
+        s.faces[3 * f] = F(f, 0);
+        s.faces[3 * f + 1] = vol < 0 ? F(f, 2) : F(f, 1);
+        s.faces[3 * f + 2] = vol < 0 ? F(f, 1) : F(f, 2);
+      }
+    }
+    to_world(s.shown, s.matrix, s.world);
+    bounds(s.world, s.lo, s.hi);
+    s.resolve = s.stepped && s.muscle->params().contact_thickness > 0;
+  };
+  pool_->parallel_for(static_cast<int>(members.size()), surfaces);
+  // Links: neighbours whose boxes meet (grown by the gap and a twentieth of the larger box, for the
+  // bulge of the passes), each muscle's in the order of its neighbours' handles.
+  std::vector<int> parent(K);
+  for (int k = 0; k < K; ++k) parent[k] = k;
+  for (int a : members) {
+    Slot& s = *slots_[handles[a]];
+    for (int o : s.neighbours) {
+      const int b = o < static_cast<int>(index.size()) ? index[o] : -1;
+      if (b < 0) continue;
+      const Slot& t = *slots_[o];
+      if (t.component != s.component || t.failed || !out[b].error.empty()) continue;
+      if (!(thickness(a) > 0) && !(thickness(b) > 0)) continue;
+      const double grow = margin(a, b) + 0.05 * std::max((s.hi - s.lo).norm(), (t.hi - t.lo).norm());
+      if (!boxes_meet(s.lo, s.hi, t.lo, t.hi, grow)) continue;
+      if (static_cast<int>(s.links.size()) <= s.link_count) s.links.emplace_back();
+      Slot::Link& l = s.links[s.link_count++];
+      l.other = b;
+      const int n = t.muscle->node_count();
+      l.sd.assign(n, std::numeric_limits<double>::infinity());
+      l.nrm.assign(3 * n, 0.0);
+      l.hint.assign(n, -1);
+      unite(parent, a, b);
+    }
+  }
+  // Groups: the members linked together; a group with no member to solve is only measured.
+  std::vector<int> group_of(K, -1);
+  std::vector<unsigned char> live(K, 0);
+  std::vector<int> in_groups;
+  for (int k : members) {
+    if (slots_[handles[k]]->link_count == 0) continue;
+    group_of[k] = find_root(parent, k);
+    in_groups.push_back(k);
+  }
+  for (int k : in_groups)
+    if (slots_[handles[k]]->resolve) live[group_of[k]] = 1;
+  std::vector<int> current = in_groups;
+  for (int pass = 0;; ++pass) {
+    // Trees of this pass's surfaces (an unmoved surface keeps its tree).
+    const std::function<void(int)> trees = [&](int i) {
+      Slot& s = *slots_[handles[current[i]]];
+      if (pass == 0 || s.resolve)
+        s.tree.build(s.world.data(), s.muscle->node_count(), s.faces.data(), static_cast<int>(s.faces.size() / 3));
+    };
+    pool_->parallel_for(static_cast<int>(current.size()), trees);
+    // Measure: each neighbour's nodes against this surface.
+    const std::function<void(int)> measure = [&](int i) {
+      const int a = current[i];
+      Slot& s = *slots_[handles[a]];
+      for (int li = 0; li < s.link_count; ++li) {
+        Slot::Link& l = s.links[li];
+        const Slot& t = *slots_[handles[l.other]];
+        const double reach = margin(a, l.other) * 1.01 + kContactTolerance;
+        const int n = t.muscle->node_count();
+        l.depth = 0.0;
+        l.violation = 0.0;
+        l.nodes = 0;
+        const double keep = t.resolve ? t.muscle->params().contact_thickness : 0.0;
+        mesh::ClosestPoint cp;
+        for (int j = 0; j < n; ++j) {
+          const Eigen::Vector3d p(&t.world[3 * j]);
+          l.sd[j] = std::numeric_limits<double>::infinity();
+          if ((p.array() < s.lo.array() - reach).any() || (p.array() > s.hi.array() + reach).any()) continue;
+          // Unbounded: a node deep inside is far from the surface too.
+          if (!s.tree.closest_within(p, std::numeric_limits<double>::infinity(), cp, l.hint[j])) continue;
+          if (cp.distance > reach) continue;
+          l.hint[j] = cp.triangle;
+          l.sd[j] = cp.distance;
+          for (int r = 0; r < 3; ++r) l.nrm[3 * j + r] = cp.normal[r];
+          l.depth = std::max(l.depth, -cp.distance);
+          if (t.resolve) l.violation = std::max(l.violation, keep - cp.distance);
+          if (cp.distance <= margin(a, l.other) * 1.001 + 1e-9) ++l.nodes;
+        }
+      }
+    };
+    pool_->parallel_for(static_cast<int>(current.size()), measure);
+    // Each group: done when no node is deeper than the tolerance inside another member.
+    // Dynamic members are held to their gap (a pass only now and then would leave them to cycle).
+    std::vector<double> worst(K, 0.0);
+    for (int k : current) {
+      Slot& s = *slots_[handles[k]];
+      s.passes = pass;
+      for (int li = 0; li < s.link_count; ++li) {
+        const Slot::Link& l = s.links[li];
+        const bool dynamic = slots_[handles[l.other]]->muscle->params().mode == SolveMode::Dynamic;
+        worst[group_of[k]] = std::max(worst[group_of[k]], dynamic ? l.violation : l.depth);
+      }
+    }
+    std::vector<int> next;
+    for (int k : current)
+      if (live[group_of[k]] && worst[group_of[k]] > kContactTolerance && pass < kContactPasses) next.push_back(k);
+    if (next.empty()) break;
+    current.swap(next);
+    // Solve: each member against its neighbours' surfaces of this pass, yielded.
+    const std::function<void(int)> solve = [&](int i) {
+      const int a = current[i];
+      Slot& s = *slots_[handles[a]];
+      if (!s.resolve) return;
+      Muscle& m = *s.muscle;
+      const double gap = thickness(a);
+      const std::vector<const RigidCollider*> rigid = m.contact().colliders();
+      std::vector<const RigidCollider*> all = rigid;
+      for (int li = 0; li < s.link_count; ++li) {
+        Slot::Link& l = s.links[li];
+        const Slot& t = *slots_[handles[l.other]];
+        const double f = t.resolve ? 0.5 : 0.0;  // an obstacle does not move: this muscle takes it all
+        l.yielded = t.world;
+        for (size_t j = 0; j < l.sd.size(); ++j)
+          if (l.sd[j] < gap)
+            for (int r = 0; r < 3; ++r) l.yielded[3 * j + r] += f * (gap - l.sd[j]) * l.nrm[3 * j + r];
+        if (!l.obstacle) l.obstacle = std::make_unique<RigidCollider>("muscle '" + t.muscle->name() + "'");
+        l.obstacle->rebuild(l.yielded.data(), t.muscle->node_count(), t.faces.data(),
+                            static_cast<int>(t.faces.size() / 3));
+        all.push_back(l.obstacle.get());
+      }
+      try {
+        m.set_colliders(all);
+        m.contact_pass(dt);
+        m.set_colliders(rigid);
+      } catch (const std::exception& e) {
+        m.set_colliders(rigid);
+        out[a].error = e.what();
+      }
+      m.get_state(s.state.data());
+      show_flat(m.model(), s.state, s.shown, s.matrix);
+      to_world(s.shown, s.matrix, s.world_next);
+    };
+    pool_->parallel_for(static_cast<int>(current.size()), solve);
+    for (int k : current) {
+      Slot& s = *slots_[handles[k]];
+      if (!s.resolve) continue;
+      s.world.swap(s.world_next);
+      bounds(s.world, s.lo, s.hi);
+    }
+  }
+  // Figures: per muscle, per neighbour touched, its own nodes' depth in that neighbour.
+  for (int k : in_groups) {
+    const Slot& s = *slots_[handles[k]];
+    for (int li = 0; li < s.link_count; ++li) {
+      const Slot::Link& l = s.links[li];
+      if (l.nodes == 0 && l.depth <= 0) continue;
+      slots_[handles[l.other]]->pairs.push_back({handles[k], l.depth, l.nodes});
+    }
+  }
+  for (int k : in_groups) {
+    Slot& s = *slots_[handles[k]];
+    std::sort(s.pairs.begin(), s.pairs.end(), [](const ContactPair& p, const ContactPair& q) { return p.other < q.other; });
+  }
+}
+
 std::vector<FrameOutcome> MuscleSystem::evaluate(int frame, double frac, double dt, const RigPose& pose,
                                                  const std::vector<int>& handles,
                                                  const std::vector<FrameInput>& inputs) {
   if (handles.size() != inputs.size())
     throw ValidationError("muscle system: " + std::to_string(handles.size()) + " muscles but " +
                           std::to_string(inputs.size()) + " inputs");
-  for (int h : handles)
-    if (!slot(h).driven) throw ValidationError("muscle '" + slot(h).muscle->name() + "' is not driven by a rig");
-  std::vector<FrameOutcome> out(handles.size());
-  const std::function<void(int)> fn = [&](int k) {
+  {
+    std::vector<unsigned char> seen(slots_.size(), 0);
+    for (int h : handles) {
+      if (!slot(h).driven) throw ValidationError("muscle '" + slot(h).muscle->name() + "' is not driven by a rig");
+      if (seen[h]) throw ValidationError("muscle system: muscle '" + slot(h).muscle->name() + "' is given twice");
+      seen[h] = 1;
+    }
+  }
+  const int K = static_cast<int>(handles.size());
+  std::vector<FrameOutcome> out(K);
+  const auto guarded = [&](int k, const auto& fn) {
     Slot& s = *slots_[handles[k]];
     try {
-      evaluate_one(s, frame, frac, dt, pose, inputs[k], out[k]);
+      fn(s);
     } catch (const std::exception& e) {
       out[k].error = e.what();
     } catch (...) {
       out[k].error = "muscle '" + s.muscle->name() + "': unknown error";
     }
   };
-  pool_->parallel_for(static_cast<int>(handles.size()), fn);
+  // 1. Drives and keys, in parallel.
+  const std::function<void(int)> prepare = [&](int k) { guarded(k, [&](Slot& s) { prepare_one(s, pose, inputs[k]); }); };
+  pool_->parallel_for(K, prepare);
+  // 2. Decisions (contact components as units).
+  plan_contact(frame, handles, out);
+  // 3. States, in parallel.
+  const std::function<void(int)> run = [&](int k) {
+    if (!out[k].error.empty()) return;
+    guarded(k, [&](Slot& s) { run_one(s, frame, frac, dt, inputs[k], out[k]); });
+  };
+  pool_->parallel_for(K, run);
+  // 4. Muscle against muscle.
+  contact_passes(dt, handles, out);
+  // 5. Kept, shown, deformed, in parallel.
+  const std::function<void(int)> finish = [&](int k) {
+    guarded(k, [&](Slot& s) { finish_one(s, frame, inputs[k], out[k]); });
+  };
+  pool_->parallel_for(K, finish);
   return out;
 }
 

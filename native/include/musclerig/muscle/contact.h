@@ -58,6 +58,11 @@ class RigidCollider {
   // Throws ValidationError naming the collider unless the mesh is closed, manifold, consistently
   // oriented and finite (mesh::validate_closed).
   RigidCollider(const double* V, int nv, const int* F, int nf, std::string name = "collider");
+  // An empty collider whose surface its owner rebuilds (muscle against muscle: a neighbour's surface
+  // this pass, world mm, identity transform). The owner's topology is trusted: closed, outward.
+  explicit RigidCollider(std::string name) : name_(std::move(name)) {}
+  // The same faces on new vertices, or a new surface (not validated; allocates like a build).
+  void rebuild(const double* V, int nv, const int* F, int nf) { tree_.build(V, nv, F, nf); }
   // Where the collider is this frame: world = R q + t (R a rotation; throws otherwise).
   void set_transform(const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
   const Eigen::Matrix3d& rotation() const { return R_; }

@@ -149,6 +149,14 @@ class Muscle {
   void set_colliders(const std::vector<const RigidCollider*>& colliders);
   bool contact_enabled() const { return params_.contact_thickness > 0 && !contact_.colliders().empty(); }
   const MuscleContact& contact() const { return contact_; }  // its figures of the last step
+  // One pass of muscle-against-muscle contact (system.h) against the colliders set now (its rigid
+  // ones and its neighbours' surfaces): quasi-static, the equilibrium solved again from the shape
+  // goals on the current line (history-free); dynamic, the penetrating nodes projected to the gap,
+  // their velocity into the colliders removed and friction applied as in a substep of step(dt).
+  void contact_pass(double dt);
+  // The next step solves even if the muscle is at rest on an unchanged line (its state was
+  // changed by a contact pass after its last step).
+  void mark_moved() { moved_ = true; }
   // Changes stiffness, mass, damping, integrator, mode or volume mode (not the grid dimensions).
   void set_params(const MuscleParams& p);
   // Dynamic mode: advances by dt seconds, in substeps no longer than time_step; the extremities

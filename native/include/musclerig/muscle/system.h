@@ -110,12 +110,47 @@ class MuscleSystem {
   // The colliders a muscle keeps out of (ids; empty: none). Contact needs its CONTACT THICKNESS > 0.
   void set_muscle_colliders(int handle, const std::vector<int>& ids);
 
+  // ---- muscle against muscle (docs/muscles.md, Contact) ----
+  // The driven muscles `handle` may touch (the caller filters them by collision groups). The
+  // relation is made symmetric: two muscles are neighbours when either lists the other. A muscle
+  // keeps its CONTACT THICKNESS (> 0: on) outside its neighbours; a neighbour with thickness 0, or
+  // baked, is an obstacle that does not move for it.
+  // In evaluate, after every muscle's own step (in parallel, rigid colliders included), the
+  // neighbours whose world boxes meet form groups; each group takes up to kContactPasses Jacobi
+  // passes: every non-baked member with a thickness is solved again (quasi-static: from its goals;
+  // dynamic: its nodes projected) against its neighbours' surfaces of the previous pass, each first
+  // "yielded": its nodes within the solved muscle's gap moved half the way out (none for an obstacle),
+  // so two muscles meet in the middle. A group stops when no node of a member is more than
+  // kContactTolerance mm inside another member. Everything is per group and per muscle, so the
+  // result is the same for any thread count and any order of handles.
+  // Caches: the neighbours of one component (neighbour relation among the handles evaluated) are
+  // decided as a unit: each member's frame key holds a digest of all the members' drive keys (and
+  // bakes), and if any member must be solved, every non-baked member with a thickness is solved
+  // again from its own frame's inputs.
+  static constexpr int kContactPasses = 4;
+  static constexpr double kContactTolerance = 0.02;  // world mm
+  void set_muscle_neighbours(int handle, const std::vector<int>& handles);
+  const std::vector<int>& muscle_neighbours(int handle) const;  // the symmetric relation, sorted
+  // Per neighbour touched at the last evaluation: its handle, the deepest of this muscle's nodes
+  // inside it (world mm, >= 0), and this muscle's nodes within the gap of it (or inside).
+  struct ContactPair {
+    int other = -1;
+    double max_depth = 0.0;
+    int nodes = 0;
+  };
+  const std::vector<ContactPair>& contact_pairs(int handle) const;
+  int contact_passes(int handle) const;  // the passes its group took at the last evaluation (0: none)
+
  private:
   struct Slot;
   Slot& slot(int handle);
   const Slot& slot(int handle) const;
-  void evaluate_one(Slot& s, int frame, double frac, double dt, const RigPose& pose, const FrameInput& in,
-                    FrameOutcome& out);
+  void prepare_one(Slot& s, const RigPose& pose, const FrameInput& in);
+  void run_one(Slot& s, int frame, double frac, double dt, const FrameInput& in, FrameOutcome& out);
+  void finish_one(Slot& s, int frame, const FrameInput& in, FrameOutcome& out);
+  void plan_contact(int frame, const std::vector<int>& handles, const std::vector<FrameOutcome>& out);
+  void contact_passes(double dt, const std::vector<int>& handles, std::vector<FrameOutcome>& out);
+  void symmetrize_neighbours();
   std::vector<std::unique_ptr<Slot>> slots_;
   std::vector<std::shared_ptr<RigidCollider>> colliders_;
   std::unique_ptr<ThreadPool> pool_;
