@@ -19,10 +19,10 @@ bl_info = {
 # Every module of the add-on, in dependency order: Reload Scripts reloads them all, in this order.
 MODULES = ("native", "units", "paths", "status", "skeleton.bodyrig", "skeleton.rigmap", "skeleton.properties",
            "skeleton.armature", "skeleton.osim_rig", "muscle.params", "muscle.drive", "muscle.runtime",
-           "muscle.properties", "muscle.migrate", "muscle.stage", "muscle.bake", "muscle.binding", "muscle.mirror", "muscle.shape_keys", "skin.params",
+           "muscle.properties", "muscle.migrate", "muscle.contact", "muscle.stage", "muscle.bake", "muscle.binding", "muscle.mirror", "muscle.shape_keys", "skin.params",
            "skin.properties", "skin.rig", "skin.sources", "skin.runtime", "skin.stage", "skin.bound_stage",
            "skin.bind", "skin.library", "io.model_io", "io.osim_import", "io.cache_export", "io.shot", "pipeline", "handlers", "operators.skeleton",
-           "operators.mapping", "operators.muscles", "operators.skin", "operators.model_file", "operators.osim",
+           "operators.mapping", "operators.muscles", "operators.contact", "operators.skin", "operators.model_file", "operators.osim",
            "operators.pipeline", "operators.shape_keys", "operators.shot",
            "operators", "ui.presets", "ui.panels", "ui.skin_panels", "ui.osim_panels", "ui.overlay")
 

@@ -236,6 +236,7 @@ def import_model(context, path: str) -> list[str]:
         obj.parent, obj.parent_type, obj.parent_bone = arm, "BONE", joint_bone(b.dof)
         obj.matrix_world = mwo
         _set_groups(obj, b.groups)
+        obj.musclerig_collider.enabled = True  # muscles with Contact Thickness slide over it (muscle/contact.py)
 
     for m in spec.muscles:
         shaped = [line for line in m.lines if line.mms >= 0]

@@ -274,6 +274,8 @@ def _bone_meshes(model: osim.OsimModel, path: str, arm, frames: dict, u: float, 
                 obj.matrix_parent_inverse = Matrix.Identity(4)
                 obj.matrix_basis = Matrix(np.linalg.inv(_bone_tail(arm.data.bones[body].length)).tolist())
             obj["musclerig_osim_body"] = body
+            # A body's bone keeps the bellies out (muscle/contact.py); ground's meshes (a floor) do not.
+            obj.musclerig_collider.enabled = body != "ground"
             made.append(obj)
     return made
 

@@ -212,7 +212,8 @@ def build(obj, st: Structure, lay: Layout, mm: float):
         for h in points:
             nl.add_point(_frame_of(h, lay), [0.0, 0.0, 0.0])
         nl.wraps = [N.WrapSurface("cylinder" if line.wraps[i].kind == "CYLINDER" else "sphere", _frame_of(h, lay),
-                                  [0.0, 0.0, 0.0], line.wraps[i].radius * mm, [0.0, 0.0, 1.0])
+                                  [0.0, 0.0, 0.0], line.wraps[i].radius * mm, [0.0, 0.0, 1.0],
+                                  _wrap_side_in_frame(h, line.wraps[i]))
                     for i, h in enumerate(wraps)]
         nl.tendon_origin = line.tendon_origin * mm
         nl.tendon_insertion = line.tendon_insertion * mm
@@ -222,6 +223,15 @@ def build(obj, st: Structure, lay: Layout, mm: float):
     rest_turn = np.array(Quaternion(s.rest_turn).to_matrix())
     return N.MuscleDrive(obj.name, lines, lay.armature_index(s.armature.name), s.rest_scale or 1.0,
                          _frame_of(origin, lay), None, rest_turn, SPINE_POINTS)
+
+
+def _wrap_side_in_frame(h: Handle, w) -> tuple:
+    """The side the line keeps to round wrap `w` (binding.wrap_side: the wrap object's own axes; zero:
+    the shorter way) in the frame the wrap rides on."""
+    from . import binding  # binding -> runtime -> drive
+    side = binding.wrap_side(w)
+    local = _local(h)
+    return tuple(local.to_quaternion() @ side) if local is not None else tuple(side)
 
 
 _TAIL: dict = {}

@@ -134,6 +134,12 @@ def _mirror_muscle(context, obj, name: str = "") -> bpy.types.Object:
         t = new.musclerig_muscle
         params.from_native(t, params.to_native(s, 1.0), 1.0, skip=())  # every setting, as it is
         t.mode = s.mode
+        # Contact: the same groups; an excluded body's twin where there is one (a midline bone is its own).
+        t.collision_groups, t.collide_muscles, t.show_contact = s.collision_groups, s.collide_muscles, s.show_contact
+        for e in s.contact_exclude:
+            if e.target is not None:
+                twin = bpy.data.objects.get(mirror_name(e.target.name) or "")
+                t.contact_exclude.add().target = twin or e.target
         for number, line in enumerate(lines, start=1):
             pts = [p.target for p in line.points]
             if None in pts:

@@ -2,7 +2,7 @@
 its rest frame and its parameters, which come from the one parameter table (params.py)."""
 
 import bpy
-from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
+from bpy.props import (BoolProperty, BoolVectorProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
                        IntProperty, PointerProperty, StringProperty)
 
 from .. import paths
@@ -107,6 +107,33 @@ class MuscleRigActionLine(bpy.types.PropertyGroup):
 # 3 = every point and wrap keeps its rest place (Blender units).
 MUSCLE_DATA_VERSION = 3
 
+COLLISION_GROUPS = 8  # as Blender's rigid bodies' collision collections, a muscle and a collider touch when they share one
+
+
+def _contact_changed(self, context):
+    # Which bodies touch is read every frame (muscle/contact.py) and is part of each frame's key
+    # natively, so kept frames made with other contacts are not shown; the frame is made again.
+    from . import contact
+    contact.changed()
+
+
+class MuscleRigContactExclusion(bpy.types.PropertyGroup):
+    """A body a muscle never touches (a collider or another muscle)."""
+    target: PointerProperty(name="Object", type=bpy.types.Object, update=_contact_changed,
+                            description="A collider or muscle this muscle passes through (no contact)")
+
+
+class MuscleRigCollider(bpy.types.PropertyGroup):
+    """A mesh muscles are kept outside of (`object.musclerig_collider`): a bone, or any closed mesh.
+    It is rigid: its mesh (modifiers not applied) moved by the object's transform."""
+    enabled: BoolProperty(name="Muscle Collider", default=False, update=_contact_changed,
+                          description="Muscles with Contact Thickness above 0 that share a collision group with "
+                                      "this mesh slide over it instead of passing through (the mesh must be closed)")
+    groups: BoolVectorProperty(name="Collision Groups", size=COLLISION_GROUPS,
+                               default=(True,) + (False,) * (COLLISION_GROUPS - 1), update=_contact_changed,
+                               description="Muscles touch this collider when they share one of these groups")
+
+
 def _bake_folder_chosen(self, context):
     from . import bake
     bake.folder_chosen(self, context)
@@ -159,9 +186,22 @@ class MuscleRigMuscle(bpy.types.PropertyGroup):
     baked: BoolProperty(name="Baked", description="A bake is on disk and shown ahead of live frames")
     bake_start: IntProperty(name="Bake Start", description="The bake's first frame")
     bake_end: IntProperty(name="Bake End", description="The bake's last frame")
+    # Contact (muscle/contact.py); the gap and friction are rows of the parameter table.
+    collision_groups: BoolVectorProperty(name="Collision Groups", size=COLLISION_GROUPS,
+                                         default=(True,) + (False,) * (COLLISION_GROUPS - 1),
+                                         update=_contact_changed,
+                                         description="The muscle touches colliders and muscles that share one of "
+                                                     "these groups (with Contact Thickness above 0)")
+    collide_muscles: BoolProperty(name="Muscles", default=True, update=_contact_changed,
+                                  description="Slide over other muscles of its groups too, not only over colliders")
+    contact_exclude: CollectionProperty(type=MuscleRigContactExclusion,
+                                        description="Colliders and muscles this muscle never touches")
+    show_contact: BoolProperty(name="Contact", default=False,
+                               description="Draw where the muscle presses on a collider or muscle in the viewport")
 
 
-CLASSES = (MuscleRigLinePoint, MuscleRigWrap, MuscleRigActionLine, MuscleRigMuscle)
+CLASSES = (MuscleRigLinePoint, MuscleRigWrap, MuscleRigActionLine, MuscleRigContactExclusion, MuscleRigCollider,
+           MuscleRigMuscle)
 
 
 def register():
@@ -170,9 +210,11 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Object.musclerig_muscle = PointerProperty(type=MuscleRigMuscle)
+    bpy.types.Object.musclerig_collider = PointerProperty(type=MuscleRigCollider)
 
 
 def unregister():
+    del bpy.types.Object.musclerig_collider
     del bpy.types.Object.musclerig_muscle
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

@@ -84,8 +84,10 @@ def system():
 
 def clear() -> None:
     """Drops every runtime (file loaded, undo): they are rebuilt from the saved data."""
+    from . import contact
     RUNTIME.clear()
     SYSTEM["system"] = None
+    contact.clear()
     STALE_BAKES.clear()
     STALE_SAID.clear()
     status.clear()
@@ -333,7 +335,8 @@ def signature(obj) -> str:
     for k, line in enumerate(s.lines):
         parts.append(f"{line.tendon_origin:.9f}/{line.tendon_insertion:.9f}/{line.rotation:.6f}/{len(line.points)}")
         parts += [repr(tuple(p.rest_mm)) for p in line.points]
-        parts += [f"{w.kind}/{w.radius:.9f}/{tuple(w.rest_mm)!r}/{tuple(w.rest_axis)!r}" for w in line.wraps]
+        parts += [f"{w.kind}/{w.radius:.9f}/{tuple(w.rest_mm)!r}/{tuple(w.rest_axis)!r}/{w.side}/{tuple(w.rest_side)!r}"
+                  for w in line.wraps]
         if k:
             parts.append(str(line.drives_shape))
     return hashlib.sha1("|".join(parts).encode()).hexdigest()

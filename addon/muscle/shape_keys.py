@@ -43,7 +43,7 @@ import numpy as np
 from mathutils import Matrix, Quaternion
 
 from .. import native, status, units
-from . import drive, params, runtime
+from . import contact, drive, params, runtime
 
 SHAPES_TAG = "musclerig_shapes_of"        # on a shapes object: the muscle it was baked from
 SHAPES_DATA = "musclerig_shapes"          # on a shapes object: what was baked (DOFs, samples)
@@ -315,6 +315,8 @@ class QuasiStatic:
         self.mm = units.mm_per_unit(scene)
         self.objects = list(objects)
         self.handles, self.structures, self.scratch = {}, {}, {}
+        self.colliders = contact.Colliders(self.system)  # the same contacts as the live muscles
+        self.contact_extra = {o.name: {} for o in self.objects}
         for obj in self.objects:
             self.handles[obj.name] = self._add(obj)
         self.frame = 0
@@ -358,6 +360,8 @@ class QuasiStatic:
             outputs.append(self.scratch[obj.name])
             handles.append(h)
         pose = drive.rig_pose(lay, depsgraph, mm)
+        contact.prepare(self.system, self.colliders, self.scene, depsgraph, mm,
+                        [(o, self.handles[o.name], self.contact_extra[o.name]) for o in self.objects])
         self.frame += 1
         fps = self.scene.render.fps / self.scene.render.fps_base
         results = self.system.evaluate(self.frame, 0.0, 1.0 / fps, pose, handles,

@@ -2,7 +2,8 @@
 
 One frame, one way (live playback, bakes and renders alike):
 1. read: per muscle the set-up checks; per armature its pose bones in one bulk read; per muscle
-   its points' places in their bones, its activation and its object's transform;
+   its points' places in their bones, its activation and its object's transform; per collider its
+   place, and per muscle the colliders and muscles it touches (contact.py);
 2. native: one call runs every muscle in parallel (the drive on the pose, the time rules, the
    step or solve, the bound mesh deformed into the muscle's vertex buffer);
 3. write: each buffer handed to its mesh with one `foreach_set`.
@@ -17,7 +18,7 @@ import bpy
 import numpy as np
 
 from .. import native, status, units
-from . import bake, drive, runtime
+from . import bake, contact, drive, runtime
 
 
 @dataclass
@@ -129,6 +130,7 @@ def evaluate(objects, scene, depsgraph, on_error, write: bool = True) -> Timing:
         except (runtime.MuscleError, drive.DriveError, native.native.MuscleRigError) as exc:
             on_error(obj, str(exc))
     pose = drive.rig_pose(lay, depsgraph, mm)
+    contact.prepare(system, contact.live(system), scene, depsgraph, mm, [(o, rt.handle, rt.extra) for o, rt in ready])
     t1 = time.perf_counter()
     results = system.evaluate(frame, frac, dt, pose, handles, np.array(activations, dtype=np.float64),
                               np.array(object_world, dtype=np.float64), mm, outputs,

@@ -1,8 +1,8 @@
 """Operators, one module per workflow."""
 
-from . import mapping, model_file, muscles, osim, pipeline, shape_keys, shot, skeleton, skin
+from . import contact, mapping, model_file, muscles, osim, pipeline, shape_keys, shot, skeleton, skin
 
-MODULES = (skeleton, mapping, muscles, skin, model_file, osim, pipeline, shape_keys, shot)
+MODULES = (skeleton, mapping, muscles, contact, skin, model_file, osim, pipeline, shape_keys, shot)
 
 
 def register():

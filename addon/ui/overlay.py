@@ -1,4 +1,4 @@
-"""Viewport drawing: action lines, particles and force vectors (never in renders or background).
+"""Viewport drawing: action lines, particles, force vectors and contact (never in renders or background).
 
 `overlay_geometry` says what is drawn (plain lists of world-space points, testable without a GPU);
 `_draw` only hands it to the GPU.
@@ -9,7 +9,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from ..muscle import drive, runtime
+from ..muscle import contact, drive, runtime
 
 _handle = {"draw": None}
 FORCE_KINDS = {"ELASTIC": 0, "CURVATURE": 1, "RESULTANT": 2}
@@ -19,8 +19,9 @@ FORCE_LENGTH = 0.02  # metres: the longest force vector drawn
 def overlay_geometry(scene) -> dict[str, list]:
     """World units: "lines" (segment end pairs along every action line, round its wraps), "particles" (the grid
     nodes of muscles displayed as particles) and "forces" (pairs node, node + force, the largest
-    FORCE_LENGTH long, for muscles showing forces)."""
-    lines, points, forces = [], [], []
+    FORCE_LENGTH long, for muscles showing forces) and "contact" (the nodes pressed on a collider, for
+    muscles showing contact)."""
+    lines, points, forces, pressed = [], [], [], []
     for obj in runtime.muscle_objects(scene):
         s = obj.musclerig_muscle
         rt = runtime.RUNTIME.get(obj.name)
@@ -43,7 +44,9 @@ def overlay_geometry(scene) -> dict[str, list]:
             scale = FORCE_LENGTH / max(float(np.linalg.norm(f, axis=1).max()), 1e-12)
             for p, v in zip(nodes, f):
                 forces += [tuple(p), tuple(p + scale * v)]
-    return {"lines": lines, "particles": points, "forces": forces}
+        if s.show_contact and s.contact_thickness > 0:
+            pressed += [tuple(p) for p in contact.pressed_points(obj) / rt.mm]
+    return {"lines": lines, "particles": points, "forces": forces, "contact": pressed}
 
 
 def _draw():
@@ -53,7 +56,8 @@ def _draw():
     shader = gpu.shader.from_builtin("UNIFORM_COLOR")
     gpu.state.line_width_set(2.0)
     for key, kind, color in (("lines", "LINES", (1.0, 0.85, 0.1, 1.0)), ("forces", "LINES", (0.2, 0.8, 1.0, 1.0)),
-                             ("particles", "POINTS", (1.0, 0.3, 0.3, 1.0))):
+                             ("particles", "POINTS", (1.0, 0.3, 0.3, 1.0)),
+                             ("contact", "POINTS", (1.0, 0.1, 0.9, 1.0))):
         if geometry[key]:
             batch = batch_for_shader(shader, kind, {"pos": geometry[key]})
             shader.uniform_float("color", color)

@@ -106,6 +106,7 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
         if not s.bound_vertices:
             layout.operator("musclerig.make_muscle", icon="MOD_SOFT")
             layout.operator("musclerig.add_ellipsoid_muscle", icon="MESH_UVSPHERE")
+            _draw_collider(layout, obj)
             return
         row = layout.row()
         row.prop(s, "enabled")
@@ -170,6 +171,7 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
             row = col.row()
             row.enabled = not (dynamic_only and s.mode == "QUASI_STATIC")
             row.prop(s, key)
+        _draw_contact(layout, obj)
         row = layout.row(align=True)
         row.operator("musclerig.load_mms", icon="FILEBROWSER")
         row.operator("musclerig.save_mms", icon="FILE_TICK")
@@ -199,6 +201,48 @@ class MUSCLERIG_PT_muscle(_Sidebar, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("musclerig.restore_rest", icon="LOOP_BACK")
         row.operator("musclerig.delete_muscle", icon="TRASH")
+
+
+def _draw_collider(layout, obj) -> None:
+    """A mesh that is no muscle: whether muscles slide over it (muscle/contact.py)."""
+    c = obj.musclerig_collider
+    box = layout.box()
+    box.prop(c, "enabled")
+    if c.enabled:
+        box.label(text="Collision Groups")
+        box.row(align=True).prop(c, "groups", text="")
+        message = status.WARNINGS.get(obj.name, "")
+        if message.startswith("collider"):
+            message_box(box, message, "ERROR", alert=True)
+
+
+def _draw_contact(layout, obj) -> None:
+    """A muscle's contact: its gap and friction (rows of the table, drawn with the parameters),
+    its groups, whether it touches other muscles, what it excludes, and where it presses now."""
+    from ..muscle import contact
+    s = obj.musclerig_muscle
+    box = layout.box()
+    row = box.row()
+    row.label(text="Contact", icon="MOD_PHYSICS")
+    row.prop(s, "show_contact", text="Show", toggle=True)
+    if not s.contact_thickness > 0:
+        box.label(text="Off: set Contact Thickness above 0 to slide over colliders and muscles")
+    box.row(align=True).prop(s, "collision_groups", text="")
+    box.prop(s, "collide_muscles", text="Against Other Muscles")
+    for i, e in enumerate(s.contact_exclude):
+        row = box.row(align=True)
+        row.prop(e, "target", text="Passes Through")
+        row.operator("musclerig.contact_include", text="", icon="X").index = i
+    box.operator("musclerig.contact_exclude", icon="REMOVE")
+    if s.contact_thickness > 0:
+        try:
+            pressed = contact.report(obj)
+        except Exception as exc:  # drawing must never fail; say what could not be measured
+            pressed = []
+            box.label(text=f"(contact figures unavailable: {exc})", icon="ERROR")
+        for name, count, distance in pressed:
+            text = f"{name}: {count} nodes touching" + (f", {-distance:.2f} mm overlap left" if distance < 0 else "")
+            box.label(text=text, icon="DOT")
 
 
 # What the panel says of the last frame, per decision of the time rules (muscle/frame_cache.h).

@@ -477,7 +477,7 @@ def test_overlay_draws_lines_particles_and_forces(addon):
         np.linalg.norm(drawn[moving], axis=1) * np.linalg.norm(force[moving], axis=1))
     assert np.all(cos > 0.999)  # each vector along its node's force
     s.display, s.show_forces, s.show_action_lines = "SHADED", "NONE", False
-    assert overlay.overlay_geometry(bpy.context.scene) == {"lines": [], "particles": [], "forces": []}
+    assert overlay.overlay_geometry(bpy.context.scene) == {"lines": [], "particles": [], "forces": [], "contact": []}
 
 
 def test_messages_name_things_once_and_clearly(addon):

@@ -109,8 +109,7 @@ def test_triceps_over_the_elbow_does_not_pop(addon):
     from addon.muscle import drive
     arm, obj, wrap, back = triceps_on_metarig()
     _, lines, _ = drive.inspect(obj, bpy.context.evaluated_depsgraph_get())
-    if not np.any(lines[0].wraps[0].side):
-        pytest.xfail("addon/muscle/drive.py builds its wraps without their side (binding.wrap_side) yet")
+    assert np.any(lines[0].wraps[0].side)  # the drive carries the rest side
     t0 = time.perf_counter()
     largest, where = sweep(obj)
     seconds = time.perf_counter() - t0

@@ -1,0 +1,181 @@
+"""Contact in the real bpy (issue 19): a muscle on a BODY rig that walks, turns and bends its elbow
+slides over a bone collider beside it instead of passing through, keeps its volume, comes to rest
+without jitter, and shows the same shape live, baked, in any frame order; which bodies touch is
+the artist's (groups, exclusions), and a collider that cannot be used is said by name. Inside is
+measured on the meshes by the generalized winding number of the closed collider."""
+
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
+
+import musclerig_native as N  # noqa: E402
+
+from muscle_scenes import body_arm, world_vertices  # noqa: E402
+
+FLEX = [(1, 0.0), (24, 2.0)]            # the elbow 0 -> 2 rad over a second, then held
+TRAVEL = (1, 24, 1.0, math.pi / 3)      # meanwhile the rig walks 1 m and turns 60 degrees
+GAP = 0.5                               # mm: the muscles' Contact Thickness here
+
+
+def capsule_beside(arm, offset=0.030, radius=0.012, name="capsule"):
+    """A closed cylinder along the upper arm, `offset` m from the muscle's line: the muscle (25 mm
+    radius) runs about 7 mm into it at rest and more as the elbow bends and the belly thickens."""
+    from mathutils import Vector
+    bones, mw = arm.pose.bones, arm.matrix_world
+    a, b = (np.array(mw @ bones[n].head) for n in ("r_shoulder", "r_elbow"))
+    axis = (b - a) / np.linalg.norm(b - a)
+    side = np.cross(axis, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    bpy.ops.mesh.primitive_cylinder_add(vertices=32, radius=radius, depth=0.34, location=tuple((a + b) / 2 + side * offset))
+    obj = bpy.context.active_object
+    obj.name = name
+    obj.rotation_mode = "QUATERNION"
+    obj.rotation_quaternion = Vector((0, 0, 1)).rotation_difference(Vector(axis.tolist()))
+    bpy.context.view_layer.update()
+    world = obj.matrix_world.copy()
+    obj.parent, obj.parent_type, obj.parent_bone = arm, "BONE", "r_shoulder"
+    obj.matrix_world = world
+    obj.musclerig_collider.enabled = True
+    return obj, axis
+
+
+def scene_with_capsule(mode, gap=GAP, **settings):
+    arm, muscle = body_arm(FLEX, frames=48, travel=TRAVEL, mode=mode, **settings)
+    capsule, axis = capsule_beside(arm)
+    muscle.musclerig_muscle.contact_thickness = gap / 1000.0
+    return arm, muscle, capsule, axis
+
+
+def triangles(obj):
+    from addon.muscle import runtime
+    return runtime.mesh_triangles(obj.data)
+
+
+def inside(muscle, body):
+    """(deepest mm, count) of the muscle's vertices inside `body`'s closed mesh, by winding number."""
+    c = N.RigidCollider(world_vertices(body) * 1000.0, triangles(body), body.name)
+    M = world_vertices(muscle) * 1000.0
+    w = c.winding_numbers(M)
+    _, _, d = c.closest_points(M)
+    ins = w > 0.5
+    return (float(-d[ins].min()) if ins.any() else 0.0), int(ins.sum())
+
+
+def volume(obj):
+    return N.mesh_volume(world_vertices(obj) * 1000.0, triangles(obj))
+
+
+def rest_volume(obj):
+    from addon.muscle import runtime
+    return N.mesh_volume(runtime.rest_world_mm(obj, 1000.0), triangles(obj))
+
+
+@pytest.mark.parametrize("mode", ["QUASI_STATIC", "DYNAMIC"])
+def test_a_muscle_slides_over_a_bone_and_keeps_its_volume(addon, mode):
+    from addon.muscle import runtime
+    arm, muscle, capsule, axis = scene_with_capsule(mode, gap=0.0)  # contact off: it passes through
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    scene.frame_set(24)
+    off_depth, off_count = inside(muscle, capsule)
+    assert off_depth > 4.0 and off_count > 10, (off_depth, off_count)  # the test can fail
+    muscle.musclerig_muscle.contact_thickness = GAP / 1000.0
+    rest = rest_volume(muscle)
+    pressed_at = []
+    for f in range(1, 49):
+        scene.frame_set(f)
+        assert muscle.musclerig_muscle.error == ""
+        depth, count = inside(muscle, capsule)
+        assert depth <= 0.5, f"{mode} frame {f}: {count} vertices inside the capsule, {depth:.2f} mm deep"
+        assert abs(volume(muscle) / rest - 1.0) < 0.01, f"{mode} frame {f}: volume x{volume(muscle) / rest:.4f}"
+        rt = runtime.RUNTIME[muscle.name]
+        nodes = rt.shown_nodes
+        cap = N.RigidCollider(world_vertices(capsule) * 1000.0, triangles(capsule), "capsule")
+        _, _, d = cap.closest_points(nodes)
+        touching = nodes[d < GAP + 0.05]
+        if f in (1, 24):
+            assert len(touching) >= 3, f"frame {f}: the muscle does not press on the capsule"
+            # where along the bone it presses, in the bone's own frame (the rig walks and turns)
+            M = np.linalg.inv(np.array(capsule.matrix_world))
+            local = touching / 1000.0 @ M[:3, :3].T + M[:3, 3]
+            pressed_at.append(local[:, 2].mean() * 1000.0 * capsule.matrix_world.to_scale()[2])
+    # The belly shortens toward its origin as the elbow bends: its contact moves along the bone.
+    assert abs(pressed_at[1] - pressed_at[0]) > 5.0, pressed_at
+
+
+def test_a_pressed_dynamic_muscle_comes_to_rest_without_jitter(addon):
+    arm, muscle, capsule, axis = scene_with_capsule("DYNAMIC")
+    scene = bpy.context.scene
+    frames = {}
+    for f in range(1, 49):
+        scene.frame_set(f)
+        frames[f] = world_vertices(muscle) * 1000.0
+    steps = [float(np.linalg.norm(frames[f] - frames[f - 1], axis=1).max()) for f in range(40, 49)]
+    assert max(steps) < 0.01, f"still moving by {max(steps):.4f} mm a frame once the pose holds: {steps}"
+    assert inside(muscle, capsule)[0] <= 0.5
+
+
+def test_quasi_static_contact_frames_in_any_order_equal_playback(addon, tmp_path):
+    from addon.muscle import bake
+    arm, muscle, capsule, axis = scene_with_capsule("QUASI_STATIC")
+    scene = bpy.context.scene
+    order = list(range(1, 49))
+    played = {}
+    for f in order:
+        scene.frame_set(f)
+        played[f] = world_vertices(muscle)
+    for f in [48, 47, 30, 2, 24, 23, 1, 12]:  # backwards, by jumps, in chunks
+        scene.frame_set(f)
+        assert np.abs(world_vertices(muscle) - played[f]).max() * 1000.0 < 1e-3, f"frame {f}"
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "contact.blend"))
+    written, failed = bake.bake([muscle], scene, 1, 48)
+    assert failed == {}
+    for f in (5, 24, 40):
+        scene.frame_set(f)
+        assert np.abs(world_vertices(muscle) - played[f]).max() * 1000.0 < 1e-3, f"baked frame {f}"
+
+
+def test_groups_and_exclusions_decide_who_touches(addon):
+    from addon.muscle import contact, mirror, runtime
+    arm, muscle, capsule, axis = scene_with_capsule("QUASI_STATIC")
+    scene = bpy.context.scene
+    scene.frame_set(12)
+    assert inside(muscle, capsule)[0] <= 0.5
+    capsule.musclerig_collider.groups = (False, True) + (False,) * 6  # another group than the muscle's
+    scene.frame_set(13)
+    scene.frame_set(12)
+    assert runtime.RUNTIME[muscle.name].extra["contact_names"][0] == []
+    assert inside(muscle, capsule)[0] > 4.0
+    muscle.musclerig_muscle.collision_groups = (True, True) + (False,) * 6
+    scene.frame_set(13)
+    assert inside(muscle, capsule)[0] <= 0.5
+    assert contact.exclude(muscle, [capsule]) == ["capsule"]
+    scene.frame_set(12)
+    assert inside(muscle, capsule)[0] > 4.0
+    contact.include(muscle, 0)
+    scene.frame_set(13)
+    assert inside(muscle, capsule)[0] <= 0.5
+    # the panel's figures say what it presses on
+    pressed = contact.report(muscle)
+    assert pressed and pressed[0][0] == "capsule" and pressed[0][1] >= 3
+
+
+def test_a_collider_that_is_no_closed_mesh_is_said_by_name(addon, capsys):
+    from addon import status
+    arm, muscle, capsule, axis = scene_with_capsule("QUASI_STATIC")
+    bpy.ops.mesh.primitive_plane_add(size=0.2, location=(0.0, 0.0, 1.0))
+    plane = bpy.context.active_object
+    plane.name = "floor card"
+    plane.musclerig_collider.enabled = True
+    scene = bpy.context.scene
+    scene.frame_set(2)
+    assert muscle.musclerig_muscle.error == ""
+    message = status.WARNINGS.get("floor card", "")
+    assert "floor card" in message and "closed" in message and "Muscle Collider" in message, message
+    assert inside(muscle, capsule)[0] <= 0.5  # the others still work
+    plane.musclerig_collider.enabled = False
+    scene.frame_set(3)
+    assert "floor card" not in status.WARNINGS
