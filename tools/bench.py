@@ -236,6 +236,111 @@ def kernel_builds() -> dict:
     return rates
 
 
+def _driven_muscle(system, V, F, name: str, slices: int, points: int, thickness: float):
+    """A quasi-static driven muscle from a closed mesh (mm), its line along the mesh's longest axis
+    on the one bone of armature 0; returns (handle, the line's two ends)."""
+    V = np.asarray(V, dtype=np.float64)
+    c = V.mean(axis=0)
+    axis = np.linalg.svd(V - c, full_matrices=False)[2][0]
+    s = (V - c) @ axis
+    a, b = c + axis * (s.min() + 1e-3 * np.ptp(s)), c + axis * (s.max() - 1e-3 * np.ptp(s))
+    grid = native.resample(V, F, slices, points, a, b)
+    p = native.MuscleParams()
+    p.slices, p.points = slices, points
+    p.contact_thickness = thickness
+    line = native.ActionLine()
+    line.add_point(0, a)
+    line.add_point(0, b)
+    drive = native.MuscleDrive(name, [line], 0, 1.0, 0)
+    h = system.add_driven(native.Muscle(grid, p, name), drive, native.bind_surface(grid, V), 1)
+    return h, a, b
+
+
+def _still_rig():
+    rig = native.RigPose()
+    rig.add_armature("rig", np.eye(4), np.eye(4, dtype=np.float32).reshape(16), 1.0)
+    return rig
+
+
+def _frames(system, handles, ends, frames: int, key) -> list[float]:
+    """Frame times (ms) of quasi-static frames whose lines shorten and lengthen by a few mm."""
+    rig = _still_rig()
+    world = np.tile(np.eye(4), (len(handles), 1, 1))
+    times = []
+    for f in range(1, frames + 1):
+        d = 0.03 * np.sin(0.5 * f)
+        att = np.concatenate([np.concatenate([a + d * (b - a), b - d * (b - a), np.eye(3).ravel()]) for a, b in ends])
+        t = time.perf_counter()
+        out = system.evaluate(f, 0.0, 1 / 24, rig, handles, np.zeros(len(handles)), world, 1.0,
+                              [None] * len(handles), att)
+        times.append(1000 * (time.perf_counter() - t))
+        errors = [o[1] for o in out if o[1]]
+        if errors:
+            raise RuntimeError(errors[0])
+        key(f)
+    return times
+
+
+def contact_full_body(frames: int = 8) -> dict:
+    """The full body's 105 parts (samples/body/meshes, at their rest places, 10 points x 8 slices,
+    quasi-static, contact thickness 1 mm), each neighbour of the parts whose rest boxes come within
+    5 mm: the median muscle-stage frame without and with muscle-against-muscle contact."""
+    folder = os.path.join(ROOT, "samples", "body", "meshes")
+    meshes = [(n[:-4], *native.read_mesh(os.path.join(folder, n))) for n in sorted(os.listdir(folder)) if n.endswith(".obj")]
+    out = {}
+    for label, contact in (("without", False), ("with", True)):
+        system = native.MuscleSystem(0)
+        handles, ends, boxes = [], [], []
+        for name, V, F in meshes:
+            h, a, b = _driven_muscle(system, V, F, name, 8, 10, 1.0)
+            handles.append(h)
+            ends.append((a, b))
+            boxes.append((np.asarray(V).min(axis=0) - 5, np.asarray(V).max(axis=0) + 5))
+        pairs = 0
+        if contact:
+            for i, (lo, hi) in enumerate(boxes):
+                near = [handles[j] for j, (lo2, hi2) in enumerate(boxes)
+                        if j != i and np.all(lo <= hi2) and np.all(lo2 <= hi)]
+                pairs += len(near)
+                system.set_muscle_neighbours(handles[i], near)
+        stats = {"pairs": 0, "passes": 0}
+
+        def key(f):
+            if f == frames:
+                stats["pairs"] = sum(len(system.contact_pairs(h)) for h in handles) // 2
+                stats["passes"] = max(system.contact_passes(h) for h in handles)
+                stats["depth"] = max([p[1] for h in handles for p in system.contact_pairs(h)] or [0.0])
+
+        times = _frames(system, handles, ends, frames, key)
+        out[label] = {"frame_ms": statistics.median(times[2:]), "neighbour_pairs": pairs // 2, **stats}
+    out["muscles"] = len(meshes)
+    out["threads"] = native.MuscleSystem(0).threads
+    return out
+
+
+def contact_collider_sizes(sizes=(1_000, 10_000, 100_000), frames: int = 6) -> list[dict]:
+    """One quasi-static 482-node muscle (20 points x 24 slices) pressed by a rigid ellipsoid of about
+    `size` triangles into its side: the median frame with and without the collider."""
+    rows = []
+    V, F = native.ellipsoid(20, 18, 60, 24, 32)
+    for size in sizes:
+        segments = max(8, int(round(np.sqrt(size / 2))))
+        rings = max(4, size // (2 * segments))
+        CV, CF = native.ellipsoid(15, 15, 40, rings, segments)
+        CV = np.asarray(CV, dtype=np.float64) + [30, 0, 0]
+        res = {}
+        for label, with_collider in (("without", False), ("with", True)):
+            system = native.MuscleSystem(1)
+            h, a, b = _driven_muscle(system, V, F, "m", 24, 20, 1.0)
+            if with_collider:
+                cid = system.add_collider(native.RigidCollider(CV, np.asarray(CF), "ellipsoid"))
+                system.set_muscle_colliders(h, [cid])
+            res[label] = statistics.median(_frames(system, [h], [(a, b)], frames, lambda f: None)[1:])
+            res["nodes"] = system.muscle(h).node_count
+        rows.append({"triangles": len(CF), **res})
+    return rows
+
+
 def main() -> int:
     cores = os.cpu_count() or 1
     results = {}
@@ -258,6 +363,19 @@ def main() -> int:
     results["full_body_quasi_static"] = r
     print(f"  full body ({r['muscles']} muscles, {r['particles']} particles, {r['threads']} threads), quasi-static: "
           f"{r['frame_ms']:8.2f} ms per frame (each muscle's equilibrium on its line, solved from its rest shape)")
+    r = contact_full_body()
+    results["contact_full_body"] = r
+    w, c = r["without"], r["with"]
+    print(f"  contact, full body ({r['muscles']} parts of samples/body, 82 particles each, quasi-static, {r['threads']} "
+          f"threads, {c['neighbour_pairs']} neighbour pairs): muscle stage {w['frame_ms']:.2f} ms without, "
+          f"{c['frame_ms']:.2f} ms with muscle-against-muscle contact ({c['frame_ms'] / w['frame_ms']:.1f}x; target <= 2x: "
+          f"{'met' if c['frame_ms'] <= 2 * w['frame_ms'] else 'NOT met'}); {c['pairs']} pairs touching, up to "
+          f"{c['passes']} passes, deepest node {c['depth']:.2f} mm; no bone meshes in samples/body (not timed against bones)")
+    rows = contact_collider_sizes()
+    results["contact_colliders"] = rows
+    for row in rows:
+        print(f"  contact, one {row['nodes']}-node quasi-static muscle against a rigid collider of {row['triangles']} "
+              f"triangles: {row['with']:.2f} ms per frame ({row['without']:.2f} ms without; {row['with'] / row['without']:.1f}x)")
     r = skin_full_body()
     results["skin"] = r
     print(f"  skin (BODY, default settings, {r['vertices']} vertices, {r['rays']} contour rays, "

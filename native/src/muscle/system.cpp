@@ -1,4 +1,5 @@
 #include "musclerig/muscle/system.h"
+#include "musclerig/muscle/surface_contact.h"
 
 #include <cmath>
 #include <cstring>
@@ -379,7 +380,12 @@ void MuscleSystem::finish_one(Slot& s, int frame, const FrameInput& in, FrameOut
         for (int k = 0; k < 4; ++k) v += (T ? T[4 * r + k] : (r == k ? 1.0 : 0.0)) * s.matrix[4 * k + c];
         affine[4 * r + c] = v;
       }
-    deform_surface(s.binding, s.shown.data(), in.out, affine);
+    const Muscle& m = *s.muscle;
+    if (m.contact_enabled())  // the mesh's own vertices between the nodes kept out too (surface_contact.h)
+      deform_surface_outside(s.binding, s.shown.data(), in.out, affine, s.matrix, m.contact().colliders(),
+                             m.params().contact_thickness);
+    else
+      deform_surface(s.binding, s.shown.data(), in.out, affine);
   }
 }
 
@@ -445,7 +451,7 @@ void MuscleSystem::plan_contact(int frame, const std::vector<int>& handles, cons
   }
 }
 
-void MuscleSystem::contact_passes(double dt, const std::vector<int>& handles, std::vector<FrameOutcome>& out) {
+void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles, std::vector<FrameOutcome>& out) {
   const int K = static_cast<int>(handles.size());
   std::vector<int> index(slots_.size(), -1);
   for (int k = 0; k < K; ++k) index[handles[k]] = k;
@@ -673,7 +679,7 @@ std::vector<FrameOutcome> MuscleSystem::evaluate(int frame, double frac, double 
   };
   pool_->parallel_for(K, run);
   // 4. Muscle against muscle.
-  contact_passes(dt, handles, out);
+  run_contact_passes(dt, handles, out);
   // 5. Kept, shown, deformed, in parallel.
   const std::function<void(int)> finish = [&](int k) {
     guarded(k, [&](Slot& s) { finish_one(s, frame, inputs[k], out[k]); });

@@ -149,7 +149,7 @@ class MuscleSystem {
   void run_one(Slot& s, int frame, double frac, double dt, const FrameInput& in, FrameOutcome& out);
   void finish_one(Slot& s, int frame, const FrameInput& in, FrameOutcome& out);
   void plan_contact(int frame, const std::vector<int>& handles, const std::vector<FrameOutcome>& out);
-  void contact_passes(double dt, const std::vector<int>& handles, std::vector<FrameOutcome>& out);
+  void run_contact_passes(double dt, const std::vector<int>& handles, std::vector<FrameOutcome>& out);
   void symmetrize_neighbours();
   std::vector<std::unique_ptr<Slot>> slots_;
   std::vector<std::shared_ptr<RigidCollider>> colliders_;
