@@ -80,8 +80,11 @@ void bind_contact(py::module_& m) {
   py::class_<RigidCollider, std::shared_ptr<RigidCollider>>(
       m, "RigidCollider", "A closed triangle mesh (its rest frame, mm) moved rigidly: world = R q + t")
       .def(py::init(&make_collider), py::arg("vertices"), py::arg("faces"), py::arg("name") = "collider",
-           "vertices float64 [n, 3] mm, faces int32 [m, 3]; ValidationError unless closed, manifold and finite")
+           "vertices float64 [n, 3] mm, faces int32 [m, 3]; ValidationError for empty, non-finite, bad indices or no volume; a mesh not closed or not manifold is taken with a warning")
       .def_property_readonly("name", &RigidCollider::name)
+      .def_property_readonly("warning", &RigidCollider::warning,
+                             "\"\" for a closed manifold mesh; else its defects (boundary or non-manifold edges): "
+                             "inside/outside is approximate near them")
       .def_property_readonly("triangle_count", [](const RigidCollider& c) { return c.tree().triangle_count(); })
       .def("set_transform", [](RigidCollider& c, const ArrayD& R, const ArrayD& t) {
              c.set_transform(rotation_of(R, "collider '" + c.name() + "'"), to_vec3(t, "translation"));

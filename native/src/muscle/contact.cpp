@@ -3,8 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <string>
+#include <utility>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 
 #include "musclerig/core/errors.h"
@@ -33,17 +36,151 @@ void put(double* x, int i, const Vector3d& p) {
 }  // namespace
 
 RigidCollider::RigidCollider(const double* V, int nv, const int* F, int nf, std::string name) : name_(std::move(name)) {
-  // Inside/outside needs a closed, consistently oriented surface: checked (and turned outward) once.
-  mesh::TriMesh m;
-  m.name = "collider '" + name_ + "'";
-  if (nv < 3 || nf < 1) throw ValidationError(m.name + ": no triangles");
-  m.V = Eigen::Map<const mesh::Vertices>(V, nv, 3);
-  m.F = Eigen::Map<const mesh::Faces>(F, nf, 3);
-  mesh::validate_closed(m);
+  // Inside/outside is the sign of the closest feature's pseudonormal: exact for a closed,
+  // consistently oriented surface. A mesh with defects (boundary or non-manifold edges, faces that
+  // disagree) is still taken, oriented as far as its manifold edges allow and each piece turned
+  // outward, with warning() naming the defects: the sign stays right wherever the surface is locally
+  // fine. Empty or non-finite meshes, bad indices and meshes with no volume are refused.
+  const std::string who = "collider '" + name_ + "'";
+  if (nv < 3 || nf < 1) throw ValidationError(who + ": no triangles");
+  for (int i = 0; i < 3 * nv; ++i)
+    if (!std::isfinite(V[i])) throw ValidationError(who + ": has non-finite vertex coordinates");
+  for (int f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k)
+      if (F[3 * f + k] < 0 || F[3 * f + k] >= nv)
+        throw ValidationError(who + ": face " + std::to_string(f) + " uses vertex " + std::to_string(F[3 * f + k]) +
+                              " of " + std::to_string(nv));
+  Vector3d lo = Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (int i = 0; i < nv; ++i) lo = lo.cwiseMin(node(V, i)), hi = hi.cwiseMax(node(V, i));
+  const double scale = (hi - lo).norm();
+  // Faces of zero area carry no surface: dropped (counted).
+  std::vector<int> faces;
+  faces.reserve(3 * static_cast<size_t>(nf));
+  int degenerate = 0;
+  for (int f = 0; f < nf; ++f) {
+    const int* t = F + 3 * f;
+    const Vector3d a = node(V, t[0]), b = node(V, t[1]), c = node(V, t[2]);
+    if (t[0] == t[1] || t[1] == t[2] || t[2] == t[0] || (b - a).cross(c - a).norm() <= 1e-12 * scale * scale) {
+      ++degenerate;
+      continue;
+    }
+    faces.insert(faces.end(), t, t + 3);
+  }
+  const int m = static_cast<int>(faces.size() / 3);
+  if (nv < 4 || m < 4)
+    throw ValidationError(who + ": too small to enclose a volume (" + std::to_string(nv) + " vertices, " +
+                          std::to_string(m) + " faces)");
+  // Half-edges sorted by their undirected edge: boundary (1 face), non-manifold (> 2), and the
+  // orientation links across manifold edges (2 faces: consistent when they run it opposite ways).
+  struct Half {
+    long long key;
+    int face;
+    bool forward;  // runs the edge from its lower vertex to the higher
+  };
+  std::vector<Half> half(3 * static_cast<size_t>(m));
+  for (int f = 0; f < m; ++f)
+    for (int j = 0; j < 3; ++j) {
+      const long long u = faces[3 * f + j], w = faces[3 * f + (j + 1) % 3];
+      half[3 * f + j] = {std::min(u, w) * nv + std::max(u, w), f, u < w};
+    }
+  std::sort(half.begin(), half.end(), [](const Half& p, const Half& q) {
+    return p.key < q.key || (p.key == q.key && p.face < q.face);
+  });
+  int boundary = 0, nonmanifold = 0;
+  bool consistent = true;
+  std::vector<std::vector<std::pair<int, bool>>> adj(m);  // neighbour face, same direction on the edge
+  for (size_t a = 0; a < half.size();) {
+    size_t b = a;
+    while (b < half.size() && half[b].key == half[a].key) ++b;
+    const size_t count = b - a;
+    if (count == 1) ++boundary;
+    if (count > 2) ++nonmanifold;
+    if (count == 2) {
+      const bool same = half[a].forward == half[a + 1].forward;
+      if (same) consistent = false;
+      adj[half[a].face].push_back({half[a + 1].face, same});
+      adj[half[a + 1].face].push_back({half[a].face, same});
+    } else {
+      for (size_t e = a; e + 1 < b; ++e)
+        if (half[e].forward == half[e + 1].forward) consistent = false;
+    }
+    a = b;
+  }
+  const auto signed_volume = [&](const std::vector<int>& fs, const Vector3d& o) {
+    double v = 0.0;
+    for (size_t f = 0; f + 2 < fs.size(); f += 3)
+      v += (node(V, fs[f]) - o).dot((node(V, fs[f + 1]) - o).cross(node(V, fs[f + 2]) - o));
+    return v / 6.0;
+  };
+  const double tiny = 1e-9 * scale * scale * scale;
+  if (boundary == 0 && nonmanifold == 0 && consistent) {
+    // Closed and manifold: turned outward as a whole (a shell inside a shell stays a cavity).
+    double vol = signed_volume(faces, Vector3d::Zero());
+    if (vol < 0) {
+      for (int f = 0; f < m; ++f) std::swap(faces[3 * f + 1], faces[3 * f + 2]);
+      vol = -vol;
+    }
+    if (!(vol > tiny)) throw ValidationError(who + ": encloses no volume");
+  } else {
+    // Orient across manifold edges, piece by piece (breadth first); each piece then outward by its
+    // signed volume about its own centroid (an open piece's volume depends on that point; the
+    // centroid is the fair choice for a bone with a small hole).
+    std::vector<int> piece(m, -1);
+    std::vector<unsigned char> flip(m, 0);
+    int conflicts = 0, pieces = 0;
+    double total = 0.0;
+    std::vector<int> queue, members, fs;
+    for (int seed = 0; seed < m; ++seed) {
+      if (piece[seed] >= 0) continue;
+      queue.assign(1, seed);
+      members.clear();
+      piece[seed] = pieces;
+      for (size_t q = 0; q < queue.size(); ++q) {
+        const int f = queue[q];
+        members.push_back(f);
+        for (const auto& [g, same] : adj[f]) {
+          const unsigned char want = flip[f] ^ static_cast<unsigned char>(same);
+          if (piece[g] < 0) {
+            piece[g] = pieces;
+            flip[g] = want;
+            queue.push_back(g);
+          } else if (flip[g] != want) {
+            ++conflicts;
+          }
+        }
+      }
+      fs.clear();
+      Vector3d o = Vector3d::Zero();
+      for (int f : members) {
+        const int* t = &faces[3 * f];
+        if (flip[f]) fs.insert(fs.end(), {t[0], t[2], t[1]});
+        else fs.insert(fs.end(), {t[0], t[1], t[2]});
+        o += (node(V, t[0]) + node(V, t[1]) + node(V, t[2])) / 3.0;
+      }
+      o /= static_cast<double>(members.size());
+      const double vol = signed_volume(fs, o);
+      if (vol < 0)
+        for (int f : members) flip[f] ^= 1;
+      total += std::abs(vol);
+      ++pieces;
+    }
+    for (int f = 0; f < m; ++f)
+      if (flip[f]) std::swap(faces[3 * f + 1], faces[3 * f + 2]);
+    if (!(total > tiny)) throw ValidationError(who + ": encloses no volume");
+    std::string w;
+    const auto add = [&](const std::string& part) { w += (w.empty() ? "" : "; ") + part; };
+    if (boundary) add("not closed: " + std::to_string(boundary) + " boundary edges");
+    if (nonmanifold) add("not manifold: " + std::to_string(nonmanifold) + " edges shared by more than two faces");
+    if (conflicts) add("not orientable: " + std::to_string(conflicts / 2) + " edges join faces that disagree");
+    else if (!consistent) add("faces were inconsistently oriented (turned to agree)");
+    add("inside/outside is approximate near them");
+    warning_ = w;
+  }
+  if (degenerate) warning_ += (warning_.empty() ? "" : "; ") + std::to_string(degenerate) + " zero-area faces dropped";
   try {
-    tree_.build(m.V.data(), nv, m.F.data(), nf);
+    tree_.build(V, nv, faces.data(), m);
   } catch (const ValidationError& e) {
-    throw ValidationError(m.name + ": " + e.what());
+    throw ValidationError(who + ": " + e.what());
   }
 }
 

@@ -500,11 +500,12 @@ TEST(Contact, TheGapIsInWorldMillimetresOnATurnedScaledRig) {
   EXPECT_NEAR(m.volume() / m.rest_volume(), 1.0, 0.01);
 }
 
-TEST(Contact, CollidersMustBeClosedAndAreTurnedOutward) {
+TEST(Contact, CollidersAreTurnedOutward) {
   Soup b = box(Eigen::Vector3d(-5, -5, -5), Eigen::Vector3d(5, 5, 5), 2);
-  Soup open = b;
-  open.F.resize(open.F.size() - 3);  // one triangle missing
-  EXPECT_THROW(RigidCollider(open.V.data(), open.nv(), open.F.data(), open.nf(), "open"), ValidationError);
+  {
+    RigidCollider c(b.V.data(), b.nv(), b.F.data(), b.nf(), "closed");
+    EXPECT_EQ(c.warning(), "");
+  }
   Soup flipped = b;
   for (int f = 0; f < flipped.nf(); ++f) std::swap(flipped.F[3 * f + 1], flipped.F[3 * f + 2]);
   RigidCollider c(flipped.V.data(), flipped.nv(), flipped.F.data(), flipped.nf(), "flipped");
@@ -513,4 +514,66 @@ TEST(Contact, CollidersMustBeClosedAndAreTurnedOutward) {
   EXPECT_NEAR(cp.distance, -2.0, 1e-12);  // inside, 2 mm from the face z = 5
   ASSERT_TRUE(c.closest_world(Eigen::Vector3d(1, 2, 8), cp));
   EXPECT_NEAR(cp.distance, 3.0, 1e-12);
+}
+
+TEST(Contact, AColliderWithAHoleBuildsWithAWarningAndKeepsItsInside) {
+  Soup b = box(Eigen::Vector3d(-5, -5, -5), Eigen::Vector3d(5, 5, 5), 2);
+  Soup open = b;
+  open.F.resize(open.F.size() - 3);  // one triangle missing: 3 boundary edges
+  for (int inside_out = 0; inside_out < 2; ++inside_out) {
+    Soup s = open;
+    if (inside_out)
+      for (int f = 0; f < s.nf(); ++f) std::swap(s.F[3 * f + 1], s.F[3 * f + 2]);
+    RigidCollider c(s.V.data(), s.nv(), s.F.data(), s.nf(), "open");
+    EXPECT_NE(c.warning().find("not closed: 3 boundary edges"), std::string::npos) << c.warning();
+    EXPECT_NE(c.warning().find("approximate"), std::string::npos);
+    mesh::ClosestPoint cp;
+    ASSERT_TRUE(c.closest_world(Eigen::Vector3d(0.5, -1, 0.3), cp));
+    EXPECT_LT(cp.distance, -3.0);  // well inside
+    ASSERT_TRUE(c.closest_world(Eigen::Vector3d(-3, 1, 0.5), cp));
+    EXPECT_NEAR(cp.distance, -2.0, 1e-12);
+    ASSERT_TRUE(c.closest_world(Eigen::Vector3d(1, 2, 8), cp));
+    EXPECT_GT(cp.distance, 2.9);  // outside, even over the hole's side
+  }
+  // Half of its faces in a mixed orientation: turned to agree across the manifold edges.
+  Soup mixed = open;
+  for (int f = 0; f < mixed.nf(); f += 2) std::swap(mixed.F[3 * f + 1], mixed.F[3 * f + 2]);
+  RigidCollider c(mixed.V.data(), mixed.nv(), mixed.F.data(), mixed.nf(), "mixed");
+  mesh::ClosestPoint cp;
+  ASSERT_TRUE(c.closest_world(Eigen::Vector3d(-3, 1, 0.5), cp));
+  EXPECT_NEAR(cp.distance, -2.0, 1e-12);
+  EXPECT_NE(c.warning().find("not closed"), std::string::npos);
+}
+
+TEST(Contact, ANonManifoldColliderBuildsWithAWarning) {
+  // Two boxes sharing one edge's triangle fan: a fin triangle on an edge of the box makes it shared by three.
+  Soup b = box(Eigen::Vector3d(-5, -5, -5), Eigen::Vector3d(5, 5, 5), 1);
+  // The box's first face's edge (F[0], F[1]) gets a third face: a fin outward.
+  const int a = b.F[0], e = b.F[1];
+  b.vert(-20, -20, -20);
+  b.tri(a, e, b.nv() - 1);
+  RigidCollider c(b.V.data(), b.nv(), b.F.data(), b.nf(), "fin");
+  EXPECT_NE(c.warning().find("not manifold: 1 edges"), std::string::npos) << c.warning();
+  mesh::ClosestPoint cp;
+  ASSERT_TRUE(c.closest_world(Eigen::Vector3d(1, 2, 3), cp));
+  EXPECT_NEAR(cp.distance, -2.0, 1e-12);
+}
+
+TEST(Contact, CollidersWithNoVolumeOrBadDataAreRefused) {
+  Soup sheet;  // a flat open square of 4 triangles: no volume
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 2; ++j) sheet.vert(i, j, 0);
+  sheet.tri(0, 2, 1), sheet.tri(1, 2, 3), sheet.tri(2, 4, 3), sheet.tri(3, 4, 5);
+  EXPECT_THROW(RigidCollider(sheet.V.data(), sheet.nv(), sheet.F.data(), sheet.nf(), "sheet"), ValidationError);
+  Soup tet;  // 3 faces
+  tet.vert(0, 0, 0), tet.vert(1, 0, 0), tet.vert(0, 1, 0), tet.vert(0, 0, 1);
+  tet.tri(0, 2, 1), tet.tri(0, 1, 3), tet.tri(1, 2, 3);
+  EXPECT_THROW(RigidCollider(tet.V.data(), tet.nv(), tet.F.data(), tet.nf(), "tet"), ValidationError);
+  Soup b = box(Eigen::Vector3d(-5, -5, -5), Eigen::Vector3d(5, 5, 5), 1);
+  Soup bad = b;
+  bad.F[4] = 99;
+  EXPECT_THROW(RigidCollider(bad.V.data(), bad.nv(), bad.F.data(), bad.nf(), "bad"), ValidationError);
+  Soup nan = b;
+  nan.V[2] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(RigidCollider(nan.V.data(), nan.nv(), nan.F.data(), nan.nf(), "nan"), ValidationError);
 }

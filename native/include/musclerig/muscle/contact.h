@@ -55,8 +55,11 @@ namespace musclerig::muscle {
 class RigidCollider {
  public:
   // V [nv*3] mm in the collider's rest frame, F [nf*3] (a mesh inside out is turned outward).
-  // Throws ValidationError naming the collider unless the mesh is closed, manifold, consistently
-  // oriented and finite (mesh::validate_closed).
+  // Throws ValidationError naming the collider for an empty mesh, non-finite vertices, bad indices,
+  // fewer than 4 faces or no volume. A mesh that is not closed or not manifold (real bone meshes:
+  // a few boundary or non-manifold edges) is taken: oriented across its manifold edges, each piece
+  // turned outward, and warning() names the defects (the pseudonormal sign is right wherever the
+  // surface is locally fine, approximate near them). Zero-area faces are dropped.
   RigidCollider(const double* V, int nv, const int* F, int nf, std::string name = "collider");
   // An empty collider whose surface its owner rebuilds (muscle against muscle: a neighbour's surface
   // this pass, world mm, identity transform). The owner's topology is trusted: closed, outward.
@@ -68,6 +71,9 @@ class RigidCollider {
   const Eigen::Matrix3d& rotation() const { return R_; }
   const Eigen::Vector3d& translation() const { return t_; }
   const std::string& name() const { return name_; }
+  // "" for a closed, manifold mesh; else its defects, e.g. "not closed: 3 boundary edges; inside/
+  // outside is approximate near them".
+  const std::string& warning() const { return warning_; }
   const mesh::ClosestPointTree& tree() const { return tree_; }
   // The closest point of the surface to world point p (world mm, normal in the world).
   bool closest_world(const Eigen::Vector3d& p, mesh::ClosestPoint& out) const;
@@ -77,7 +83,7 @@ class RigidCollider {
   void world_bounds(Eigen::Vector3d& lo, Eigen::Vector3d& hi) const;
 
  private:
-  std::string name_;
+  std::string name_, warning_;
   mesh::ClosestPointTree tree_;
   Eigen::Matrix3d R_ = Eigen::Matrix3d::Identity();
   Eigen::Vector3d t_ = Eigen::Vector3d::Zero();
