@@ -43,11 +43,13 @@ class Colliders:
         self.kept: dict[str, _Kept] = {}
         self.refused: dict[str, tuple[str, str]] = {}  # name -> (signature, message): said once per change
 
-    def sync(self, scene, depsgraph, mm: float, warn=None) -> dict[str, int]:
-        """Every collider of the scene placed for this frame: {object name: native id}. A collider
-        that cannot be used is left out, and `warn(name, message)` says why (once per change)."""
+    def sync(self, scene, depsgraph, mm: float, warn=None, only=None) -> dict[str, int]:
+        """Every collider of the scene (or those named in `only`: the ones some muscle touches)
+        placed for this frame: {object name: native id}. A collider that cannot be used is left
+        out, and `warn(name, message)` says why (once per change)."""
         ids = {}
-        for obj in collider_objects(scene):
+        used = [o for o in collider_objects(scene) if only is None or o.name in only]
+        for obj in used:
             ev = obj.evaluated_get(depsgraph) if depsgraph is not None else obj
             signature = None
             try:
@@ -69,8 +71,8 @@ class Colliders:
             if self.refused.pop(obj.name, None) is not None and warn is not None:
                 status.unwarn(obj.name)
             ids[obj.name] = kept.id
-        for name in [n for n in self.refused if n not in {o.name for o in collider_objects(scene)}]:
-            self.refused.pop(name)  # unticked or deleted
+        for name in [n for n in self.refused if n not in {o.name for o in used}]:
+            self.refused.pop(name)  # unticked, deleted or touched by no muscle now
             if warn is not None:
                 status.unwarn(name)
         if warn is not None:
@@ -159,23 +161,25 @@ def wanted(muscles, collider_masks: dict[str, int]) -> dict[str, tuple[list[str]
     return out
 
 
-def assign(system, collider_ids: dict[str, int], running) -> None:
-    """Gives each running muscle its colliders and neighbours for this frame. `running`: [(obj,
-    handle, extra dict kept with its runtime)]; native calls are made only when a set changed."""
-    masks = {}
-    for name in collider_ids:
-        obj = _object(name)
-        if obj is not None:
-            masks[name] = _mask(obj.musclerig_collider.groups)
+def wanted_in_scene(scene, running) -> dict[str, tuple[list[str], list[str]]]:
+    """`wanted` for the scene's colliders and these running muscles ([(obj, handle, extra)])."""
+    masks = {o.name: _mask(o.musclerig_collider.groups) for o in collider_objects(scene)}
     rows = []
     for obj, _, _ in running:
         s = obj.musclerig_muscle
         rows.append((obj.name, s.contact_thickness, _mask(s.collision_groups), s.collide_muscles, _excluded(s)))
-    want = wanted(rows, masks)
+    return wanted(rows, masks)
+
+
+def assign(system, collider_ids: dict[str, int], running, want) -> None:
+    """Gives each running muscle its colliders and neighbours for this frame (`want`: from
+    wanted_in_scene; colliders without an id, refused, are left out). Native calls are made only
+    when a set changed."""
     handle_of = {obj.name: h for obj, h, _ in running}
     neighbours = hasattr(system, "set_muscle_neighbours")
     for obj, handle, extra in running:
         cols, others = want[obj.name]
+        cols = [c for c in cols if c in collider_ids]
         ids = [collider_ids[c] for c in cols]
         if extra.get("contact_colliders") != ids:
             system.set_muscle_colliders(handle, ids)
@@ -220,9 +224,12 @@ def changed() -> None:
 
 
 def prepare(system, colliders: Colliders, scene, depsgraph, mm: float, running) -> None:
-    """Before a frame step: the colliders placed and every running muscle given its contacts."""
-    ids = colliders.sync(scene, depsgraph, mm, warn=status.warn)
-    assign(system, ids, running)
+    """Before a frame step: the colliders some running muscle touches placed, and every running
+    muscle given its contacts (nothing is built or placed while no muscle has contact on)."""
+    want = wanted_in_scene(scene, running)
+    needed = {c for cols, _ in want.values() for c in cols}
+    ids = colliders.sync(scene, depsgraph, mm, warn=status.warn, only=needed)
+    assign(system, ids, running, want)
 
 
 # ---- the artist's edits (operators/contact.py) ---------------------------------------------------------
