@@ -291,6 +291,47 @@ def skin_arm(out_dir):
     return out
 
 
+def contact_capsule(out_dir):
+    """docs/muscles-in-blender.md's contact example, the elbow bent: contact off and on, side by side."""
+    import bpy
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from addon.skeleton.armature import set_dofs
+    bpy.ops.wm.read_factory_settings()
+    namespace = {"__name__": "__main__"}
+    for step in guide_steps("docs/muscles-in-blender.md"):
+        exec(compile(step.code, step.where, "exec"), namespace)
+    scene, body, biceps = bpy.context.scene, namespace["body"], namespace["biceps"]
+    bone = namespace["bone"]
+    set_dofs(body, {"r_elbow_flexion": 1.6})
+    halves = []
+    for gap, title in ((0.0, "contact off: the belly runs through the bone"),
+                       (0.0005, "Contact Thickness 0.5 mm: held outside the bone")):
+        biceps.musclerig_muscle.contact_thickness = gap
+        scene.frame_set(2)
+        scene.frame_set(1)
+        props = Props(scene)
+        props.dress(body, skin_alpha=0.5)
+        props.colour(bone, (0.85, 0.80, 0.68, 1.0))
+        world = body.matrix_world
+        shoulder, elbow = (world @ body.pose.bones[b].head for b in ("r_shoulder", "r_elbow"))
+        path = os.path.join(out_dir, f".contact_capsule_{len(halves)}.png")
+        halves.append((props.render(path, centre=(shoulder + elbow) / 2, size=0.42, view=(-0.3, -1.0, 0.1),
+                                    resolution=(640, 720)), title))
+    fig, axes = plt.subplots(1, 2, figsize=(12.8, 7.6), dpi=100)
+    for ax, (path, title) in zip(axes, halves):
+        ax.imshow(plt.imread(path))
+        ax.set_title(title, fontsize=14)
+        ax.axis("off")
+        os.remove(path)
+    fig.tight_layout()
+    out = os.path.join(out_dir, "contact_capsule.png")
+    fig.savefig(out, facecolor="white")
+    plt.close(fig)
+    return out
+
+
 def readme_arm(out_dir):
     """The README's picture: the arm shot (tools/demo_arm.py) at mid flexion."""
     import shutil
@@ -310,7 +351,8 @@ def readme_arm(out_dir):
 quickstart.writes = tuple(f"quickstart_{i}.png" for i in range(1, 6))
 
 FIGURES = {f.__name__: f for f in (parameters_curvature, parameters_elasticity, parameters_volume,
-                                   parameters_activation, quickstart, rigs_rigify, skin_arm, readme_arm)}
+                                   parameters_activation, quickstart, rigs_rigify, skin_arm, contact_capsule,
+                                   readme_arm)}
 
 
 def main(argv=None) -> int:
