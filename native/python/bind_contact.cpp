@@ -127,6 +127,13 @@ void bind_contact(py::module_& m) {
            }, py::arg("handle"),
            "[(other handle, max depth mm, nodes in contact)]: per neighbour touched at the last evaluate, the "
            "deepest of this muscle's nodes inside it (world mm) and its nodes within the gap")
+      .def("rest_overlaps", [](MuscleSystem& s, int h) {
+             py::list out;
+             for (const auto& p : s.rest_overlaps(h)) out.append(py::make_tuple(p.other, p.max_depth, p.nodes));
+             return out;
+           }, py::arg("handle"),
+           "per neighbour whose rest surface this muscle's rest shape overlaps: (other handle, deepest node mm, "
+           "nodes inside); such overlap is kept as the rest offset, not pushed apart")
       .def("contact_passes", &MuscleSystem::contact_passes, py::arg("handle"),
            "the contact passes its group took at the last evaluate (0: none needed)")
       .def_property_readonly_static("contact_max_passes", [](py::object) { return MuscleSystem::kContactPasses; })

@@ -299,17 +299,20 @@ bool MuscleContact::detect(int i, const Vector3d& y, double reach, bool only_nea
     if (last_d_[k] - (q - last_q_[k]).norm() >= thickness_ + reach) continue;  // still out of reach
     ++stats_.queries;
     if (!colliders_[c]->tree().closest_within(q, std::numeric_limits<double>::infinity(), cp, hint_[k])) continue;
+    // The node's allowance (its rest overlap, RigidCollider::set_node_offsets): the plane moved inward.
+    const double off = colliders_[c]->node_offset(i);
+    const double de = cp.distance + off;
     hint_[k] = cp.triangle;
     last_q_[k] = q;
-    last_d_[k] = cp.distance;
-    if (cp.distance >= thickness_ + reach) continue;
-    const double d = thickness_ - cp.distance;
+    last_d_[k] = de;
+    if (de >= thickness_ + reach) continue;
+    const double d = thickness_ - de;
     if (found && d <= depth) continue;
     found = true;
     depth = d;
-    distance = cp.distance;
+    distance = de;
     n = m.N * cp.normal;
-    target = m.Ainv * (cp.point + thickness_ * cp.normal - m.b);
+    target = m.Ainv * (cp.point + (thickness_ - off) * cp.normal - m.b);
     h = n.dot(target);
   }
   return found;

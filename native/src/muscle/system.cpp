@@ -42,6 +42,11 @@ struct MuscleSystem::Slot {
   std::vector<double> world, world_next;   // [n*3] world mm, this pass and the next
   Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Zero();
   mesh::ClosestPointTree tree;             // its surface this pass
+  bool solved = false;                     // solved again in the last contact pass
+  // Overlaps at rest (kept as the rest offset): this muscle's rest surface (its rest frame), built
+  // on first use, and per neighbour's handle that neighbour's nodes' depth inside it at rest (>= 0).
+  mesh::ClosestPointTree rest_tree;
+  std::map<int, std::vector<double>> rest_inside;
   // A neighbour measured against this muscle's surface (this one the container): per node of the
   // neighbour its signed distance to this surface, the outward normal there and the last triangle;
   // the deepest node, the nodes within the gap; and the neighbour's yielded surface for this one.
@@ -49,9 +54,12 @@ struct MuscleSystem::Slot {
     int other = -1;  // index in the call
     std::vector<double> sd, nrm;
     std::vector<int> hint;
-    double depth = 0.0, violation = 0.0;  // violation: the most a node of a moving neighbour is inside its gap
+    const std::vector<double>* rest = nullptr;  // the neighbour's nodes' depth inside this rest surface
+    // depth: beyond the rest overlap; violation: the most a node of a moving neighbour is inside its
+    // gap; nearest: the least signed distance (the rest offset counted) of the neighbour's nodes.
+    double depth = 0.0, violation = 0.0, nearest = 0.0;
     int nodes = 0;
-    std::vector<double> yielded;
+    std::vector<double> yielded, offsets;
     std::unique_ptr<RigidCollider> obstacle;
   };
   std::vector<Link> links;
@@ -389,6 +397,59 @@ void MuscleSystem::finish_one(Slot& s, int frame, const FrameInput& in, FrameOut
   }
 }
 
+void MuscleSystem::ensure_faces(Slot& s) {
+  if (!s.faces.empty()) return;
+  const MuscleModel& M = s.muscle->model();
+  const mesh::Faces& F = M.faces;
+  double vol = 0.0;
+  const double* x = M.rest_x.data();
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    const Eigen::Vector3d a(x + 3 * F(f, 0)), b(x + 3 * F(f, 1)), c(x + 3 * F(f, 2));
+    vol += a.dot(b.cross(c));
+  }
+  s.faces.resize(3 * F.rows());
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    s.faces[3 * f] = F(f, 0);
+    s.faces[3 * f + 1] = vol < 0 ? F(f, 2) : F(f, 1);
+    s.faces[3 * f + 2] = vol < 0 ? F(f, 1) : F(f, 2);
+  }
+}
+
+const std::vector<double>& MuscleSystem::rest_depths(Slot& c, const Slot& o, int other) {
+  const int n = o.muscle->node_count();
+  const auto it = c.rest_inside.find(other);
+  if (it != c.rest_inside.end() && static_cast<int>(it->second.size()) == n) return it->second;
+  ensure_faces(c);
+  if (c.rest_tree.empty())
+    c.rest_tree.build(c.muscle->model().rest_x.data(), c.muscle->node_count(), c.faces.data(),
+                      static_cast<int>(c.faces.size() / 3));
+  std::vector<double>& d = c.rest_inside[other];
+  d.assign(n, 0.0);
+  const std::vector<double>& x = o.muscle->model().rest_x;
+  mesh::ClosestPoint cp;
+  for (int j = 0; j < n; ++j) {
+    const Eigen::Vector3d p(&x[3 * j]);
+    if ((p.array() < c.rest_tree.lo().array()).any() || (p.array() > c.rest_tree.hi().array()).any()) continue;
+    if (c.rest_tree.closest(p, cp) && cp.distance < 0) d[j] = -cp.distance;
+  }
+  return d;
+}
+
+std::vector<MuscleSystem::ContactPair> MuscleSystem::rest_overlaps(int h) {
+  Slot& s = slot(h);
+  std::vector<ContactPair> out;
+  for (int o : s.neighbours) {
+    if (!has(o)) continue;
+    const std::vector<double>& d = rest_depths(*slots_[o], s, h);
+    ContactPair p;
+    p.other = o;
+    for (double v : d)
+      if (v > 0) p.max_depth = std::max(p.max_depth, v), ++p.nodes;
+    if (p.nodes) out.push_back(p);
+  }
+  return out;
+}
+
 void MuscleSystem::plan_contact(int frame, const std::vector<int>& handles, const std::vector<FrameOutcome>& out) {
   const int K = static_cast<int>(handles.size());
   std::vector<int> index(slots_.size(), -1);
@@ -471,22 +532,7 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
   const std::function<void(int)> surfaces = [&](int i) {
     const int k = members[i];
     Slot& s = *slots_[handles[k]];
-    if (s.faces.empty()) {
-      const MuscleModel& M = s.muscle->model();
-      const mesh::Faces& F = M.faces;
-      double vol = 0.0;
-      const double* x = M.rest_x.data();
-      for (Eigen::Index f = 0; f < F.rows(); ++f) {
-        const Eigen::Vector3d a(x + 3 * F(f, 0)), b(x + 3 * F(f, 1)), c(x + 3 * F(f, 2));
-        vol += a.dot(b.cross(c));
-      }
-      s.faces.resize(3 * F.rows());
-      for (Eigen::Index f = 0; f < F.rows(); ++f) {
-        s.faces[3 * f] = F(f, 0);
-        s.faces[3 * f + 1] = vol < 0 ? F(f, 2) : F(f, 1);
-        s.faces[3 * f + 2] = vol < 0 ? F(f, 1) : F(f, 2);
-      }
-    }
+    ensure_faces(s);
     to_world(s.shown, s.matrix, s.world);
     bounds(s.world, s.lo, s.hi);
     s.resolve = s.stepped && s.muscle->params().contact_thickness > 0;
@@ -516,6 +562,15 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
       unite(parent, a, b);
     }
   }
+  // Overlaps at rest, measured once per pair (each muscle writes only its own).
+  const std::function<void(int)> rest = [&](int i) {
+    Slot& s = *slots_[handles[members[i]]];
+    for (int li = 0; li < s.link_count; ++li) {
+      Slot::Link& l = s.links[li];
+      l.rest = &rest_depths(s, *slots_[handles[l.other]], handles[l.other]);
+    }
+  };
+  pool_->parallel_for(static_cast<int>(members.size()), rest);
   // Groups: the members linked together; a group with no member to solve is only measured.
   std::vector<int> group_of(K, -1);
   std::vector<unsigned char> live(K, 0);
@@ -528,11 +583,12 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
   for (int k : in_groups)
     if (slots_[handles[k]]->resolve) live[group_of[k]] = 1;
   std::vector<int> current = in_groups;
+  for (int k : in_groups) slots_[handles[k]]->solved = false;
   for (int pass = 0;; ++pass) {
     // Trees of this pass's surfaces (an unmoved surface keeps its tree).
     const std::function<void(int)> trees = [&](int i) {
       Slot& s = *slots_[handles[current[i]]];
-      if (pass == 0 || s.resolve)
+      if (pass == 0 || s.solved)
         s.tree.build(s.world.data(), s.muscle->node_count(), s.faces.data(), static_cast<int>(s.faces.size() / 3));
     };
     pool_->parallel_for(static_cast<int>(current.size()), trees);
@@ -543,10 +599,12 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
       for (int li = 0; li < s.link_count; ++li) {
         Slot::Link& l = s.links[li];
         const Slot& t = *slots_[handles[l.other]];
-        const double reach = margin(a, l.other) * 1.01 + kContactTolerance;
+        const double gap = margin(a, l.other);
+        const double reach = gap * 1.01 + kContactTolerance;
         const int n = t.muscle->node_count();
         l.depth = 0.0;
         l.violation = 0.0;
+        l.nearest = std::numeric_limits<double>::infinity();
         l.nodes = 0;
         const double keep = t.resolve ? t.muscle->params().contact_thickness : 0.0;
         mesh::ClosestPoint cp;
@@ -556,13 +614,17 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
           if ((p.array() < s.lo.array() - reach).any() || (p.array() > s.hi.array() + reach).any()) continue;
           // Unbounded: a node deep inside is far from the surface too.
           if (!s.tree.closest_within(p, std::numeric_limits<double>::infinity(), cp, l.hint[j])) continue;
-          if (cp.distance > reach) continue;
+          // A node inside at rest by rd is at the gap there: its surface counts rd + gap farther out.
+          const double rd = l.rest ? (*l.rest)[j] : 0.0;
+          const double sd = rd > 0 ? cp.distance + rd + gap : cp.distance;
+          if (sd > reach) continue;
           l.hint[j] = cp.triangle;
-          l.sd[j] = cp.distance;
+          l.sd[j] = sd;
           for (int r = 0; r < 3; ++r) l.nrm[3 * j + r] = cp.normal[r];
-          l.depth = std::max(l.depth, -cp.distance);
-          if (t.resolve) l.violation = std::max(l.violation, keep - cp.distance);
-          if (cp.distance <= margin(a, l.other) * 1.001 + 1e-9) ++l.nodes;
+          l.depth = std::max(l.depth, -(cp.distance + rd));
+          l.nearest = std::min(l.nearest, sd);
+          if (t.resolve) l.violation = std::max(l.violation, keep - sd);
+          if (sd <= gap * 1.001 + 1e-9 && !(rd > 0 && sd >= gap * 0.999)) ++l.nodes;
         }
       }
     };
@@ -579,16 +641,28 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
         worst[group_of[k]] = std::max(worst[group_of[k]], dynamic ? l.violation : l.depth);
       }
     }
+    // Members to solve again: those with a node within the gap of a neighbour or a neighbour's node
+    // within theirs (the others keep their state: nothing of theirs is near).
+    std::vector<unsigned char> near(K, 0);
+    for (int k : current) {
+      const Slot& s = *slots_[handles[k]];
+      for (int li = 0; li < s.link_count; ++li) {
+        const Slot::Link& l = s.links[li];
+        if (l.nearest < margin(k, l.other) * 1.001 + kContactTolerance) near[k] = near[l.other] = 1;
+      }
+    }
     std::vector<int> next;
     for (int k : current)
       if (live[group_of[k]] && worst[group_of[k]] > kContactTolerance && pass < kContactPasses) next.push_back(k);
     if (next.empty()) break;
     current.swap(next);
+    for (int k : current) slots_[handles[k]]->solved = false;
     // Solve: each member against its neighbours' surfaces of this pass, yielded.
     const std::function<void(int)> solve = [&](int i) {
       const int a = current[i];
       Slot& s = *slots_[handles[a]];
-      if (!s.resolve) return;
+      if (!s.resolve || !near[a]) return;
+      s.solved = true;
       Muscle& m = *s.muscle;
       const double gap = thickness(a);
       const std::vector<const RigidCollider*> rigid = m.contact().colliders();
@@ -604,6 +678,15 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
         if (!l.obstacle) l.obstacle = std::make_unique<RigidCollider>("muscle '" + t.muscle->name() + "'");
         l.obstacle->rebuild(l.yielded.data(), t.muscle->node_count(), t.faces.data(),
                             static_cast<int>(t.faces.size() / 3));
+        // This muscle's nodes inside the neighbour at rest may stay that deep (and the gap) inside.
+        l.offsets.clear();
+        const auto rest_in = t.rest_inside.find(handles[a]);
+        if (rest_in != t.rest_inside.end() && static_cast<int>(rest_in->second.size()) == m.node_count()) {
+          l.offsets.assign(rest_in->second.size(), 0.0);
+          for (size_t i = 0; i < l.offsets.size(); ++i)
+            if (rest_in->second[i] > 0) l.offsets[i] = rest_in->second[i] + gap;
+        }
+        l.obstacle->set_node_offsets(l.offsets);
         all.push_back(l.obstacle.get());
       }
       try {
@@ -621,7 +704,7 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
     pool_->parallel_for(static_cast<int>(current.size()), solve);
     for (int k : current) {
       Slot& s = *slots_[handles[k]];
-      if (!s.resolve) continue;
+      if (!s.solved) continue;
       s.world.swap(s.world_next);
       bounds(s.world, s.lo, s.hi);
     }

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <map>
 #include <memory>
 #include <numeric>
@@ -37,7 +38,11 @@ MuscleParams pair_params(SolveMode mode = SolveMode::QuasiStatic) {
 }
 
 // A muscle of radius 20 mm and length 120 along z, its line on frame 0 (an identity bone) at x = x0.
-int add_muscle(MuscleSystem& sys, double x0, const MuscleParams& p, const std::string& name) {
+// Its rest place: x = rest (by default 22/15 x0: muscles at +-15 are 4 mm apart at rest, so that an
+// overlap at rest, kept as the rest offset, does not hide the pressing of the frames' lines).
+int add_muscle(MuscleSystem& sys, double x0, const MuscleParams& p, const std::string& name,
+               double rest = std::numeric_limits<double>::quiet_NaN()) {
+  x0 = std::isnan(rest) ? x0 * 22.0 / 15.0 : rest;
   mesh::TriMesh e = mesh::ellipsoid(20, 20, 60, 16, 24);
   for (Eigen::Index i = 0; i < e.V.rows(); ++i) e.V(i, 0) += x0;
   MuscleGrid g = resample(e, p.slices, p.points, {x0, 0, -60}, {x0, 0, 60});
@@ -343,4 +348,47 @@ TEST(MuscleContact, DISABLED_ADynamicPairIsStillOnceThePoseHolds) {
     double dab, dba;
     EXPECT_LT(dynamic_pair(integ, dab, dba), 0.01);
   }
+}
+
+TEST(MuscleContact, AnOverlapAtRestIsKeptAsTheRestOffset) {
+  // Two muscles overlapping by 10 mm at rest (their rest places at x = -+15).
+  MuscleSystem alone(1);
+  const int s = add_muscle(alone, -15, pair_params(), "solo", -15);
+  frame(alone, 1, {s}, {attachments(-15)});
+  MuscleSystem sys(1);
+  const int a = add_muscle(sys, -15, pair_params(), "left", -15);
+  const int b = add_muscle(sys, 15, pair_params(), "right", 15);
+  sys.set_muscle_neighbours(a, {b});
+  // The figures: each one's nodes inside the other at rest (the 12-point grid's rings: up to ~5 mm).
+  const std::vector<MuscleSystem::ContactPair> ra = sys.rest_overlaps(a), rb = sys.rest_overlaps(b);
+  ASSERT_EQ(ra.size(), 1u);
+  ASSERT_EQ(rb.size(), 1u);
+  EXPECT_EQ(ra[0].other, b);
+  EXPECT_EQ(rb[0].other, a);
+  std::printf("[muscle contact] rest overlap: %.3f mm, %d nodes / %.3f mm, %d nodes\n", ra[0].max_depth, ra[0].nodes,
+              rb[0].max_depth, rb[0].nodes);
+  EXPECT_GT(ra[0].max_depth, 3.0);
+  EXPECT_LT(ra[0].max_depth, 10.5);
+  EXPECT_GT(ra[0].nodes, 3);
+  EXPECT_NEAR(ra[0].max_depth, rb[0].max_depth, 1e-6);
+  EXPECT_EQ(ra[0].nodes, rb[0].nodes);
+  // At the rest pose: as if alone (nothing beyond the rest overlap, no pass solves anything).
+  frame(sys, 1, {a, b}, {attachments(-15), attachments(15)});
+  EXPECT_LE(max_diff(sys.shown_nodes(a), alone.shown_nodes(s)), 1e-9);
+  EXPECT_EQ(sys.contact_passes(a), 0);
+  // Pressed 4 mm further together: no node deeper than its rest overlap (beyond the tolerance).
+  frame(sys, 2, {a, b}, {attachments(-13), attachments(13)});
+  EXPECT_GE(sys.contact_passes(a), 1);
+  ASSERT_FALSE(sys.contact_pairs(a).empty());
+  ASSERT_FALSE(sys.contact_pairs(b).empty());
+  std::printf("[muscle contact] pressed 4 mm beyond the rest overlap: %d passes, deepest beyond it %.3f / %.3f mm\n",
+              sys.contact_passes(a), sys.contact_pairs(a)[0].max_depth, sys.contact_pairs(b)[0].max_depth);
+  EXPECT_LE(sys.contact_pairs(a)[0].max_depth, 0.5);
+  EXPECT_LE(sys.contact_pairs(b)[0].max_depth, 0.5);
+  EXPECT_NEAR(sys.muscle(a).volume() / sys.muscle(a).rest_volume(), 1.0, 0.01);
+  // A pair apart at rest has no rest overlap.
+  MuscleSystem apart(1);
+  const int c = add_muscle(apart, -15, pair_params(), "left"), d = add_muscle(apart, 15, pair_params(), "right");
+  apart.set_muscle_neighbours(c, {d});
+  EXPECT_TRUE(apart.rest_overlaps(c).empty());
 }

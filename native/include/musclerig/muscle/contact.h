@@ -64,6 +64,11 @@ class RigidCollider {
   // An empty collider whose surface its owner rebuilds (muscle against muscle: a neighbour's surface
   // this pass, world mm, identity transform). The owner's topology is trusted: closed, outward.
   explicit RigidCollider(std::string name) : name_(std::move(name)) {}
+  // Per node of the muscle kept out of it (muscle against muscle: its overlap at rest, system.h):
+  // node i may be offsets[i] world mm nearer than the gap (its constraint plane moved inward by
+  // that; a positive offset beyond the gap lets it stay inside). Empty (the default): none.
+  void set_node_offsets(const std::vector<double>& offsets) { offsets_ = offsets; }
+  double node_offset(int i) const { return i < static_cast<int>(offsets_.size()) ? offsets_[i] : 0.0; }
   // The same faces on new vertices, or a new surface (not validated; allocates like a build).
   void rebuild(const double* V, int nv, const int* F, int nf) { tree_.build(V, nv, F, nf); }
   // Where the collider is this frame: world = R q + t (R a rotation; throws otherwise).
@@ -84,6 +89,7 @@ class RigidCollider {
 
  private:
   std::string name_, warning_;
+  std::vector<double> offsets_;
   mesh::ClosestPointTree tree_;
   Eigen::Matrix3d R_ = Eigen::Matrix3d::Identity();
   Eigen::Vector3d t_ = Eigen::Vector3d::Zero();
