@@ -42,6 +42,7 @@ class Colliders:
         self.system = system
         self.kept: dict[str, _Kept] = {}
         self.refused: dict[str, tuple[str, str]] = {}  # name -> (signature, message): said once per change
+        self.notes: dict[str, str] = {}  # name -> what is approximate about a collider that was built
 
     def sync(self, scene, depsgraph, mm: float, warn=None, only=None) -> dict[str, int]:
         """Every collider of the scene (or those named in `only`: the ones some muscle touches)
@@ -68,7 +69,8 @@ class Colliders:
                 self.refused[obj.name] = (signature, str(exc))
                 self.kept.pop(obj.name, None)
                 continue
-            if self.refused.pop(obj.name, None) is not None and warn is not None:
+            if (self.refused.pop(obj.name, None) is not None or obj.name not in self.notes) and warn is not None \
+                    and status.WARNINGS.get(obj.name, "").startswith("collider"):
                 status.unwarn(obj.name)
             ids[obj.name] = kept.id
         for name in [n for n in self.refused if n not in {o.name for o in used}]:
@@ -78,6 +80,9 @@ class Colliders:
         if warn is not None:
             for name, (_, message) in self.refused.items():
                 warn(name, message)
+            for name, message in self.notes.items():
+                if name in ids:
+                    warn(name, message)
         return ids
 
     def _add(self, obj, scale, mm: float) -> int:
@@ -89,7 +94,16 @@ class Colliders:
             raise ContactError(f"collider '{obj.name}': its mesh has no faces; give it a closed surface, or "
                                f"untick Muscle Collider")
         try:
-            return self.system.add_collider(N.RigidCollider(V, F, obj.name))
+            collider = N.RigidCollider(V, F, obj.name)
+            note = getattr(collider, "warning", "")
+            if note:  # built, but inside/outside is approximate near the defects: said once per change
+                message = (f"collider '{obj.name}': {note}; muscles are kept out of it, approximately near those "
+                           f"edges (close the mesh for an exact inside)")
+                print(f"MuscleRig: warning: {message}")
+                self.notes[obj.name] = message
+            else:
+                self.notes.pop(obj.name, None)
+            return self.system.add_collider(collider)
         except N.MuscleRigError as exc:
             detail = str(exc)
             prefix = f"mesh 'collider '{obj.name}'': "
