@@ -41,9 +41,15 @@ SCAPULA, CLAVICLE, HUMERUS, FOREARM = "r_scap_rotate", "r_clav_rotate", "r_shoul
 # Places are given in the frame of the bone they are on, in mm: on the humerus (d, l, a) = down the
 # shaft from the humeral head's centre, lateral, anterior; on the forearm (d, l, a) = down the
 # forearm from the elbow's centre, lateral, anterior; on the scapula, BODY coordinates at the zero
-# pose (x lateral, y anterior, z up). `shape`: the belly's largest half-width (across, mm), half-
-# depth (along `front`, mm), how far its centre sits out from the line toward `front` (mm), and
-# where along the belly it is thickest (0..1).
+# pose (x lateral, y anterior, z up). `shape` (see belly_mesh): how far the belly reaches from its
+# line toward lateral, medial, anterior and posterior (mm, before the taper to the tips; a number,
+# a pair origin end -> insertion end, or stations (t, mm) along the belly), how square its sections
+# are (`square`, 2 = ellipses) and where along the belly it is thickest (`peak`, 0..1). The heads lie
+# side by side around their lines, apart at rest (test_arm_sample checks no vertex of a belly is
+# inside another belly or a bone): the biceps' long head lateral, its short head medial, both in
+# front of the brachialis, which is thin under them and thick below their ends, on the front of the
+# lower humerus; the triceps' long head posteromedial, its lateral head posterolateral, its medial
+# head deep under both on the back of the humerus, reaching lowest.
 
 MUSCLES = [
     {"name": "r_biceps_brachii", "id": 200, "groups": ["right_upper_arm", "right_shoulder"], "heads": [
@@ -51,53 +57,61 @@ MUSCLES = [
          "origin": ("scapula", (133.0, -4.0, 1413.0)),                  # supraglenoid tubercle
          "controls": [("humerus", (-14.0, 3.0, 28.0))],                 # over the humeral head, Figure 4.4
          "insertion": ("forearm", (30.0, 3.0, 13.0)),                    # radial tuberosity
-         "tendon_origin": 100.0, "tendon_insertion": 82.0,
-         "shape": {"across": 18.0, "depth": 19.0, "out": 13.0, "peak": 0.56, "front": "anterior"},
-         "mms": {"points": 12, "slices": 14, "total_mass": 20.0}},
+         "tendon_origin": 85.0, "tendon_insertion": 105.0,
+         "shape": {"peak": 0.56, "square": 3.0, "lateral": (30.0, 18.0), "medial": (9.0, 3.5),  # beside the short head
+                   "anterior": (44.0, 26.0), "posterior": ((0, 10.0), (0.45, 8.0), (0.65, 4.0), (1, 2.5))},  # over the brachialis
+         "mms": {"points": 24, "slices": 14, "total_mass": 20.0}},
         {"head": "short head", "file": "r_biceps_short_head",
          "origin": ("scapula", (130.0, 33.0, 1404.0)),                  # coracoid process
          "insertion": ("forearm", (30.0, 3.0, 13.0)),
-         "tendon_origin": 50.0, "tendon_insertion": 82.0,
-         "shape": {"across": 17.0, "depth": 18.0, "out": 13.0, "peak": 0.56, "front": "anterior"},
-         "mms": {"points": 12, "slices": 14, "total_mass": 18.0}},
+         "tendon_origin": 45.0, "tendon_insertion": 105.0,
+         "shape": {"peak": 0.56, "square": 3.0, "lateral": (9.0, 3.5), "medial": (30.0, 18.0),  # beside the long head
+                   "anterior": (42.0, 24.0), "posterior": ((0, 10.0), (0.45, 8.0), (0.65, 4.0), (1, 2.5))},
+         "mms": {"points": 24, "slices": 14, "total_mass": 18.0}},
     ]},
     {"name": "r_triceps_brachii", "id": 201, "groups": ["right_upper_arm", "right_shoulder"], "heads": [
         {"head": "long head", "file": "r_triceps_long_head",
          "origin": ("scapula", (136.0, -14.0, 1362.0)),                 # infraglenoid tubercle
          "controls": [("humerus", (232.0, -4.0, -34.0))],               # behind the lower humerus, Figure 4.5
          "insertion": ("forearm", (-20.0, -3.0, -20.0)),                 # olecranon
-         "tendon_origin": 35.0, "tendon_insertion": 44.0,
-         "shape": {"across": 20.0, "depth": 19.0, "out": 9.0, "peak": 0.45, "front": "posteromedial"},
-         "mms": {"points": 12, "slices": 14, "total_mass": 22.0}},
+         "tendon_origin": 25.0, "tendon_insertion": 72.0,                # ends above the medial head's end
+         "shape": {"peak": 0.45, "square": 2.5, "lateral": (16.0, 7.0), "medial": 26.0,  # beside the lateral head
+                   "anterior": ((0, 12.0), (0.5, 6.0), (1, 2.0)), "posterior": ((0, 30.0), (0.5, 36.0), (1, 24.0))},
+         "mms": {"points": 20, "slices": 14, "total_mass": 22.0}},
         {"head": "lateral head", "file": "r_triceps_lateral_head",
          "origin": ("humerus", (48.0, 13.0, -11.0)),
          "controls": [("humerus", (232.0, 3.0, -34.0))],
          "insertion": ("forearm", (-20.0, 1.0, -20.0)),
-         "tendon_origin": 12.0, "tendon_insertion": 44.0,
-         "shape": {"across": 18.0, "depth": 16.0, "out": 8.0, "peak": 0.5, "front": "posterolateral"},
-         "mms": {"points": 12, "slices": 12, "total_mass": 16.0}},
+         "tendon_origin": 12.0, "tendon_insertion": 72.0,
+         "shape": {"peak": 0.5, "square": 2.5, "lateral": 27.0, "medial": (16.0, 7.0),  # beside the long head
+                   "anterior": (4.0, 2.0), "posterior": ((0, 28.0), (0.5, 33.0), (1, 22.0))},  # over the medial head
+         "mms": {"points": 20, "slices": 12, "total_mass": 16.0}},
         {"head": "medial head", "file": "r_triceps_medial_head",
          "origin": ("humerus", (95.0, -7.0, -10.0)),
          "controls": [("humerus", (232.0, -7.0, -33.0))],
          "insertion": ("forearm", (-20.0, -6.0, -20.0)),
          "tendon_origin": 8.0, "tendon_insertion": 42.0,
-         "shape": {"across": 17.0, "depth": 11.0, "out": 5.5, "peak": 0.6, "front": "posterior"},
-         "mms": {"points": 12, "slices": 10, "total_mass": 12.0}},
+         "shape": {"peak": 0.6, "square": 2.5, "lateral": 25.0, "medial": 21.0,  # deep, on the humerus
+                   "anterior": ((0, 2.5), (0.4, 9.5), (1, 20.0)), "posterior": (4.0, 1.5)},  # under the long and lateral heads
+         "mms": {"points": 24, "slices": 10, "total_mass": 12.0}},
     ]},
     {"name": "r_brachialis", "id": 202, "groups": ["right_upper_arm"], "heads": [
         {"head": "", "file": "r_brachialis",
-         "origin": ("humerus", (150.0, 0.0, 17.0)),                      # front of the lower half of the humerus
+         "origin": ("humerus", (150.0, 0.0, 11.5)),                      # front of the lower half of the humerus
          "insertion": ("forearm", (22.0, -5.0, 15.0)),                   # coronoid process of the ulna
-         "tendon_origin": 8.0, "tendon_insertion": 24.0,
-         "shape": {"across": 21.0, "depth": 9.5, "out": 6.5, "peak": 0.6, "front": "anterior"},
-         "mms": {"points": 12, "slices": 10, "total_mass": 15.0}},
+         "tendon_origin": 8.0, "tendon_insertion": 32.0,
+         "shape": {"peak": 0.68, "square": 2.5, "lateral": (14.0, 24.0), "medial": (16.0, 27.0),
+                   "anterior": ((0, 3.0), (0.45, 5.0), (0.7, 24.0), (1, 24.0)),  # thin under the biceps, thick below it
+                   "posterior": (1.5, 4.0)},  # on the humerus
+         "mms": {"points": 16, "slices": 10, "total_mass": 15.0}},
     ]},
 ]
 
 # Parameters every head shares (MuscleRig's quasi-static muscle with exact volume: each frame is
 # the equilibrium on that frame's line; the bulge keeps the belly's volume).
 MMS_COMMON = {"time_step": 0.01, "elasticity_h": 2.0, "elasticity_v": 5.0, "curvature_h": 2.0, "curvature_v": 5.0,
-              "damping": 3.0, "length_stepsize": 5.0, "fiber_stiffness": 2.0, "shape_stiffness": 50.0}
+              "damping": 3.0, "length_stepsize": 5.0, "fiber_stiffness": 2.0, "shape_stiffness": 50.0,
+              "contact_thickness": 0.5}  # mm kept between a belly and the bones and the other bellies
 
 BONE_FILES = [  # name, DOF node, skin groups
     ("r_clavicle", CLAVICLE, ["right_shoulder"]),
@@ -348,18 +362,21 @@ class Landmarks:
     def dof_of(self, bone: str) -> str:
         return {"scapula": SCAPULA, "humerus": HUMERUS, "forearm": FOREARM, "clavicle": CLAVICLE}[bone]
 
-    def to_node(self, dof: str, points) -> np.ndarray:
-        """BODY points (mm, zero pose) in a DOF node's frame."""
+    def node_frame(self, dof: str):
+        """A DOF node's frame at the zero pose: its axes (columns) and origin, BODY mm."""
         d = self.sk.dof_index(dof)
         D = np.array(self.state.dof_frame[d], dtype=np.float64)
-        o = np.array(self.state.joint_origin[self.sk.dof_joint[d]], dtype=np.float64)
+        return D, np.array(self.state.joint_origin[self.sk.dof_joint[d]], dtype=np.float64)
+
+    def to_node(self, dof: str, points) -> np.ndarray:
+        """BODY points (mm, zero pose) in a DOF node's frame."""
+        D, o = self.node_frame(dof)
         return (np.asarray(points, dtype=np.float64) - o) @ D
 
-    def front(self, name: str) -> np.ndarray:
-        """A direction about the upper arm (BODY frame), by name."""
-        _, _, lat, ant = self.upper
-        return {"anterior": ant, "posterior": -ant, "posterolateral": unit(-ant + 0.6 * lat),
-                "posteromedial": unit(-ant - 0.6 * lat), "lateral": lat}[name]
+    def from_node(self, dof: str, points) -> np.ndarray:
+        """A DOF node's points (mm) in the BODY frame at the zero pose."""
+        D, o = self.node_frame(dof)
+        return np.asarray(points, dtype=np.float64) @ D.T + o
 
 
 # ---- the bones ----------------------------------------------------------------------------------
@@ -468,22 +485,63 @@ def belly_ends(L: Landmarks, h):
     return start, end, length
 
 
+def shape_extents(sh, t) -> tuple:
+    """The belly's section before its taper, `t` (0..1) along it: how far it reaches from the line
+    (mm) toward lateral, medial, anterior, posterior. Each is a number, a pair (at the origin end,
+    at the insertion end) between which it runs linearly, or stations ((t, mm), ...) joined by
+    straight pieces."""
+    def at(v):
+        if np.isscalar(v):
+            return float(v)
+        if np.isscalar(v[0]):
+            return (1 - t) * float(v[0]) + t * float(v[1])
+        return float(np.interp(t, [x for x, _ in v], [y for _, y in v]))
+    return tuple(at(sh[k]) for k in ("lateral", "medial", "anterior", "posterior"))
+
+
+def section_frame(L: Landmarks, axis, tilt_deg: float = 0.0):
+    """Directions across a belly (unit, perpendicular to its axis): lateral and anterior of the
+    upper arm made perpendicular to the axis, turned by `tilt` degrees (lateral toward anterior)."""
+    _, _, _, ant = L.upper
+    e_a = across(ant, axis)
+    e_l = np.cross(axis, e_a)
+    c, s = math.cos(math.radians(tilt_deg)), math.sin(math.radians(tilt_deg))
+    return c * e_l + s * e_a, -s * e_l + c * e_a
+
+
+def section_inside(sh, t) -> float:
+    """Where the line falls in the belly's section at `t`: 0 at the section's centre, 1 on its
+    outline (the superellipse's own measure)."""
+    lat, med, ant, post = shape_extents(sh, t)
+    p = sh.get("square", 2.0)
+    cx, cy = 0.5 * (lat - med), 0.5 * (ant - post)
+    return abs(cx / (0.5 * (lat + med))) ** p + abs(cy / (0.5 * (ant + post))) ** p
+
+
 def belly_mesh(L: Landmarks, h, rings=44, segments=32):
-    """A fusiform belly between the rest belly's ends: elliptical sections, thickest at `peak`,
-    its centre `out` mm from the line toward `front` (zero at the tips, so the line stays inside)."""
+    """A fusiform belly between the rest belly's ends: superelliptic sections (exponent `square`,
+    2 = an ellipse) reaching `lateral`, `medial`, `anterior`, `posterior` mm from the line at the
+    thickest, which is at `peak` (0..1) along the belly; each section is that one scaled about the
+    line, down to the tips (on the line), so a belly never reaches past its extents: heads packed
+    side by side around their lines stay apart."""
     p0, p1, _ = belly_ends(L, h)
     sh = h["shape"]
     axis = unit(p1 - p0)
-    e_front = across(L.front(sh["front"]), axis)
-    e_side = np.cross(e_front, axis)
+    e_l, e_a = section_frame(L, axis, sh.get("tilt", 0.0))
     gamma = math.log(0.5) / math.log(sh["peak"])
+    power = 2.0 / sh.get("square", 2.0)
+    phi = 2 * math.pi * np.arange(segments) / segments
+    cos, sin = np.cos(phi), np.sin(phi)
+    u = np.sign(cos) * np.abs(cos) ** power
+    v = np.sign(sin) * np.abs(sin) ** power
     out = [p0]
     length = float(np.linalg.norm(p1 - p0))
     for k in range(1, rings):
         t = k / rings
-        s = math.sin(math.pi * t ** gamma)
-        c = p0 + t * length * axis + e_front * sh["out"] * s ** 1.6
-        out.append(ellipse(c, e_side, e_front, sh["across"] * s ** 0.7, sh["depth"] * s ** 0.7, segments))
+        s = math.sin(math.pi * t ** gamma) ** 0.7
+        lat, med, ant, post = shape_extents(sh, t)
+        c = p0 + t * length * axis + s * (0.5 * (lat - med) * e_l + 0.5 * (ant - post) * e_a)
+        out.append(c + s * (np.outer(0.5 * (lat + med) * u, e_l) + np.outer(0.5 * (ant + post) * v, e_a)))
     out.append(p1)
     return loft(out)
 
@@ -567,7 +625,8 @@ def model_text(L: Landmarks) -> str:
 
 def check(L: Landmarks, files: dict) -> None:
     """The sample's own checks: each rest belly on one straight segment of its line (the shape is
-    resampled along the belly's chord), closed and manifold muscle shapes, bones facing outward."""
+    resampled along the belly's chord) and its line well inside it, closed and manifold muscle
+    shapes, bones facing outward."""
     import musclerig_native as N
     for m in MUSCLES:
         for h in m["heads"]:
@@ -581,6 +640,9 @@ def check(L: Landmarks, files: dict) -> None:
                 arc += seg
             else:
                 raise ValueError(f"{h['file']}: the rest belly spans a control point; change its tendons")
+            inside = max(section_inside(h["shape"], t) for t in np.linspace(0.0, 1.0, 41))
+            if inside > 0.95:  # the grid's rays start on the line: it must run inside every section
+                raise ValueError(f"{h['file']}: the line runs at the edge of the belly ({inside:.2f}); widen it there")
             V, F = files[h["file"] + ".obj"]
             N.validate_closed_mesh(V, F.astype(np.int32), h["file"])
     for name in BONE_BUILDERS:

@@ -1,7 +1,7 @@
 # right triceps brachii, medial head (samples/arm/arm.M). Written by tools/make_arm_sample.py.
 .IV FILE NAME = r_triceps_medial_head.obj
 TIME STEP FOR THE SIMULATION = 0.01
-DEGREE OF SUBDIVISION IN X = 12
+DEGREE OF SUBDIVISION IN X = 24
 DEGREE OF SUBDIVISION IN Y = 10
 ELASTICITY CONSTANT (H) = 2.0
 ELASTICITY CONSTANT (V) = 5.0
@@ -14,3 +14,4 @@ VOLUME = exact
 FIBER STIFFNESS = 2.0
 MODE = quasi-static
 SHAPE STIFFNESS = 50.0
+CONTACT THICKNESS = 0.5

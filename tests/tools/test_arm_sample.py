@@ -2,7 +2,8 @@
 shot (tools/demo_arm.py), in the real bpy: the files regenerate byte for byte and parse, the .M
 model loads in Blender, and on the baked meshes the biceps thickens as the elbow flexes while the
 triceps, which the flexion stretches, never shortens. The control points keep the action lines
-off the humerus (thesis Figures 4.4 and 4.5) and the bellies stay out of the bones."""
+off the humerus (thesis Figures 4.4 and 4.5), the rest sculpts lie apart, and the bellies stay out
+of the bones (each head's Contact Thickness, 0.5 mm)."""
 
 import math
 import os
@@ -45,6 +46,62 @@ def test_the_generator_rewrites_the_sample_byte_for_byte():
     assert sorted(texts) == on_disk
     changed = [name for name, text in texts.items() if (ARM / name).read_bytes() != text.encode("ascii")]
     assert not changed, f"samples/arm differs from tools/make_arm_sample.py's output: {changed}"
+
+
+def _shells(V, F):
+    """The closed shells a mesh is a union of (bones are: shafts, ellipsoids, plates): (V, F) each."""
+    label = np.arange(len(V))
+    while True:  # every vertex takes the smallest label of its faces, until nothing changes
+        low = np.minimum.reduce([label[F[:, 0]], label[F[:, 1]], label[F[:, 2]]])
+        new = label.copy()
+        for k in range(3):
+            np.minimum.at(new, F[:, k], low)
+        if np.array_equal(new, label):
+            break
+        label = new
+    out = []
+    for root in np.unique(label[F[:, 0]]):
+        f = F[label[F[:, 0]] == root]
+        used = np.unique(f)
+        index = np.full(len(V), -1)
+        index[used] = np.arange(len(used))
+        out.append((np.ascontiguousarray(V[used]), index[f].astype(np.int32)))
+    return out
+
+
+def test_the_rest_sculpts_do_not_overlap():
+    """At rest the heads lie side by side (biceps long head lateral, short head medial, both in front
+    of the brachialis; triceps long head posteromedial, lateral head posterolateral, medial head deep
+    under both), touching at most: no vertex of a head is more than 0.3 mm inside another head or a
+    bone, nor a bone's vertex inside a head, by the generalized winding number over the closed meshes
+    of the files as written (bones from their DOF node's frame into the BODY frame). Each closed
+    shell of a bone is a body of its own, so a depth is the distance to the surface it is inside."""
+    L = make_arm_sample.Landmarks(str(ARM / "newton.tpl"))
+    bodies = {}
+    for _, _, stem, _ in make_arm_sample.head_names():
+        V, F = N.read_mesh(str(ARM / f"{stem}.obj"))
+        bodies[stem] = [(np.ascontiguousarray(V, dtype=np.float64), F.astype(np.int32))]
+    heads = list(bodies)
+    assert len(heads) == 6
+    for name, dof, _ in make_arm_sample.BONE_FILES:
+        V, F = N.read_mesh(str(ARM / f"{name}.obj"))
+        bodies[name] = _shells(L.from_node(dof, V.astype(np.float64)), F)
+    colliders = {name: [(N.RigidCollider(V, F, name), V.min(axis=0), V.max(axis=0)) for V, F in shells]
+                 for name, shells in bodies.items()}
+    worst = {}
+    for a, shells in bodies.items():
+        points = np.concatenate([V for V, _ in shells])
+        for b in (heads if a not in heads else bodies):  # heads against all; bones against the heads
+            if b == a:
+                continue
+            for c, lo, hi in colliders[b]:
+                near = points[np.all((points > lo) & (points < hi), axis=1)]  # only these can be inside
+                inside = c.winding_numbers(near) > 0.5 if len(near) else np.zeros(0, dtype=bool)
+                if inside.any():
+                    depth = float(-c.closest_points(near[inside])[2].min())
+                    worst[(a, b)] = max(worst.get((a, b), 0.0), depth)
+    deep = {f"{a} in {b}": round(d, 2) for (a, b), d in worst.items() if d > 0.3}
+    assert not deep, f"rest sculpts overlap (mm inside): {deep}"
 
 
 def test_every_mms_parses_and_agrees_with_the_model_file():
@@ -127,16 +184,16 @@ def test_baked_arm_biceps_thickens_and_triceps_never_shortens(addon, tmp_path):
     assert len(biceps) == 2 and len(triceps) == 3
     for n in biceps:
         area, length, volume = series(n, "mid_area"), series(n, "length"), series(n, "volume")
-        # Thicker at full flexion: the mid cross-section grows by at least 30% (1.44x and 1.38x as
-        # made), as the belly shortens by at least 20% (0.68x, 0.71x) at constant volume (1.3%).
+        # Thicker at full flexion: the mid cross-section grows by at least 30% (1.48x and 1.45x as
+        # made), as the belly shortens by at least 20% (0.67x, 0.69x) at constant volume (0.7%).
         assert area[FLEXED - 1] > 1.30 * area[0], f"{n}: mid cross-section x{area[FLEXED - 1] / area[0]:.3f}"
         assert length[FLEXED - 1] < 0.80 * length[0], f"{n}: length x{length[FLEXED - 1] / length[0]:.3f}"
         assert np.ptp(volume) < 0.02 * volume[0], f"{n}: volume varies by {np.ptp(volume) / volume[0]:.2%}"
     for n in triceps:
         length = series(n, "length")
         # The flexion stretches the triceps (the thesis's "extension action", Figure 4.5): through its
-        # control point each head lengthens at every frame of it (by at least 0.05 mm a frame, about
-        # 30% in all as made), and is back to its rest length when the arm is extended again.
+        # control point each head lengthens at every frame of it (by at least 0.05 mm a frame, 1.6 mm
+        # as made; 34% to 42% in all), and is back to its rest length when the arm is extended again.
         steps = np.diff(length[:FLEXED])
         assert steps.min() > 0.05, f"{n}: shortens by {-steps.min():.3f} mm while the elbow flexes"
         assert length[FLEXED - 1] > 1.2 * length[0], f"{n}: length x{length[FLEXED - 1] / length[0]:.3f}"
@@ -161,8 +218,10 @@ def test_baked_arm_biceps_thickens_and_triceps_never_shortens(addon, tmp_path):
             straight = inside_mm(line[[0, -1]], bone)
             assert straight > 30, f"{n} at frame {frame}: the straight line is only {straight} mm inside the humerus"
 
-    # The bellies stay out of the bones: at most 4% of any muscle's vertices inside a bone mesh at rest
-    # and at full flexion (the brachialis at full flexion is the most, at 2%).
+    # The bellies stay out of the bones: at most 1% of any muscle's vertices inside a bone mesh at rest
+    # and at full flexion. The contact (0.5 mm) keeps the grid's nodes out of the bones, so only the
+    # mesh between nodes could reach in; as made none does (without contact the brachialis's
+    # shortened, thickened belly would have 4.2% of its vertices in the humerus at full flexion).
     bone_objs = [bpy.data.objects[b] for b in ("r_scapula", "r_humerus", "r_ulna", "r_radius")]
     bone_tris = [demo_arm.triangles(b) for b in bone_objs]
     for frame in (1, FLEXED):
@@ -174,4 +233,4 @@ def test_baked_arm_biceps_thickens_and_triceps_never_shortens(addon, tmp_path):
                 M = demo_arm.world_vertices_mm(bpy.data.objects[n])
                 near = np.all((M > lo) & (M < hi), axis=1)
                 frac = demo_arm.inside(M[near], B, bt).sum() / len(M) if near.any() else 0.0
-                assert frac <= 0.04, f"{n} at frame {frame}: {frac:.1%} of its vertices are inside {bone.name}"
+                assert frac <= 0.01, f"{n} at frame {frame}: {frac:.1%} of its vertices are inside {bone.name}"
