@@ -54,7 +54,7 @@ struct MuscleSystem::Slot {
     int other = -1;  // index in the call
     std::vector<double> sd, nrm;
     std::vector<int> hint;
-    const std::vector<double>* rest = nullptr;  // the neighbour's nodes' depth inside this rest surface
+    const std::vector<double>* rest = nullptr;  // the neighbour's nodes' signed distances to this rest surface
     // depth: beyond the rest overlap; violation: the most a node of a moving neighbour is inside its
     // gap; nearest: the least signed distance (the rest offset counted) of the neighbour's nodes.
     double depth = 0.0, violation = 0.0, nearest = 0.0;
@@ -424,14 +424,11 @@ const std::vector<double>& MuscleSystem::rest_depths(Slot& c, const Slot& o, int
     c.rest_tree.build(c.muscle->model().rest_x.data(), c.muscle->node_count(), c.faces.data(),
                       static_cast<int>(c.faces.size() / 3));
   std::vector<double>& d = c.rest_inside[other];
-  d.assign(n, 0.0);
+  d.assign(n, std::numeric_limits<double>::infinity());
   const std::vector<double>& x = o.muscle->model().rest_x;
   mesh::ClosestPoint cp;
-  for (int j = 0; j < n; ++j) {
-    const Eigen::Vector3d p(&x[3 * j]);
-    if ((p.array() < c.rest_tree.lo().array()).any() || (p.array() > c.rest_tree.hi().array()).any()) continue;
-    if (c.rest_tree.closest(p, cp) && cp.distance < 0) d[j] = -cp.distance;
-  }
+  for (int j = 0; j < n; ++j)
+    if (c.rest_tree.closest(Eigen::Vector3d(&x[3 * j]), cp)) d[j] = cp.distance;
   return d;
 }
 
@@ -444,7 +441,7 @@ std::vector<MuscleSystem::ContactPair> MuscleSystem::rest_overlaps(int h) {
     ContactPair p;
     p.other = o;
     for (double v : d)
-      if (v > 0) p.max_depth = std::max(p.max_depth, v), ++p.nodes;
+      if (v < 0) p.max_depth = std::max(p.max_depth, -v), ++p.nodes;
     if (p.nodes) out.push_back(p);
   }
   return out;
@@ -475,21 +472,30 @@ void MuscleSystem::plan_contact(int frame, const std::vector<int>& handles, cons
       linked[k] = linked[j] = 1;
     }
   }
-  // Each component's digest: every member's drive key (and its baked frame), in handle order.
+  // Each component's digest: every member's drive key, in handle order.
   std::vector<int> order;
   for (int k = 0; k < K; ++k)
     if (linked[k]) order.push_back(k);
-  std::sort(order.begin(), order.end(), [&](int a, int b) { return handles[a] < handles[b]; });
+  // By name, not handle: a bake made before the runtimes were built again must still match.
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    const std::string &na = slots_[handles[a]]->muscle->name(), &nb = slots_[handles[b]]->muscle->name();
+    return na != nb ? na < nb : handles[a] < handles[b];
+  });
   std::vector<unsigned long long> hash(K, 1469598103934665603ull);
   for (int k : order) {
     Slot& s = *slots_[handles[k]];
     const int r = find_root(parent, k);
     s.component = r;
-    const double head[2] = {static_cast<double>(handles[k]), s.muscle->params().contact_thickness};
-    digest(hash[r], head, 2);
+    const std::string& name = s.muscle->name();
+    for (char c : name) {  // who, by name (handles change when runtimes are built again)
+      hash[r] ^= static_cast<unsigned char>(c);
+      hash[r] *= 1099511628211ull;
+    }
+    const double thickness = s.muscle->params().contact_thickness;
+    digest(hash[r], &thickness, 1);
     digest(hash[r], s.value.key.data(), s.value.key.size());
-    const auto baked = s.bake.find(frame);
-    if (baked != s.bake.end()) digest(hash[r], baked->second.state.data(), baked->second.state.size());
+    // Not the baked states: the key a bake is made with must be the key it is shown with (a bake
+    // of the group is checked against its own keys; see bake_stale).
   }
   for (int k : order) {
     Slot& s = *slots_[handles[k]];
@@ -599,6 +605,8 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
       for (int li = 0; li < s.link_count; ++li) {
         Slot::Link& l = s.links[li];
         const Slot& t = *slots_[handles[l.other]];
+        // Neither surface moved in the last pass: its figures stand.
+        if (pass > 0 && !s.solved && !t.solved) continue;
         const double gap = margin(a, l.other);
         const double reach = gap * 1.01 + kContactTolerance;
         const int n = t.muscle->node_count();
@@ -613,18 +621,19 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
           l.sd[j] = std::numeric_limits<double>::infinity();
           if ((p.array() < s.lo.array() - reach).any() || (p.array() > s.hi.array() + reach).any()) continue;
           // Unbounded: a node deep inside is far from the surface too.
+          // A node closer than the gap at rest (rd) is at the gap there: the surface counts gap - rd
+          // farther out for it. Unbounded: a node deep inside is far from the surface too.
+          const double rd = l.rest ? std::min((*l.rest)[j], gap) : gap;
           if (!s.tree.closest_within(p, std::numeric_limits<double>::infinity(), cp, l.hint[j])) continue;
-          // A node inside at rest by rd is at the gap there: its surface counts rd + gap farther out.
-          const double rd = l.rest ? (*l.rest)[j] : 0.0;
-          const double sd = rd > 0 ? cp.distance + rd + gap : cp.distance;
+          const double sd = cp.distance + (gap - rd);
           if (sd > reach) continue;
           l.hint[j] = cp.triangle;
           l.sd[j] = sd;
           for (int r = 0; r < 3; ++r) l.nrm[3 * j + r] = cp.normal[r];
-          l.depth = std::max(l.depth, -(cp.distance + rd));
+          l.depth = std::max(l.depth, std::min(rd, 0.0) - cp.distance);
           l.nearest = std::min(l.nearest, sd);
           if (t.resolve) l.violation = std::max(l.violation, keep - sd);
-          if (sd <= gap * 1.001 + 1e-9 && !(rd > 0 && sd >= gap * 0.999)) ++l.nodes;
+          if (sd <= gap * 1.001 + 1e-9 && !(rd < gap && sd >= gap * 0.999)) ++l.nodes;
         }
       }
     };
@@ -641,14 +650,15 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
         worst[group_of[k]] = std::max(worst[group_of[k]], dynamic ? l.violation : l.depth);
       }
     }
-    // Members to solve again: those with a node within the gap of a neighbour or a neighbour's node
-    // within theirs (the others keep their state: nothing of theirs is near).
+    // Members to solve again: the two of every pair where a node is more than the tolerance inside
+    // the gap (the rest offset counted). The others keep their state: a member solved in an earlier
+    // pass keeps that pass's answer (this frame's own), one never solved its own step's.
     std::vector<unsigned char> near(K, 0);
     for (int k : current) {
       const Slot& s = *slots_[handles[k]];
       for (int li = 0; li < s.link_count; ++li) {
         const Slot::Link& l = s.links[li];
-        if (l.nearest < margin(k, l.other) * 1.001 + kContactTolerance) near[k] = near[l.other] = 1;
+        if (l.nearest < margin(k, l.other) - kContactTolerance) near[k] = near[l.other] = 1;
       }
     }
     std::vector<int> next;
@@ -670,6 +680,13 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
       for (int li = 0; li < s.link_count; ++li) {
         Slot::Link& l = s.links[li];
         const Slot& t = *slots_[handles[l.other]];
+        // A neighbour with no node within twice the gap of this one, and this one none within twice
+        // the gap of it (the rest offsets counted), can not constrain it: not made a collider.
+        double back = std::numeric_limits<double>::infinity();
+        for (int ti = 0; ti < t.link_count; ++ti)
+          if (t.links[ti].other == a) back = t.links[ti].nearest;
+        const double within = 2.0 * margin(a, l.other) + kContactTolerance;
+        if (l.nearest > within && back > within) continue;
         const double f = t.resolve ? 0.5 : 0.0;  // an obstacle does not move: this muscle takes it all
         l.yielded = t.world;
         for (size_t j = 0; j < l.sd.size(); ++j)
@@ -678,13 +695,12 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
         if (!l.obstacle) l.obstacle = std::make_unique<RigidCollider>("muscle '" + t.muscle->name() + "'");
         l.obstacle->rebuild(l.yielded.data(), t.muscle->node_count(), t.faces.data(),
                             static_cast<int>(t.faces.size() / 3));
-        // This muscle's nodes inside the neighbour at rest may stay that deep (and the gap) inside.
+        // This muscle's nodes closer than the gap to the neighbour at rest may stay as close.
         l.offsets.clear();
         const auto rest_in = t.rest_inside.find(handles[a]);
         if (rest_in != t.rest_inside.end() && static_cast<int>(rest_in->second.size()) == m.node_count()) {
           l.offsets.assign(rest_in->second.size(), 0.0);
-          for (size_t i = 0; i < l.offsets.size(); ++i)
-            if (rest_in->second[i] > 0) l.offsets[i] = rest_in->second[i] + gap;
+          for (size_t i = 0; i < l.offsets.size(); ++i) l.offsets[i] = std::max(0.0, gap - rest_in->second[i]);
         }
         l.obstacle->set_node_offsets(l.offsets);
         all.push_back(l.obstacle.get());

@@ -140,13 +140,14 @@ class MuscleSystem {
   };
   const std::vector<ContactPair>& contact_pairs(int handle) const;
   int contact_passes(int handle) const;  // the passes its group took at the last evaluation (0: none)
-  // Overlaps at rest are kept as the rest offset: per neighbour pair and node, the node's depth
-  // inside the neighbour's rest surface (both at their rest shapes, in their rest frames; measured
-  // once, on first use) is an allowance: the node may be that deep (and the gap) inside the
-  // neighbour without being in contact, its constraint plane and the neighbour's yielded surface
-  // moved inward by that much. Nodes outside at rest keep the full rule. contact_pairs' depth is
-  // then the depth beyond the rest overlap. Per neighbour whose rest surface holds nodes of this
-  // muscle at rest: its handle, the deepest of them (mm) and how many.
+  // Overlaps at rest are kept as the rest offset: per neighbour pair and node, the node's signed
+  // distance to the neighbour's rest surface (both at their rest shapes, in their rest frames;
+  // measured once, on first use) sets an allowance: a node closer than the gap at rest (inside it,
+  // or within the gap) may come that close without being in contact, its constraint plane and the
+  // neighbour's yielded surface moved inward by (gap - rest distance). So the rest pose has no
+  // contact; nodes beyond the gap at rest keep the full rule. contact_pairs' depth is then the
+  // depth beyond the rest overlap. rest_overlaps: per neighbour whose rest surface holds nodes of
+  // this muscle at rest, its handle, the deepest of them (mm) and how many.
   std::vector<ContactPair> rest_overlaps(int handle);
 
  private:
@@ -160,7 +161,7 @@ class MuscleSystem {
   void run_contact_passes(double dt, const std::vector<int>& handles, std::vector<FrameOutcome>& out);
   void symmetrize_neighbours();
   static void ensure_faces(Slot& s);
-  // Nodes of `other` (handle other_handle) inside container's rest surface at rest: their depths.
+  // Nodes of `other` (handle other_handle) at rest: their signed distances to container's rest surface.
   const std::vector<double>& rest_depths(Slot& container, const Slot& other, int other_handle);
   std::vector<std::unique_ptr<Slot>> slots_;
   std::vector<std::shared_ptr<RigidCollider>> colliders_;
