@@ -317,6 +317,18 @@ def report(obj, system=None) -> list[tuple[str, int, float]]:
     return out
 
 
+def rest_overlaps(obj, system=None) -> list[tuple[str, float, int]]:
+    """[(other muscle, deepest mm, nodes)]: the muscles this one overlaps at the rest pose, an
+    overlap kept as their rest offset (only pressing beyond it is contact)."""
+    from . import runtime
+    rt = runtime.RUNTIME.get(obj.name)
+    system = system or runtime.system()
+    if rt is None or not hasattr(system, "rest_overlaps"):
+        return []
+    names = {r.handle: n for n, r in runtime.RUNTIME.items()}
+    return [(names.get(o, str(o)), float(d), int(c)) for o, d, c in system.rest_overlaps(rt.handle) if d > 0]
+
+
 def _frame_key(system, handle) -> bytes:
     return np.asarray(system.shown_matrix(handle)).tobytes() + np.asarray(system.shown_nodes(handle))[:4].tobytes()
 

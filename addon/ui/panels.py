@@ -243,6 +243,8 @@ def _draw_contact(layout, obj) -> None:
         for name, count, distance in pressed:
             text = f"{name}: {count} nodes touching" + (f", {-distance:.2f} mm overlap left" if distance < 0 else "")
             box.label(text=text, icon="DOT")
+        for name, depth, count in contact.rest_overlaps(obj):
+            box.label(text=f"{name}: overlaps it by {depth:.1f} mm at rest ({count} nodes), kept", icon="INFO")
 
 
 # What the panel says of the last frame, per decision of the time rules (muscle/frame_cache.h).
