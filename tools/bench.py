@@ -304,6 +304,10 @@ def contact_full_body(frames: int = 8) -> dict:
                 pairs += len(near)
                 system.set_muscle_neighbours(handles[i], near)
         stats = {"pairs": 0, "passes": 0}
+        if contact:  # overlaps at rest, kept as the rest offset (measured once, before the frames)
+            rest = [p for h in handles for p in system.rest_overlaps(h)]
+            stats["rest_pairs"] = len(rest) // 2
+            stats["rest_depth"] = max([p[1] for p in rest] or [0.0])
 
         def key(f):
             if f == frames:
@@ -370,7 +374,9 @@ def main() -> int:
           f"threads, {c['neighbour_pairs']} neighbour pairs): muscle stage {w['frame_ms']:.2f} ms without, "
           f"{c['frame_ms']:.2f} ms with muscle-against-muscle contact ({c['frame_ms'] / w['frame_ms']:.1f}x; target <= 2x: "
           f"{'met' if c['frame_ms'] <= 2 * w['frame_ms'] else 'NOT met'}); {c['pairs']} pairs touching, up to "
-          f"{c['passes']} passes, deepest node {c['depth']:.2f} mm; no bone meshes in samples/body (not timed against bones)")
+          f"{c['passes']} passes, deepest node {c['depth']:.2f} mm beyond the rest overlap ({c['rest_pairs']} pairs overlap "
+          f"at rest, up to {c['rest_depth']:.1f} mm, kept as the rest offset); no bone meshes in samples/body (not timed "
+          f"against bones)")
     rows = contact_collider_sizes()
     results["contact_colliders"] = rows
     for row in rows:
