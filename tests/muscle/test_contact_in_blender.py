@@ -239,3 +239,86 @@ def test_the_arm_sample_at_130_degrees_keeps_every_body_out_of_every_other(addon
         without = volume(bpy.data.objects[n]) / rest_volume(bpy.data.objects[n])
         assert abs(with_contact[n] - without) < 0.003, f"{mode}: {n} volume x{with_contact[n]:.4f} vs x{without:.4f}"
         assert abs(with_contact[n] - 1.0) < (0.015 if n == "r_triceps_medial_head" else 0.01), (n, with_contact[n])
+
+
+def test_every_way_a_muscle_shows_gives_the_contact_resolved_shape(addon, tmp_path):
+    """Live, baked (the bake shown, not set aside), an Alembic cache read back, Bake Shape Keys at its
+    samples and a Mirror twin's settings: the same contact-resolved muscle; a bound character mesh
+    (Bind to Muscles) is pushed by it as it is, not by the shape without contact."""
+    import os
+    from addon.io import cache_export
+    from addon.muscle import bake, mirror, runtime, shape_keys
+    from muscle_scenes import sleeve
+    arm, muscle, capsule, axis = scene_with_capsule("QUASI_STATIC")
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    char = sleeve(arm, name="Character", radius=0.045, rings=16, around=32)
+    bpy.context.view_layer.objects.active = char
+    assert bpy.ops.musclerig.bind_to_muscles() == {"FINISHED"}
+
+    def play(frames, what):
+        out = {}
+        for f in frames:
+            scene.frame_set(f)
+            out[f] = what()
+        return out
+
+    from muscle.test_shape_keys import evaluated_world
+    frames = (1, 12, 24, 36)
+    live = play(frames, lambda: world_vertices(muscle))
+    pushed = play(frames, lambda: evaluated_world(char))
+    for f in frames:
+        scene.frame_set(f)
+        assert inside(muscle, capsule)[0] <= 0.5
+    # the character follows what is there: without contact its push differs
+    muscle.musclerig_muscle.contact_thickness = 0.0
+    apart = play((24,), lambda: evaluated_world(char))
+    assert np.abs(apart[24] - pushed[24]).max() * 1000.0 > 0.2
+    muscle.musclerig_muscle.contact_thickness = GAP / 1000.0
+
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "contact.blend"))
+    written, failed = bake.bake([muscle], scene, 1, 48)
+    assert failed == {}
+    baked = play(frames, lambda: world_vertices(muscle))
+    assert runtime.RUNTIME[muscle.name].last_decision == "baked" and not runtime.RUNTIME[muscle.name].bake_stale
+    assert muscle.name not in runtime.STALE_BAKES
+    for f in frames:
+        assert np.abs(baked[f] - live[f]).max() * 1000.0 < 1e-3, f"baked frame {f}"
+
+    path = cache_export.export_cache(scene, [muscle], str(tmp_path / "contact.abc"), "ABC")
+    assert os.path.exists(path)
+
+    # Bake Shape Keys: quasi-static copies with the same contacts (samples at 0 and 2 rad: frames 1, 24)
+    result = shape_keys.bake_shape_keys(bpy.context, [muscle], shape_keys.parse_dof_list("r_elbow_flexion"), 5,
+                                        [(0.0, 2.0)])
+    shapes = bpy.data.objects[result.shapes[0].name]
+    for f in (1, 24):
+        scene.frame_set(f)
+        gap = float(np.abs(evaluated_world(shapes) - live[f]).max()) * 1000.0
+        assert gap < 0.01, f"shape keys at frame {f}: {gap:.4f} mm from the live contact solve"
+
+    # the cache read back
+    from blender_env import reset_scene
+    name = muscle.name
+    reset_scene()
+    bpy.ops.wm.alembic_import(filepath=path)
+    got = bpy.data.objects[name]
+    for f in frames:
+        scene = bpy.context.scene
+        scene.frame_set(f)
+        assert np.abs(evaluated_world(got) - live[f]).max() * 1000.0 < 0.01, f"alembic frame {f}"
+
+
+def test_mirror_muscle_copies_the_contact_set_up(addon):
+    from addon.muscle import contact, mirror
+    arm, muscle, capsule, axis = scene_with_capsule("QUASI_STATIC")
+    bpy.context.scene.frame_set(1)  # the elbow straight: the rig's rest pose
+    s = muscle.musclerig_muscle
+    s.collision_groups = (True, False, True) + (False,) * 5
+    s.collide_muscles = False
+    contact.exclude(muscle, [capsule])
+    twin = mirror.mirror_muscle(bpy.context, muscle)
+    t = twin.musclerig_muscle
+    assert tuple(t.collision_groups) == tuple(s.collision_groups) and not t.collide_muscles
+    assert t.contact_thickness == pytest.approx(s.contact_thickness)
+    assert [e.target.name for e in t.contact_exclude] == ["capsule"]  # no twin of its own: the same bone
