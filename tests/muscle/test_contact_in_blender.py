@@ -322,3 +322,23 @@ def test_mirror_muscle_copies_the_contact_set_up(addon):
     assert tuple(t.collision_groups) == tuple(s.collision_groups) and not t.collide_muscles
     assert t.contact_thickness == pytest.approx(s.contact_thickness)
     assert [e.target.name for e in t.contact_exclude] == ["capsule"]  # no twin of its own: the same bone
+
+
+def test_the_panels_show_colliders_and_what_a_muscle_presses_on(addon):
+    from recording_layout import draw
+    from addon.ui import panels
+    arm, muscle, capsule, axis = scene_with_capsule("QUASI_STATIC")
+    scene = bpy.context.scene
+    scene.frame_set(12)
+    bpy.context.view_layer.objects.active = capsule
+    log = draw(panels.MUSCLERIG_PT_muscle)  # a mesh that is no muscle: whether it is a collider
+    assert ("prop", "enabled") in log and ("prop", "groups") in log
+    bpy.context.view_layer.objects.active = muscle
+    log = draw(panels.MUSCLERIG_PT_muscle)
+    assert ("label", "Contact") in log and ("prop", "collision_groups") in log
+    assert ("operator", "musclerig.contact_exclude") in log
+    touching = [t for k, t in log if k == "label" and t.startswith("capsule: ")]
+    assert touching and "nodes touching" in touching[0], log
+    muscle.musclerig_muscle.contact_thickness = 0.0
+    log = draw(panels.MUSCLERIG_PT_muscle)
+    assert any(k == "label" and t.startswith("Off: set Contact Thickness") for k, t in log)
