@@ -229,14 +229,86 @@ void MuscleContact::init(int n, const std::vector<unsigned char>& free) {
   n_ = n;
   free_ = free;
   mask_ = free;
-  cand_node_.assign(n, 0);
-  cand_row_.assign(n, 0);
-  active_.assign(n, 0);
-  act_.assign(n, 0);
-  cand_n_.assign(n, Vector3d::Zero());
-  cand_h_.assign(n, 0.0);
-  cand_y_.assign(3 * n, 0.0);
+  build_samples();
   generation_ = -1;
+}
+
+void MuscleContact::set_grid(int slices, int points, int subdivisions) {
+  slices_ = slices;
+  points_ = points;
+  subdivisions_ = std::max(1, subdivisions);
+  build_samples();
+}
+
+void MuscleContact::build_samples() {
+  sample_k_.clear();
+  sample_w_.clear();
+  sample_m_.clear();
+  sample_q_.clear();
+  const int S = slices_, P = points_, m = subdivisions_;
+  if (S >= 1 && P >= 3 && m >= 2 && n_ == 2 + S * P && static_cast<int>(free_.size()) == n_) {
+    const int last = 1 + S * P;
+    const auto at = [&](int row, int k) { return row < 0 ? 0 : row >= S ? last : 1 + row * P + (k % P); };
+    // Band j: rows j-1 (a, b) and j (c, d), rays k and k+1 (binding.h). Points (u, v) = (i/m, l/m),
+    // i, l < m, but (0, 0): the others are the next quads' (or the extremity node).
+    for (int j = 0; j <= S; ++j)
+      for (int k = 0; k < P; ++k) {
+        const int q[4] = {at(j - 1, k), at(j - 1, k + 1), at(j, k), at(j, k + 1)};
+        for (int l = 0; l < m; ++l)
+          for (int i = 0; i < m; ++i) {
+            if (i == 0 && l == 0) continue;
+            if (j == 0 && l == 0) continue;  // the origin extremity itself
+            const double u = static_cast<double>(i) / m, v = static_cast<double>(l) / m;
+            const double w[4] = {(1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v};
+            int kk[4], cnt = 0;
+            double ww[4];
+            for (int c = 0; c < 4; ++c) {
+              if (w[c] <= 0) continue;
+              int f = 0;
+              while (f < cnt && kk[f] != q[c]) ++f;
+              if (f == cnt) kk[cnt] = q[c], ww[cnt++] = 0.0;
+              ww[f] += w[c];
+            }
+            if (cnt < 2) continue;  // a node
+            for (int c = 0; c < 4; ++c) {
+              sample_k_.push_back(c < cnt ? kk[c] : kk[0]);
+              sample_w_.push_back(c < cnt ? ww[c] : 0.0);
+            }
+            sample_m_.push_back(cnt);
+            sample_q_.push_back(j * P + k);
+          }
+      }
+  }
+  const int np = n_ + sample_count();
+  cand_node_.assign(np, 0);
+  cand_row_.assign(4 * static_cast<size_t>(np), 0);
+  cand_w_.assign(4 * static_cast<size_t>(np), 0.0);
+  cand_m_.assign(np, 0);
+  active_.assign(np, 0);
+  act_.assign(np, 0);
+  cand_n_.assign(np, Vector3d::Zero());
+  cand_h_.assign(np, 0.0);
+  cand_y_.assign(3 * static_cast<size_t>(np), 0.0);
+  hint_.clear();
+  const int quads = (slices_ + 1) * std::max(points_, 0);
+  quad_mark_.assign(sample_count() ? quads : 0, -1);
+  quad_depth_.assign(quad_mark_.size(), 0.0);
+  quad_cand_.assign(quad_mark_.size(), 0);
+}
+
+Vector3d MuscleContact::sample_at(const double* x, int s) const {
+  Vector3d y = Vector3d::Zero();
+  for (int c = 0; c < sample_m_[s]; ++c) y += sample_w_[4 * s + c] * node(x, sample_k_[4 * s + c]);
+  return y;
+}
+
+double MuscleContact::offset_of(int c, int i) const {
+  const RigidCollider& col = *colliders_[c];
+  if (i < n_) return col.node_offset(i);
+  const int s = i - n_;
+  double o = 0.0;
+  for (int k = 0; k < sample_m_[s]; ++k) o += sample_w_[4 * s + k] * col.node_offset(sample_k_[4 * s + k]);
+  return o;
 }
 
 bool MuscleContact::colliders_moved() {
@@ -257,9 +329,11 @@ void MuscleContact::begin(const Vector3d& origin, const Matrix3d& R, double scal
   scale_ = scale;
   stats_ = ContactStats();
   // Hints start again with every solve: its answers depend on this frame's input only.
-  hint_.assign(colliders_.size() * n_, -1);
-  last_q_.assign(colliders_.size() * n_, Vector3d::Zero());
-  last_d_.assign(colliders_.size() * n_, -std::numeric_limits<double>::infinity());
+  const size_t np = static_cast<size_t>(n_ + sample_count());
+  hint_.assign(colliders_.size() * np, -1);
+  held_.assign(sample_count(), 0);
+  last_q_.assign(colliders_.size() * np, Vector3d::Zero());
+  last_d_.assign(colliders_.size() * np, -std::numeric_limits<double>::infinity());
   // Nodes are candidates within twice the gap of a collider: its box grows by that (local mm).
   const double reach = 2.0 * thickness / scale;
   for (size_t c = 0; c < colliders_.size(); ++c) {
@@ -289,18 +363,32 @@ bool MuscleContact::detect(int i, const Vector3d& y, double reach, bool only_nea
                            Vector3d& target, double& depth, double& distance) {
   bool found = false;
   depth = -std::numeric_limits<double>::infinity();
+  const size_t np = static_cast<size_t>(n_ + sample_count());
   for (size_t c = 0; c < maps_.size(); ++c) {
     const Map& m = maps_[c];
     if (only_near && !m.near) continue;
     if ((y.array() < m.lo.array()).any() || (y.array() > m.hi.array()).any()) continue;
     const Vector3d q = m.A * y + m.b;
     mesh::ClosestPoint cp;
-    const size_t k = c * n_ + i;
+    const size_t k = c * np + i;
     if (last_d_[k] - (q - last_q_[k]).norm() >= thickness_ + reach) continue;  // still out of reach
+    if (i >= n_) {
+      // A sample is no nearer than its corners' last distances less how far it is from where they
+      // were asked (their allowances aside): far corners spare its query.
+      const int s = i - n_;
+      const double off = offset_of(static_cast<int>(c), i);
+      double bound = std::numeric_limits<double>::infinity();
+      for (int a = 0; a < sample_m_[s]; ++a) {
+        const int node_i = sample_k_[4 * s + a];
+        const size_t kn = c * np + node_i;
+        bound = std::min(bound, last_d_[kn] - colliders_[c]->node_offset(node_i) - (q - last_q_[kn]).norm());
+      }
+      if (bound + off >= thickness_ + reach) continue;
+    }
     ++stats_.queries;
     if (!colliders_[c]->tree().closest_within(q, std::numeric_limits<double>::infinity(), cp, hint_[k])) continue;
-    // The node's allowance (its rest overlap, RigidCollider::set_node_offsets): the plane moved inward.
-    const double off = colliders_[c]->node_offset(i);
+    // The point's allowance (its rest overlap, RigidCollider::set_node_offsets): the plane moved inward.
+    const double off = offset_of(static_cast<int>(c), i);
     const double de = cp.distance + off;
     hint_[k] = cp.triangle;
     last_q_[k] = q;
@@ -338,7 +426,7 @@ int MuscleContact::slot_for(FactoredSystem& solver, int row) {
   return s;
 }
 
-void MuscleContact::global_step(FactoredSystem& solver, const double*, Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) {
+void MuscleContact::global_step(FactoredSystem& solver, const double* x, Eigen::Matrix<double, Eigen::Dynamic, 3>& sol) {
   if (maps_.empty() || !(thickness_ > 0)) return;
   const int nf = solver.free_count();
   const int cap = std::min(nf, kMaxColumns);
@@ -350,89 +438,213 @@ void MuscleContact::global_step(FactoredSystem& solver, const double*, Eigen::Ma
       lambda_.resize(cap);
       r_.resize(cap);
     }
+    force_.resize(3, cap);
+    dx_.resize(nf, 3);
     slot_of_.assign(nf, -1);
     slot_row_.assign(cap, -1);
+    row_mark_.assign(nf, -1);
+    touched_.assign(cap, 0);
     used_slots_ = 0;
     generation_ = solver.generation();
   }
+  if (mark_ > (1 << 30)) {
+    std::fill(row_mark_.begin(), row_mark_.end(), -1);
+    std::fill(quad_mark_.begin(), quad_mark_.end(), -1);
+    mark_ = 0;
+  }
   broad_phase(sol);
   const std::vector<int>& free_index = solver.free_index();
-  // Candidates: free nodes within twice the gap of a collider, at the unconstrained solution.
+  // Candidates: free nodes and surface samples within twice the gap of a collider, at the
+  // unconstrained solution (a sample's kinematic corners where the iterate has them).
   int nc = 0;
-  for (int i = 0; i < n_; ++i) {
-    const int row = free_index[i];
-    if (row < 0) continue;
-    const Vector3d y = sol.row(row).transpose();
+  const int ns = sample_count();
+  for (int i = 0; i < n_ + ns; ++i) {
+    Vector3d y;
+    int* rows = &cand_row_[4 * static_cast<size_t>(nc)];
+    double* ws = &cand_w_[4 * static_cast<size_t>(nc)];
+    int m = 0;
+    if (i < n_) {
+      const int row = free_index[i];
+      if (row < 0) continue;
+      y = sol.row(row).transpose();
+      rows[0] = row, ws[0] = 1.0, m = 1;
+    } else {
+      const int s = i - n_;
+      y.setZero();
+      for (int c = 0; c < sample_m_[s]; ++c) {
+        const int k = sample_k_[4 * s + c], row = free_index[k];
+        const double w = sample_w_[4 * s + c];
+        if (row >= 0) {
+          y += w * sol.row(row).transpose();
+          rows[m] = row, ws[m++] = w;
+        } else {
+          y += w * node(x, k);
+        }
+      }
+      if (m == 0) continue;
+    }
     Vector3d nrm, target;
     double h, depth, dist;
     if (!detect(i, y, thickness_, true, nrm, h, target, depth, dist)) continue;
     cand_node_[nc] = i;
-    cand_row_[nc] = row;
+    cand_m_[nc] = m;
     cand_n_[nc] = nrm;
     cand_h_[nc] = h;
     put(cand_y_.data(), nc, y);
-    active_[nc] = nrm.dot(y) < h ? 1 : 0;
+    // Samples join once the nodes' solution leaves them inside (below), or at once when they held
+    // in the last global step of this solve (the active set then settles across its iterations).
+    active_[nc] = nrm.dot(y) < h && (i < n_ || held_[i - n_]) ? 1 : 0;
     ++nc;
   }
   if (nc == 0) return;
   const double eps = 1e-9 * std::max(1.0, thickness_ / scale_);
+  const double sample_tol = std::max(eps, thickness_ / scale_);
+  // The point's correction for the forces of this pass (force_ per touched slot).
+  int ntouched = 0;
+  const auto moved = [&](int c) {
+    Vector3d d = Vector3d::Zero();
+    for (int a = 0; a < cand_m_[c]; ++a) d += cand_w_[4 * c + a] * dx_.row(cand_row_[4 * c + a]).transpose();
+    return d;
+  };
   int k = 0;
   for (int pass = 0;; ++pass) {
+    const int pick = ++mark_;
     ++stats_.constraint_passes;
+    // The active candidates whose corners' columns fit in the cache together.
     k = 0;
-    for (int c = 0; c < nc && k < cap; ++c)
-      if (active_[c]) act_[k++] = c;
-    if (k == 0) break;
-    // Columns of the active nodes; when the cache cannot hold them too, it starts again.
-    int missing = 0;
-    for (int a = 0; a < k; ++a) missing += slot_of_[cand_row_[act_[a]]] < 0;
-    if (used_slots_ + missing > cap) {
-      for (int s = 0; s < used_slots_; ++s) slot_of_[slot_row_[s]] = -1;
-      used_slots_ = 0;
-    }
-    for (int a = 0; a < k; ++a) slot_for(solver, cand_row_[act_[a]]);
-    // S lambda = r, S_ab = (Q^-1)_ab n_a . n_b, r_a = h_a - n_a . y_a; Cholesky in place.
-    for (int a = 0; a < k; ++a) {
-      const int ca = act_[a];
-      r_[a] = cand_h_[ca] - cand_n_[ca].dot(node(cand_y_.data(), ca));
-      for (int b = 0; b <= a; ++b) {
-        const int cb = act_[b];
-        S_(a, b) = columns_(cand_row_[ca], slot_of_[cand_row_[cb]]) * cand_n_[ca].dot(cand_n_[cb]);
+    int rows_needed = 0, missing = 0;
+    for (int c = 0; c < nc && k < cap; ++c) {
+      if (!active_[c]) continue;
+      int extra = 0, extra_missing = 0;
+      for (int a = 0; a < cand_m_[c]; ++a) {
+        const int row = cand_row_[4 * c + a];
+        if (row_mark_[row] == pick) continue;
+        ++extra;
+        extra_missing += slot_of_[row] < 0;
       }
+      if (rows_needed + extra > cap) continue;
+      for (int a = 0; a < cand_m_[c]; ++a) row_mark_[cand_row_[4 * c + a]] = pick;
+      rows_needed += extra;
+      missing += extra_missing;
+      act_[k++] = c;
     }
-    {
+    if (k == 0) break;
+    // Columns of the active points' corners; when the cache cannot hold them too, it starts again.
+    if (used_slots_ + missing > cap) {  // keep the columns this pass needs, drop the others
+      int kept = 0;
+      for (int s = 0; s < used_slots_; ++s) {
+        const int row = slot_row_[s];
+        if (row_mark_[row] != pick) {
+          slot_of_[row] = -1;
+          continue;
+        }
+        if (kept != s) columns_.col(kept) = columns_.col(s);
+        slot_of_[row] = kept;
+        slot_row_[kept++] = row;
+      }
+      used_slots_ = kept;
+    }
+    for (int a = 0; a < k; ++a)
+      for (int b = 0; b < cand_m_[act_[a]]; ++b) slot_for(solver, cand_row_[4 * act_[a] + b]);
+    // S lambda = r, S_ab = (n_a . n_b) sum_kl w_ak w_bl (Q^-1)_kl, r_a = h_a - n_a . y_a; Cholesky.
+    for (int tries = 0; tries < 2; ++tries) {
+      for (int a = 0; a < k; ++a) {
+        const int ca = act_[a];
+        r_[a] = cand_h_[ca] - cand_n_[ca].dot(node(cand_y_.data(), ca));
+        for (int b = 0; b <= a; ++b) {
+          const int cb = act_[b];
+          double q = 0.0;
+          for (int p = 0; p < cand_m_[ca]; ++p)
+            for (int l = 0; l < cand_m_[cb]; ++l)
+              q += cand_w_[4 * ca + p] * cand_w_[4 * cb + l] *
+                   columns_(cand_row_[4 * ca + p], slot_of_[cand_row_[4 * cb + l]]);
+          S_(a, b) = q * cand_n_[ca].dot(cand_n_[cb]);
+        }
+      }
       // In place on S's corner (Eigen's blocked Cholesky; no allocation at these sizes).
       Eigen::Ref<Eigen::MatrixXd> block = S_.topLeftCorner(k, k);
-      const double tiny = 1e-14 * block.diagonal().cwiseAbs().maxCoeff() + 1e-300;
+      const double tiny = (tries ? 1e-8 : 1e-14) * block.diagonal().cwiseAbs().maxCoeff() + 1e-300;
       block.diagonal().array() += tiny;
       Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(block);
       lambda_.head(k) = r_.head(k);
       if (llt.info() == Eigen::Success) {
         llt.solveInPlace(lambda_.head(k));
-      } else {  // not positive definite to rounding (nearly parallel duplicate planes): no push this pass
-        lambda_.head(k).setZero();
+        break;
+      }
+      // Not positive definite to rounding (nearly dependent planes: a sample and its corners on one
+      // plane): regularized once more, else no push this pass.
+      lambda_.head(k).setZero();
+    }
+    // This pass's forces per slot.
+    for (int t = 0; t < ntouched; ++t) force_.col(touched_[t]).setZero();
+    ntouched = 0;
+    const int touch = ++mark_;
+    for (int a = 0; a < k; ++a) {
+      const int ca = act_[a];
+      for (int b = 0; b < cand_m_[ca]; ++b) {
+        const int s = slot_of_[cand_row_[4 * ca + b]];
+        if (row_mark_[cand_row_[4 * ca + b]] != touch) {
+          row_mark_[cand_row_[4 * ca + b]] = touch;
+          force_.col(s).setZero();
+          touched_[ntouched++] = s;
+        }
+        force_.col(s) += cand_w_[4 * ca + b] * lambda_[a] * cand_n_[ca];
       }
     }
     if (pass + 1 >= kMaxPasses) break;
-    // Release the nodes the solution would pull onto the collider; then hold the ones it pushes in.
+    // Release the points the solution would pull onto the collider; then hold the ones it pushes in.
     bool changed = false;
     for (int a = 0; a < k; ++a)
       if (lambda_[a] < 0) active_[act_[a]] = 0, changed = true;
     if (changed) continue;
+    // Every free node's correction for this pass's forces, then each inactive point's.
+    dx_.setZero();
+    for (int t = 0; t < ntouched; ++t) dx_.noalias() += columns_.col(touched_[t]) * force_.col(touched_[t]).transpose();
+    const int best = ++mark_;
     for (int c = 0; c < nc; ++c) {
       if (active_[c]) continue;
-      Vector3d y = node(cand_y_.data(), c);
-      for (int a = 0; a < k; ++a) y += columns_(cand_row_[c], slot_of_[cand_row_[act_[a]]]) * lambda_[a] * cand_n_[act_[a]];
-      if (cand_n_[c].dot(y) < cand_h_[c] - eps) active_[c] = 1, changed = true;
+      const Vector3d y = node(cand_y_.data(), c) + moved(c);
+      const double v = cand_h_[c] - cand_n_[c].dot(y);
+      const int i = cand_node_[c];
+      if (i < n_) {
+        if (v > eps) active_[c] = 1, changed = true;
+        continue;
+      }
+      // A quad's samples are nearly dependent: only its deepest joins in a pass, and only when it is
+      // inside the collider itself, beyond the gap (the sagitta of a smooth collider between held
+      // nodes, a fraction of a millimetre, is left to the gap and the mesh's own projection: holding
+      // it too makes nearly dependent constraints over a broad contact, whose active set cycles).
+      if (!(v > sample_tol)) continue;
+      const int q = sample_q_[i - n_];
+      if (quad_mark_[q] != best || v > quad_depth_[q]) {
+        if (quad_mark_[q] == best) active_[quad_cand_[q]] = 0;
+        quad_mark_[q] = best, quad_depth_[q] = v, quad_cand_[q] = c;
+        active_[c] = 1, changed = true;
+      }
     }
     if (!changed) break;
   }
-  // The correction: every free node moves by sum_a (Q^-1)_{., a} lambda_a n_a.
+  // The correction: every free node moves by sum_s (Q^-1)_{., s} f_s (the forces clamped at 0).
+  int samples = 0;
+  for (int c = 0; c < nc; ++c)
+    if (cand_node_[c] >= n_) held_[cand_node_[c] - n_] = 0;
+  for (int t = 0; t < ntouched; ++t) force_.col(touched_[t]).setZero();
+  ntouched = 0;
+  const int touch = ++mark_;
   for (int a = 0; a < k; ++a) {
     const double l = std::max(lambda_[a], 0.0);
     if (l == 0) continue;
-    const int s = slot_of_[cand_row_[act_[a]]];
-    const Vector3d f = l * cand_n_[act_[a]];
+    const int ca = act_[a];
+    if (cand_node_[ca] >= n_) ++samples, held_[cand_node_[ca] - n_] = 1;
+    for (int b = 0; b < cand_m_[ca]; ++b) {
+      const int row = cand_row_[4 * ca + b], s = slot_of_[row];
+      if (row_mark_[row] != touch) row_mark_[row] = touch, force_.col(s).setZero(), touched_[ntouched++] = s;
+      force_.col(s) += cand_w_[4 * ca + b] * l * cand_n_[ca];
+    }
+  }
+  for (int t = 0; t < ntouched; ++t) {
+    const int s = touched_[t];
+    const Vector3d f = force_.col(s);
     for (int r = 0; r < nf; ++r) {
       const double g = columns_(r, s);
       sol(r, 0) += g * f[0];
@@ -440,30 +652,71 @@ void MuscleContact::global_step(FactoredSystem& solver, const double*, Eigen::Ma
       sol(r, 2) += g * f[2];
     }
   }
+  stats_.samples_active = samples;
+}
+
+bool MuscleContact::project_sample(int s, const Vector3d& target, const Vector3d& nrm, double* x, double* v,
+                                   double h) {
+  double w2 = 0.0;
+  for (int c = 0; c < sample_m_[s]; ++c)
+    if (free_[sample_k_[4 * s + c]]) w2 += sample_w_[4 * s + c] * sample_w_[4 * s + c];
+  if (!(w2 > 0)) return false;
+  const Vector3d y = sample_at(x, s), dy = target - y;
+  for (int c = 0; c < sample_m_[s]; ++c) {
+    const int k = sample_k_[4 * s + c];
+    if (free_[k]) put(x, k, node(x, k) + (sample_w_[4 * s + c] / w2) * dy);
+  }
+  if (!v) return true;
+  Vector3d vy = sample_at(v, s), dv = Vector3d::Zero();
+  const double vn = nrm.dot(vy);
+  if (vn < 0) dv -= vn * nrm, vy -= vn * nrm;
+  if (friction_ > 0 && h > 0) {
+    const Vector3d vt = vy - nrm.dot(vy) * nrm;
+    const double st = vt.norm(), dvt = friction_ * dy.norm() / h;
+    dv -= st <= dvt ? vt : Vector3d(vt * (dvt / st));
+  }
+  for (int c = 0; c < sample_m_[s]; ++c) {
+    const int k = sample_k_[4 * s + c];
+    if (free_[k]) put(v, k, node(v, k) + (sample_w_[4 * s + c] / w2) * dv);
+  }
+  return true;
 }
 
 int MuscleContact::project_positions(double* x, double* v, double h) {
   if (maps_.empty() || !(thickness_ > 0)) return 0;
   int moved = 0;
-  for (int i = 0; i < n_; ++i) {
-    if (!free_[i]) continue;
-    const Vector3d y = node(x, i);
-    Vector3d nrm, target;
-    double hp, depth, dist;
-    if (!detect(i, y, 0.0, false, nrm, hp, target, depth, dist) || !(depth > 0)) continue;
-    put(x, i, target);
-    ++moved;
-    if (!v) continue;
-    Vector3d vi = node(v, i);
-    const double vn = nrm.dot(vi);
-    if (vn < 0) vi -= vn * nrm;
-    if (friction_ > 0 && h > 0) {
-      // Coulomb-like: the tangential speed loses friction times the normal correction's speed.
-      const Vector3d vt = vi - nrm.dot(vi) * nrm;
-      const double st = vt.norm(), dv = friction_ * (target - y).norm() / h;
-      vi -= st <= dv ? vt : Vector3d(vt * (dv / st));
+  const int ns = sample_count();
+  // Nodes, then the surface samples (by their corners); a few sweeps, as a sample's corners can
+  // push a neighbouring point in.
+  for (int sweep = 0; sweep < (ns ? 3 : 1); ++sweep) {
+    int now = 0;
+    for (int i = 0; i < n_ + ns; ++i) {
+      if (i < n_ && !free_[i]) continue;
+      const Vector3d y = i < n_ ? node(x, i) : sample_at(x, i - n_);
+      Vector3d nrm, target;
+      double hp, depth, dist;
+      if (!detect(i, y, 0.0, false, nrm, hp, target, depth, dist) || !(depth > (sweep ? 1e-6 * thickness_ : 0.0)))
+        continue;
+      if (i >= n_) {
+        now += project_sample(i - n_, target, nrm, x, v, h);
+        continue;
+      }
+      put(x, i, target);
+      ++now;
+      if (!v) continue;
+      Vector3d vi = node(v, i);
+      const double vn = nrm.dot(vi);
+      if (vn < 0) vi -= vn * nrm;
+      if (friction_ > 0 && h > 0) {
+        // Coulomb-like: the tangential speed loses friction times the normal correction's speed.
+        const Vector3d vt = vi - nrm.dot(vi) * nrm;
+        const double st = vt.norm(), dv = friction_ * (target - y).norm() / h;
+        vi -= st <= dv ? vt : Vector3d(vt * (dv / st));
+      }
+      put(v, i, vi);
     }
-    put(v, i, vi);
+    moved += now;
+    if (!now) break;
   }
   return moved;
 }
@@ -471,25 +724,34 @@ int MuscleContact::project_positions(double* x, double* v, double h) {
 void MuscleContact::project_volume_and_contact(const mesh::Faces& F, double target, double tolerance, double* x,
                                                std::vector<double>& grad) {
   const double tol = 1e-3 * thickness_;
+  const int ns = sample_count();
   double worst = 0.0;
   for (int round = 0; round < 8; ++round) {
-    // Hold the nodes at (or inside) the gap where the contact puts them; the others keep the volume.
+    // Hold the points at (or inside) the gap where the contact puts them (a sample: its corners);
+    // the others keep the volume.
     mask_ = free_;
-    for (int i = 0; i < n_; ++i) {
-      if (!free_[i]) continue;
+    for (int i = 0; i < n_ + ns; ++i) {
+      if (i < n_ && !free_[i]) continue;
       Vector3d nrm, tgt;
       double hp, depth, dist;
-      if (!detect(i, node(x, i), tol, false, nrm, hp, tgt, depth, dist)) continue;
-      mask_[i] = 0;
-      if (depth > 0) put(x, i, tgt);
+      if (!detect(i, i < n_ ? node(x, i) : sample_at(x, i - n_), tol, false, nrm, hp, tgt, depth, dist)) continue;
+      if (i < n_) {
+        mask_[i] = 0;
+        if (depth > 0) put(x, i, tgt);
+      } else {
+        const int s = i - n_;
+        for (int c = 0; c < sample_m_[s]; ++c) mask_[sample_k_[4 * s + c]] = 0;
+        if (depth > 0) project_sample(s, tgt, nrm, x, nullptr, 0.0);
+      }
     }
     mesh::project_volume(F, mask_, target, tolerance, 6, x, grad);
     worst = 0.0;
-    for (int i = 0; i < n_; ++i) {
-      if (!free_[i]) continue;
+    for (int i = 0; i < n_ + ns; ++i) {
+      if (i < n_ && !free_[i]) continue;
       Vector3d nrm, tgt;
       double hp, depth, dist;
-      if (detect(i, node(x, i), 0.0, false, nrm, hp, tgt, depth, dist)) worst = std::max(worst, depth);
+      if (detect(i, i < n_ ? node(x, i) : sample_at(x, i - n_), 0.0, false, nrm, hp, tgt, depth, dist))
+        worst = std::max(worst, depth);
     }
     if (worst <= tol) break;
   }
@@ -501,12 +763,12 @@ void MuscleContact::measure(const double* x) {
   stats_.in_contact = 0;
   stats_.max_penetration = stats_.max_depth = 0.0;
   if (maps_.empty() || !(thickness_ > 0)) return;
-  for (int i = 0; i < n_; ++i) {
-    if (!free_[i]) continue;
+  for (int i = 0; i < n_ + sample_count(); ++i) {
+    if (i < n_ && !free_[i]) continue;
     Vector3d nrm, tgt;
     double hp, depth, dist;
-    if (!detect(i, node(x, i), tol, false, nrm, hp, tgt, depth, dist)) continue;
-    ++stats_.in_contact;
+    if (!detect(i, i < n_ ? node(x, i) : sample_at(x, i - n_), tol, false, nrm, hp, tgt, depth, dist)) continue;
+    stats_.in_contact += i < n_;
     stats_.max_penetration = std::max(stats_.max_penetration, depth);
     stats_.max_depth = std::max(stats_.max_depth, -dist);
   }

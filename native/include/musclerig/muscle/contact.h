@@ -36,6 +36,18 @@
 //   (contact_friction, 0..1) then takes off tangential speed in proportion to the normal
 //   correction (Coulomb-like). The quasi-static solve has no history, so it is frictionless.
 //
+// The grid's surface, not only its nodes (set_grid): a collider thinner than the node spacing (a
+// bone's crest, a capsule 24 mm across on a grid with 13-20 mm between nodes) would poke between
+// nodes that are all outside. So points on the grid's quads are candidates too: on each quad
+// (binding.h's layout) the bilinear points at u, v in {0, 1/m, .., (m-1)/m} other than its corner,
+// y = sum_k w_k x_k over its 4 corners (m = 2: its edges' midpoints and centre; the default 3). A
+// sample closer than the gap gets n . (sum_k w_k x_k) >= h; the capacitance matrix is then
+// S_ab = (n_a . n_b) sum_k sum_l w_ak w_bl (Q^-1)_{kl} over the corners' cached columns, and the
+// correction dx = Q^-1 sum_a lambda_a sum_k w_ak n_a e_k. Samples join the active set only when
+// the nodes' solution leaves them inside (a flat wall, where they are implied, adds none). The
+// position projections move a sample's free corners by w_k / sum w^2 of its correction (the least
+// squares move that puts it on its target), its velocity likewise.
+//
 // Broad phase: per solve, each collider's box in the muscle's frame; per iteration, the muscle's
 // box against it (expanded by the thickness); per node, the node against it. Nothing allocates
 // while solving once the first contact has sized the column cache.
@@ -101,8 +113,9 @@ struct ContactStats {
   int in_contact = 0;           // free nodes at the gap (within 1e-3 of it) at the end
   int constraint_passes = 0;    // active-set passes over all iterations
   long long queries = 0;        // closest-point queries (nodes near a collider's box, per pass)
-  double max_penetration = 0;   // world mm: deepest free node inside the gap at the end (0: none)
-  double max_depth = 0;         // world mm: deepest free node inside a collider itself (0: none)
+  double max_penetration = 0;   // world mm: deepest free node or surface sample inside the gap at the end
+  double max_depth = 0;         // world mm: deepest free node or surface sample inside a collider (0: none)
+  int samples_active = 0;       // surface samples held in the last global step's active set
 };
 
 // One muscle's contact: its colliders (not owned: they must outlive it), scratch sized once.
@@ -112,6 +125,11 @@ class MuscleContact : public GlobalConstraint {
   const std::vector<const RigidCollider*>& colliders() const { return colliders_; }
   // Sizes the scratch for n nodes (free[i] != 0 for the free ones).
   void init(int n, const std::vector<unsigned char>& free);
+  // The grid's dimensions (resample.h numbering, n = 2 + slices * points): its quads' surface is
+  // kept out too, with `subdivisions` samples per quad edge (see the top of this file; 1: the nodes
+  // only, as without a grid). Kept across init() while the node count matches; slices 0: none.
+  void set_grid(int slices, int points, int subdivisions = 3);
+  int sample_count() const { return static_cast<int>(sample_m_.size()); }
   // Before a solve or step: the muscle's frame (world = origin + scale R (local - c0)), the gap and
   // friction. Computes each collider's map and box in the muscle's frame.
   void begin(const Eigen::Vector3d& origin, const Eigen::Matrix3d& R, double scale, const Eigen::Vector3d& c0,
@@ -128,7 +146,8 @@ class MuscleContact : public GlobalConstraint {
   // Penetrating free nodes to the gap; with v (dynamic, step h), their velocity into the collider
   // removed and friction applied. Returns the nodes moved.
   int project_positions(double* x, double* v = nullptr, double h = 0.0);
-  // Measures x (local [n*3]) into stats().max_penetration / max_depth / in_contact.
+  // Measures x (local [n*3]) into stats().max_penetration / max_depth (nodes and surface samples)
+  // and in_contact (nodes).
   void measure(const double* x);
   const ContactStats& stats() const { return stats_; }
   void reset_stats() { stats_ = ContactStats(); }
@@ -142,10 +161,17 @@ class MuscleContact : public GlobalConstraint {
   // The most violated collider at local y within `reach` world mm beyond the gap: normal (local,
   // unit), plane offset h (n . x >= h), the target point (local) and depth = thickness - distance
   // (world mm). False when no collider is within reach.
-  // `i`: the node (its closest triangles of this solve are tried first).
+  // `i`: the point (node i < n, else sample i - n; its closest triangles of this solve are tried first).
   bool detect(int i, const Eigen::Vector3d& y, double reach, bool only_near, Eigen::Vector3d& n, double& h,
               Eigen::Vector3d& target, double& depth, double& distance);
   void broad_phase(const Eigen::Matrix<double, Eigen::Dynamic, 3>& sol);
+  void build_samples();
+  Eigen::Vector3d sample_at(const double* x, int s) const;
+  double offset_of(int c, int i) const;
+  // Moves sample s's free corners so that it lands on `target`; with v, its velocity into the
+  // collider (normal nrm) removed and friction applied. False when it has no free corner.
+  bool project_sample(int s, const Eigen::Vector3d& target, const Eigen::Vector3d& nrm, double* x, double* v,
+                      double h);
   int slot_for(FactoredSystem& solver, int row);
 
   std::vector<const RigidCollider*> colliders_;
@@ -160,10 +186,23 @@ class MuscleContact : public GlobalConstraint {
   std::vector<Eigen::Vector3d> last_q_;
   std::vector<double> last_d_;
   int n_ = 0;
+  int slices_ = 0, points_ = 0, subdivisions_ = 3;
+  // Surface samples: up to 4 corners (nodes) and weights each, their count.
+  std::vector<int> sample_k_, sample_m_, sample_q_;  // sample_q_: its quad (band * points + ray)
+  std::vector<int> quad_mark_, quad_cand_;          // per quad, this pass: its deepest joining sample
+  std::vector<double> quad_depth_;
+  std::vector<unsigned char> held_;  // per sample: held in the last global step of this solve
+  std::vector<double> sample_w_;
   std::vector<unsigned char> free_, mask_;
   double thickness_ = 0.0, friction_ = 0.0, scale_ = 1.0;
-  // Candidates of one global step: node, free row, normal, plane offset, active flag.
-  std::vector<int> cand_node_, cand_row_, active_;
+  // Candidates of one global step: point, its free rows and weights (up to 4), normal, plane offset,
+  // active flag.
+  std::vector<int> cand_node_, cand_row_, cand_m_, active_;
+  std::vector<double> cand_w_;
+  std::vector<int> row_mark_, touched_;  // per free row: the mark of its last use; slots touched
+  int mark_ = 0;
+  Eigen::Matrix<double, 3, Eigen::Dynamic> force_;  // per slot, this pass: sum of w lambda n
+  Eigen::Matrix<double, Eigen::Dynamic, 3> dx_;     // per free row, this pass: the correction
   std::vector<Eigen::Vector3d> cand_n_;
   std::vector<double> cand_h_, cand_y_;  // cand_y_: [3 * candidates] their unconstrained positions
   // Cached columns of Q^-1 (one per node in contact), their slot per free row.
