@@ -384,6 +384,8 @@ bool MuscleContact::detect(int i, const Vector3d& y, double reach, bool only_nea
         bound = std::min(bound, last_d_[kn] - colliders_[c]->node_offset(node_i) - (q - last_q_[kn]).norm());
       }
       if (bound + off >= thickness_ + reach) continue;
+      // Its first query starts from a corner's closest triangle (a near bound prunes the tree).
+      for (int a = 0; hint_[k] < 0 && a < sample_m_[s]; ++a) hint_[k] = hint_[c * np + sample_k_[4 * s + a]];
     }
     ++stats_.queries;
     if (!colliders_[c]->tree().closest_within(q, std::numeric_limits<double>::infinity(), cp, hint_[k])) continue;
@@ -485,7 +487,8 @@ void MuscleContact::global_step(FactoredSystem& solver, const double* x, Eigen::
     }
     Vector3d nrm, target;
     double h, depth, dist;
-    if (!detect(i, y, thickness_, true, nrm, h, target, depth, dist)) continue;
+    // Samples join only once inside the collider itself (below): no reach beyond the gap for them.
+    if (!detect(i, y, i < n_ ? thickness_ : 0.0, true, nrm, h, target, depth, dist)) continue;
     cand_node_[nc] = i;
     cand_m_[nc] = m;
     cand_n_[nc] = nrm;
