@@ -536,9 +536,14 @@ void Muscle::jiggle_forces(double dt) {
   state_.at_rest = false;
 }
 
-void Muscle::solve_static() {
+void Muscle::solve_static(bool warm, int max_iterations) {
   combined_goals(goal_to_.data(), goal_now_.data());
-  state_.x = goal_to_;
+  if (!warm) {
+    state_.x = goal_to_;
+  } else {  // from the state of this frame's earlier solve: the kinematic nodes on their goals
+    for (int i = 0; i < n_; ++i)
+      if (model_->kinematic[i]) put(state_.x.data(), i, node(goal_to_.data(), i));
+  }
   std::fill(state_.v.begin(), state_.v.end(), 0.0);
   Dynamics d = dynamics();
   bool ok = true;
@@ -551,7 +556,8 @@ void Muscle::solve_static() {
   if (contact)
     contact_.begin(frame_.origin, frame_.rotation, frame_.scale, model_->c0, params_.contact_thickness,
                    params_.contact_friction);
-  last_iterations_ = static_.solve(d, state_.x.data(), kStaticTolerance * model_->rest_extent, kStaticIterations,
+  last_iterations_ = static_.solve(d, state_.x.data(), kStaticTolerance * model_->rest_extent,
+                                   max_iterations > 0 ? max_iterations : kStaticIterations,
                                    contact ? &contact_ : nullptr);
   steps_ += last_iterations_;
   if (params_.volume == VolumeMode::Exact) {
@@ -667,7 +673,7 @@ void Muscle::contact_pass(double dt) {
   if (!contact_enabled()) return;
   if (params_.mode == SolveMode::QuasiStatic) {
     if (params_.activation != applied_activation_) apply_activation();
-    solve_static();
+    solve_static(true, kPassIterations);
     state_.goal = goal_to_;
     moved_ = false;
     state_.at_rest = true;

@@ -658,7 +658,7 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
       const Slot& s = *slots_[handles[k]];
       for (int li = 0; li < s.link_count; ++li) {
         const Slot::Link& l = s.links[li];
-        if (l.nearest < margin(k, l.other) - kContactTolerance) near[k] = near[l.other] = 1;
+        if (l.nearest < margin(k, l.other) - kContactBand) near[k] = near[l.other] = 1;
       }
     }
     std::vector<int> next;

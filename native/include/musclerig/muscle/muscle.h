@@ -150,10 +150,13 @@ class Muscle {
   bool contact_enabled() const { return params_.contact_thickness > 0 && !contact_.colliders().empty(); }
   const MuscleContact& contact() const { return contact_; }  // its figures of the last step
   // One pass of muscle-against-muscle contact (system.h) against the colliders set now (its rigid
-  // ones and its neighbours' surfaces): quasi-static, the equilibrium solved again from the shape
-  // goals on the current line (history-free); dynamic, the penetrating nodes projected to the gap,
+  // ones and its neighbours' surfaces): quasi-static, the equilibrium solved again on the current
+  // line, starting from the current state (this frame's own solve or earlier pass: call it after
+  // the frame's step, so the frame stays history-free) for at most kPassIterations local/global
+  // iterations, since it starts close; dynamic, the penetrating nodes projected to the gap,
   // their velocity into the colliders removed and friction applied as in a substep of step(dt).
   void contact_pass(double dt);
+  static constexpr int kPassIterations = 5;
   // The next step solves even if the muscle is at rest on an unchanged line (its state was
   // changed by a contact pass after its last step).
   void mark_moved() { moved_ = true; }
@@ -219,7 +222,9 @@ class Muscle {
   void rebuild_goal_stiffness();
   void update_world() { world_stale_ = true; }  // positions() maps the state to the world when asked
   void jiggle_forces(double dt);
-  void solve_static();
+  // From the goals (warm: from the current state, its kinematic nodes put on their goals); at most
+  // max_iterations (0: kStaticIterations).
+  void solve_static(bool warm = false, int max_iterations = 0);
   bool healthy() const;
   Dynamics dynamics() const;
   GridSpringConstants grid_constants() const;

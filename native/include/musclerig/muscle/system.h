@@ -117,11 +117,11 @@ class MuscleSystem {
   // baked, is an obstacle that does not move for it.
   // In evaluate, after every muscle's own step (in parallel, rigid colliders included), the
   // neighbours whose world boxes meet form groups; each group takes up to kContactPasses Jacobi
-  // passes: every non-baked member with a thickness is solved again (quasi-static: from its goals;
-  // dynamic: its nodes projected) against its neighbours' surfaces of the previous pass, each first
-  // "yielded": its nodes within the solved muscle's gap moved half the way out (none for an obstacle),
-  // so two muscles meet in the middle. A group stops when no node of a member is more than
-  // kContactTolerance mm inside another member. Everything is per group and per muscle, so the
+  // passes: every non-baked member with a thickness is solved again (quasi-static: from its state of
+  // this frame's own solve or previous pass, a few iterations; dynamic: its nodes projected) against
+  // its neighbours' surfaces of the previous pass, each first "yielded": its nodes within the solved
+  // muscle's gap moved half the way out (none for an obstacle), so two muscles meet in the middle.
+  // A group stops when no node of a member is more than kContactTolerance mm inside another member. Everything is per group and per muscle, so the
   // result is the same for any thread count and any order of handles.
   // Caches: the neighbours of one component (neighbour relation among the handles evaluated) are
   // decided as a unit: each member's frame key holds a digest of all the members' drive keys (and
@@ -129,6 +129,9 @@ class MuscleSystem {
   // again from its own frame's inputs.
   static constexpr int kContactPasses = 4;
   static constexpr double kContactTolerance = 0.02;  // world mm
+  // A pair is solved again only when a node is more than this inside the gap (the rest offset
+  // counted): nodes left at (or just inside) their allowance by the last pass do not count.
+  static constexpr double kContactBand = 0.05;  // world mm
   void set_muscle_neighbours(int handle, const std::vector<int>& handles);
   const std::vector<int>& muscle_neighbours(int handle) const;  // the symmetric relation, sorted
   // Per neighbour touched at the last evaluation: its handle, the deepest of this muscle's nodes
