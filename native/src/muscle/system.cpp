@@ -59,7 +59,8 @@ struct MuscleSystem::Slot {
     // gap; nearest: the least signed distance (the rest offset counted) of the neighbour's nodes.
     double depth = 0.0, violation = 0.0, nearest = 0.0;
     int nodes = 0;
-    std::vector<double> yielded, offsets;
+    std::vector<double> yielded, offsets, scratch;  // scratch: the next yielded surface
+    int built_for = -1;  // the handle whose yielded surface the obstacle holds
     std::unique_ptr<RigidCollider> obstacle;
   };
   std::vector<Link> links;
@@ -688,13 +689,19 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
         const double within = 2.0 * margin(a, l.other) + kContactTolerance;
         if (l.nearest > within && back > within) continue;
         const double f = t.resolve ? 0.5 : 0.0;  // an obstacle does not move: this muscle takes it all
-        l.yielded = t.world;
+        l.scratch = t.world;
         for (size_t j = 0; j < l.sd.size(); ++j)
           if (l.sd[j] < gap)
-            for (int r = 0; r < 3; ++r) l.yielded[3 * j + r] += f * (gap - l.sd[j]) * l.nrm[3 * j + r];
-        if (!l.obstacle) l.obstacle = std::make_unique<RigidCollider>("muscle '" + t.muscle->name() + "'");
-        l.obstacle->rebuild(l.yielded.data(), t.muscle->node_count(), t.faces.data(),
-                            static_cast<int>(t.faces.size() / 3));
+            for (int r = 0; r < 3; ++r) l.scratch[3 * j + r] += f * (gap - l.sd[j]) * l.nrm[3 * j + r];
+        // The same yielded surface as the tree was last built on (neither moved): kept.
+        if (!l.obstacle || l.built_for != handles[l.other] || l.scratch != l.yielded) {
+          l.yielded.swap(l.scratch);
+          if (!l.obstacle || l.built_for != handles[l.other])
+            l.obstacle = std::make_unique<RigidCollider>("muscle '" + t.muscle->name() + "'");
+          l.built_for = handles[l.other];
+          l.obstacle->rebuild(l.yielded.data(), t.muscle->node_count(), t.faces.data(),
+                              static_cast<int>(t.faces.size() / 3));
+        }
         // This muscle's nodes closer than the gap to the neighbour at rest may stay as close.
         l.offsets.clear();
         const auto rest_in = t.rest_inside.find(handles[a]);

@@ -121,8 +121,9 @@ class MuscleSystem {
   // this frame's own solve or previous pass, a few iterations; dynamic: its nodes projected) against
   // its neighbours' surfaces of the previous pass, each first "yielded": its nodes within the solved
   // muscle's gap moved half the way out (none for an obstacle), so two muscles meet in the middle.
-  // A group stops when no node of a member is more than kContactTolerance mm inside another member. Everything is per group and per muscle, so the
-  // result is the same for any thread count and any order of handles.
+  // A group stops when no node of a member is more than kContactTolerance mm inside another member.
+  // Everything is per group and per muscle, so the result is the same for any thread count and any
+  // order of handles.
   // Caches: the neighbours of one component (neighbour relation among the handles evaluated) are
   // decided as a unit: each member's frame key holds a digest of all the members' drive keys (and
   // bakes), and if any member must be solved, every non-baked member with a thickness is solved
