@@ -17,8 +17,11 @@ What a model becomes:
 - one quasi-static MuscleRig muscle per OpenSim muscle: the first path point is the origin, the
   last the insertion, the ones between are control points, each an empty on its body's bone (the
   moving and conditional ones are moved by the pre-frame stage); the tendon slack length is the
-  line's tendons, half at each end; the belly is an ellipsoid between the tendons whose volume is
-  the muscle's physiological volume, max isometric force / specific tension x optimal fibre length.
+  line's tendons, half at each end (split otherwise where a bone lies on the belly's chord); the
+  belly is a tube along the path between the tendons, clear of the bone meshes at the default pose
+  and at sampled poses (belly_tube), whose volume is the muscle's physiological volume, max
+  isometric force / specific tension x optimal fibre length; contact with the bones on (Contact
+  Thickness, 1 mm by default), muscle against muscle off.
 """
 
 from __future__ import annotations
@@ -226,7 +229,8 @@ def _store_model(arm, model: osim.OsimModel, path: str, u: float) -> None:
 
 # ---- bone meshes ---------------------------------------------------------------------------------
 
-def _bone_meshes(model: osim.OsimModel, path: str, arm, frames: dict, u: float, coll, warnings: list) -> list:
+def _bone_meshes(model: osim.OsimModel, path: str, arm, frames: dict, u: float, coll, warnings: list,
+                 ground_meshes: list | None = None) -> list:
     model_dir = os.path.dirname(os.path.abspath(path))
     bone_mat = _material("OpenSim Bone", (0.85, 0.80, 0.68))
     made = []
@@ -277,6 +281,11 @@ def _bone_meshes(model: osim.OsimModel, path: str, arm, frames: dict, u: float, 
             # A body's bone keeps the bellies out (muscle/contact.py); ground's meshes (a floor) do not.
             obj.musclerig_collider.enabled = body != "ground"
             made.append(obj)
+            if body != "ground" and body in frames and ground_meshes is not None:
+                X = np.asarray(frames[body], dtype=np.float64)  # at the default pose, in ground (metres)
+                VG = np.ascontiguousarray(V @ X[:3, :3].T + X[:3, 3])
+                FG = native.native.check_mesh(VG, np.asarray(F, dtype=np.int32), name)  # as the object's mesh
+                ground_meshes.append((name, VG, np.ascontiguousarray(FG, dtype=np.int32), body, V))
     return made
 
 
@@ -312,6 +321,258 @@ def belly_design(muscle: osim.Muscle, path_length: float, specific_tension_mpa: 
         c = min(c_slender, 0.5 * (1.0 - MIN_TENDON) * path_length)
         tendon = max(path_length - 2 * c, 0.0)
     return {"tendon_origin": tendon / 2, "tendon_insertion": tendon / 2, "volume": volume, "note": note}
+
+
+# ---- bellies along their paths, clear of the bones ------------------------------------------------------
+# A belly is a tube swept along the muscle's path between its tendons' ends, with sections in planes
+# across the belly's chord (the straight line between those ends) and each section's outline a
+# radius per direction about the chord. That is the shape the resampler reads exactly (runtime.build:
+# slices across the chord, rays from it, the outermost hit; the chord must stay inside), and the
+# muscle lays it along its bent rest spine. Each section is a circle whose centre follows the path
+# off the chord (as far as MAX_OFFSET of its radius, so the chord stays inside), its radius an
+# ellipsoid's profile; then every section is cut back where a bone vertex of the default pose would
+# lie within BONE_CLEARANCE of the surface, and the whole widened until it holds the muscle's volume.
+
+TUBE_RINGS, TUBE_SEGMENTS = 20, 24
+BONE_CLEARANCE = 0.003     # m: the least a bone vertex lies outside a belly at rest
+MAX_OFFSET = 0.6          # a section's centre strays at most this part of its radius from the chord
+MIN_SECTION = 0.0005      # m: the least radius a section keeps where a bone crosses its chord
+MAX_WIDEN = 4.0           # a belly cut back by bones is widened elsewhere at most this much
+POSE_REACH = 0.4          # the sampled poses: this part of the way from each coordinate's default to its ends
+CONTACT_THICKNESS_MM = 1.0  # the bellies' contact thickness with the bones at import (0: no contact)
+TENDON_SPLITS = (0.5, 0.35, 0.65, 0.2, 0.8, 0.0, 1.0)  # the origin's part of the tendon slack, tried in turn
+
+
+class Bones:
+    """The model's bone meshes in ground at the default pose (metres): their vertices, which the
+    bellies keep clear of, and native colliders (mm) to measure a belly's vertices against."""
+
+    def __init__(self, meshes: list):
+        self.names = [n for n, *_ in meshes]
+        self.points = np.concatenate([V for _, V, *_ in meshes]) if meshes else np.zeros((0, 3))
+        self.boxes = [(V.min(0), V.max(0)) for _, V, *_ in meshes]
+        self.local = [(body, VB) for _, _, _, body, VB in meshes]  # each mesh's body and its vertices there
+        self.poses = []  # (coordinate values, body frames, the bones' vertices in ground) at the sampled poses
+        self.colliders = []
+        for name, V, F, *_ in meshes:
+            try:
+                self.colliders.append(native.native.RigidCollider(np.ascontiguousarray(V * 1000.0), F, name))
+            except native.native.MuscleRigError:
+                self.colliders.append(None)
+
+    def sample_poses(self, model: osim.OsimModel, reach: float = None) -> None:
+        """The poses a belly is also kept clear of the bones at: each coordinate that moves one body
+        against another (not the root's free joint, not locked, not coupled) moved `reach` of the way
+        from its default to each end of its range, one at a time."""
+        reach = POSE_REACH if reach is None else reach
+        for c in model.coordinates.values():
+            parent = next((j.parent_body for j in model.joints.values() if j.name == c.joint), "ground")
+            if c.locked or c.motion.upper() == "COUPLED" or parent == "ground":
+                continue
+            for end in c.range:
+                q = dict(model.default_values())
+                q[c.name] = c.default + reach * (float(end) - c.default)
+                q = osim.resolve(model, q)
+                frames = osim.body_frames(model, q)
+                pts = np.concatenate([VB @ frames[body][:3, :3].T + frames[body][:3, 3] for body, VB in self.local])
+                self.poses.append((q, frames, pts))
+
+    def depths(self, P: np.ndarray) -> np.ndarray:
+        """Per point (metres) the most it lies inside a bone or within BONE_CLEARANCE of one
+        (metres; <= 0 clear): the clearance less its signed distance to the nearest bone."""
+        out = np.full(len(P), -np.inf)
+        lo, hi = P.min(0) - BONE_CLEARANCE, P.max(0) + BONE_CLEARANCE
+        for c, (blo, bhi) in zip(self.colliders, self.boxes):
+            if c is None or np.any(bhi < lo) or np.any(blo > hi):
+                continue
+            _, _, d = c.closest_points(np.ascontiguousarray(P * 1000.0))  # signed (pseudonormals): < 0 inside
+            out = np.maximum(out, BONE_CLEARANCE - d / 1000.0)
+        return out
+
+
+def _polyline_between(P: np.ndarray, s0: float, s1: float) -> np.ndarray:
+    """The part of the polyline P between arclengths s0 < s1: its two ends and the corners between."""
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    acc = np.concatenate([[0.0], np.cumsum(seg)])
+    inner = [P[i] for i in range(len(P)) if s0 < acc[i] < s1]
+    return np.array([_polyline_at(P, s0)] + inner + [_polyline_at(P, s1)])
+
+
+def _tube_faces(rings: int, segments: int) -> np.ndarray:
+    """A closed tube's triangles, outward: apex 0, ring i's vertex j at 1 + i*segments + j, apex last."""
+    def node(i, j):
+        return 1 + i * segments + j % segments
+    last = 1 + rings * segments
+    F = [(0, node(0, j + 1), node(0, j)) for j in range(segments)]
+    for i in range(rings - 1):
+        for j in range(segments):
+            F.append((node(i, j), node(i, j + 1), node(i + 1, j + 1)))
+            F.append((node(i, j), node(i + 1, j + 1), node(i + 1, j)))
+    F += [(last, node(rings - 1, j), node(rings - 1, j + 1)) for j in range(segments)]
+    return np.array(F, dtype=np.int32)
+
+
+def _volume(V: np.ndarray, F: np.ndarray) -> float:
+    a, b, c = V[F[:, 0]].T, V[F[:, 1]].T, V[F[:, 2]].T
+    return float((a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
+                  + a[2] * (b[0] * c[1] - b[1] * c[0])).sum() / 6.0)
+
+
+def belly_tube(P: np.ndarray, volume: float, bones: Bones | None, rings: int = TUBE_RINGS,
+               segments: int = TUBE_SEGMENTS, extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The belly along the path P [k, 3] (metres; P[0] and P[-1] the tendons' ends) holding
+    `volume` (m^3), clear of the bones' vertices: (V [2 + rings*segments, 3], F, info). info:
+    `held` (m^3), `blocked` (bone vertices within MIN_SECTION + BONE_CLEARANCE of the chord, which
+    no section can clear), `capped` (bone vertices the sections were cut back for), `inside` (the
+    belly's vertices still inside a bone), `near` (those within the clearance of one). `extra`: more
+    points [k, 3] to keep clear of, such as the bones' vertices at other poses carried into the
+    belly's frame at rest (_posed_bone_points)."""
+    a, b = P[0], P[-1]
+    L = float(np.linalg.norm(b - a))
+    u = (b - a) / L
+    e1, e2 = _basis(u)
+    t = np.arange(1, rings + 1) / (rings + 1)
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    total = float(seg.sum())
+    on_path = np.array([_polyline_at(P, x * total) for x in t])
+    dev = (on_path - a) - np.outer((on_path - a) @ u, u)          # the path off the chord, per ring
+    r0 = math.sqrt(3.0 * volume / (4.0 * math.pi * (L / 2))) if volume > 0 else 0.1 * L
+    w = np.sqrt(np.clip(1.0 - (2.0 * t - 1.0) ** 2, 0.0, 1.0))    # an ellipsoid's profile
+    off = np.linalg.norm(dev, axis=1)
+    keep = np.minimum(1.0, MAX_OFFSET * r0 * w / np.maximum(off, 1e-12))
+    o = np.stack([dev @ e1, dev @ e2], axis=1) * keep[:, None]  # each section's centre about the chord
+    th = 2.0 * math.pi * np.arange(segments) / segments
+    dirs = np.stack([np.cos(th), np.sin(th)], axis=1)
+    oe = o @ dirs.T                                               # [rings, segments]
+    oo = (o ** 2).sum(1)[:, None]
+
+    def radial(scale):
+        return oe + np.sqrt(np.maximum((scale * r0 * w[:, None]) ** 2 - oo + oe ** 2, 0.0))
+
+    caps = np.full((rings, segments), np.inf)
+    info = {"blocked": 0, "capped": 0}
+    if bones is not None and len(bones.points):
+        reach = (MAX_WIDEN + MAX_OFFSET) * r0 + BONE_CLEARANCE
+        lo, hi = np.minimum(a, b) - reach, np.maximum(a, b) + reach
+        cand = bones.points if extra is None or not len(extra) else np.concatenate([bones.points, extra])
+        Q = cand[np.all((cand > lo) & (cand < hi), axis=1)]
+        x = Q - a
+        along = x @ u
+        tq = along / L
+        perp = x - np.outer(along, u)
+        rho = np.linalg.norm(perp, axis=1)
+        sel = (tq > 0) & (tq < 1) & (rho < reach)
+        tq, rho, perp = tq[sel], rho[sel], perp[sel]
+        ang = np.mod(np.arctan2(perp @ e2, perp @ e1), 2 * math.pi)
+        cap = rho - BONE_CLEARANCE
+        info["blocked"] = int((cap < MIN_SECTION).sum())
+        f = tq * (rings + 1) - 1.0
+        i0 = np.floor(f).astype(int)
+        # Between an apex and its ring the surface is a cone: the ring may be wider by 1 / its share.
+        near_end = np.where(i0 < 0, tq / t[0], np.where(i0 >= rings - 1, (1 - tq) / (1 - t[-1]), 1.0))
+        cap = np.maximum(cap / np.maximum(near_end, 1e-6), MIN_SECTION)
+        g = ang / (2 * math.pi) * segments
+        j0 = np.floor(g).astype(int) % segments
+        for ii in (np.clip(i0, 0, rings - 1), np.clip(i0 + 1, 0, rings - 1)):
+            for jj in (j0, (j0 + 1) % segments):
+                np.minimum.at(caps, (ii, jj), cap)
+        info["capped"] = int(len(cap))
+    F = _tube_faces(rings, segments)
+    ring_dirs = dirs[:, 0:1] * e1 + dirs[:, 1:2] * e2              # [segments, 3]
+    centres = a + np.outer(t * L, u)
+
+    def mesh(scale, caps):
+        R = np.minimum(radial(scale), caps)
+        ringV = centres[:, None, :] + R[:, :, None] * ring_dirs[None, :, :]
+        return np.concatenate([a[None], ringV.reshape(-1, 3), b[None]])
+
+    def fit(caps):
+        if volume <= 0:
+            return 1.0
+        lo_s, hi_s = 0.2, MAX_WIDEN
+        if _volume(mesh(hi_s, caps), F) < volume:
+            return hi_s
+        for _ in range(22):
+            mid = 0.5 * (lo_s + hi_s)
+            lo_s, hi_s = (mid, hi_s) if _volume(mesh(mid, caps), F) < volume else (lo_s, mid)
+        return hi_s
+
+    scale = fit(caps)
+    V = mesh(scale, caps)
+    inside = near = 0
+    if bones is not None:
+        # Bone faces may still cut the belly between bone vertices: its own vertices are cut back
+        # along their rays by how far they are inside (or within the clearance), a few times.
+        for _ in range(4):
+            depth = bones.depths(V[1:-1]).reshape(rings, segments)
+            bad = depth > 0
+            if not bad.any():
+                break
+            R = np.minimum(radial(scale), caps)
+            caps = np.where(bad, np.maximum(R - 1.5 * depth, MIN_SECTION), caps)
+            scale = fit(caps)
+            V = mesh(scale, caps)
+        depth = bones.depths(V[1:-1])
+        inside, near = int((depth > BONE_CLEARANCE).sum()), int((depth > 0).sum())
+    info.update(held=_volume(V, F), scale=scale, inside=inside, near=near)
+    return V, F, info
+
+
+def _turn(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The least rotation taking unit u onto unit v."""
+    w, c = np.cross(u, v), float(u @ v)
+    if c < -1.0 + 1e-9:
+        e, _ = _basis(u)
+        return 2.0 * np.outer(e, e) - np.eye(3)
+    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    return np.eye(3) + K + K @ K / (1.0 + c)
+
+
+def _posed_bone_points(model, m, bones: Bones, s0: float, s1: float, a0: np.ndarray, b0: np.ndarray,
+                       reach: float) -> np.ndarray | None:
+    """The bones' vertices at each of `bones.poses`, carried into the belly's frame at rest as the
+    muscle carries its shape (muscle.cpp: its chord turned the least way onto the rest chord,
+    stretched along it, thickened by sqrt(rest / posed length)): a belly clear of these is clear
+    of the bones at those poses too, to the extent its shape follows its chord. s0 and s1: the
+    tendons (metres along the path) at the origin and insertion."""
+    if bones is None or not bones.poses:
+        return None
+    L0 = float(np.linalg.norm(b0 - a0))
+    u0 = (b0 - a0) / L0
+    out = []
+    for q, frames, pts in bones.poses:
+        if m.wraps:
+            g = osim_rig.slot_polyline(model, m, frames, q)
+        else:
+            g = np.array([frames[b][:3, :3] @ loc + frames[b][:3, 3]
+                          for b, loc, _ in osim_rig.point_places(model, m, frames, q)])
+        length = float(np.linalg.norm(np.diff(g, axis=0), axis=1).sum())
+        if length - s0 - s1 <= 1e-6:
+            continue
+        a, b = _polyline_at(g, s0), _polyline_at(g, length - s1)
+        L = float(np.linalg.norm(b - a))
+        if L <= 1e-6:
+            continue
+        u = (b - a) / L
+        rho = min(10.0, math.sqrt(L0 / L))
+        r = reach * rho
+        Q = pts[np.all((pts > np.minimum(a, b) - r) & (pts < np.maximum(a, b) + r), axis=1)]
+        if not len(Q):
+            continue
+        x = Q - a
+        along = x @ u
+        perp = x - np.outer(along, u)
+        out.append(a0 + np.outer(along * (L0 / L), u0) + (perp @ _turn(u, u0).T) / rho)
+    return np.concatenate(out) if out else None
+
+
+def _basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    k = int(np.argmin(np.abs(u)))
+    w = np.zeros(3)
+    w[k] = 1.0
+    e1 = w - (w @ u) * u
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(u, e1)
 
 
 def _wrap_surfaces(model: osim.OsimModel, arm, frames: dict, u: float, coll) -> list:
@@ -366,7 +627,9 @@ def _place_point(context, name: str, arm, body: str, world: Vector, coll):
     return empty
 
 
-def _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_muscles, coll_points, warnings) -> list:
+def _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_muscles, coll_points, warnings,
+             bones: Bones | None = None, contact_thickness: float = CONTACT_THICKNESS_MM, notes=None) -> list:
+    notes = [] if notes is None else notes
     muscle_mat = _material("OpenSim Muscle", (0.62, 0.12, 0.10))
     mw = np.array(arm.matrix_world, dtype=np.float64)
     made = []
@@ -392,24 +655,35 @@ def _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_muscl
         design = belly_design(m, length, specific_tension)
         if design["note"]:
             warnings.append(f"muscle '{m.name}': {design['note']}")
-        a_end = _polyline_at(ground, design["tendon_origin"])
-        b_end = _polyline_at(ground, length - design["tendon_insertion"])
-        chord = float(np.linalg.norm(b_end - a_end))
-        if chord <= 1e-6:
+        tendon = design["tendon_origin"] + design["tendon_insertion"]
+        best = None
+        for split in TENDON_SPLITS:  # the tendon's place along the path: half and half unless a bone is in the way
+            s0 = split * tendon
+            P = _polyline_between(ground, s0, length - (tendon - s0))
+            if float(np.linalg.norm(P[-1] - P[0])) <= 1e-6:
+                continue
+            r0 = math.sqrt(3.0 * design["volume"] / (2.0 * math.pi * float(np.linalg.norm(P[-1] - P[0]))))
+            extra = _posed_bone_points(model, m, bones, s0, tendon - s0, P[0], P[-1],
+                                       (MAX_WIDEN + MAX_OFFSET) * r0 + BONE_CLEARANCE)
+            V, F, info = belly_tube(P, design["volume"], bones, extra=extra)
+            score = (info["blocked"] > 0, info["inside"] > 0, -min(info["held"] / max(design["volume"], 1e-12), 1.0))
+            if best is None or score < best[0]:
+                best = (score, s0, P, V, F, info)
+            if not info["blocked"]:
+                break
+        if best is None:
             warnings.append(f"muscle '{m.name}': its belly has no length at the default pose; not imported")
             continue
-        c = chord / 2  # the ellipsoid spans the belly from tendon to tendon
-        radius = math.sqrt(3.0 * design["volume"] / (4.0 * math.pi * c)) if design["volume"] > 0 else 0.1 * c
-        V, F = native.native.ellipsoid(1000 * radius, 1000 * radius, 1000 * c, RINGS, SEGMENTS)  # mm
-        V = np.asarray(V, dtype=np.float64)
-        held = native.native.mesh_volume(V, np.asarray(F, dtype=np.int32)) * 1e-9  # m^3: a polygon holds less
-        if design["volume"] > 0 and held > 0:
-            V[:, :2] *= math.sqrt(design["volume"] / held)  # widened to hold the volume exactly
+        _, s0, P, V, F, info = best
+        design["tendon_origin"], design["tendon_insertion"] = s0, tendon - s0
+        if info["blocked"] or info["inside"]:
+            notes.append(f"{m.name}: {info['blocked']} bone vertices on its chord, {info['inside']} of its vertices "
+                         f"in a bone, {info['near']} within {1000 * BONE_CLEARANCE:g} mm of one")
+        if design["volume"] > 0 and info["held"] < 0.99 * design["volume"]:
+            notes.append(f"{m.name}: holds {info['held'] * 1e6:.1f} of {design['volume'] * 1e6:.1f} cm^3 between "
+                         f"its bones")
         world = [Vector((mw[:3, :3] @ (p * u) + mw[:3, 3]).tolist()) for p in ground]
-        a_w = Vector((mw[:3, :3] @ (a_end * u) + mw[:3, 3]).tolist())
-        b_w = Vector((mw[:3, :3] @ (b_end * u) + mw[:3, 3]).tolist())
-        rot = np.array(Vector((0, 0, 1)).rotation_difference((b_w - a_w).normalized()).to_matrix())
-        verts = (V / mm) @ rot.T + np.array((a_w + b_w) / 2)
+        verts = (V * u) @ mw[:3, :3].T + mw[:3, 3]
         obj = bpy.data.objects.new(m.name, _mesh(m.name, verts, F, warnings))
         obj.data.materials.append(muscle_mat)
         obj.data.shade_smooth()
@@ -432,6 +706,10 @@ def _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_muscl
         line.tendon_origin = design["tendon_origin"] * u
         line.tendon_insertion = design["tendon_insertion"] * u
         s.mode = "QUASI_STATIC"
+        # Kept off the bones (their meshes are colliders); not off each other: many bellies overlap
+        # deeply at rest, and muscle-against-muscle contact among them costs seconds a frame.
+        s.collide_muscles = False
+        s.contact_thickness = contact_thickness / mm if bones is not None else 0.0
         obj["musclerig_osim_muscle"] = m.name
         obj["musclerig_osim_volume_cm3"] = design["volume"] * 1e6
         runtime.params_changed(obj)
@@ -451,9 +729,13 @@ def _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_muscl
 # ---- the model --------------------------------------------------------------------------------------
 
 def import_model(context, path: str, specific_tension: float = SPECIFIC_TENSION_MPA, meshes: bool = True,
-                 muscles: bool = True, timings: dict | None = None):
+                 muscles: bool = True, timings: dict | None = None, contact_thickness: float = CONTACT_THICKNESS_MM,
+                 belly_notes: list | None = None):
     """Builds the OpenSim model in the scene: (armature, warnings). Raises OsimImportError naming
-    the file (and line) when the model cannot be read. `specific_tension` in MPa."""
+    the file (and line) when the model cannot be read. `specific_tension` in MPa;
+    `contact_thickness` in mm: the bellies' Contact Thickness against the bone meshes (0: off;
+    muscle-against-muscle contact is always off for them). With meshes, the bellies are built clear
+    of the bones at the default pose; what could not be cleared is listed in `belly_notes`."""
     t0 = time.perf_counter()
     path = os.path.abspath(path)
     try:
@@ -475,13 +757,20 @@ def import_model(context, path: str, specific_tension: float = SPECIFIC_TENSION_
     _store_model(arm, model, path, u)
     context.view_layer.update()                       # the pose exists: children can be placed on bones
     t2 = time.perf_counter()
+    if contact_thickness < 0:
+        raise OsimImportError(f"the contact thickness cannot be negative (got {contact_thickness:g} mm)")
+    ground_meshes = []
     if meshes and model.meshes:
-        _bone_meshes(model, path, arm, frames, u, _collection(coll, f"{model.name} Bones"), warnings)
+        _bone_meshes(model, path, arm, frames, u, _collection(coll, f"{model.name} Bones"), warnings, ground_meshes)
+    bones = Bones(ground_meshes) if ground_meshes else None
+    if bones is not None and muscles:
+        bones.sample_poses(model)
     t3 = time.perf_counter()
     if muscles and model.muscles:
         coll_m = _collection(coll, f"{model.name} Muscles")
         coll_p = _collection(coll, f"{model.name} Path Points")
-        _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_m, coll_p, warnings)
+        _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_m, coll_p, warnings, bones,
+                 contact_thickness, belly_notes)
         _wrap_surfaces(model, arm, frames, u, _collection(coll, f"{model.name} Wrap Surfaces"))
         coll_p.hide_render = True
     t4 = time.perf_counter()

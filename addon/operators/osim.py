@@ -43,19 +43,29 @@ class MUSCLERIG_OT_import_osim(bpy.types.Operator, ImportHelper):
                     "force / this x its optimal fibre length. Published values for human muscle are about "
                     "0.25-0.6 MPa")
 
+    contact_thickness: FloatProperty(
+        name="Bone Contact (mm)", default=osim_import.CONTACT_THICKNESS_MM, min=0.0, soft_max=5.0, precision=2,
+        description="Each muscle's Contact Thickness against the bone meshes, which are colliders: the bellies are "
+                    "kept this far outside the bones as the model moves (0: no contact). Muscles do not collide with "
+                    "each other (Against Other Muscles off)")
+
     @classmethod
     def poll(cls, context):
         return native.poll_object_mode(cls, context)
 
     def execute(self, context):
         t0 = time.perf_counter()
+        notes = []
         try:
             arm, warnings = osim_import.import_model(context, self.filepath, self.specific_tension,
-                                                     self.import_meshes, self.import_muscles)
+                                                     self.import_meshes, self.import_muscles,
+                                                     contact_thickness=self.contact_thickness, belly_notes=notes)
         except osim_import.OsimImportError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         _report_warnings(self, warnings)
+        for note in notes:  # bellies not quite clear of the bones at rest: the console only
+            print(f"MuscleRig: note: belly {note}")
         n = sum(1 for o in context.scene.objects if o.type == "MESH" and o.musclerig_muscle.armature == arm)
         self.report({"INFO"}, f"imported {bpy.path.basename(self.filepath)}: {len(arm.data.bones)} bones, "
                               f"{len(arm.musclerig_osim.coordinates)} coordinates, {n} muscles "
