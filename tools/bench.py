@@ -132,9 +132,10 @@ def skin_full_body(frames: int = 24, muscles: int = 105) -> dict:
             "muscle_triangles": muscles * len(F), "rays": int(np.asarray(skin.samples).shape[0])}
 
 
-def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30) -> dict:
+def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30, mode: int = 0) -> dict:
     """A character mesh of `vertices` bound to `muscles` muscles (16 x 12 grids side by side, each
-    under a patch of the mesh 8 mm above it): the median time of a frame's displacement."""
+    under a patch of the mesh 8 mm above it): the median time of a frame's displacement. Mode 0 the
+    radial push, 1 Ride (nearest points on the surfaces now, the relax over 4 edges a vertex)."""
     system = native.MuscleSystem(0)
     handles, nodes = [], []
     for k in range(muscles):
@@ -155,7 +156,14 @@ def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30) -> 
         V.append(np.column_stack([x0 + 28 * n[:, 0], y0 + 28 * n[:, 1], z]))
         N.append(n)
     V, N = np.vstack(V), np.vstack(N)
-    b = native.BulgeBinding("bench", V, N, system, handles, nodes, native.BulgeParams(), V / 1000, N, np.full(len(V), 0.001))
+    p = native.BulgeParams()
+    p.mode = mode
+    i = np.arange(len(V) - 7)
+    edges = np.column_stack([np.r_[i, i], np.r_[i + 1, i + 7]]).astype(np.int32)
+    still = dict(skin_start=np.zeros(len(V) + 1, dtype=np.int32), skin_bone=np.zeros(0, dtype=np.int32),
+                 skin_weight=np.zeros(0), bind_bones=np.zeros((0, 12)))  # no rig: the vertices stay where bound
+    b = native.BulgeBinding("bench", V, N, system, handles, nodes, p, V / 1000, N, np.full(len(V), 0.001),
+                            edges=edges, **still)
     out = np.empty((len(V), 3), dtype=np.float32)
     times = []
     for f in range(frames + 3):
@@ -390,6 +398,10 @@ def main() -> int:
     results["bound_mesh"] = r
     print(f"  bound character mesh ({r['vertices']} vertices, {r['anchored']} within reach of a muscle): "
           f"{r['frame_ms']:8.2f} ms per frame (displacement and the shape key's buffer)")
+    ride = bound_mesh(mode=1)
+    results["bound_mesh_ride"] = ride
+    print(f"  bound character mesh, Ride (the same mesh, nearest points on the surfaces now, 4 relax passes): "
+          f"{ride['frame_ms']:8.2f} ms per frame, {ride['frame_ms'] / r['frame_ms']:.1f}x the push")
     r = opensim_paths()
     if r is None:
         print("  OpenSim gait2392: skipped (the OpenSim test data is not beside the checkout)")

@@ -10,7 +10,8 @@ was, bit for bit.
 
 What a binding remembers (so that a reopened file, or a bake, finds the same anchors): the mesh's
 vertices and normals and each muscle's grid nodes as they were when it was bound, in the
-armature's space (mm), in the object's ID properties.
+armature's space (mm), and every bone's skinning matrix then (Ride mode undoes the bind pose's
+skinning with them), in the object's ID properties.
 """
 
 from __future__ import annotations
@@ -122,8 +123,10 @@ def bind(context, obj) -> list[str]:
     s.key_name = key.name
     s.made_basis = made_basis
     s.armature = arm
+    bone_names, bone_bind = bound_stage.skinning_matrices(arm, mm, depsgraph)
     obj[DATA] = {"co": V.ravel().tolist(), "no": Nm.ravel().tolist(),
-                 "muscles": {name: X.ravel().tolist() for name, X in nodes.items()}}
+                 "muscles": {name: X.ravel().tolist() for name, X in nodes.items()},
+                 "bones": bone_names, "bone_bind": bone_bind.ravel().tolist()}
     s.error = ""
     s.enabled = True
     bound_stage.changed(obj.name)
@@ -167,6 +170,15 @@ def unbind(obj) -> list[str]:
     s.error = ""
     bound_stage.changed(obj.name)
     return warnings
+
+
+def stored_bones(obj):
+    """(bone names, float64 [bones, 12]: their skinning matrices at binding), or None for a binding
+    made before Ride mode."""
+    d = obj.get(DATA)
+    if d is None or "bones" not in d:
+        return None
+    return list(d["bones"]), np.asarray(d["bone_bind"], dtype=np.float64).reshape(-1, 12)
 
 
 def stored(obj):

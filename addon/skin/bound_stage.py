@@ -30,6 +30,7 @@ class BoundRuntime:
     reference: np.ndarray  # float32 [n * 3]: the reference key as this frame reads it
     missing: list        # bound muscles that are not running now
     regrid: dict = None  # bound muscles resampled since binding: name -> (nodes now, nodes bound)
+    bones: list = None   # Ride: the armature's bones whose skinning matrices the binding reads
 
 
 RUNTIME: dict = {}
@@ -77,6 +78,46 @@ def structure(obj, scene) -> tuple:
             units.mm_per_unit(scene), metric)
 
 
+def skinning_matrices(arm, mm: float, depsgraph=None, names=None) -> tuple[list, np.ndarray]:
+    """(bone names, float64 [bones, 12]): each bone's skinning matrix now (pose x rest^-1, 3x4
+    row-major) in the armature's space, translations in mm: what its Armature modifier applies."""
+    ev = arm.evaluated_get(depsgraph) if depsgraph is not None else arm
+    bones = ev.pose.bones
+    n = len(bones)
+    buf = np.empty(16 * n, dtype=np.float32)
+    bones.foreach_get("matrix", buf)
+    rest = np.empty(16 * n, dtype=np.float32)
+    arm.data.bones.foreach_get("matrix_local", rest)
+    P = buf.reshape(n, 4, 4).transpose(0, 2, 1).astype(np.float64)
+    R = rest.reshape(n, 4, 4).transpose(0, 2, 1).astype(np.float64)
+    S = P @ np.linalg.inv(R)
+    all_names = [b.name for b in bones]
+    if names is not None:
+        index = {k: i for i, k in enumerate(all_names)}
+        S = S[[index[k] for k in names]]
+        all_names = list(names)
+    S[:, :3, 3] *= mm
+    return all_names, np.ascontiguousarray(S[:, :3, :].reshape(-1, 12))
+
+
+def _weights(obj, bone_names: list) -> tuple:
+    """The mesh's deform weights per vertex (CSR over bone_names, normalized as the Armature
+    modifier does: over the groups that name a deforming bone)."""
+    index = {n: i for i, n in enumerate(bone_names)}
+    group_bone = {g.index: index.get(g.name, -1) for g in obj.vertex_groups}
+    start, bone, weight = [0], [], []
+    for v in obj.data.vertices:
+        entries = [(group_bone.get(g.group, -1), g.weight) for g in v.groups]
+        entries = [(b, w) for b, w in entries if b >= 0 and w > 0]
+        total = sum(w for _, w in entries)
+        for b, w in entries:
+            bone.append(b)
+            weight.append(w / total)
+        start.append(len(bone))
+    return (np.asarray(start, dtype=np.int32), np.asarray(bone, dtype=np.int32),
+            np.asarray(weight, dtype=np.float64))
+
+
 def _reference(obj):
     keys = obj.data.shape_keys
     ref = keys.reference_key
@@ -117,14 +158,29 @@ def build(obj, scene) -> BoundRuntime:
     stretch = np.linalg.norm(rest_normals @ W.T, axis=1)
     factors = 1.0 / (mm * np.maximum(stretch, 1e-12))
     N = native.native
+    p = params.to_native(s, mm, "bulge")
+    ride = {}
+    bones = None
+    if int(p.mode) == 1:
+        stored_bones = bind.stored_bones(obj)
+        arm = s.armature
+        if stored_bones is None or arm is None or any(b not in arm.pose.bones for b in stored_bones[0]):
+            raise BoundError(f"bound mesh '{obj.name}': it was bound before Ride mode (or its armature's bones "
+                             "changed since); press Bind to Muscles again, or set Mode to 0 (Push)")
+        bones, bind_bones = stored_bones
+        start, bone, weight = _weights(obj, bones)
+        edges = np.empty(2 * len(obj.data.edges), dtype=np.int32)
+        obj.data.edges.foreach_get("vertices", edges)
+        A = np.linalg.inv(np.array(arm.matrix_world, dtype=np.float64)) @ np.array(obj.matrix_world, dtype=np.float64)
+        ride = dict(skin_start=start, skin_bone=bone, skin_weight=weight, bind_bones=bind_bones,
+                    edges=edges.reshape(-1, 2), rest_from_bound=np.linalg.inv(A[:3, :3]) / mm)
     try:
         binding = N.BulgeBinding(obj.name, V, Nm, muscle_runtime.system(), [running[n] for n in names],
-                                 [nodes[n] for n in names], params.to_native(s, mm, "bulge"), basis, rest_normals,
-                                 factors)
+                                 [nodes[n] for n in names], p, basis, rest_normals, factors, **ride)
     except N.MuscleRigError as exc:
         raise BoundError(str(exc)) from None
     return BoundRuntime(binding, structure(obj, scene), np.empty((len(V), 3), dtype=np.float32),
-                        np.empty(3 * len(V), dtype=np.float32), missing, regrid)
+                        np.empty(3 * len(V), dtype=np.float32), missing, regrid, bones)
 
 
 def armature_problem(obj) -> str:
@@ -167,7 +223,19 @@ class Timing(status.StageTiming):
 LAST_TIMING = Timing()
 
 
-def evaluate(objects, scene, on_error, write: bool = True) -> Timing:
+def _ride_inputs(obj, rt, scene, depsgraph):
+    """Ride's frame inputs: binding-space mm from world mm, and the bones' skinning matrices now."""
+    if rt.bones is None:
+        return None, None
+    arm = obj.musclerig_bound.armature
+    mm = units.mm_per_unit(scene)
+    ev = arm.evaluated_get(depsgraph) if depsgraph is not None else arm
+    T = np.linalg.inv(np.array(ev.matrix_world, dtype=np.float64))
+    T[:3, 3] *= mm
+    return T, skinning_matrices(arm, mm, depsgraph, rt.bones)[1]
+
+
+def evaluate(objects, scene, on_error, write: bool = True, depsgraph=None) -> Timing:
     timing = Timing()
     N = native.native
     for obj in objects:
@@ -178,7 +246,8 @@ def evaluate(objects, scene, on_error, write: bool = True) -> Timing:
             continue
         try:
             rt = runtime_for(obj, scene)
-            rt.binding.evaluate_scene(muscle_runtime.system())
+            T, B = _ride_inputs(obj, rt, scene, depsgraph)
+            rt.binding.evaluate_scene(muscle_runtime.system(), T, B)
             keys = obj.data.shape_keys
             if keys is None or keys.key_blocks.get(obj.musclerig_bound.key_name) is None:
                 raise BoundError(f"bound mesh '{obj.name}': its shape key '{obj.musclerig_bound.key_name}' was "
@@ -233,4 +302,4 @@ class BoundStage:
         return [o for o in bound_objects(scene) if not o.musclerig_bound.error and not status.stopped(o.name)]
 
     def run(self, scene, depsgraph, on_error) -> Timing:
-        return evaluate(self.objects(scene), scene, on_error)
+        return evaluate(self.objects(scene), scene, on_error, depsgraph=depsgraph)

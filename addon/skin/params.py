@@ -53,6 +53,8 @@ def to_native(settings, mm: float = 1000.0, which: str = "skin"):
 def from_native(settings, p, mm: float = 1000.0, which: str = "skin") -> None:
     for r in table(which):
         value = getattr(p, r["name"])
+        if r["kind"] == "int":
+            value = int(round(value))  # the bulge table's whole-number settings cross as doubles
         setattr(settings, r["name"], value / mm if r["unit"] == "mm" else value)
 
 

@@ -188,6 +188,19 @@ struct PyBulge {
   std::vector<double> normals;    // [n*3] rest normals there
   std::vector<double> units_per_mm;  // [n] per vertex: mm along the world normal -> object units along the rest normal
   std::vector<double> shift;      // [n] the last frame's displacement, mm
+  std::vector<double> shift3;     // [n*3] Ride: the last frame's rest-space displacement, binding mm
+  double rest_from_bound[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};  // Ride: object units per binding-space mm
+  // Ride: `shift` as the displacement's component along each rest normal, mm.
+  void along_normals() {
+    for (int v = 0; v < binding->vertex_count(); ++v) {
+      double o[3];
+      for (int r = 0; r < 3; ++r)
+        o[r] = rest_from_bound[3 * r] * shift3[3 * v] + rest_from_bound[3 * r + 1] * shift3[3 * v + 1] +
+               rest_from_bound[3 * r + 2] * shift3[3 * v + 2];
+      const double u = units_per_mm[v] > 0 ? units_per_mm[v] : 1.0;
+      shift[v] = (o[0] * normals[3 * v] + o[1] * normals[3 * v + 1] + o[2] * normals[3 * v + 2]) / u;
+    }
+  }
 };
 
 struct PySkin {
@@ -479,7 +492,9 @@ void bind_skin(py::module_& m) {
                       "along its rest normal by the muscles' bulge (see skin/bulge.h)")
       .def(py::init([](const std::string& name, const ArrayD& V, const ArrayD& N, const muscle::MuscleSystem& sys,
                        const std::vector<int>& handles, const py::list& muscle_nodes, const BulgeParams& p,
-                       const ArrayD& basis, const ArrayD& rest_normals, const ArrayD& units_per_mm) {
+                       const ArrayD& basis, const ArrayD& rest_normals, const ArrayD& units_per_mm,
+                       const py::object& skin_start, const py::object& skin_bone, const py::object& skin_weight,
+                       const py::object& bind_bones, const py::object& edges, const py::object& rest_from_bound) {
              check_shape(V, 3, "vertices");
              check_shape(N, 3, "normals");
              check_shape(basis, 3, "basis");
@@ -521,28 +536,93 @@ void bind_skin(py::module_& m) {
              out->units_per_mm.assign(nv, units_per_mm.size() ? units_per_mm.data()[0] : 0.0);
              if (units_per_mm.size() == nv) out->units_per_mm.assign(units_per_mm.data(), units_per_mm.data() + nv);
              out->shift.assign(nv, 0.0);
+             out->shift3.assign(3 * static_cast<size_t>(nv), 0.0);
+             BulgeSkinning sk;
+             if (!skin_start.is_none()) {
+               const ArrayI st = skin_start.cast<ArrayI>(), bo = skin_bone.cast<ArrayI>();
+               const ArrayD we = skin_weight.cast<ArrayD>(), bb = bind_bones.cast<ArrayD>();
+               sk.start.assign(st.data(), st.data() + st.size());
+               sk.bone.assign(bo.data(), bo.data() + bo.size());
+               sk.weight.assign(we.data(), we.data() + we.size());
+               sk.bind.assign(bb.data(), bb.data() + bb.size());
+               sk.bones = static_cast<int>(bb.size() / 12);
+             }
+             std::vector<int> E;
+             if (!edges.is_none()) {
+               const ArrayI e = edges.cast<ArrayI>();
+               E.assign(e.data(), e.data() + e.size());
+             }
+             if (!rest_from_bound.is_none()) {
+               const ArrayD L = rest_from_bound.cast<ArrayD>();
+               if (L.size() != 9) throw ValidationError(who + ": rest_from_bound must be 3 x 3");
+               std::copy(L.data(), L.data() + 9, out->rest_from_bound);
+             }
+             // Ride needs the mesh's skinning (the bound stage gives it); a caller that gives none (Bake
+             // Shape Keys, addon/muscle/shape_keys.py, today) gets the radial push.
+             BulgeParams q = p;
+             if (skin_start.is_none()) q.mode = 0;
              py::gil_scoped_release release;
-             out->binding = std::make_unique<BulgeBinding>(who, V.data(), N.data(), nv, std::move(muscles), p, skin_pool());
+             out->binding = std::make_unique<BulgeBinding>(who, V.data(), N.data(), nv, std::move(muscles), q, skin_pool(),
+                                                           std::move(sk), E);
              return out;
            }),
            py::arg("name"), py::arg("vertices"), py::arg("normals"), py::arg("system"), py::arg("handles"),
            py::arg("muscle_nodes"), py::arg("params"), py::arg("basis"), py::arg("rest_normals"),
-           py::arg("units_per_mm"),
+           py::arg("units_per_mm"), py::arg("skin_start") = py::none(), py::arg("skin_bone") = py::none(),
+           py::arg("skin_weight") = py::none(), py::arg("bind_bones") = py::none(), py::arg("edges") = py::none(),
+           py::arg("rest_from_bound") = py::none(),
            "vertices/normals float64 [n, 3] and muscle_nodes (per muscle [nodes, 3]) in one space, mm, as they were "
            "at binding (see muscle_shown_nodes); basis/rest_normals [n, 3] in the mesh's rest (object) space, its units; "
-           "units_per_mm [n] (or [1]): object units per mm of displacement along each rest normal")
-      .def("evaluate_scene", [](PyBulge& b, const muscle::MuscleSystem& sys) {
-             std::vector<const double*> local;
-             for (int h : b.handles) {
-               const std::vector<double>& x = sys.shown_nodes(h);
-               if (static_cast<int>(x.size()) != 3 * sys.muscle(h).node_count())
+           "units_per_mm [n] (or [1]): object units per mm of displacement along each rest normal. Ride (mode 1; "
+           "without skin_start the binding pushes, as mode 0): "
+           "skin_start [n+1] / skin_bone / skin_weight, the mesh's weights per vertex (CSR, normalized), bind_bones "
+           "[bones, 12] each bone's skinning matrix at binding (3x4 row-major, binding space mm), edges [e, 2] the "
+           "mesh's edges (the relax), rest_from_bound [3, 3] object units per binding-space mm")
+      .def("evaluate_scene", [](PyBulge& b, const muscle::MuscleSystem& sys, const py::object& bound_from_world,
+                                const py::object& bones) {
+             for (int h : b.handles)
+               if (static_cast<int>(sys.shown_nodes(h).size()) != 3 * sys.muscle(h).node_count())
                  throw ValidationError("bound mesh '" + b.name + "': muscle '" + sys.muscle(h).name() +
                                        "' changed since the binding; bind again");
-               local.push_back(x.data());
+             if (b.binding->mode() == 1) {
+               double T[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+               if (!bound_from_world.is_none()) {
+                 const ArrayD t = bound_from_world.cast<ArrayD>();
+                 if (t.size() != 16) throw ValidationError("bound mesh '" + b.name + "': bound_from_world must be 4 x 4");
+                 std::copy(t.data(), t.data() + 16, T);
+               }
+               ArrayD bo;
+               if (!bones.is_none()) {
+                 bo = bones.cast<ArrayD>();
+                 if (bo.size() != 12 * b.binding->bone_count())
+                   throw ValidationError("bound mesh '" + b.name + "': " + std::to_string(b.binding->bone_count()) +
+                                         " bones bound but " + std::to_string(bo.size() / 12) + " matrices given");
+               }
+               const double* bp = bones.is_none() ? nullptr : bo.data();
+               py::gil_scoped_release release;
+               std::vector<std::vector<double>> keep(b.handles.size());
+               std::vector<const double*> ptrs;
+               for (size_t i = 0; i < b.handles.size(); ++i) {
+                 std::vector<double> W;
+                 muscle_world_nodes(sys, b.handles[i], W);
+                 keep[i].resize(W.size());
+                 for (size_t j = 0; j < W.size(); j += 3)
+                   for (int r = 0; r < 3; ++r)
+                     keep[i][j + r] = T[4 * r] * W[j] + T[4 * r + 1] * W[j + 1] + T[4 * r + 2] * W[j + 2] + T[4 * r + 3];
+                 ptrs.push_back(keep[i].data());
+               }
+               b.binding->evaluate_ride(ptrs, bp, b.shift3.data());
+               b.along_normals();
+               return;
              }
+             std::vector<const double*> local;
+             for (int h : b.handles) local.push_back(sys.shown_nodes(h).data());
              py::gil_scoped_release release;
              b.binding->evaluate(local, b.shift.data());
-           }, py::arg("system"), "the frame step: every vertex's displacement from the muscles as the muscle stage left them")
+           }, py::arg("system"), py::arg("bound_from_world") = py::none(), py::arg("bones") = py::none(),
+           "the frame step: every vertex's displacement from the muscles as the muscle stage left them. Ride: "
+           "bound_from_world (4x4, binding-space mm from world mm) and bones ([bones, 12], each bone's skinning "
+           "matrix now; None: as bound)")
       .def("evaluate_nodes", [](PyBulge& b, const py::list& local) {
              if (local.size() != b.handles.size())
                throw ValidationError("bound mesh '" + b.name + "': " + std::to_string(b.handles.size()) +
@@ -558,8 +638,14 @@ void bind_skin(py::module_& m) {
                ptrs.push_back(keep.back().data());
              }
              py::gil_scoped_release release;
-             b.binding->evaluate(ptrs, b.shift.data());
-           }, py::arg("local_nodes"), "the frame step from given nodes: per muscle [nodes, 3] in its rest frame, mm")
+             if (b.binding->mode() == 1) {
+               b.binding->evaluate_ride(ptrs, nullptr, b.shift3.data());
+               b.along_normals();
+             } else {
+               b.binding->evaluate(ptrs, b.shift.data());
+             }
+           }, py::arg("local_nodes"), "the frame step from given nodes: per muscle [nodes, 3] (Push: in its rest frame; "
+              "Ride: in the binding's space, the bones as bound), mm")
       .def("write", [](const PyBulge& b, py::array out, const py::object& basis) {
              const int nv = b.binding->vertex_count();
              if (!py::isinstance<py::array_t<float>>(out) || !out.writeable() ||
@@ -577,10 +663,19 @@ void bind_skin(py::module_& m) {
              }
              float* o = static_cast<float*>(out.mutable_data());
              py::gil_scoped_release release;
-             for (int v = 0; v < nv; ++v) {
-               const double s = b.shift[v] * b.units_per_mm[v];
-               for (int k = 0; k < 3; ++k)
-                 o[3 * v + k] = static_cast<float>((ref ? ref[3 * v + k] : b.basis[3 * v + k]) + s * b.normals[3 * v + k]);
+             if (b.binding->mode() == 1) {
+               const double* L = b.rest_from_bound;
+               const double* d = b.shift3.data();
+               for (int v = 0; v < nv; ++v)
+                 for (int r = 0; r < 3; ++r)
+                   o[3 * v + r] = static_cast<float>((ref ? ref[3 * v + r] : b.basis[3 * v + r]) + L[3 * r] * d[3 * v] +
+                                                     L[3 * r + 1] * d[3 * v + 1] + L[3 * r + 2] * d[3 * v + 2]);
+             } else {
+               for (int v = 0; v < nv; ++v) {
+                 const double s = b.shift[v] * b.units_per_mm[v];
+                 for (int k = 0; k < 3; ++k)
+                   o[3 * v + k] = static_cast<float>((ref ? ref[3 * v + k] : b.basis[3 * v + k]) + s * b.normals[3 * v + k]);
+               }
              }
            }, py::arg("out"), py::arg("basis") = py::none(),
            "the rest-space shape: basis (this frame's reference shape if given, float32 [n, 3]; else the one at "
@@ -590,6 +685,12 @@ void bind_skin(py::module_& m) {
         std::copy(b.shift.begin(), b.shift.end(), out.mutable_data());
         return out;
       }, "float64 [n]: the last frame's displacement along each rest normal, mm")
+      .def_property_readonly("displacement_vectors", [](const PyBulge& b) {
+        py::array_t<double> out({static_cast<py::ssize_t>(b.shift3.size() / 3), py::ssize_t(3)});
+        std::copy(b.shift3.begin(), b.shift3.end(), out.mutable_data());
+        return out;
+      }, "float64 [n, 3] Ride: the last frame's rest-space displacement, binding-space axes, mm")
+      .def_property_readonly("mode", [](const PyBulge& b) { return b.binding->mode(); })
       .def_property_readonly("vertex_count", [](const PyBulge& b) { return b.binding->vertex_count(); })
       .def_property_readonly("anchored_count", [](const PyBulge& b) { return b.binding->anchored_count(); },
                              "vertices some muscle can move")

@@ -169,6 +169,10 @@ def test_a_bound_character_mesh_plays_its_push_from_the_keys(addon):
     scene = bpy.context.scene
     scene.frame_set(1)
     char = sleeve(arm, name="Character", radius=0.04, rings=16, around=32)
+    # Bake Shape Keys bakes a bound mesh's radial push: it gives the binding no skinning, which Ride
+    # (the default Mode since issue 20) needs, so the mesh is bound in Push mode, whose live key the
+    # baked keys must reproduce.
+    char.musclerig_bound.mode = 0
     bpy.context.view_layer.objects.active = char
     assert bpy.ops.musclerig.bind_to_muscles() == {"FINISHED"}
     result = bake([muscle])

@@ -1,9 +1,13 @@
 #include "musclerig/skin/bulge.h"
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <array>
 #include <limits>
+#include <map>
 #include <sstream>
 
 #include "musclerig/core/errors.h"
@@ -98,6 +102,46 @@ void closest_on_triangle(const Vector3d& p, const Vector3d& a, const Vector3d& b
   set(1 - v - t, v, t);
 }
 
+// The signed distance from y to the surface of nodes x (faces F, their neighbours across edges
+// Fn) and its outward face normal nf: the face under y (its orthogonal projection inside it),
+// walked to across edges from `face`; where the projection falls outside every face on the way
+// (over an edge of the surface), the nearest point of the last face.
+double surface_under(const std::vector<int>& F, const std::vector<std::array<int, 3>>& Fn, const double* x,
+                     const Vector3d& y, int& face, Vector3d& nf, const Vector3d& fallback) {
+  // At most kWalk faces from the start (a belly slides a few faces per frame from where it was
+  // bound, not round the muscle); a walk that comes back to a face stops there.
+  constexpr int kWalk = 4;
+  int seen[kWalk], count = 0;
+  for (int step = 0; step < kWalk; ++step) {
+    seen[count++] = face;
+    const int* t = &F[3 * face];
+    const Vector3d A(x + 3 * t[0]), e1 = Vector3d(x + 3 * t[1]) - A, e2 = Vector3d(x + 3 * t[2]) - A;
+    const Vector3d ay = y - A;
+    nf = e1.cross(e2);
+    const double d00 = e1.dot(e1), d01 = e1.dot(e2), d11 = e2.dot(e2), d20 = ay.dot(e1), d21 = ay.dot(e2);
+    const double den = d00 * d11 - d01 * d01;
+    if (!(den > 0)) break;
+    const double bv = (d11 * d20 - d01 * d21) / den, bw = (d00 * d21 - d01 * d20) / den;
+    const double bary[3] = {1 - bv - bw, bv, bw};
+    const int k = bary[0] <= bary[1] ? (bary[0] <= bary[2] ? 0 : 2) : (bary[1] <= bary[2] ? 1 : 2);
+    if (bary[k] >= 0) {
+      nf.normalize();
+      return ay.dot(nf);
+    }
+    const int next = Fn[face][k];
+    if (next < 0 || std::find(seen, seen + count, next) != seen + count) break;
+    face = next;
+  }
+  const int* t = &F[3 * face];
+  const Vector3d A(x + 3 * t[0]), Bv(x + 3 * t[1]), C(x + 3 * t[2]);
+  nf = (Bv - A).cross(C - A);
+  nf = nf.squaredNorm() > 0 ? Vector3d(nf.normalized()) : fallback;
+  double w[3];
+  closest_on_triangle(y, A, Bv, C, w);
+  const Vector3d yq = y - (w[0] * A + w[1] * Bv + w[2] * C);
+  return yq.dot(nf) < 0 ? -yq.norm() : yq.norm();
+}
+
 struct Prepared {
   Vector3d lo, hi;
   std::vector<Vector3d> radial;           // [n] outward directions at binding
@@ -136,9 +180,24 @@ Prepared prepare(const BulgeMuscle& m, double reach) {
 }  // namespace
 
 BulgeBinding::BulgeBinding(const std::string& who, const double* V, const double* N, int nv,
-                           std::vector<BulgeMuscle> muscles, const BulgeParams& params, ThreadPool& pool)
-    : who_(who), nv_(nv), params_(params), muscles_(std::move(muscles)) {
+                           std::vector<BulgeMuscle> muscles, const BulgeParams& params, ThreadPool& pool,
+                           BulgeSkinning skinning, const std::vector<int>& edges)
+    : who_(who), nv_(nv), params_(params), muscles_(std::move(muscles)), skin_(std::move(skinning)) {
   params_.validate(who_);
+  if (std::abs(params_.mode - std::round(params_.mode)) > 0 ||
+      std::abs(params_.relax_iterations - std::round(params_.relax_iterations)) > 0)
+    throw ValidationError(who_ + ": Mode and Relax Iterations are whole numbers");
+  if (!skin_.start.empty()) {
+    if (static_cast<int>(skin_.start.size()) != nv + 1 || skin_.start[0] != 0 ||
+        skin_.bone.size() != skin_.weight.size() || static_cast<int>(skin_.bone.size()) != skin_.start[nv] ||
+        static_cast<int>(skin_.bind.size()) != 12 * skin_.bones)
+      throw ValidationError(who_ + ": its skinning (weights per vertex, bone matrices) does not match its vertices");
+    for (int b : skin_.bone)
+      if (b < 0 || b >= skin_.bones) throw ValidationError(who_ + ": a vertex weight names a bone outside the rig");
+  }
+  for (int e : edges)
+    if (e < 0 || e >= nv) throw ValidationError(who_ + ": an edge names a vertex outside the mesh");
+  if (edges.size() % 2) throw ValidationError(who_ + ": edges come in pairs of vertices");
   if (nv < 0) throw ValidationError(who_ + ": a negative vertex count");
   std::vector<Prepared> prep;
   for (const BulgeMuscle& m : muscles_) {
@@ -149,6 +208,31 @@ BulgeBinding::BulgeBinding(const std::string& who, const double* V, const double
     for (int f : m.faces)
       if (f < 0 || f >= n) throw ValidationError(who_ + ": muscle '" + m.name + "' has a face outside its nodes");
     prep.push_back(prepare(m, params_.reach));
+    node_faces_.push_back(prep.back().incident);
+    std::vector<std::vector<int>> nb(n);
+    for (size_t f = 0; f < m.faces.size() / 3; ++f)
+      for (int k = 0; k < 3; ++k) {
+        const int a = m.faces[3 * f + k], b = m.faces[3 * f + (k + 1) % 3];
+        if (std::find(nb[a].begin(), nb[a].end(), b) == nb[a].end()) nb[a].push_back(b);
+        if (std::find(nb[b].begin(), nb[b].end(), a) == nb[b].end()) nb[b].push_back(a);
+      }
+    node_nbrs_.push_back(std::move(nb));
+    // Each face's neighbour across the edge opposite each of its corners (-1: none).
+    std::vector<std::array<int, 3>> fn(m.faces.size() / 3, {-1, -1, -1});
+    std::map<std::pair<int, int>, std::pair<int, int>> edge_face;  // (lo, hi) -> (face, corner opposite)
+    for (size_t f = 0; f < m.faces.size() / 3; ++f)
+      for (int k = 0; k < 3; ++k) {
+        int a = m.faces[3 * f + (k + 1) % 3], b = m.faces[3 * f + (k + 2) % 3];
+        if (a > b) std::swap(a, b);
+        auto it = edge_face.find({a, b});
+        if (it == edge_face.end()) {
+          edge_face[{a, b}] = {static_cast<int>(f), k};
+        } else {
+          fn[f][k] = it->second.first;
+          fn[it->second.first][it->second.second] = static_cast<int>(f);
+        }
+      }
+    face_nbrs_.push_back(std::move(fn));
     rest_radius_.emplace_back(n);
     slice_radii(m.slices, m.points, m.rest_local.data(), rest_radius_.back().data());
     bulge_.emplace_back(n, 0.0);
@@ -188,7 +272,7 @@ BulgeBinding::BulgeBinding(const std::string& who, const double* V, const double
           const Vector3d q = w[0] * Vector3d(x + 3 * t[0]) + w[1] * Vector3d(x + 3 * t[1]) + w[2] * Vector3d(x + 3 * t[2]);
           const double d = (q - p).norm();
           if (d < dist) {
-            dist = d, at = q;
+            dist = d, at = q, a.face = f;
             for (int k = 0; k < 3; ++k) a.node[k] = t[k], a.bary[k] = w[k];
           }
         }
@@ -198,6 +282,13 @@ BulgeBinding::BulgeBinding(const std::string& who, const double* V, const double
         for (int k = 0; k < 3; ++k) radial += a.bary[k] * P.radial[a.node[k]];
         if (radial.norm() < 1e-12) continue;
         radial.normalize();
+        {
+          const int* t = a.node;
+          const Vector3d fn = (Vector3d(x + 3 * t[1]) - Vector3d(x + 3 * t[0]))
+                                  .cross(Vector3d(x + 3 * t[2]) - Vector3d(x + 3 * t[0]));
+          const double side = t[0] == t[1] ? (p - at).dot(radial) : (p - at).dot(fn);
+          a.gap = side < 0 ? -(p - at).norm() : (p - at).norm();
+        }
         if ((p - at).dot(radial) < 0) dist = 0;  // inside the muscle: as on its surface
         const double s = dist <= half ? 0.0 : (dist - half) / half;
         const double depth = (1 - s * s) * (1 - s * s);
@@ -216,6 +307,51 @@ BulgeBinding::BulgeBinding(const std::string& who, const double* V, const double
   anchors_.reserve(start_[nv]);
   for (auto& f : found) anchors_.insert(anchors_.end(), f.begin(), f.end());
   pool_ = &pool;
+  // Ride: each anchor's rest gap measured as the frames measure it (the same walk from its face).
+  for (int v = 0; v < nv; ++v)
+    for (int k = start_[v]; k < start_[v + 1]; ++k) {
+      BulgeAnchor& a = anchors_[k];
+      if (a.face < 0) continue;
+      int face = a.face;
+      Vector3d nf;
+      a.gap = surface_under(muscles_[a.muscle].faces, face_nbrs_[a.muscle], muscles_[a.muscle].bound.data(),
+                            Vector3d(V + 3 * v), face, nf, Vector3d(N + 3 * v));
+    }
+  // Ride: each vertex with its skinning at binding undone, and the band's adjacency.
+  rest_.assign(V, V + 3 * nv);
+  rest_normal_.assign(N, N + 3 * nv);
+  if (!skin_.start.empty())
+    for (int v = 0; v < nv; ++v) {
+      if (start_[v + 1] == start_[v]) continue;
+      Eigen::Matrix<double, 3, 4> M = Eigen::Matrix<double, 3, 4>::Zero();
+      double ws = 0;
+      for (int k = skin_.start[v]; k < skin_.start[v + 1]; ++k) {
+        M += skin_.weight[k] * Eigen::Map<const Eigen::Matrix<double, 3, 4, Eigen::RowMajor>>(&skin_.bind[12 * skin_.bone[k]]);
+        ws += skin_.weight[k];
+      }
+      if (ws <= 0) continue;
+      const Eigen::Matrix3d L = M.leftCols<3>();
+      if (std::abs(L.determinant()) < 1e-12) continue;
+      const Vector3d r = L.inverse() * (Vector3d(V + 3 * v) - M.col(3));
+      const Vector3d rn = (L.transpose() * Vector3d(N + 3 * v)).normalized();
+      for (int k = 0; k < 3; ++k) rest_[3 * v + k] = r[k], rest_normal_[3 * v + k] = rn[k];
+    }
+  std::vector<std::vector<int>> adj(nv);
+  for (size_t e = 0; e + 1 < edges.size(); e += 2) {
+    const int a = edges[e], b = edges[e + 1];
+    if (a == b) continue;
+    if (start_[a + 1] > start_[a]) adj[a].push_back(b);
+    if (start_[b + 1] > start_[b]) adj[b].push_back(a);
+  }
+  adj_start_.push_back(0);
+  for (int v = 0; v < nv; ++v) {
+    if (start_[v + 1] == start_[v]) continue;
+    band_.push_back(v);
+    std::sort(adj[v].begin(), adj[v].end());
+    adj[v].erase(std::unique(adj[v].begin(), adj[v].end()), adj[v].end());
+    adj_.insert(adj_.end(), adj[v].begin(), adj[v].end());
+    adj_start_.push_back(static_cast<int>(adj_.size()));
+  }
 }
 
 int BulgeBinding::anchored_count() const {
@@ -248,6 +384,94 @@ void BulgeBinding::evaluate(const std::vector<const double*>& local, double* out
       out[v] = wsum > 1 ? params_.strength * sum / wsum : params_.strength * sum;
     }
   });
+}
+
+void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const double* bones, double* out) const {
+  if (nodes.size() != muscles_.size())
+    throw ValidationError(who_ + ": " + std::to_string(muscles_.size()) + " muscles bound but " +
+                          std::to_string(nodes.size()) + " given");
+  const double* B = bones ? bones : skin_.bind.data();
+  const bool skinned = !skin_.start.empty();
+  std::fill(out, out + 3 * nv_, 0.0);
+  const int nb = static_cast<int>(band_.size());
+  const int chunks = std::max(1, std::min(nb, 8 * pool_->size()));
+  pool_->parallel_for(chunks, [&](int c) {
+    const int lo = static_cast<int>(static_cast<long long>(nb) * c / chunks);
+    const int hi = static_cast<int>(static_cast<long long>(nb) * (c + 1) / chunks);
+    for (int i = lo; i < hi; ++i) {
+      const int v = band_[i];
+      Eigen::Matrix<double, 3, 4> M = Eigen::Matrix<double, 3, 4>::Identity();
+      if (skinned && skin_.start[v + 1] > skin_.start[v]) {
+        Eigen::Matrix<double, 3, 4> S = Eigen::Matrix<double, 3, 4>::Zero();
+        double ws = 0;
+        for (int k = skin_.start[v]; k < skin_.start[v + 1]; ++k) {
+          S += skin_.weight[k] * Eigen::Map<const Eigen::Matrix<double, 3, 4, Eigen::RowMajor>>(B + 12 * skin_.bone[k]);
+          ws += skin_.weight[k];
+        }
+        if (ws > 0) M = S;
+      }
+      const Vector3d p = M.leftCols<3>() * Vector3d(&rest_[3 * v]) + M.col(3);
+      Vector3d n = (M.leftCols<3>() * Vector3d(&rest_normal_[3 * v]));
+      n = n.squaredNorm() > 0 ? Vector3d(n.normalized()) : Vector3d::UnitZ();
+      // The signed distance from point y to muscle a's surface now and the outward direction there,
+      // its nearest node walked to from `cur` (the anchor's largest-weight node at first).
+      auto surface = [&](const BulgeAnchor& a, const Vector3d& y, int& face, Vector3d& nf) {
+        return surface_under(muscles_[a.muscle].faces, face_nbrs_[a.muscle], nodes[a.muscle], y, face, nf, n);
+      };
+      // Per muscle: how far along the vertex's normal it must go to stand at its rest gap over the
+      // surface now (two Newton steps on the distance; the slope u.n kept from flattening out).
+      double sum = 0, wsum = 0;
+      for (int k = start_[v]; k < start_[v + 1]; ++k) {
+        const BulgeAnchor& a = anchors_[k];
+        if (a.face < 0) continue;
+        int face = a.face;
+        double t = 0;
+        for (int it = 0; it < 2; ++it) {
+          Vector3d nf;
+          const double g = surface(a, p + t * n, face, nf);
+          const double dt = (a.gap - g) / std::max(nf.dot(n), 0.5);
+          t += dt;
+          if (std::abs(dt) < 1e-6) break;
+        }
+        sum += a.weight * t;
+        wsum += a.weight;
+      }
+      Vector3d d = (wsum > 1 ? sum / wsum : sum) * params_.strength * n;
+      if (skinned) {
+        const Eigen::Matrix3d L = M.leftCols<3>();
+        if (std::abs(L.determinant()) > 1e-12) d = L.inverse() * d;
+      }
+      for (int k = 0; k < 3; ++k) out[3 * v + k] = d[k];
+    }
+  });
+  // Relax: Jacobi Laplacian passes on the band (its neighbours outside it hold 0).
+  const int iters = static_cast<int>(params_.relax_iterations);
+  if (params_.relax <= 0 || iters <= 0 || nb == 0) return;
+  relax_a_.assign(out, out + 3 * nv_);
+  relax_b_ = relax_a_;
+  const double lam = params_.relax;
+  for (int it = 0; it < iters; ++it) {
+    const double* src = relax_a_.data();
+    double* dst = relax_b_.data();
+    pool_->parallel_for(chunks, [&](int c) {
+      const int lo = static_cast<int>(static_cast<long long>(nb) * c / chunks);
+      const int hi = static_cast<int>(static_cast<long long>(nb) * (c + 1) / chunks);
+      for (int i = lo; i < hi; ++i) {
+        const int v = band_[i];
+        const int a0 = adj_start_[i], a1 = adj_start_[i + 1];
+        if (a1 == a0) {
+          for (int k = 0; k < 3; ++k) dst[3 * v + k] = src[3 * v + k];
+          continue;
+        }
+        double mean[3] = {0, 0, 0};
+        for (int j = a0; j < a1; ++j)
+          for (int k = 0; k < 3; ++k) mean[k] += src[3 * adj_[j] + k];
+        for (int k = 0; k < 3; ++k) dst[3 * v + k] = (1 - lam) * src[3 * v + k] + lam * mean[k] / (a1 - a0);
+      }
+    });
+    std::swap(relax_a_, relax_b_);
+  }
+  std::copy(relax_a_.begin(), relax_a_.end(), out);
 }
 
 }  // namespace musclerig::skin

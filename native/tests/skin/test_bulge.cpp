@@ -130,3 +130,124 @@ TEST(Bulge, BadSettingsAndShapesAreNamed) {
     EXPECT_NE(std::string(e.what()).find("muscle 'belly'"), std::string::npos) << e.what();
   }
 }
+
+namespace {
+BulgeParams ride_params(double relax = 0.0) {
+  BulgeParams p;
+  p.mode = 1;
+  p.relax = relax;
+  return p;
+}
+}  // namespace
+
+TEST(BulgeRide, TheSkinKeepsItsThicknessOverTheSurfaceAsItIsNow) {
+  ThreadPool pool(2);
+  Probe p;
+  p.add(25, 0, 50, 1, 0, 0);    // 5 mm over the middle
+  p.add(0, 40, 50, 0, 1, 0);    // 20 mm over it
+  p.add(80, 0, 50, 1, 0, 0);    // beyond the reach
+  p.add(0, 0, 400, 0, 0, 1);    // far from everything
+  BulgeBinding b("bound mesh 'probe'", p.V.data(), p.N.data(), 4, {belly()}, ride_params(), pool);
+  EXPECT_EQ(b.anchored_count(), 2);
+  std::vector<double> out(12, -1.0);
+  // At rest nothing moves.
+  const std::vector<double> rest = cylinder(rest_radius);
+  b.evaluate_ride({rest.data()}, nullptr, out.data());
+  for (double v : out) EXPECT_NEAR(v, 0.0, 1e-9);
+  // Bulged: outward by the surface's outward motion beneath (3 mm at the middle slice; the
+  // 12-gon's flat sides under the probe move by 3 cos(15 deg) at least).
+  const std::vector<double> now = cylinder(bulged_radius);
+  b.evaluate_ride({now.data()}, nullptr, out.data());
+  EXPECT_GT(out[0], 2.85);
+  EXPECT_LT(out[0], 3.05);
+  EXPECT_NEAR(out[1], 0.0, 1e-9);
+  EXPECT_NEAR(out[3 * 1 + 1], out[0], 0.1);  // fully followed within half the reach
+  for (int k = 6; k < 12; ++k) EXPECT_EQ(out[k], 0.0);
+  // The whole muscle 4 mm farther out (a belly that moves toward the skin, no bulge at all): the
+  // skin follows by 4 mm, which the radial push cannot see.
+  std::vector<double> moved = rest;
+  for (size_t i = 0; i < moved.size(); i += 3) moved[i] += 4.0;
+  b.evaluate_ride({moved.data()}, nullptr, out.data());
+  EXPECT_NEAR(out[0], 4.0, 0.01);  // two Newton steps over the polygon's corner: 5 microns short
+}
+
+TEST(BulgeRide, ABellyThatSlidesCarriesTheBumpAndTheRelaxSmoothsIt) {
+  ThreadPool pool(2);
+  // A row of skin vertices along the belly, 5 mm over it, as a strip (edges along z).
+  Probe p;
+  std::vector<int> edges;
+  const int rows = 41;
+  for (int i = 0; i < rows; ++i) {
+    p.add(25, 0, 10 + 2.0 * i, 1, 0, 0);
+    if (i) edges.insert(edges.end(), {i - 1, i});
+  }
+  auto bump_at = [](double z0) {
+    std::vector<double> x = {0, 0, 0};
+    for (int s = 0; s < kSlices; ++s)
+      for (int k = 0; k < kPoints; ++k) {
+        const double a = 2 * kPi * k / kPoints, z = 100.0 * (s + 1) / (kSlices + 1) + (z0 - 50);
+        const double r = 20.0 + 4.0 * std::exp(-std::pow((z - z0) / 12.0, 2));
+        x.insert(x.end(), {r * std::cos(a), r * std::sin(a), z});
+      }
+    x.insert(x.end(), {0, 0, 100});
+    x[x.size() - 1] += z0 - 50;
+    x[2] += z0 - 50;
+    return x;
+  };
+  auto peak = [&](const std::vector<double>& out) {
+    int best = 0;
+    for (int i = 0; i < rows; ++i)
+      if (out[3 * i] > out[3 * best]) best = i;
+    return p.V[3 * best + 2];
+  };
+  std::vector<double> out(3 * rows);
+  BulgeBinding b("bound mesh 'strip'", p.V.data(), p.N.data(), rows, {belly()}, ride_params(0.5), pool, {}, edges);
+  const std::vector<double> here = bump_at(40), there = bump_at(60);
+  b.evaluate_ride({here.data()}, nullptr, out.data());
+  const double z0 = peak(out), h0 = out[3 * ((static_cast<int>(z0) - 10) / 2)];
+  b.evaluate_ride({there.data()}, nullptr, out.data());
+  const double z1 = peak(out);
+  EXPECT_GE(z1 - z0, 15.0) << z0 << " -> " << z1;
+  EXPECT_GT(h0, 2.5);
+  // Relaxed: no step between neighbours larger than the unrelaxed field's.
+  std::vector<double> raw(3 * rows);
+  BulgeBinding r("bound mesh 'strip'", p.V.data(), p.N.data(), rows, {belly()}, ride_params(0.0), pool, {}, edges);
+  r.evaluate_ride({there.data()}, nullptr, raw.data());
+  double step_raw = 0, step_relaxed = 0;
+  for (int i = 1; i < rows; ++i) {
+    step_raw = std::max(step_raw, std::abs(raw[3 * i] - raw[3 * i - 3]));
+    step_relaxed = std::max(step_relaxed, std::abs(out[3 * i] - out[3 * i - 3]));
+  }
+  EXPECT_LT(step_relaxed, step_raw);
+}
+
+TEST(BulgeRide, TheMeshsOwnSkinningIsUndone) {
+  // One bone turning the vertex and the muscle alike by 90 degrees about z: the muscle's surface
+  // is where it was relative to the vertex, so nothing moves; the bulged one pushes the vertex
+  // out along its rest normal (x), not along the turned one.
+  ThreadPool pool(1);
+  Probe p;
+  p.add(25, 0, 50, 1, 0, 0);
+  BulgeSkinning sk;
+  sk.start = {0, 1};
+  sk.bone = {0};
+  sk.weight = {1.0};
+  sk.bones = 1;
+  sk.bind = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
+  BulgeBinding b("bound mesh 'probe'", p.V.data(), p.N.data(), 1, {belly()}, ride_params(), pool, sk);
+  const double turn[12] = {0, -1, 0, 10, 1, 0, 0, 0, 0, 0, 1, 0};
+  auto turned = [&](std::vector<double> x) {
+    for (size_t i = 0; i < x.size(); i += 3) {
+      const double a = x[i], c = x[i + 1];
+      x[i] = -c + 10, x[i + 1] = a;
+    }
+    return x;
+  };
+  double out[3];
+  const std::vector<double> rest = turned(cylinder(rest_radius)), bulged = turned(cylinder(bulged_radius));
+  b.evaluate_ride({rest.data()}, turn, out);
+  for (double v : out) EXPECT_NEAR(v, 0.0, 1e-9);
+  b.evaluate_ride({bulged.data()}, turn, out);
+  EXPECT_GT(out[0], 2.85);
+  EXPECT_NEAR(out[1], 0.0, 1e-9);
+}

@@ -14,8 +14,24 @@
 // its rest normal is strength x the sum over its anchors of weight x the bulge interpolated at the
 // anchor, divided by the weights' sum where that exceeds 1. A vertex with no anchor moves by
 // exactly nothing.
+//
+// Ride (mode 1, the default): at binding each anchor also keeps its rest gap g, the signed
+// distance from the vertex to its nearest point on the muscle's surface (nearest point, not a ray:
+// it is defined for every vertex within reach, and it is where the skin sits on the muscle).
+// Each frame the vertex is placed where its own skinning (the mesh's weights and the bones' pose)
+// puts it, p; its nearest point q on the muscle's surface as it is now (found by walking the
+// grid's faces across their edges from the bind-time face: a function of the frame only) give the
+// gap now; the
+// vertex moves along its own normal (as skinned) until it stands at its rest gap over the surface
+// (two Newton steps on the distance, whose slope along the normal is u.n, u the outward direction
+// at q, kept >= 0.5), by strength x weight x that distance: so the thickness is corrected along
+// the normal and tangential motion stays the armature's. Several muscles blend as in the push. The displacement is mapped
+// back through the inverse of the vertex's skinning (the rest space of the shape key), then
+// relaxed: `relax_iterations` Jacobi passes of Laplacian smoothing over the mesh's edges, only on
+// the vertices some muscle can move (a vertex beyond the reach keeps exactly 0).
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -29,7 +45,15 @@ namespace musclerig::skin {
   B(reach, Real, "Reach", "reach", 1, 1e4, 200, 40, "mm",                                                  \
     "How far above a muscle's surface a vertex follows its bulge: fully within half of it, not beyond it")  \
   B(strength, Real, "Strength", "strength", 0, 10, 2, 1, "",                                               \
-    "The displacement as a multiple of the muscle's bulge (1: by the bulge)")
+    "The displacement as a multiple of the muscle's bulge (1: by the bulge)")                                  \
+  B(mode, Int, "Mode", "mode", 0, 1, 1, 1, "",                                                             \
+    "0 Push: along the rest normal by the radial bulge of the muscle's nodes; 1 Ride: the skin kept at its "   \
+    "rest thickness over the muscle's surface as it is now (it slides over the muscles as the armature "      \
+    "moves it, and follows them in and out)")                                                                 \
+  B(relax, Real, "Relax", "relax", 0, 1, 1, 0.5, "",                                                       \
+    "Ride: how far each relax pass moves a vertex's displacement to its neighbours' mean (0: no relax)")     \
+  B(relax_iterations, Int, "Relax Iterations", "relax_iterations", 0, 100, 20, 4, "",                      \
+    "Ride: relax passes over the mesh's edges in the band the muscles move")
 
 struct BulgeParams {
 #define MUSCLERIG_BULGE_FIELD(field, kind, label, key, lo, hi, soft, def, unit, doc) double field = def;
@@ -57,6 +81,19 @@ struct BulgeAnchor {
   int node[3] = {0, 0, 0};
   double bary[3] = {1, 0, 0};
   double weight = 0;
+  int face = -1;   // the grid face of the nearest point at binding
+  double gap = 0;  // Ride: the signed distance to the surface at binding, mm (negative inside)
+};
+
+// The mesh's own linear skinning (Ride): per vertex its bones and normalized weights (CSR), and
+// every bone's skinning matrix at binding (3x4 row-major, binding space mm: pose x rest^-1).
+// Empty: the vertices do not move with a rig (the binding's space is the rest space).
+struct BulgeSkinning {
+  std::vector<int> start;      // [nv+1] (empty: no skinning)
+  std::vector<int> bone;       // per entry
+  std::vector<double> weight;  // per entry
+  int bones = 0;
+  std::vector<double> bind;    // [bones*12]
 };
 
 class BulgeBinding {
@@ -64,7 +101,8 @@ class BulgeBinding {
   // vertices and normals [nv*3] in the binding's space (mm; normals unit); throws ValidationError
   // (naming `who`) for bad sizes or settings.
   BulgeBinding(const std::string& who, const double* vertices, const double* normals, int nv,
-               std::vector<BulgeMuscle> muscles, const BulgeParams& params, ThreadPool& pool);
+               std::vector<BulgeMuscle> muscles, const BulgeParams& params, ThreadPool& pool,
+               BulgeSkinning skinning = {}, const std::vector<int>& edges = {});
 
   int vertex_count() const { return nv_; }
   int muscle_count() const { return static_cast<int>(muscles_.size()); }
@@ -73,6 +111,12 @@ class BulgeBinding {
 
   // local[m]: muscle m's nodes now in its rest frame ([n*3] mm). out[nv]: mm along the normal.
   void evaluate(const std::vector<const double*>& local, double* out) const;
+  // Ride. nodes[m]: muscle m's nodes now in the binding's space ([n*3] mm); bones: every bone's
+  // skinning matrix now ([bones*12], nullptr: as at binding). out[nv*3]: each vertex's
+  // displacement in the rest space (the binding space's axes, mm), relaxed.
+  void evaluate_ride(const std::vector<const double*>& nodes, const double* bones, double* out) const;
+  int mode() const { return static_cast<int>(params_.mode); }
+  int bone_count() const { return skin_.bones; }
 
  private:
   std::string who_;
@@ -83,6 +127,13 @@ class BulgeBinding {
   std::vector<int> start_;
   std::vector<BulgeAnchor> anchors_;
   mutable std::vector<std::vector<double>> bulge_;  // per muscle [n], scratch of evaluate
+  // Ride
+  BulgeSkinning skin_;
+  std::vector<double> rest_, rest_normal_;        // [nv*3] each vertex (and normal) with its skinning at binding undone
+  std::vector<std::vector<std::vector<int>>> node_nbrs_, node_faces_;  // per muscle, per node
+  std::vector<std::vector<std::array<int, 3>>> face_nbrs_;  // per muscle, per face: across each edge
+  std::vector<int> band_, adj_start_, adj_;       // vertices some muscle moves; their neighbours (CSR)
+  mutable std::vector<double> relax_a_, relax_b_;
   ThreadPool* pool_ = nullptr;
 };
 
