@@ -102,11 +102,38 @@ void closest_on_triangle(const Vector3d& p, const Vector3d& a, const Vector3d& b
   set(1 - v - t, v, t);
 }
 
-// The signed distance from y to the surface of nodes x (faces F, their neighbours across edges
-// Fn) and its outward face normal nf: the face under y (its orthogonal projection inside it),
-// walked to across edges from `face`; where the projection falls outside every face on the way
-// (over an edge of the surface), the nearest point of the last face.
-double surface_under(const std::vector<int>& F, const std::vector<std::array<int, 3>>& Fn, const double* x,
+}  // namespace
+
+// A face of a muscle's surface this frame, ready for projections: a corner, its edges, their dot
+// products (the projection's barycentrics come from two more dots), the unit outward normal.
+struct FaceFrame {
+  Vector3d a, e1, e2, n;
+  double d00, d01, d11, inv_den;  // inv_den 0: a degenerate face
+};
+
+namespace {
+
+void frame_faces(const std::vector<int>& F, const double* x, std::vector<FaceFrame>& out) {
+  out.resize(F.size() / 3);
+  for (size_t f = 0; f < out.size(); ++f) {
+    FaceFrame& o = out[f];
+    o.a = Vector3d(x + 3 * F[3 * f]);
+    o.e1 = Vector3d(x + 3 * F[3 * f + 1]) - o.a;
+    o.e2 = Vector3d(x + 3 * F[3 * f + 2]) - o.a;
+    o.n = o.e1.cross(o.e2);
+    const double len = o.n.norm();
+    o.n = len > 0 ? Vector3d(o.n / len) : Vector3d::Zero();
+    o.d00 = o.e1.dot(o.e1), o.d01 = o.e1.dot(o.e2), o.d11 = o.e2.dot(o.e2);
+    const double den = o.d00 * o.d11 - o.d01 * o.d01;
+    o.inv_den = den > 0 && len > 0 ? 1.0 / den : 0.0;
+  }
+}
+
+// The signed distance from y to a muscle's surface (its faces this frame, their neighbours across
+// edges Fn) and its outward face normal nf: the face under y (its orthogonal projection inside
+// it), walked to across edges from `face`; where the projection falls outside every face on the
+// way (over an edge of the surface), the nearest point of the last face.
+double surface_under(const std::vector<FaceFrame>& faces, const std::vector<std::array<int, 3>>& Fn,
                      const Vector3d& y, int& face, Vector3d& nf, const Vector3d& fallback) {
   // At most kWalk faces from the start (a belly slides a few faces per frame from where it was
   // bound, not round the muscle); a walk that comes back to a face stops there.
@@ -114,31 +141,27 @@ double surface_under(const std::vector<int>& F, const std::vector<std::array<int
   int seen[kWalk], count = 0;
   for (int step = 0; step < kWalk; ++step) {
     seen[count++] = face;
-    const int* t = &F[3 * face];
-    const Vector3d A(x + 3 * t[0]), e1 = Vector3d(x + 3 * t[1]) - A, e2 = Vector3d(x + 3 * t[2]) - A;
-    const Vector3d ay = y - A;
-    nf = e1.cross(e2);
-    const double d00 = e1.dot(e1), d01 = e1.dot(e2), d11 = e2.dot(e2), d20 = ay.dot(e1), d21 = ay.dot(e2);
-    const double den = d00 * d11 - d01 * d01;
-    if (!(den > 0)) break;
-    const double bv = (d11 * d20 - d01 * d21) / den, bw = (d00 * d21 - d01 * d20) / den;
+    const FaceFrame& f = faces[face];
+    if (f.inv_den == 0) break;
+    const Vector3d ay = y - f.a;
+    const double d20 = ay.dot(f.e1), d21 = ay.dot(f.e2);
+    const double bv = (f.d11 * d20 - f.d01 * d21) * f.inv_den, bw = (f.d00 * d21 - f.d01 * d20) * f.inv_den;
     const double bary[3] = {1 - bv - bw, bv, bw};
     const int k = bary[0] <= bary[1] ? (bary[0] <= bary[2] ? 0 : 2) : (bary[1] <= bary[2] ? 1 : 2);
     if (bary[k] >= 0) {
-      nf.normalize();
-      return ay.dot(nf);
+      nf = f.n;
+      return ay.dot(f.n);
     }
     const int next = Fn[face][k];
     if (next < 0 || std::find(seen, seen + count, next) != seen + count) break;
     face = next;
   }
-  const int* t = &F[3 * face];
-  const Vector3d A(x + 3 * t[0]), Bv(x + 3 * t[1]), C(x + 3 * t[2]);
-  nf = (Bv - A).cross(C - A);
-  nf = nf.squaredNorm() > 0 ? Vector3d(nf.normalized()) : fallback;
+  const FaceFrame& f = faces[face];
+  nf = f.inv_den == 0 ? fallback : f.n;
   double w[3];
-  closest_on_triangle(y, A, Bv, C, w);
-  const Vector3d yq = y - (w[0] * A + w[1] * Bv + w[2] * C);
+  const Vector3d B = f.a + f.e1, C = f.a + f.e2;
+  closest_on_triangle(y, f.a, B, C, w);
+  const Vector3d yq = y - (w[0] * f.a + w[1] * B + w[2] * C);
   return yq.dot(nf) < 0 ? -yq.norm() : yq.norm();
 }
 
@@ -308,14 +331,16 @@ BulgeBinding::BulgeBinding(const std::string& who, const double* V, const double
   for (auto& f : found) anchors_.insert(anchors_.end(), f.begin(), f.end());
   pool_ = &pool;
   // Ride: each anchor's rest gap measured as the frames measure it (the same walk from its face).
+  std::vector<std::vector<FaceFrame>> bound_faces(muscles_.size());
+  for (size_t m = 0; m < muscles_.size(); ++m) frame_faces(muscles_[m].faces, muscles_[m].bound.data(), bound_faces[m]);
   for (int v = 0; v < nv; ++v)
     for (int k = start_[v]; k < start_[v + 1]; ++k) {
       BulgeAnchor& a = anchors_[k];
       if (a.face < 0) continue;
       int face = a.face;
       Vector3d nf;
-      a.gap = surface_under(muscles_[a.muscle].faces, face_nbrs_[a.muscle], muscles_[a.muscle].bound.data(),
-                            Vector3d(V + 3 * v), face, nf, Vector3d(N + 3 * v));
+      a.gap = surface_under(bound_faces[a.muscle], face_nbrs_[a.muscle], Vector3d(V + 3 * v), face, nf,
+                            Vector3d(N + 3 * v));
     }
   // Ride: each vertex with its skinning at binding undone, and the band's adjacency.
   rest_.assign(V, V + 3 * nv);
@@ -353,6 +378,8 @@ BulgeBinding::BulgeBinding(const std::string& who, const double* V, const double
     adj_start_.push_back(static_cast<int>(adj_.size()));
   }
 }
+
+BulgeBinding::~BulgeBinding() = default;
 
 int BulgeBinding::anchored_count() const {
   int n = 0;
@@ -393,6 +420,9 @@ void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const 
   const double* B = bones ? bones : skin_.bind.data();
   const bool skinned = !skin_.start.empty();
   std::fill(out, out + 3 * nv_, 0.0);
+  frame_faces_.resize(muscles_.size());
+  pool_->parallel_for(static_cast<int>(muscles_.size()),
+                      [&](int m) { frame_faces(muscles_[m].faces, nodes[m], frame_faces_[m]); });
   const int nb = static_cast<int>(band_.size());
   const int chunks = std::max(1, std::min(nb, 8 * pool_->size()));
   pool_->parallel_for(chunks, [&](int c) {
@@ -416,7 +446,7 @@ void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const 
       // The signed distance from point y to muscle a's surface now and the outward direction there,
       // its nearest node walked to from `cur` (the anchor's largest-weight node at first).
       auto surface = [&](const BulgeAnchor& a, const Vector3d& y, int& face, Vector3d& nf) {
-        return surface_under(muscles_[a.muscle].faces, face_nbrs_[a.muscle], nodes[a.muscle], y, face, nf, n);
+        return surface_under(frame_faces_[a.muscle], face_nbrs_[a.muscle], y, face, nf, n);
       };
       // Per muscle: how far along the vertex's normal it must go to stand at its rest gap over the
       // surface now (two Newton steps on the distance; the slope u.n kept from flattening out).

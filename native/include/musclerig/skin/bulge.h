@@ -96,6 +96,8 @@ struct BulgeSkinning {
   std::vector<double> bind;    // [bones*12]
 };
 
+struct FaceFrame;  // bulge.cpp: a face of a muscle's surface this frame, ready for projections
+
 class BulgeBinding {
  public:
   // vertices and normals [nv*3] in the binding's space (mm; normals unit); throws ValidationError
@@ -104,6 +106,8 @@ class BulgeBinding {
                std::vector<BulgeMuscle> muscles, const BulgeParams& params, ThreadPool& pool,
                BulgeSkinning skinning = {}, const std::vector<int>& edges = {});
 
+  ~BulgeBinding();
+  BulgeBinding(BulgeBinding&&) = delete;
   int vertex_count() const { return nv_; }
   int muscle_count() const { return static_cast<int>(muscles_.size()); }
   int anchored_count() const;                              // vertices with at least one anchor
@@ -134,6 +138,7 @@ class BulgeBinding {
   std::vector<std::vector<std::array<int, 3>>> face_nbrs_;  // per muscle, per face: across each edge
   std::vector<int> band_, adj_start_, adj_;       // vertices some muscle moves; their neighbours (CSR)
   mutable std::vector<double> relax_a_, relax_b_;
+  mutable std::vector<std::vector<FaceFrame>> frame_faces_;  // per muscle: its faces this frame
   ThreadPool* pool_ = nullptr;
 };
 
