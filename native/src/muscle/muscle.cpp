@@ -185,6 +185,10 @@ void Muscle::init_workspace() {
   moved_ = true;
   state_.at_rest = false;
   contact_.init(n_, M.free);
+  // Quasi-static: the grid's quads sampled too, so a collider thinner than the node spacing does not
+  // dent the mesh between nodes (contact.h). Dynamic steps keep node constraints only: their
+  // substep projections of the samples chatter by a millimetre a frame on a held pose.
+  if (params_.mode == SolveMode::QuasiStatic) contact_.set_grid(M.grid.slices, M.grid.points);
   update_world();
 }
 
