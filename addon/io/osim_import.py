@@ -352,7 +352,7 @@ class Bones:
         self.points = np.concatenate([V for _, V, *_ in meshes]) if meshes else np.zeros((0, 3))
         self.boxes = [(V.min(0), V.max(0)) for _, V, *_ in meshes]
         self.local = [(body, VB) for _, _, _, body, VB in meshes]  # each mesh's body and its vertices there
-        self.poses = []  # (coordinate values, body frames, the bones' vertices in ground) at the sampled poses
+        self.poses = []  # (coordinate values, body frames, [(a mesh's vertices in ground, their box)]) per pose
         self.colliders = []
         for name, V, F, *_ in meshes:
             try:
@@ -374,8 +374,8 @@ class Bones:
                 q[c.name] = c.default + reach * (float(end) - c.default)
                 q = osim.resolve(model, q)
                 frames = osim.body_frames(model, q)
-                pts = np.concatenate([VB @ frames[body][:3, :3].T + frames[body][:3, 3] for body, VB in self.local])
-                self.poses.append((q, frames, pts))
+                pts = [VB @ frames[body][:3, :3].T + frames[body][:3, 3] for body, VB in self.local]
+                self.poses.append((q, frames, [(P, P.min(0), P.max(0)) for P in pts]))
 
     def depths(self, P: np.ndarray) -> np.ndarray:
         """Per point (metres) the most it lies inside a bone or within BONE_CLEARANCE of one
@@ -556,7 +556,9 @@ def _posed_bone_points(model, m, bones: Bones, s0: float, s1: float, a0: np.ndar
         u = (b - a) / L
         rho = min(10.0, math.sqrt(L0 / L))
         r = reach * rho
-        Q = pts[np.all((pts > np.minimum(a, b) - r) & (pts < np.maximum(a, b) + r), axis=1)]
+        lo, hi = np.minimum(a, b) - r, np.maximum(a, b) + r
+        Q = [P[np.all((P > lo) & (P < hi), axis=1)] for P, plo, phi in pts if np.all(phi > lo) and np.all(plo < hi)]
+        Q = np.concatenate(Q) if Q else np.zeros((0, 3))
         if not len(Q):
             continue
         x = Q - a
