@@ -198,3 +198,17 @@ def test_a_belly_that_slides_along_its_bone_carries_the_skin_bump(addon):
     assert h_here > 2.0 and h_there > 2.0
     assert there - here >= 15.0, (here, there)
     assert np.abs(out[1]).max() < 1e-4  # at the bind frame nothing moves
+    # No crease where the belly slid: along the arm, the skin's displacement bends no more sharply
+    # than the relaxed field allows (its second difference between rings, front vertices, well
+    # under the bump's height), and the relax makes it smoother than the unrelaxed field.
+    def bend(field):
+        keys = np.unique(rings)
+        prof = np.array([field[(rings == k) & front].mean() for k in keys])
+        return np.abs(np.diff(prof, 2)).max()
+    relaxed = bend(out[30])
+    char.musclerig_bound.relax = 0.0
+    scene.frame_set(29)
+    scene.frame_set(30)
+    raw = bend(np.einsum("ij,ij->i", evaluated(char) - before, normal) * 1000)
+    print("bend relaxed", round(relaxed, 3), "raw", round(raw, 3), "mm")
+    assert relaxed < 0.25 * h_there and relaxed < raw

@@ -413,6 +413,13 @@ void BulgeBinding::evaluate(const std::vector<const double*>& local, double* out
   });
 }
 
+namespace {
+double smooth01(double x) {
+  x = std::clamp(x, 0.0, 1.0);
+  return x * x * (3 - 2 * x);
+}
+}  // namespace
+
 void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const double* bones, double* out) const {
   if (nodes.size() != muscles_.size())
     throw ValidationError(who_ + ": " + std::to_string(muscles_.size()) + " muscles bound but " +
@@ -425,6 +432,7 @@ void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const 
                       [&](int m) { frame_faces(muscles_[m].faces, nodes[m], frame_faces_[m]); });
   const int nb = static_cast<int>(band_.size());
   const int chunks = std::max(1, std::min(nb, 8 * pool_->size()));
+  const double reach = params_.reach, half = 0.5 * reach;
   pool_->parallel_for(chunks, [&](int c) {
     const int lo = static_cast<int>(static_cast<long long>(nb) * c / chunks);
     const int hi = static_cast<int>(static_cast<long long>(nb) * (c + 1) / chunks);
@@ -455,15 +463,24 @@ void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const 
         const BulgeAnchor& a = anchors_[k];
         if (a.face < 0) continue;
         int face = a.face;
-        double t = 0;
+        double t = 0, g = 0, g0 = 0;
+        Vector3d nf;
         for (int it = 0; it < 2; ++it) {
-          Vector3d nf;
-          const double g = surface(a, p + t * n, face, nf);
+          g = surface(a, p + t * n, face, nf);
+          if (it == 0) g0 = g;
           const double dt = (a.gap - g) / std::max(nf.dot(n), 0.5);
           t += dt;
           if (std::abs(dt) < 1e-6) break;
         }
-        sum += a.weight * t;
+        // The surface must still lie under the vertex: where it now turns away from the vertex's
+        // normal (a belly's end that slid off from under it) or lies beyond the reach from where
+        // the armature puts the vertex (the muscle moved away), the skin goes back to the
+        // armature's, smoothly. A surface that rose toward the skin is followed in full.
+        const double facing = smooth01((nf.dot(n) - 0.2) / 0.6);
+        const double far = std::max(0.0, g0);
+        const double depth = far <= half ? 1.0 : far >= reach ? 0.0 : std::pow(1 - std::pow((far - half) / half, 2), 2);
+        const double w = a.weight * facing * depth;
+        sum += w * std::clamp(t, -reach, reach);
         wsum += a.weight;
       }
       Vector3d d = (wsum > 1 ? sum / wsum : sum) * params_.strength * n;
