@@ -92,11 +92,9 @@ def test_a_muscle_slides_over_a_bone_and_keeps_its_volume(addon, mode):
         assert depth <= 0.5, f"{mode} frame {f}: {count} vertices inside the capsule, {depth:.2f} mm deep"
         # The grid keeps its volume exactly; the mesh follows it only approximately where the thin
         # capsule (24 mm across, pressing 7-12 mm in, about the grid's node spacing) presses between
-        # nodes. Quasi-static solves constrain the grid's quads too (contact.h): the mesh's volume
-        # stays within 0.987-1.011 over the walk; dynamic steps constrain nodes only, and the
-        # vertices between them moved out onto the capsule leave dents: 0.969-1.006. (Issue 19 asks 1%.)
-        bound = 0.014 if mode == "QUASI_STATIC" else 0.035
-        assert abs(volume(muscle) / rest - 1.0) < bound, f"{mode} frame {f}: volume x{volume(muscle) / rest:.4f}"
+        # nodes: contact holds the grid's nodes, and the mesh's vertices between them moved out onto
+        # the capsule leave dents: 0.971-1.020 over the walk (issue 19 asks 1%).
+        assert abs(volume(muscle) / rest - 1.0) < 0.035, f"{mode} frame {f}: volume x{volume(muscle) / rest:.4f}"
         verts = world_vertices(muscle) * 1000.0
         cap = N.RigidCollider(world_vertices(capsule) * 1000.0, triangles(capsule), "capsule")
         _, _, d = cap.closest_points(verts)

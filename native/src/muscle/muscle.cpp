@@ -185,10 +185,9 @@ void Muscle::init_workspace() {
   moved_ = true;
   state_.at_rest = false;
   contact_.init(n_, M.free);
-  // Quasi-static: the grid's quads sampled too, so a collider thinner than the node spacing does not
-  // dent the mesh between nodes (contact.h). Dynamic steps keep node constraints only: their
-  // substep projections of the samples chatter by a millimetre a frame on a held pose.
-  if (params_.mode == SolveMode::QuasiStatic) contact_.set_grid(M.grid.slices, M.grid.points);
+  // Contact holds the grid's nodes. MuscleContact::set_grid (the grid's quads sampled too) is not
+  // turned on: with it a held dynamic muscle chatters by a millimetre a frame, and a quasi-static
+  // belly pressed near its tip by a bone's end folds at the tip (docs/muscles.md, contact).
   update_world();
 }
 
