@@ -478,7 +478,8 @@ void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const 
         // armature's, smoothly. A surface that rose toward the skin is followed in full.
         const double facing = smooth01((nf.dot(n) - 0.2) / 0.6);
         const double far = std::max(0.0, g0);
-        const double depth = far <= half ? 1.0 : far >= reach ? 0.0 : std::pow(1 - std::pow((far - half) / half, 2), 2);
+        const double sd = (far - half) / half;
+        const double depth = far <= half ? 1.0 : far >= reach ? 0.0 : (1 - sd * sd) * (1 - sd * sd);
         const double w = a.weight * facing * depth;
         sum += w * std::clamp(t, -reach, reach);
         wsum += a.weight;
