@@ -14,6 +14,7 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "tools"))
 
 HANDLER_TARGET_MS = 8.0     # the handler's share of a frame
 OSIM_IMPORT_CEILING_S = 30.0  # gait2392 with meshes and 92 muscles: beyond this the import is broken, not slow
@@ -199,6 +200,24 @@ def time_opensim(frames: int = 40):
     return imported, statistics.median(walls), statistics.median(poses), statistics.median(muscles)
 
 
+def time_osim_scale(muscles: int = 100, points: int = 10) -> tuple[float, dict]:
+    """A synthetic model of muscles x points path points (tools/osim_scale_model.py) imported without
+    meshes: (import s, the import's stage timings)."""
+    import tempfile
+    import bpy
+    from addon.io import osim_import
+    from osim_scale_model import model_text
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "many_points.osim")
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(model_text(muscles, points))
+        timings = {}
+        t = time.perf_counter()
+        osim_import.import_model(bpy.context, path, meshes=False, timings=timings)
+        return time.perf_counter() - t, timings
+
+
 BODY_SAMPLE = os.path.join(ROOT, "samples", "body", "body.M")
 
 
@@ -333,6 +352,10 @@ def main() -> int:
             print(f"  ceiling: import <= {OSIM_IMPORT_CEILING_S:.0f} s (once asserted by "
                   f"tests/osim/test_osim_in_blender.py): {'met' if imported <= OSIM_IMPORT_CEILING_S else 'NOT met'} "
                   f"({imported:.1f} s)")
+        scale_s, scale_t = time_osim_scale()
+        print(f"OpenSim import that scales: a model of 100 muscles x 10 path points (1,000 points, "
+              f"tools/osim_scale_model.py) without meshes: {scale_s:.1f} s (its muscles {scale_t['muscles']:.1f} s); "
+              f"target <= 10 s: {'met' if scale_s <= 10 else 'NOT met'}")
     finally:
         sys.stdout.flush()
         os._exit(0)

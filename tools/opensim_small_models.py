@@ -242,6 +242,85 @@ def custom_model():
     return m
 
 
+def more_functions_model():
+    """Sine, PolynomialFunction and StepFunction on a CustomJoint; beside the muscle a Ligament and a
+    PathActuator (path forces that are not muscles) and three markers (on ground and on the link)."""
+    m = osim.Model()
+    m.setName("more_functions")
+    link = body("link")
+    m.addBody(link)
+    st = osim.SpatialTransform()
+    st.updTransformAxis(0).setCoordinateNames(_arr(["q1"]))
+    st.updTransformAxis(0).setAxis(V(0, 0, 1))
+    st.updTransformAxis(0).setFunction(_given(osim.Sine(0.8, 1.7, 0.3, 0.1)))
+    st.updTransformAxis(1).setCoordinateNames(_arr(["q2"]))
+    st.updTransformAxis(1).setAxis(V(1, 0, 0))
+    coeffs = osim.Vector(4, 0.0)
+    for i, c in enumerate((0.3, -0.2, 0.9, 0.05)):  # 0.3 q^3 - 0.2 q^2 + 0.9 q + 0.05 if highest first
+        coeffs.set(i, c)
+    st.updTransformAxis(1).setFunction(_given(osim.PolynomialFunction(coeffs)))
+    st.updTransformAxis(2).setAxis(V(0, 1, 0))
+    st.updTransformAxis(2).setFunction(_given(osim.Constant(0.0)))
+    st.updTransformAxis(3).setCoordinateNames(_arr(["q1"]))
+    st.updTransformAxis(3).setAxis(V(1, 0, 0))
+    st.updTransformAxis(3).setFunction(_given(osim.StepFunction(-0.3, 0.5, -0.02, 0.04)))
+    st.updTransformAxis(4).setCoordinateNames(_arr(["q2"]))
+    st.updTransformAxis(4).setAxis(V(0, 1, 0))
+    st.updTransformAxis(4).setFunction(_given(osim.Sine(0.03, 2.0, 0.0, -0.25)))
+    st.updTransformAxis(5).setAxis(V(0, 0, 1))
+    st.updTransformAxis(5).setFunction(_given(osim.Constant(0.0)))
+    j = osim.CustomJoint("custom", m.getGround(), V(0.0, 1.0, 0.0), V(0.0, 0.0, 0.0),
+                         link, V(0.0, 0.05, 0.0), V(0.0, 0.0, 0.0), st)
+    j.finalizeFromProperties()
+    for i, n in enumerate(["q1", "q2"]):
+        c = j.upd_coordinates(i)
+        c.setName(n)
+        c.setRangeMin(-1.0)
+        c.setRangeMax(1.0)
+    m.addJoint(j)
+    mu = muscle("muscle")
+    mu.addNewPathPoint("origin", m.updGround(), V(0.05, 1.2, 0.02))
+    mu.addNewPathPoint("insertion", link, V(0.0, -0.3, 0.01))
+    m.addForce(mu)
+    lig = osim.Ligament()
+    lig.setName("ligament")
+    lig.updGeometryPath().appendNewPathPoint("lig_origin", m.updGround(), V(-0.04, 1.1, 0.0))
+    lig.updGeometryPath().appendNewPathPoint("lig_insertion", link, V(-0.03, -0.1, 0.0))
+    lig.set_resting_length(0.2)
+    lig.set_pcsa_force(100.0)
+    lig.setForceLengthCurve(_given(simm([0.0, 1.0, 1.1, 2.0], [0.0, 0.0, 0.5, 10.0])))
+    m.addForce(lig)
+    pa = osim.PathActuator()
+    pa.setName("actuator")
+    pa.addNewPathPoint("pa_origin", m.updGround(), V(0.06, 1.0, -0.03))
+    pa.addNewPathPoint("pa_insertion", link, V(0.05, -0.2, -0.02))
+    pa.setOptimalForce(50.0)
+    m.addForce(pa)
+    for name, frame, loc in (("m_ground", m.getGround(), (0.1, 0.2, 0.3)), ("m_link_a", link, (0.02, -0.1, 0.0)),
+                             ("m_link_b", link, (-0.05, -0.25, 0.04))):
+        m.addMarker(osim.Marker(name, frame, V(*loc)))
+    return m
+
+
+def markers_in_ground(path, sweep_values):
+    """Each sample's marker locations in ground (mm), for the markers' test."""
+    m = osim.Model(path)
+    s = m.initSystem()
+    cs = m.getCoordinateSet()
+    out = []
+    for vals in sweep_values:
+        for i in range(cs.getSize()):
+            c = cs.get(i)
+            if c.getName() in vals:
+                c.setValue(s, r9(vals[c.getName()]), False)
+        m.realizePosition(s)
+        ms = m.getMarkerSet()
+        out.append({ms.get(i).getName(): [r6(1000.0 * x) for x in
+                                          (ms.get(i).getLocationInGround(s).get(k) for k in range(3))]
+                    for i in range(ms.getSize())})
+    return out
+
+
 def _given(obj):
     """Hand `obj` over to the OpenSim object it is passed to (adopting setters), so Python never frees it."""
     obj.thisown = False
@@ -465,6 +544,25 @@ def main(argv=None):
                "fixed insertion.", moment_arm_coord=None, natural_spline_axis="translation2",
                events=[{"q2": -0.2, "kind": "conditional_switch", "muscle": "muscle"},
                        {"q2": 1.0, "kind": "conditional_switch", "muscle": "muscle"}])
+
+    mf = more_functions_model()
+    sweep = [{"q1": -1.0 + 2.0 * i / (N_SAMPLES - 1), "q2": 0.95 * math.sin(2.2 * i / (N_SAMPLES - 1) * math.pi)}
+             for i in range(N_SAMPLES)]
+    samples = write_case(args.out, "more_functions", mf, sweep,
+                         "CustomJoint ground->link: rotation1 about z Sine(0.8, 1.7, 0.3, 0.1)(q1); rotation2 about x "
+                         "PolynomialFunction(0.3, -0.2, 0.9, 0.05)(q2); translation1 x StepFunction(-0.3, 0.5, "
+                         "-0.02, 0.04)(q1); translation2 y Sine(0.03, 2, 0, -0.25)(q2). One muscle; a Ligament and a "
+                         "PathActuator (path forces, not muscles: OpenSim's getMuscles() does not list them); "
+                         "three markers, their locations in ground per sample under 'markers_mm'.")
+    path = os.path.join(args.out, "more_functions.json")
+    with open(path, encoding="utf-8") as f:
+        doc = json.load(f)
+    doc["markers_mm"] = markers_in_ground(os.path.join(args.out, "more_functions.osim"), sweep)
+    doc["forces"] = [{"name": f.getName(), "class": f.getConcreteClassName()}
+                     for f in (mf.getForceSet().get(i) for i in range(mf.getForceSet().getSize()))]
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(compact_json(doc, width=200) + "\n")
+    del samples
 
 
 if __name__ == "__main__":

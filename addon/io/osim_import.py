@@ -118,18 +118,21 @@ def _bone_tail(bone_length: float) -> np.ndarray:
     return X
 
 
-def find_mesh(model_dir: str, file: str) -> str:
-    """Where OpenSim finds a geometry file: as given (absolute), beside the model, then in the
-    model's Geometry folder; "" when it is nowhere. Only places the model may read from count
-    (musclerig.file_refs: its folder, or one the user allowed): a mesh named elsewhere is refused
+def find_mesh(model_dir: str, file: str, folders=()) -> str:
+    """Where OpenSim finds a geometry file: as given (absolute), beside the model, in the model's
+    Geometry folder, then in each of `folders` (the add-on preferences' geometry folders, in order);
+    "" when it is nowhere. Only places the model may read from count (musclerig.file_refs: its
+    folder, or one the user allowed, `folders` included): a mesh named elsewhere is refused
     (OutsideModelFolder) when it is found nowhere allowed."""
+    folders = [os.path.abspath(f) for f in folders]
     candidates = [file] if os.path.isabs(file) else []
     candidates += [os.path.join(model_dir, file), os.path.join(model_dir, "Geometry", file),
                    os.path.join(model_dir, "Geometry", os.path.basename(file))]
+    candidates += [os.path.join(f, os.path.basename(file)) for f in folders]
     refused = None
     for c in candidates:
         try:
-            c = file_refs.referenced(model_dir, c, "mesh file")
+            c = file_refs.referenced(model_dir, c, "mesh file", roots=folders)
         except file_refs.OutsideModelFolder as exc:
             refused = refused or exc
             continue
@@ -230,8 +233,11 @@ def _store_model(arm, model: osim.OsimModel, path: str, u: float) -> None:
 # ---- bone meshes ---------------------------------------------------------------------------------
 
 def _bone_meshes(model: osim.OsimModel, path: str, arm, frames: dict, u: float, coll, warnings: list,
-                 ground_meshes: list | None = None) -> list:
+                 ground_meshes: list | None = None, folders=None) -> list:
     model_dir = os.path.dirname(os.path.abspath(path))
+    if folders is None:
+        from ..ui import preferences
+        folders = preferences.geometry_folders()
     bone_mat = _material("OpenSim Bone", (0.85, 0.80, 0.68))
     made = []
     for body, items in model.meshes.items():
@@ -239,13 +245,15 @@ def _bone_meshes(model: osim.OsimModel, path: str, arm, frames: dict, u: float, 
             file, scale = item[0], np.asarray(item[1], dtype=np.float64)
             X_BG = np.asarray(item[2], dtype=np.float64) if len(item) > 2 else np.eye(4)
             try:
-                found = find_mesh(model_dir, file)
+                found = find_mesh(model_dir, file, folders)
             except file_refs.OutsideModelFolder as exc:
                 warnings.append(f"{path}: body '{body}': {exc}; the body is imported without it")
                 continue
             if not found:
-                warnings.append(f"{path}: body '{body}': mesh file '{file}' is missing (looked beside the model and in "
-                                f"its Geometry folder); the body is imported without it")
+                warnings.append(f"{path}: body '{body}': mesh file '{file}' is missing (looked beside the model, in "
+                                f"its Geometry folder and in the add-on preferences' geometry folders"
+                                f"{': ' + ', '.join(folders) if folders else ' (none set)'}); the body is imported "
+                                "without it")
                 continue
             try:
                 V, F = read_mesh(found)
@@ -623,8 +631,34 @@ def _wrap_surfaces(model: osim.OsimModel, arm, frames: dict, u: float, coll) -> 
     return made
 
 
+def _markers(model: osim.OsimModel, arm, u: float, coll) -> list:
+    """The model's markers as plain-axes empties on their bodies' bones (ground's on the armature,
+    whose space is ground), placed as the bone meshes are: they move with the pose, as OpenSim's
+    markers move with their bodies. Each keeps its OpenSim name and body."""
+    made = []
+    for mk in model.markers:
+        obj = bpy.data.objects.new(mk.name, None)
+        obj.empty_display_type = "PLAIN_AXES"
+        obj.empty_display_size = 0.01 * u
+        coll.objects.link(obj)
+        obj.parent = arm
+        X = np.eye(4)
+        X[:3, 3] = np.asarray(mk.location, dtype=np.float64) * u
+        if mk.body == "ground" or mk.body not in arm.data.bones:
+            obj.matrix_basis = Matrix(X.tolist())
+        else:
+            obj.parent_type = "BONE"
+            obj.parent_bone = mk.body
+            obj.matrix_parent_inverse = Matrix.Identity(4)
+            obj.matrix_basis = Matrix((np.linalg.inv(_bone_tail(arm.data.bones[mk.body].length)) @ X).tolist())
+        obj.hide_render = True
+        obj["musclerig_osim_marker"] = mk.body
+        made.append(obj)
+    return made
+
+
 def _place_point(context, name: str, arm, body: str, world: Vector, coll):
-    empty = binding.point_empty(context, name, arm, body, world)
+    empty = binding.point_empty(context, name, arm, body, world, posed=True)
     _relink(empty, coll)
     return empty
 
@@ -691,7 +725,7 @@ def _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_muscl
         obj.data.shade_smooth()
         coll_muscles.objects.link(obj)
         try:
-            binding.make_muscle(context, obj, arm, places[0][0], places[-1][0], world[0], world[-1])
+            binding.make_muscle(context, obj, arm, places[0][0], places[-1][0], world[0], world[-1], posed=True)
         except MuscleError as err:
             warnings.append(f"muscle '{m.name}': {err}; not imported")
             bpy.data.objects.remove(obj)
@@ -732,12 +766,14 @@ def _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_muscl
 
 def import_model(context, path: str, specific_tension: float = SPECIFIC_TENSION_MPA, meshes: bool = True,
                  muscles: bool = True, timings: dict | None = None, contact_thickness: float = CONTACT_THICKNESS_MM,
-                 belly_notes: list | None = None):
+                 belly_notes: list | None = None, geometry_folders=None):
     """Builds the OpenSim model in the scene: (armature, warnings). Raises OsimImportError naming
     the file (and line) when the model cannot be read. `specific_tension` in MPa;
     `contact_thickness` in mm: the bellies' Contact Thickness against the bone meshes (0: off;
     muscle-against-muscle contact is always off for them). With meshes, the bellies are built clear
-    of the bones at the default pose; what could not be cleared is listed in `belly_notes`."""
+    of the bones at the default pose; what could not be cleared is listed in `belly_notes`.
+    `geometry_folders`: searched for mesh files after the model's folder and its Geometry folder
+    (None: the add-on preferences' folders)."""
     t0 = time.perf_counter()
     path = os.path.abspath(path)
     try:
@@ -763,7 +799,8 @@ def import_model(context, path: str, specific_tension: float = SPECIFIC_TENSION_
         raise OsimImportError(f"the contact thickness cannot be negative (got {contact_thickness:g} mm)")
     ground_meshes = []
     if meshes and model.meshes:
-        _bone_meshes(model, path, arm, frames, u, _collection(coll, f"{model.name} Bones"), warnings, ground_meshes)
+        _bone_meshes(model, path, arm, frames, u, _collection(coll, f"{model.name} Bones"), warnings, ground_meshes,
+                     geometry_folders)
     bones = Bones(ground_meshes) if ground_meshes else None
     if bones is not None and muscles:
         bones.sample_poses(model)
@@ -775,6 +812,8 @@ def import_model(context, path: str, specific_tension: float = SPECIFIC_TENSION_
                  contact_thickness, belly_notes)
         _wrap_surfaces(model, arm, frames, u, _collection(coll, f"{model.name} Wrap Surfaces"))
         coll_p.hide_render = True
+    if model.markers:
+        _markers(model, arm, u, _collection(coll, f"{model.name} Markers"))
     t4 = time.perf_counter()
     arm.musclerig_osim.is_model = True
     osim_rig.pose(arm, osim_rig.coordinate_values(arm), model=model)
@@ -805,29 +844,62 @@ def osim_armature_of(obj):
     return None
 
 
-def motion_frames(time_s: np.ndarray, fps: float, start: int) -> tuple[np.ndarray, np.ndarray]:
-    """(scene frames, the motion row keyed at each): frame = start + round((t - t0) fps); when
-    several rows fall on one frame, the row nearest that frame's time."""
-    rel = (np.asarray(time_s, dtype=np.float64) - time_s[0]) * fps
-    frames = start + np.round(rel).astype(np.int64)
-    keep_frames, keep_rows = [], []
-    for f in np.unique(frames):
-        rows = np.nonzero(frames == f)[0]
-        best = rows[np.argmin(np.abs(rel[rows] - (f - start)))]
-        keep_frames.append(int(f))
-        keep_rows.append(int(best))
-    return np.array(keep_frames, dtype=np.int64), np.array(keep_rows, dtype=np.int64)
+def motion_keys(time_s: np.ndarray, fps: float, start: int) -> np.ndarray:
+    """Each motion row's (fractional) scene frame: start + (t - t0) fps. Keys there, LINEAR, make
+    every scene frame the motion interpolated in time between the rows around it: no row is dropped
+    or moved to the nearest frame, whatever the motion's rate and the scene's."""
+    return start + (np.asarray(time_s, dtype=np.float64) - time_s[0]) * fps
+
+
+def motion_frame_range(time_s: np.ndarray, fps: float, start: int) -> tuple[int, int]:
+    """The scene frames the motion covers: its first row's frame to the last whole frame within it."""
+    return int(start), int(start + math.floor((time_s[-1] - time_s[0]) * fps + 1e-6))
+
+
+def _key_linear(obj, data_path: str, frames: np.ndarray, values: np.ndarray, group: str, curves) -> None:
+    """One F-Curve of `obj` set to LINEAR keys (frames, values), replacing the keys it had."""
+    fc = next((f for f in curves(obj) if f.data_path == data_path), None)
+    if fc is None:
+        obj.keyframe_insert(data_path, frame=float(frames[0]), group=group)
+        fc = next(f for f in curves(obj) if f.data_path == data_path)
+    fc.keyframe_points.clear()
+    fc.keyframe_points.add(len(frames))
+    co = np.empty(2 * len(frames), dtype=np.float32)
+    co[0::2] = frames
+    co[1::2] = values
+    fc.keyframe_points.foreach_set("co", co)
+    fc.keyframe_points.foreach_set("interpolation", np.full(len(frames), 1, dtype=np.int32))  # LINEAR
+    fc.update()
+
+
+# The first time and start frame of the last motion keyed on an armature (a .trc of the same trial
+# is keyed on the same clock).
+MOTION_T0_PROP = "musclerig_osim_motion_t0"
+MOTION_START_PROP = "musclerig_osim_motion_start"
+
+# A muscle's fibre length from a states file, keyed on its object (mm), shown in the OpenSim panel.
+FIBER_LENGTH_PROP = "musclerig_osim_fiber_length_mm"
+
+
+def model_muscle_objects(arm) -> dict:
+    """OpenSim muscle name -> its muscle object on this armature."""
+    return {o["musclerig_osim_muscle"]: o for o in bpy.data.objects
+            if o.type == "MESH" and o.get("musclerig_osim_muscle") and o.musclerig_muscle.armature == arm}
 
 
 def import_motion(context, arm, path: str, start: int | None = None, set_range: bool = True):
-    """Keys the armature's coordinates from an OpenSim motion: (keyed coordinate names, warnings).
-    Values as the file's header says (degrees turned to radians; translations in metres), LINEAR
-    keys at frame = start + round(time x fps) from the first row. Raises OsimImportError."""
+    """Keys an OpenSim motion or states file on the model: (keyed names, warnings). Coordinates on
+    the armature (degrees turned to radians as the header says; translations in metres); from a
+    states file also each muscle's activation (its Activation, which the muscle stage reads every
+    frame) and fibre length (a property shown in the OpenSim panel). LINEAR keys at each row's own
+    time, frame = start + (time - t0) x fps (fractional), so each frame is the file interpolated in
+    time. Raises OsimImportError naming the file, line and column of what it cannot use."""
     if arm is None or arm.type != "ARMATURE" or not arm.musclerig_osim.is_model:
         raise OsimImportError("choose an OpenSim armature (File > Import > OpenSim Model) to key the motion on")
     try:
         model = osim_rig.model_of(arm)
         motion = osim.read_motion(path, model)
+        columns = osim.motion_columns(motion, model)
     except (osim_rig.OsimRigError, osim.OsimError) as exc:
         raise OsimImportError(str(exc)) from None
     if not len(motion.time):
@@ -835,49 +907,116 @@ def import_motion(context, arm, path: str, start: int | None = None, set_range: 
     scene = context.scene
     fps = scene.render.fps / scene.render.fps_base
     start = scene.frame_start if start is None else int(start)
-    frames, rows = motion_frames(motion.time, fps, start)
+    frames = motion_keys(motion.time, fps, start)
     s = arm.musclerig_osim
+    name = os.path.basename(path)
     warnings = []
-    missing = [c for c in motion.columns if s.coordinates.find(c) < 0]
-    if missing:
-        warnings.append(f"{os.path.basename(path)}: {len(missing)} column(s) name no coordinate of model "
-                        f"'{s.model_name}' and are not keyed: {', '.join(missing)}")
-    if len(frames) < len(motion.time):
-        rate = (len(motion.time) - 1) / max(motion.time[-1] - motion.time[0], 1e-12)
-        warnings.append(f"{os.path.basename(path)}: {len(motion.time)} rows at about {rate:.4g} per second on a "
-                        f"{fps:g} fps scene: {len(frames)} frames keyed, each with the row nearest its time (set "
-                        f"the scene's frame rate to the motion's to key every row)")
-    coupled = [c for c in motion.columns if s.coordinates.find(c) >= 0
-               and s.coordinates[s.coordinates.find(c)].motion == "COUPLED"]
+    if columns.unknown:
+        warnings.append(f"{name}: {len(columns.unknown)} column(s) name no coordinate or muscle state of model "
+                        f"'{s.model_name}' and are not keyed: {', '.join(columns.unknown)}")
+    if columns.speeds:
+        warnings.append(f"{name}: {len(columns.speeds)} coordinate speed column(s) are not keyed (the pose is "
+                        "made from the values)")
+    absent = [c.name for c in s.coordinates if c.name not in columns.coordinates and c.motion != "COUPLED"]
+    if absent and (columns.coordinates or not columns.muscle_states):
+        warnings.append(f"{name}: {len(absent)} coordinate(s) of model '{s.model_name}' are not in the file and "
+                        f"keep their values: {', '.join(absent)}")
+    coupled = [c for c in columns.coordinates if s.coordinates[s.coordinates.find(c)].motion == "COUPLED"]
     if coupled:
         warnings.append(f"coordinate(s) {', '.join(coupled)} follow their couplers; their keys are kept but the pose "
                         f"uses the coupled values")
+    objects = model_muscle_objects(arm) if columns.muscle_states else {}
+    states_of = {m for m, _ in columns.muscle_states}
+    not_in_scene = sorted(m for m in states_of if m not in objects)
+    if not_in_scene:
+        warnings.append(f"{name}: states of {len(not_in_scene)} muscle(s) not in the scene (imported without "
+                        f"muscles?) are not keyed: {', '.join(not_in_scene)}")
+    if columns.muscle_states:
+        without = sorted(m for m in objects if (m, "activation") not in columns.muscle_states)
+        if without:
+            warnings.append(f"{name}: {len(without)} muscle(s) have no activation in the file and keep theirs: "
+                            f"{', '.join(without)}")
     keyed = []
     ad = arm.animation_data_create()
     new_action = ad.action is None
     with osim_rig.quiet():
-        for col, name in enumerate(motion.columns):
-            k = s.coordinates.find(name)
-            if k < 0 or name in keyed:
+        for cname, col in columns.coordinates.items():
+            k = s.coordinates.find(cname)
+            _key_linear(arm, f"musclerig_osim.coordinates[{k}].value", frames, motion.values[:, col],
+                        "OpenSim Coordinates", osim_rig.own_fcurves)
+            s.coordinates[k].value = float(motion.values[0, col])
+            keyed.append(cname)
+        for (muscle, state), col in columns.muscle_states.items():
+            obj = objects.get(muscle)
+            if obj is None:
                 continue
-            data_path = f"musclerig_osim.coordinates[{k}].value"
-            fc = next((f for f in osim_rig.coordinate_fcurves(arm) if f.data_path == data_path), None)
-            if fc is None:
-                arm.keyframe_insert(data_path, frame=float(frames[0]), group="OpenSim Coordinates")
-                fc = next(f for f in osim_rig.coordinate_fcurves(arm) if f.data_path == data_path)
-            fc.keyframe_points.clear()
-            fc.keyframe_points.add(len(frames))
-            co = np.empty(2 * len(frames), dtype=np.float32)
-            co[0::2] = frames
-            co[1::2] = motion.values[rows, col]
-            fc.keyframe_points.foreach_set("co", co)
-            fc.keyframe_points.foreach_set("interpolation", np.full(len(frames), 1, dtype=np.int32))  # LINEAR
-            fc.update()
-            s.coordinates[k].value = float(motion.values[rows[0], col])
-            keyed.append(name)
+            if state == "activation":
+                obj.musclerig_muscle.activation = float(motion.values[0, col])
+                _key_linear(obj, "musclerig_muscle.activation", frames, motion.values[:, col], "OpenSim States",
+                            osim_rig.own_fcurves)
+            else:  # fiber_length, metres in the file
+                obj[FIBER_LENGTH_PROP] = float(motion.values[0, col]) * 1000.0
+                _key_linear(obj, f'["{FIBER_LENGTH_PROP}"]', frames, motion.values[:, col] * 1000.0,
+                            "OpenSim States", osim_rig.own_fcurves)
+            keyed.append(f"{muscle}/{state}")
     if new_action and ad.action is not None:  # an action the artist made keeps its name
-        ad.action.name = f"{arm.name} {os.path.splitext(os.path.basename(path))[0]}"
+        ad.action.name = f"{arm.name} {os.path.splitext(name)[0]}"
+    # Marker files of the same trial key their times from this one (.trc and .mot share a clock).
+    arm[MOTION_T0_PROP] = float(motion.time[0])
+    arm[MOTION_START_PROP] = int(start)
     if set_range:
-        scene.frame_start, scene.frame_end = int(frames[0]), int(frames[-1])
+        scene.frame_start, scene.frame_end = motion_frame_range(motion.time, fps, start)
     osim_rig.pose_at(arm, scene.frame_current + scene.frame_subframe)
     return keyed, warnings
+
+
+def import_markers(context, arm, path: str, start: int | None = None):
+    """An experimental marker file (.trc) as animated empties beside the model's own markers (in the
+    armature's space, which is OpenSim's ground), LINEAR keys at each row's time on the clock of the
+    motion keyed last on the armature (else from the file's first row at `start`, default the
+    scene's start frame). A marker's unseen rows are left out (its keys bridge them), said once.
+    Returns (empties, warnings). Raises OsimImportError naming the file and line."""
+    if arm is None or arm.type != "ARMATURE" or not arm.musclerig_osim.is_model:
+        raise OsimImportError("choose an OpenSim armature (File > Import > OpenSim Model) to show the markers on")
+    try:
+        trc = osim.read_trc(path)
+    except osim.OsimError as exc:
+        raise OsimImportError(str(exc)) from None
+    if not len(trc.time):
+        raise OsimImportError(f"{path}: the marker file has no rows")
+    scene = context.scene
+    fps = scene.render.fps / scene.render.fps_base
+    if start is None and MOTION_T0_PROP in arm:
+        t0, first = float(arm[MOTION_T0_PROP]), int(arm[MOTION_START_PROP])
+    else:
+        t0, first = float(trc.time[0]), scene.frame_start if start is None else int(start)
+    frames = first + (trc.time - t0) * fps
+    u = arm.musclerig_osim.units_per_metre
+    coll = _collection(context.collection, f"{arm.name} Experimental Markers")
+    name = os.path.basename(path)
+    made, gaps = [], []
+    for m, marker in enumerate(trc.names):
+        seen = ~np.isnan(trc.points[:, m, 0])
+        obj = bpy.data.objects.new(f"{marker} ({os.path.splitext(name)[0]})", None)
+        obj.empty_display_type = "SPHERE"
+        obj.empty_display_size = 0.008 * u
+        coll.objects.link(obj)
+        obj.parent = arm
+        obj.hide_render = True
+        obj["musclerig_osim_trc_marker"] = marker
+        made.append(obj)
+        if not seen.any():
+            gaps.append(f"{marker} (never seen)")
+            continue
+        if not seen.all():
+            gaps.append(f"{marker} ({int((~seen).sum())} rows)")
+        P = trc.points[seen, m] * u
+        obj.location = P[0].tolist()
+        for axis in range(3):
+            _key_linear(obj, "location", frames[seen], P[:, axis], "Markers",
+                        lambda o, axis=axis: [f for f in osim_rig.own_fcurves(o) if f.array_index == axis])
+    warnings = []
+    if gaps:
+        warnings.append(f"{name}: {len(gaps)} marker(s) not seen in some rows, their keys bridge them: "
+                        f"{', '.join(gaps)}")
+    return made, warnings

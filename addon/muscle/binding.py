@@ -37,8 +37,11 @@ def check_bone(arm, bone: str) -> None:
         raise MuscleError(f"armature '{arm.name}' has no bone '{bone}'")
 
 
-def point_empty(context, name: str, arm, bone: str, world: Vector) -> bpy.types.Object:
-    """A new action-line point: an empty at `world` parented to the bone."""
+def point_empty(context, name: str, arm, bone: str, world: Vector, posed: bool = False) -> bpy.types.Object:
+    """A new action-line point: an empty at `world` parented to the bone. `posed`: the armature's
+    pose is evaluated and unchanged since (the caller updated the view layer once), so the empty is
+    placed from the bone's pose matrix without a view-layer update of its own (an update per empty
+    makes placing n points cost n evaluations of the whole scene)."""
     empty = bpy.data.objects.new(name, None)
     empty.empty_display_type = "SPHERE"
     empty.empty_display_size = 0.01 / max(units.mm_per_unit(context.scene) / 1000.0, 1e-9)
@@ -47,7 +50,10 @@ def point_empty(context, name: str, arm, bone: str, world: Vector) -> bpy.types.
     empty.parent = arm
     empty.parent_type = "BONE"
     empty.parent_bone = bone
-    context.view_layer.update()
+    if not posed:
+        context.view_layer.update()
+    # Setting the world matrix applies it through the parent's current matrices (the armature's and
+    # its bone's pose matrix), which the update above, or the caller's, made current.
     empty.matrix_world = Matrix.Translation(world)
     return empty
 
@@ -222,10 +228,13 @@ def _keep_rest_shape(obj, co) -> None:
     obj.musclerig_muscle.bound_vertices = len(obj.data.vertices)
 
 
-def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin=None, insertion=None) -> None:
+def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin=None, insertion=None,
+                posed: bool = False) -> None:
     """Binds `obj`'s mesh as a muscle on the line origin -> insertion (world units; default: the
     mesh's principal axis end to end, its origin the end nearest the origin bone), its ends fixed
-    to the two bones. The rig's current pose is the rest."""
+    to the two bones. The rig's current pose is the rest. `posed`: the caller updated the view
+    layer since the rig was last posed (an importer making many muscles), so no update is needed
+    here (each would evaluate the whole scene: n muscles would cost n^2)."""
     for bone in (origin_bone, insertion_bone):
         check_bone(arm, bone)
     if obj.data.shape_keys is not None:
@@ -248,14 +257,15 @@ def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin
         mw = obj.matrix_world.copy()
         obj.parent = arm
         obj.matrix_world = mw
-        context.view_layer.update()
+        if not posed:
+            context.view_layer.update()
     _keep_rest_shape(obj, co)
     settings.armature = arm
     settings.lines.clear()
     line = settings.lines.add()
     for label, bone, where in (("origin", origin_bone, origin), ("insertion", insertion_bone, insertion)):
         p = line.points.add()
-        p.target = point_empty(context, f"{obj.name}.{label}", arm, bone, Vector(where))
+        p.target = point_empty(context, f"{obj.name}.{label}", arm, bone, Vector(where), posed)
     for p, where in zip(line.points, (origin, insertion)):
         runtime.keep_rest_place(p, where, mm)
     runtime.save_rest_frame(obj, arm, line.points[0].target)

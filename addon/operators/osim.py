@@ -107,8 +107,38 @@ class MUSCLERIG_OT_import_osim_motion(bpy.types.Operator, ImportHelper):
             return {"CANCELLED"}
         _report_warnings(self, warnings)
         context.scene.frame_set(context.scene.frame_current)  # muscles and skin at the new pose
-        self.report({"INFO"}, f"keyed {len(keyed)} coordinates of '{arm.name}' from "
-                              f"{os.path.basename(self.filepath)}")
+        n_states = sum(1 for k in keyed if "/" in k)
+        what = f"{len(keyed) - n_states} coordinates" + (f" and {n_states} muscle states" if n_states else "")
+        self.report({"INFO"}, f"keyed {what} of '{arm.name}' from {os.path.basename(self.filepath)}")
+        return {"FINISHED"}
+
+
+class MUSCLERIG_OT_import_osim_markers(bpy.types.Operator, ImportHelper):
+    """Show an experimental marker file (.trc) as animated empties beside the active OpenSim model, on the clock
+    of the motion keyed on it"""
+
+    bl_idname = "musclerig.import_osim_markers"
+    bl_label = "Import OpenSim Markers (.trc)"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filter_glob: StringProperty(default="*.trc", options={"HIDDEN"})
+
+    @classmethod
+    def poll(cls, context):
+        if osim_import.osim_armature_of(context.active_object) is None:
+            cls.poll_message_set("make an OpenSim armature (File > Import > OpenSim Model) the active object")
+            return False
+        return context.mode in ("OBJECT", "POSE")
+
+    def execute(self, context):
+        arm = osim_import.osim_armature_of(context.active_object)
+        try:
+            made, warnings = osim_import.import_markers(context, arm, self.filepath)
+        except osim_import.OsimImportError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        _report_warnings(self, warnings)
+        self.report({"INFO"}, f"{len(made)} markers of {os.path.basename(self.filepath)} beside '{arm.name}'")
         return {"FINISHED"}
 
 
@@ -174,9 +204,11 @@ def _pose_now(op, arm):
 def menu_import(self, context):
     self.layout.operator(MUSCLERIG_OT_import_osim.bl_idname, text="OpenSim Model (.osim)")
     self.layout.operator(MUSCLERIG_OT_import_osim_motion.bl_idname, text="OpenSim Motion (.mot/.sto)")
+    self.layout.operator(MUSCLERIG_OT_import_osim_markers.bl_idname, text="OpenSim Markers (.trc)")
 
 
-CLASSES = (MUSCLERIG_OT_import_osim, MUSCLERIG_OT_import_osim_motion, MUSCLERIG_OT_osim_default_pose,
+CLASSES = (MUSCLERIG_OT_import_osim, MUSCLERIG_OT_import_osim_motion, MUSCLERIG_OT_import_osim_markers,
+           MUSCLERIG_OT_osim_default_pose,
            MUSCLERIG_OT_osim_retry)
 
 

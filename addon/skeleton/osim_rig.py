@@ -219,9 +219,9 @@ def _parse(data_path: str):
     return hit[0]
 
 
-def coordinate_fcurves(arm) -> list:
-    """The F-Curves of the armature's action (its own slot) that animate coordinate values."""
-    ad = arm.animation_data
+def own_fcurves(obj) -> list:
+    """The F-Curves of the object's action, of its own slot where actions have slots."""
+    ad = obj.animation_data
     if ad is None or ad.action is None:
         return []
     act = ad.action
@@ -236,7 +236,12 @@ def coordinate_fcurves(arm) -> list:
                     curves.extend(bag.fcurves)
     if curves is None:
         curves = list(getattr(act, "fcurves", ()))
-    return [fc for fc in curves if fc.data_path.startswith("musclerig_osim.coordinates[")]
+    return curves
+
+
+def coordinate_fcurves(arm) -> list:
+    """The F-Curves of the armature's action (its own slot) that animate coordinate values."""
+    return [fc for fc in own_fcurves(arm) if fc.data_path.startswith("musclerig_osim.coordinates[")]
 
 
 def coordinate_values(arm, frame: float | None = None) -> dict:

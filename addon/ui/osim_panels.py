@@ -64,6 +64,14 @@ class MUSCLERIG_PT_osim(_Sidebar, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("musclerig.osim_default_pose", icon="ARMATURE_DATA")
         row.operator("musclerig.import_osim_motion", text="Import Motion", icon="ANIM")
+        muscle = context.active_object
+        if muscle is not None and muscle.get("musclerig_osim_muscle"):
+            from ..io.osim_import import FIBER_LENGTH_PROP
+            box = layout.box()
+            box.label(text=f"Muscle {muscle['musclerig_osim_muscle']}", icon="MOD_PHYSICS")
+            box.prop(muscle.musclerig_muscle, "activation")
+            if FIBER_LENGTH_PROP in muscle:
+                box.label(text=f"Fibre length (states file): {muscle[FIBER_LENGTH_PROP]:.2f} mm")
         t = osim_rig.LAST_TIMING
         if t.armatures:
             layout.label(text=f"Kinematics: {t.total:.2f} ms per frame", icon="TIME")
@@ -78,4 +86,16 @@ class MUSCLERIG_PT_osim(_Sidebar, bpy.types.Panel):
 
 CLASSES = (MUSCLERIG_UL_osim_coordinates, MUSCLERIG_PT_osim)
 
-register, unregister = bpy.utils.register_classes_factory(CLASSES)
+_register, _unregister = bpy.utils.register_classes_factory(CLASSES)
+
+
+def register():
+    from . import preferences
+    _register()
+    preferences.register()
+
+
+def unregister():
+    from . import preferences
+    preferences.unregister()
+    _unregister()

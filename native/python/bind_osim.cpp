@@ -71,6 +71,8 @@ OsimModel build(const py::dict& d) {
     fn.kind = static_cast<FunctionKind>(fd["kind"].cast<int>());
     fn.a = fd["a"].cast<double>();
     fn.b = fd["b"].cast<double>();
+    if (fd.contains("c")) fn.c = fd["c"].cast<double>();
+    if (fd.contains("d")) fn.d = fd["d"].cast<double>();
     fn.x = list(fd["x"]);
     fn.y = list(fd["y"]);
     fn.cb = list(fd["cb"]);

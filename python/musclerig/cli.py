@@ -239,13 +239,16 @@ def _cmd_osim(args) -> int:
     out = {"model": model.name,
            "coordinates": [{"name": c.name, "value": values[c.name], "range": list(c.range), "motion": c.motion_type}
                            for c in model.coordinates.values()],
-           "muscles": muscles, "unsupported": model.unsupported}
+           "muscles": muscles, "unsupported": model.unsupported,
+           "markers": [{"name": mk.name, "body": mk.body, "location_mm": [1000.0 * float(x) for x in mk.location]}
+                       for mk in model.markers]}
     if args.json:
         json.dump(out, sys.stdout, indent=1)
         print()
     else:
         print(f"{model.name}: {len(model.bodies) - 1} bodies, {len(model.coordinates)} coordinates, "
-              f"{len(muscles)} muscles (lengths in mm{', moment arms in mm' if args.moment_arms else ''})")
+              f"{len(muscles)} muscles, {len(model.markers)} markers (lengths in mm"
+              f"{', moment arms in mm' if args.moment_arms else ''})")
         for e in muscles:
             arms = "".join(f"  {c} {v:+8.2f}" for c, v in e["moment_arms"].items())
             print(f"  {e['name']:20s} {e['length']:8.2f}{arms}")

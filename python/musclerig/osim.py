@@ -146,6 +146,49 @@ class PiecewiseConstant(Function):
         return float(self.y[min(max(k, 0), len(self.y) - 1)])
 
 
+@dataclass
+class Sine(Function):
+    """OpenSim's Sine: amplitude sin(omega x + phase) + offset."""
+    amplitude: float
+    omega: float
+    phase: float
+    offset: float
+
+    def __call__(self, x):
+        return self.amplitude * math.sin(self.omega * x + self.phase) + self.offset
+
+
+class Polynomial(Function):
+    """OpenSim's PolynomialFunction: its coefficients from the highest power down to the constant."""
+
+    def __init__(self, coefficients):
+        self.coefficients = np.asarray(coefficients, float)
+
+    def __call__(self, x):
+        y = 0.0
+        for c in self.coefficients:  # Horner, highest power first
+            y = y * x + float(c)
+        return y
+
+
+@dataclass
+class Step(Function):
+    """OpenSim's StepFunction: start_value before start, end_value after end, and between them the
+    smooth step y0 + (y1 - y0) t^3 (10 - 15 t + 6 t^2), t = (x - start) / (end - start)."""
+    start: float
+    end: float
+    start_value: float
+    end_value: float
+
+    def __call__(self, x):
+        if x <= self.start:
+            return self.start_value
+        if x >= self.end:
+            return self.end_value
+        t = (x - self.start) / (self.end - self.start)
+        return self.start_value + (self.end_value - self.start_value) * t * t * t * (10 + t * (6 * t - 15))
+
+
 # A ConditionalPathPoint is active within its range widened by this much (as OpenSim).
 CONDITION_TOLERANCE = 1e-5
 
@@ -247,6 +290,14 @@ class Muscle:
 
 
 @dataclass
+class Marker:
+    name: str
+    body: str                 # the body (or 'ground') its frame is fixed to
+    location: np.ndarray      # [3], m, in that body's frame
+    fixed: bool = False
+
+
+@dataclass
 class OsimModel:
     file: str
     name: str
@@ -258,6 +309,7 @@ class OsimModel:
     meshes: dict                       # body -> [(file, scale [3])]
     unsupported: list = field(default_factory=list)
     wrap_objects: dict = field(default_factory=dict)  # name -> WrapObject
+    markers: list = field(default_factory=list)       # [Marker], the model's MarkerSet
 
     def default_values(self) -> dict:
         return {c.name: c.default for c in self.coordinates.values()}
@@ -411,15 +463,30 @@ def rigid_inverse(X) -> np.ndarray:
 
 
 FUNCTIONS = ("Constant", "LinearFunction", "SimmSpline", "NaturalCubicSpline", "natCubicSpline",
-             "PiecewiseLinearFunction", "PiecewiseConstantFunction", "MultiplierFunction")
+             "PiecewiseLinearFunction", "PiecewiseConstantFunction", "MultiplierFunction", "Sine",
+             "PolynomialFunction", "StepFunction")
+# OpenSim 4.6's other function classes, refused by name: a GCVSpline is smoothed by generalized
+# cross-validation, a multivariate polynomial takes several coordinates, an expression is a formula
+# in text; none is evaluated here.
+OTHER_FUNCTIONS = ("GCVSpline", "MultivariatePolynomialFunction", "ExpressionBasedFunction",
+                   "SmoothSegmentedFunction")
+
+
+def _is_function_element(c) -> bool:
+    """Whether a child element is a function: a known class, any tag OpenSim names like one, or an
+    element named 'function' (OpenSim 4 writes `<Kind name="function">` inside a TransformAxis)."""
+    return (c.tag in FUNCTIONS or c.tag in OTHER_FUNCTIONS or c.tag == "function" or c.get("name") == "function"
+            or c.tag.endswith(("Function", "Spline")))
 
 
 def _function(file, el) -> Function:
-    """The first function element inside `el` (or `el` itself)."""
-    f = el if el.tag in FUNCTIONS else next((c for c in el if c.tag in FUNCTIONS or c.tag.endswith("Function")
-                                            or c.tag.endswith("Spline") or c.tag == "Constant"), None)
+    """The first function element inside `el` (or `el` itself). A kind MuscleRig does not evaluate
+    is refused by name with its file and line, never taken as the identity."""
+    f = el if el.tag in FUNCTIONS else next((c for c in el if _is_function_element(c)), None)
     if f is None:
         raise OsimError(f"{_where(file, el)}: <{el.tag}> has no function")
+    if f.tag == "function" and f.tag not in FUNCTIONS:  # OpenSim 3's <function><Kind>...</Kind></function>
+        return _function(file, f)
     if f.tag == "Constant":
         return Constant(float(_floats(file, f, "value", 1)[0]))
     if f.tag == "LinearFunction":
@@ -443,11 +510,26 @@ def _function(file, el) -> Function:
         return CubicSpline(x, y, "simm")
     if f.tag == "MultiplierFunction":
         inner = f.find("function")
-        inner = next((c for c in (inner if inner is not None else f) if c.tag in FUNCTIONS), None)
+        inner = next((c for c in (inner if inner is not None else f) if _is_function_element(c)), None)
         if inner is None:
             raise OsimError(f"{_where(file, f)}: <MultiplierFunction> has no function to multiply")
         return Multiplier(_function(file, inner), float(_floats(file, f, "scale", 1)[0]))
-    raise OsimError(f"{_where(file, f)}: function <{f.tag}> is not supported (supported: {', '.join(FUNCTIONS)})")
+    if f.tag == "Sine":
+        return Sine(*(_number(file, f, k, d) for k, d in (("amplitude", 1.0), ("omega", 1.0), ("phase", 0.0),
+                                                          ("offset", 0.0))))
+    if f.tag == "PolynomialFunction":
+        c = _floats(file, f, "coefficients")
+        if len(c) < 1:
+            raise OsimError(f"{_where(file, f)}: <PolynomialFunction> has no coefficients")
+        return Polynomial(c)
+    if f.tag == "StepFunction":
+        t0, t1 = _number(file, f, "transition_start_time", 0.99), _number(file, f, "transition_end_time", 1.01)
+        if not t1 > t0:
+            raise OsimError(f"{_where(file, f)}: <StepFunction>'s transition_end_time ({t1}) must come after its "
+                            f"transition_start_time ({t0})")
+        return Step(t0, t1, _number(file, f, "start_value", 0.0), _number(file, f, "end_value", 1.0))
+    raise OsimError(f"{_where(file, f)}: function <{f.tag}> is not supported (supported: {', '.join(FUNCTIONS)}); "
+                    "replace it in OpenSim by one of those (a SimmSpline through its values, for example)")
 
 
 def _socket_name(text: str | None) -> str:
@@ -544,7 +626,24 @@ def read_model(path: str) -> OsimModel:
         if gp is None:
             unsupported.append(f"force '{f.get('name')}' ({f.tag}): not a path actuator")
             continue
+        if not is_muscle_kind(f.tag):
+            # A ligament, a path actuator, a path spring: a path that pulls, but not a muscle (no fibres,
+            # no activation), so no belly is made for it.
+            unsupported.append(f"{_path_force_noun(f.tag)} '{f.get('name')}' ({f.tag}): a path force, not a muscle")
+            continue
         muscles.append(_muscle(path, f, gp, body_els, coords, unsupported))
+    markers = []
+    ms = m.find("MarkerSet")
+    for mk in (ms.find("objects") if ms is not None and ms.find("objects") is not None else []):
+        if mk.tag != "Marker":
+            unsupported.append(f"marker set entry '{mk.get('name')}' ({mk.tag})")
+            continue
+        body = _socket_name(_text(mk, "socket_parent_frame") or _text(mk, "body"))
+        if body != "ground" and body not in body_els:
+            raise OsimError(f"{_where(path, mk)}: marker '{mk.get('name')}' is fixed to '{body}', which is not a body "
+                            "of the model (markers on offset frames are not read)")
+        markers.append(Marker(mk.get("name"), body, _floats(path, mk, "location", 3, default=(0, 0, 0)),
+                              _text(mk, "fixed", "false") == "true"))
     meshes = {}
     for name, bel in body_els.items():
         for mesh in bel.iter("Mesh"):
@@ -572,7 +671,17 @@ def read_model(path: str) -> OsimModel:
     for pw_muscle in muscles:
         pw_muscle.wraps = [pw for pw in pw_muscle.wraps if wraps[pw.object].kind in WRAPS_SUPPORTED]
     return OsimModel(path, m.get("name", os.path.basename(path)), order, joints, coords, couplers, muscles, meshes,
-                     unsupported, wraps)
+                     unsupported, wraps, markers)
+
+
+def is_muscle_kind(tag: str) -> bool:
+    """Whether a force class is one of OpenSim's muscles (Thelen2003Muscle, Millard2012EquilibriumMuscle,
+    RigidTendonMuscle, DeGrooteFregly2016Muscle, the *_Deprecated ones, ...), not another path force."""
+    return tag.endswith("Muscle") or "Muscle_" in tag
+
+
+def _path_force_noun(tag: str) -> str:
+    return "ligament" if "Ligament" in tag else ("path spring" if tag == "PathSpring" else "path actuator")
 
 
 def _wrap_object(file, o, body) -> WrapObject:
@@ -652,7 +761,7 @@ def _joint(file, jel, body_els, coords, unsupported):
                     raise OsimError(f"{_where(file, ta)}: joint '{jel.get('name')}' axis '{ta.get('name')}' names "
                                     f"coordinate '{n}', which the joint does not have")
             axis = _floats(file, ta, "axis", 3)
-            has_f = any(c.tag in FUNCTIONS or c.tag.endswith("Function") or c.tag.endswith("Spline") for c in ta)
+            has_f = any(_is_function_element(c) for c in ta if c.tag not in ("coordinates", "axis"))
             fn = _function(file, ta) if has_f else None
             if fn is None and len(cnames) != 1 and cnames:
                 raise OsimError(f"{_where(file, ta)}: axis '{ta.get('name')}' of '{jel.get('name')}' has several "
@@ -939,6 +1048,12 @@ def native_description(model: OsimModel) -> dict:
             d.update(kind=4, x=list(f.x), y=list(f.y))
         elif isinstance(f, Multiplier):
             d.update(kind=5, a=f.scale, inner=fn(f.function))
+        elif isinstance(f, Sine):
+            d.update(kind=6, a=f.amplitude, b=f.omega, c=f.phase, d=f.offset)
+        elif isinstance(f, Polynomial):
+            d.update(kind=7, x=list(f.coefficients))
+        elif isinstance(f, Step):
+            d.update(kind=8, a=f.start, b=f.end, c=f.start_value, d=f.end_value)
         else:
             raise OsimError(f"{model.file}: a function of kind {type(f).__name__} cannot be evaluated")
         functions.append(d)
@@ -1009,6 +1124,7 @@ class Motion:
     columns: list
     values: np.ndarray        # [rows, columns], model units (degrees converted)
     in_degrees: bool
+    lines: list = field(default_factory=list)  # each row's line in the file (from 1)
 
 
 def _first_non_finite(line: str) -> tuple[int, str]:
@@ -1042,7 +1158,7 @@ def read_motion(path: str, model: OsimModel | None = None) -> Motion:
     columns = lines[end + 1].split() if end + 1 < len(lines) else []
     if not columns or columns[0].lower() != "time":
         raise OsimError(f"{path}:{end + 2}: the first column must be 'time', found '{columns[0] if columns else ''}'")
-    rows = []
+    rows, row_lines = [], []
     for k, line in enumerate(lines[end + 2:], start=end + 3):
         if not line.strip():
             continue
@@ -1055,7 +1171,11 @@ def read_motion(path: str, model: OsimModel | None = None) -> Motion:
         if not all(map(math.isfinite, row)):
             at, word = _first_non_finite(line)
             raise OsimError(f"{path}:{k}:{at}: '{word}' is not a finite number")
+        if rows and not row[0] > rows[-1][0]:
+            raise OsimError(f"{path}:{k}:1: time {row[0]:g} does not come after the row before it ({rows[-1][0]:g}); "
+                            "a motion's times must increase (sort the rows, or remove the repeated ones)")
         rows.append(row)
+        row_lines.append(k)
     data = np.array(rows, float).reshape(-1, len(columns))
     names = [c.split("/")[-2] if c.endswith("/value") else c for c in columns[1:]]  # .sto state paths
     values = data[:, 1:].copy()
@@ -1068,4 +1188,134 @@ def read_motion(path: str, model: OsimModel | None = None) -> Motion:
             elif c is None or c.motion == "translational":
                 continue
             values[:, i] = np.radians(values[:, i])
-    return Motion(path, data[:, 0], names, values, in_degrees)
+    return Motion(path, data[:, 0], names, values, in_degrees, row_lines)
+
+
+def sample_motion(motion: Motion, times) -> np.ndarray:
+    """The motion's values at `times` (s): [len(times), columns], each column interpolated linearly
+    between the rows around each time, held at the first and last rows outside them."""
+    t = np.asarray(times, dtype=np.float64)
+    out = np.empty((len(t), len(motion.columns)), dtype=np.float64)
+    for c in range(len(motion.columns)):
+        out[:, c] = np.interp(t, motion.time, motion.values[:, c])
+    return out
+
+
+# The muscle states a states file may hold, as OpenSim names them (/forceset/MUSCLE/STATE).
+MUSCLE_STATES = ("activation", "fiber_length")
+
+
+@dataclass
+class MotionColumns:
+    """What each column of a motion or states file is, for a model."""
+    coordinates: dict         # coordinate -> column
+    muscle_states: dict       # (muscle, state) -> column; state in MUSCLE_STATES
+    speeds: list              # coordinate speeds (/jointset/J/Q/speed): not keyed, the pose needs none
+    unknown: list             # names the model has no use for
+
+
+def motion_columns(motion: Motion, model: OsimModel) -> MotionColumns:
+    """Sorts a motion's columns: coordinates (a .mot, or /value in a states .sto), muscle states
+    (/forceset/M/activation or fiber_length; M.activation as OpenSim 3 wrote them; a bare muscle
+    name is its activation, as in a static optimization's activations file) and speeds. An
+    activation outside 0-1 is refused by file:line and column (a bare-named force file is not read
+    as activations)."""
+    muscles = {m.name for m in model.muscles}
+    out = MotionColumns({}, {}, [], [])
+    for c, name in enumerate(motion.columns):
+        parts = [p for p in name.replace(".", "/").split("/") if p]
+        if name in model.coordinates:
+            out.coordinates.setdefault(name, c)
+        elif len(parts) >= 2 and parts[-1] in MUSCLE_STATES and parts[-2] in muscles:
+            out.muscle_states.setdefault((parts[-2], parts[-1]), c)
+        elif name in muscles:
+            out.muscle_states.setdefault((name, "activation"), c)
+        elif len(parts) >= 2 and parts[-1] == "speed" and parts[-2] in model.coordinates:
+            out.speeds.append(name)
+        else:
+            out.unknown.append(name)
+    for (muscle, state), c in out.muscle_states.items():
+        if state != "activation":
+            continue
+        bad = np.nonzero((motion.values[:, c] < 0.0) | (motion.values[:, c] > 1.0))[0]
+        if len(bad):
+            r = int(bad[0])
+            line = motion.lines[r] if r < len(motion.lines) else "?"
+            raise OsimError(f"{motion.file}:{line}: column {c + 2} ('{motion.columns[c]}'): muscle '{muscle}'s "
+                            f"activation {motion.values[r, c]:g} is outside 0-1 (a file of forces or other values "
+                            "under bare muscle names is not read as activations)")
+    return out
+
+
+@dataclass
+class MarkerTrajectories:
+    """An experimental marker file (.trc): per marker its places over time (metres), NaN where the
+    file leaves it blank (the marker was not seen)."""
+    file: str
+    time: np.ndarray            # [frames], s
+    names: list                 # marker names
+    points: np.ndarray          # [frames, markers, 3], metres, in the lab frame (OpenSim's ground)
+    rate: float                 # DataRate, Hz
+
+
+_TRC_UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
+
+
+def read_trc(path: str) -> MarkerTrajectories:
+    """A .trc marker file (PathFileType 4, X/Y/Z): its header's DataRate, NumFrames, NumMarkers and
+    Units (mm, cm or m), the marker names, and one row per frame (Frame#, Time, then X Y Z per
+    marker; an empty triple is a marker not seen). Every count is checked against the file, every
+    number is finite, times increase; errors name file:line."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            lines = f.read().splitlines()
+    except OSError as exc:
+        raise OsimError(f"{path}: {exc.strerror}") from None
+    if len(lines) < 5 or not lines[0].startswith("PathFileType"):
+        raise OsimError(f"{path}:1: not a .trc marker file (the first line must start with 'PathFileType')")
+    keys, vals = lines[1].split("\t"), lines[2].split("\t")
+    header = {k.strip(): v.strip() for k, v in zip(keys, vals)}
+    try:
+        rate = float(header["DataRate"])
+        n_frames, n_markers = int(header["NumFrames"]), int(header["NumMarkers"])
+    except (KeyError, ValueError):
+        raise OsimError(f"{path}:3: the header needs DataRate, NumFrames and NumMarkers as numbers") from None
+    units = header.get("Units", "m").lower()
+    if units not in _TRC_UNITS:
+        raise OsimError(f"{path}:3: Units '{header.get('Units')}' (MuscleRig reads mm, cm or m)")
+    if not (math.isfinite(rate) and rate > 0) or n_markers < 0 or n_frames < 0:
+        raise OsimError(f"{path}:3: DataRate must be positive and the counts not negative")
+    names = [n.strip() for n in lines[3].split("\t")[2:] if n.strip()]
+    if len(names) != n_markers:
+        raise OsimError(f"{path}:4: {len(names)} marker names for NumMarkers {n_markers}")
+    rows = [(k, line) for k, line in enumerate(lines[5:], start=6) if line.strip()]
+    if len(rows) > n_frames:
+        raise OsimError(f"{path}:{rows[n_frames][0]}: more rows than NumFrames ({n_frames})")
+    scale = _TRC_UNITS[units]
+    time_s = np.empty(len(rows))
+    points = np.full((len(rows), n_markers, 3), np.nan)
+    for i, (k, line) in enumerate(rows):
+        cells = line.split("\t")
+        if len(cells) < 2:
+            raise OsimError(f"{path}:{k}: a row needs Frame# and Time")
+        if len(cells) > 2 + 3 * n_markers:
+            raise OsimError(f"{path}:{k}: {len(cells)} values for {n_markers} markers")
+        try:
+            time_s[i] = float(cells[1])
+            for m in range(n_markers):
+                xyz = cells[2 + 3 * m: 5 + 3 * m]
+                if len(xyz) == 3 and all(c.strip() for c in xyz):
+                    points[i, m] = [float(c) * scale for c in xyz]
+                elif any(c.strip() for c in xyz):
+                    raise OsimError(f"{path}:{k}: marker '{names[m]}' has {sum(bool(c.strip()) for c in xyz)} of "
+                                    "its 3 coordinates (give all three or none)")
+        except OsimError:
+            raise
+        except ValueError:
+            raise OsimError(f"{path}:{k}: not numbers: '{line[:60]}'") from None
+        if not math.isfinite(time_s[i]) or np.isinf(points[i]).any():
+            raise OsimError(f"{path}:{k}: a value that is not a finite number")
+        if i and not time_s[i] > time_s[i - 1]:
+            raise OsimError(f"{path}:{k}: time {time_s[i]:g} does not come after the row before it "
+                            f"({time_s[i - 1]:g})")
+    return MarkerTrajectories(path, time_s, names, points, rate)

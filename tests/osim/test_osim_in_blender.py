@@ -246,15 +246,22 @@ def test_a_motion_keys_every_coordinate_and_frames_match_the_kinematics(addon):
         k = arm.musclerig_osim.coordinates.find(name)
         fc = curves[f"musclerig_osim.coordinates[{k}].value"]
         assert all(kp.interpolation == "LINEAR" for kp in fc.keyframe_points)
-    frames, rows = osim_import.motion_frames(motion.time, fps, scene.frame_start)
-    assert frames[0] == scene.frame_start and (scene.frame_start, scene.frame_end) == (frames[0], frames[-1])
-    assert frames[-1] == scene.frame_start + round((motion.time[-1] - motion.time[0]) * fps)
-    assert any("rows" in w for w in warnings)  # 60 Hz rows on a 24 fps scene: said, not hidden
-    for i in (0, 7, len(frames) // 2, len(frames) - 1):
-        scene.frame_set(int(frames[i]))
-        values = dict(zip(motion.columns, motion.values[rows[i]]))
+    # Keys at each row's own time: every row is a key, none moved to the nearest frame.
+    fc = curves[f"musclerig_osim.coordinates[{arm.musclerig_osim.coordinates.find('knee_angle_r')}].value"]
+    assert len(fc.keyframe_points) == len(motion.time)
+    keys = np.array([kp.co[0] for kp in fc.keyframe_points])
+    assert np.abs(keys - osim_import.motion_keys(motion.time, fps, scene.frame_start)).max() < 1e-3
+    first, last = osim_import.motion_frame_range(motion.time, fps, scene.frame_start)
+    assert (scene.frame_start, scene.frame_end) == (first, last)
+    assert last == scene.frame_start + int((motion.time[-1] - motion.time[0]) * fps + 1e-6)
+    assert not any("rows" in w for w in warnings)  # 60 Hz rows on a 24 fps scene: nothing dropped, nothing to say
+    # Each frame is the motion interpolated at the frame's time (rows at 60 Hz fall between frames).
+    for f in (first, first + 7, (first + last) // 2, last):
+        scene.frame_set(f)
+        t = motion.time[0] + (f - scene.frame_start) / fps
+        values = dict(zip(motion.columns, osim.sample_motion(motion, [t])[0]))
         p, r = bone_errors(arm, values, model)
-        assert p < 1e-5 and r < 1e-6, (int(frames[i]), p, r)
+        assert p < 1e-5 and r < 1e-6, (f, p, r)
         assert arm.musclerig_osim.coordinates["knee_angle_r"].value == pytest.approx(values["knee_angle_r"],
                                                                                     abs=1e-6)
     # Degrees in the file, radians in the model: the knee's flexion is in radians.
@@ -275,6 +282,140 @@ def test_a_motion_column_the_model_lacks_is_named(addon, tmp_path):
     keyed, warnings = osim_import.import_motion(bpy.context, arm, str(mot))
     assert "elbow_flexion_r" not in keyed and len(keyed) == 23
     assert any("elbow_flexion_r" in w for w in warnings)
+
+
+STATES = ROOT / "tests" / "data" / "opensim" / "gait2392_walk_states.sto"  # tools/opensim_states.py
+
+
+def test_a_states_file_drives_every_muscles_activation_frame_by_frame(addon):
+    """OpenSim's own states file (30 Hz rows, the scene at 24 fps): every muscle's activation, as the
+    muscle stage reads it, is the file's interpolated at every frame's time within 1e-6; fibre
+    lengths and the coordinates come with it; the speeds are said, not keyed."""
+    from addon.io import osim_import
+    arm, _, _ = import_gait(meshes=False)
+    model = osim.read_model(str(MODEL))
+    keyed, warnings = osim_import.import_motion(bpy.context, arm, str(STATES))
+    motion = osim.read_motion(str(STATES), model)
+    cols = osim.motion_columns(motion, model)
+    assert len(cols.coordinates) == 23 and len(cols.speeds) == 23 and not cols.unknown
+    assert {m for m, st in cols.muscle_states if st == "activation"} == {m.name for m in model.muscles}
+    assert sum(1 for k in keyed if k.endswith("/activation")) == 92
+    assert any("speed" in w for w in warnings) and not any("keep their values" in w for w in warnings)
+    objs = osim_import.model_muscle_objects(arm)
+    assert len(objs) == 92
+    scene = bpy.context.scene
+    fps = scene.render.fps / scene.render.fps_base
+    first, last = scene.frame_start, scene.frame_end
+    assert last - first == int((motion.time[-1] - motion.time[0]) * fps + 1e-6)
+    worst_a = worst_f = 0.0
+    moved = 0.0
+    for f in range(first, last + 1):
+        scene.frame_set(f)
+        t = motion.time[0] + (f - first) / fps
+        row = osim.sample_motion(motion, [t])[0]
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        for (muscle, state), c in cols.muscle_states.items():
+            ev = objs[muscle].evaluated_get(depsgraph)
+            if state == "activation":
+                worst_a = max(worst_a, abs(ev.musclerig_muscle.activation - row[c]))
+            else:
+                worst_f = max(worst_f, abs(objs[muscle][osim_import.FIBER_LENGTH_PROP] - 1000.0 * row[c]))
+        moved = max(moved, abs(objs["soleus_r"].musclerig_muscle.activation - motion.values[0, cols.muscle_states[
+            ("soleus_r", "activation")]]))
+    assert worst_a < 1e-6, worst_a
+    assert worst_f < 1e-3, worst_f   # mm
+    assert moved > 0.1  # the activations change over the shot (the comparison is not of constants)
+
+
+def test_an_activation_outside_0_1_is_refused_by_line_and_column(addon, tmp_path):
+    from addon.io import osim_import
+    arm, _, _ = import_gait(meshes=False, muscles=False)
+    text = STATES.read_text().splitlines()
+    end = next(i for i, line in enumerate(text) if line.strip().lower() == "endheader")
+    names = text[end + 1].split("\t")
+    c = names.index("/forceset/soleus_r/activation")
+    row = text[end + 4].split("\t")
+    row[c] = "1.7"
+    text[end + 4] = "\t".join(row)
+    bad = tmp_path / "bad_states.sto"
+    bad.write_text("\n".join(text) + "\n")
+    with pytest.raises(osim_import.OsimImportError,
+                       match=rf"bad_states.sto:{end + 5}: column {c + 1} \('/forceset/soleus_r/activation'\): muscle "
+                             r"'soleus_r's activation 1.7 is outside 0-1"):
+        osim_import.import_motion(bpy.context, arm, str(bad))
+
+
+def test_markers_ride_on_their_bodies(addon, tmp_path):
+    """A model's markers become empties on their bodies' bones, where OpenSim puts them at every pose
+    of a sweep (tests/data/opensim/small/more_functions.json, from tools/opensim_small_models.py)."""
+    small = ROOT / "tests" / "data" / "opensim" / "small"
+    ref = json.loads((small / "more_functions.json").read_text())
+    arm, warnings = None, None
+    from addon.io import osim_import
+    arm, warnings = osim_import.import_model(bpy.context, str(small / "more_functions.osim"), meshes=False)
+    assert any("ligament 'ligament' (Ligament): a path force, not a muscle" in w for w in warnings)
+    assert any("path actuator 'actuator' (PathActuator)" in w for w in warnings)
+    markers = {o.name: o for o in bpy.data.objects if o.get("musclerig_osim_marker") is not None
+               and o.parent == arm}
+    assert sorted(markers) == ["m_ground", "m_link_a", "m_link_b"]
+    u = arm.musclerig_osim.units_per_metre
+    worst = 0.0
+    for sample, where in list(zip(ref["samples"], ref["markers_mm"]))[::4]:
+        set_coordinates(arm, sample["values"])
+        bpy.context.scene.frame_set(bpy.context.scene.frame_current)
+        bpy.context.view_layer.update()
+        # OpenSim's ground is the armature's space (Y up there, Z up in the scene).
+        inv = np.linalg.inv(np.array(arm.matrix_world, dtype=np.float64))
+        for n, obj in markers.items():
+            p = inv @ np.append(np.array(obj.matrix_world.translation, dtype=np.float64), 1.0)
+            worst = max(worst, np.abs(p[:3] / u * 1000.0 - where[n]).max())
+    assert worst < 0.01, worst   # mm
+
+
+def test_a_trc_file_shows_its_markers_on_the_motions_clock(addon, tmp_path):
+    """Experimental markers keyed on the motion's clock: a .trc whose markers sit where the model's
+    own markers are at each row's coordinates (made from OpenSim's figures) shows them there at every
+    frame, the row between frames interpolated; an unseen row is bridged and said."""
+    from addon.io import osim_import
+    small = ROOT / "tests" / "data" / "opensim" / "small"
+    ref = json.loads((small / "more_functions.json").read_text())
+    arm, _ = osim_import.import_model(bpy.context, str(small / "more_functions.osim"), meshes=False)
+    names = ["m_link_a", "m_link_b"]
+    times = 0.3 + np.arange(len(ref["samples"])) / 30.0          # 30 Hz on the 24 fps scene
+    lines = ["PathFileType\t4\t(X/Y/Z)\ttrial.trc",
+             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+             f"30\t30\t{len(times)}\t2\tmm\t30\t1\t{len(times)}",
+             "Frame#\tTime\t" + "\t\t\t".join(names) + "\t\t", "\t\tX1\tY1\tZ1\tX2\tY2\tZ2", ""]
+    mot = ["Coordinates", "inDegrees=no", "endheader", "time\tq1\tq2"]
+    for i, (t, sample, where) in enumerate(zip(times, ref["samples"], ref["markers_mm"])):
+        b = "\t".join(f"{x:.6f}" for x in where["m_link_b"]) if i != 5 else "\t\t"
+        lines.append(f"{i + 1}\t{t:.9f}\t" + "\t".join(f"{x:.6f}" for x in where["m_link_a"]) + "\t" + b)
+        mot.append(f"{t:.9f}\t{sample['values']['q1']!r}\t{sample['values']['q2']!r}")
+    (tmp_path / "trial.trc").write_text("\n".join(lines) + "\n")
+    (tmp_path / "trial.mot").write_text("\n".join(mot) + "\n")
+    osim_import.import_motion(bpy.context, arm, str(tmp_path / "trial.mot"))
+    made, warnings = osim_import.import_markers(bpy.context, arm, str(tmp_path / "trial.trc"))
+    assert len(made) == 2 and any("m_link_b (1 rows)" in w for w in warnings)
+    scene = bpy.context.scene
+    fps = scene.render.fps / scene.render.fps_base
+    u = arm.musclerig_osim.units_per_metre
+    inv = np.linalg.inv(np.array(arm.matrix_world, dtype=np.float64))
+    trc = {o["musclerig_osim_trc_marker"]: o for o in made}
+    own = {o.name: o for o in bpy.data.objects if o.get("musclerig_osim_marker") is not None and o.parent == arm}
+    pts = np.array([w["m_link_a"] for w in ref["markers_mm"]])
+    worst_interp = worst_model = 0.0
+    for f in range(scene.frame_start, scene.frame_end + 1):
+        scene.frame_set(f)
+        t = times[0] + (f - scene.frame_start) / fps
+        want = np.array([np.interp(t, times, pts[:, k]) for k in range(3)])
+        got = inv @ np.append(np.array(trc["m_link_a"].matrix_world.translation), 1.0)
+        worst_interp = max(worst_interp, np.abs(got[:3] / u * 1000 - want).max())
+        k = np.argmin(np.abs(times - t))
+        if abs(times[k] - t) < 1e-6:  # a frame on a row: the experimental marker is on the model's marker
+            model_p = inv @ np.append(np.array(own["m_link_a"].matrix_world.translation), 1.0)
+            worst_model = max(worst_model, np.abs((got - model_p)[:3] / u * 1000).max())
+    assert worst_interp < 0.01, worst_interp   # mm
+    assert worst_model < 0.01, worst_model
 
 
 # ---- muscles -----------------------------------------------------------------------------------------
@@ -518,3 +659,20 @@ def test_wrapping_paths_are_as_long_as_opensims_over_a_sweep(addon, name):
         worst = max(worst, abs(next(iter(line_lengths(objs).values())) - r["length_mm"]))
     assert wrapped == {True, False}
     assert worst < 0.5, worst
+
+
+def test_meshes_are_found_in_the_geometry_folders_after_the_models_own(addon, tmp_path):
+    """OpenSim's geometry search path: beside the model, its Geometry folder, then the folders the
+    user lists (the add-on preferences); a model kept without its meshes finds them there."""
+    from addon.io import osim_import
+    shutil.copy(MODEL, tmp_path / MODEL.name)
+    arm, warnings = osim_import.import_model(bpy.context, str(tmp_path / MODEL.name), muscles=False,
+                                             geometry_folders=[])
+    missing = [w for w in warnings if "is missing" in w]
+    assert len(missing) >= 10 and "(none set)" in missing[0]
+    bones = lambda a: [o for o in bpy.data.objects if o.parent == a and o.get("musclerig_osim_body")]  # noqa: E731
+    assert bones(arm) == []
+    arm2, warnings = osim_import.import_model(bpy.context, str(tmp_path / MODEL.name), muscles=False,
+                                              geometry_folders=[str(DATA / "Geometry")])
+    assert not any("is missing" in w for w in warnings), warnings[:2]
+    assert len(bones(arm2)) == len(missing)

@@ -216,3 +216,102 @@ def test_a_locked_coordinate_stays_at_its_default_and_an_unknown_joint_kind_is_n
     with pytest.raises(osim.OsimError, match=r"body 'lower' is placed by joint 'j', a EllipsoidJoint, which MuscleRig "
                                              r"does not read"):
         osim.read_model(write(tmp_path, text))
+
+
+@pytest.mark.parametrize("kind", ["GCVSpline", "ExpressionBasedFunction", "MultivariatePolynomialFunction",
+                                  "SomeFutureFunction"])
+def test_a_function_kind_not_evaluated_is_refused_by_name_not_taken_as_the_identity(tmp_path, kind):
+    axes = ("<SpatialTransform>"
+            f"<TransformAxis name='rotation1'><coordinates>q</coordinates><axis>0 0 1</axis><{kind} name='function'>"
+            f"<x>-1 0 1</x><y>0 0.1 0.2</y></{kind}></TransformAxis>"
+            "<TransformAxis name='rotation2'><coordinates></coordinates><axis>1 0 0</axis></TransformAxis>"
+            "<TransformAxis name='rotation3'><coordinates></coordinates><axis>0 1 0</axis></TransformAxis>"
+            "<TransformAxis name='translation1'><coordinates></coordinates><axis>1 0 0</axis></TransformAxis>"
+            "<TransformAxis name='translation2'><coordinates></coordinates><axis>0 1 0</axis></TransformAxis>"
+            "<TransformAxis name='translation3'><coordinates></coordinates><axis>0 0 1</axis></TransformAxis>"
+            "</SpatialTransform>")
+    text = model_text(joint="CustomJoint", extra_joint=axes)
+    with pytest.raises(osim.OsimError, match=rf"tiny.osim:\d+: function <{kind}> is not supported"):
+        osim.read_model(write(tmp_path, text))
+
+
+def test_sine_polynomial_and_step_evaluate_as_opensim_and_natively(tmp_path):
+    """Each new kind as the Python reader evaluates it (couplers use these); the native model's frames
+    against OpenSim's for the same kinds are test_small_models' more_functions case."""
+    axes = ("<SpatialTransform>"
+            "<TransformAxis name='rotation1'><coordinates>q</coordinates><axis>0 0 1</axis><Sine name='function'>"
+            "<amplitude>0.8</amplitude><omega>1.7</omega><phase>0.3</phase><offset>0.1</offset></Sine></TransformAxis>"
+            "<TransformAxis name='rotation2'><coordinates>q</coordinates><axis>1 0 0</axis>"
+            "<PolynomialFunction name='function'><coefficients>0.3 -0.2 0.9 0.05</coefficients></PolynomialFunction>"
+            "</TransformAxis>"
+            "<TransformAxis name='rotation3'><coordinates></coordinates><axis>0 1 0</axis></TransformAxis>"
+            "<TransformAxis name='translation1'><coordinates>q</coordinates><axis>1 0 0</axis>"
+            "<StepFunction name='function'><transition_start_time>-0.3</transition_start_time>"
+            "<transition_end_time>0.5</transition_end_time><start_value>-0.02</start_value>"
+            "<end_value>0.04</end_value></StepFunction></TransformAxis>"
+            "<TransformAxis name='translation2'><coordinates></coordinates><axis>0 1 0</axis></TransformAxis>"
+            "<TransformAxis name='translation3'><coordinates></coordinates><axis>0 0 1</axis></TransformAxis>"
+            "</SpatialTransform>")
+    m = osim.read_model(write(tmp_path, model_text(joint="CustomJoint", extra_joint=axes)))
+    sine, poly, step = (m.joints["lower"].axes[k].function for k in (0, 1, 3))
+    assert sine(0.4) == pytest.approx(0.8 * math.sin(1.7 * 0.4 + 0.3) + 0.1, abs=1e-15)
+    assert poly(0.7) == pytest.approx(0.3 * 0.7 ** 3 - 0.2 * 0.7 ** 2 + 0.9 * 0.7 + 0.05, abs=1e-15)
+    assert step(-0.1) == pytest.approx(-0.0137890625, abs=1e-12)  # OpenSim 4.6's StepFunction there
+    assert (step(-0.5), step(0.6)) == (-0.02, 0.04)
+    step_el = "<transition_end_time>0.5</transition_end_time>"
+    bad = model_text(joint="CustomJoint", extra_joint=axes.replace(step_el, "<transition_end_time>-0.3</transition_end_time>"))
+    with pytest.raises(osim.OsimError, match=r"tiny.osim:\d+: <StepFunction>'s transition_end_time"):
+        osim.read_model(write(tmp_path, bad))
+
+
+def test_a_motion_whose_time_runs_backwards_or_repeats_is_refused_by_line(tmp_path):
+    m = osim.read_model(write(tmp_path, model_text()))
+    mot = tmp_path / "walk.mot"
+    mot.write_text("Coordinates\ninDegrees=no\nendheader\ntime\tq\n0.0\t0.1\n0.1\t0.2\n0.05\t0.3\n")
+    with pytest.raises(osim.OsimError, match=r"walk.mot:7:1: time 0.05 does not come after the row before it \(0.1\)"):
+        osim.read_motion(str(mot), m)
+    mot.write_text("Coordinates\ninDegrees=no\nendheader\ntime\tq\n0.0\t0.1\n0.0\t0.2\n")
+    with pytest.raises(osim.OsimError, match=r"walk.mot:6:1: time 0 does not come after"):
+        osim.read_motion(str(mot), m)
+    mot.write_text("Coordinates\ninDegrees=no\nendheader\ntime\tq\n0.0\t0.1\n0.1\tnan\n")
+    with pytest.raises(osim.OsimError, match=r"walk.mot:6:5: 'nan' is not a finite number"):
+        osim.read_motion(str(mot), m)
+
+
+def test_a_motion_is_sampled_between_its_rows():
+    motion = osim.Motion("m", np.array([0.0, 0.1, 0.3]), ["a", "b"], np.array([[0.0, 1.0], [1.0, 1.0], [3.0, 0.0]]),
+                         False)
+    v = osim.sample_motion(motion, [-1.0, 0.05, 0.2, 0.3, 9.0])
+    assert v[:, 0] == pytest.approx([0.0, 0.5, 2.0, 3.0, 3.0])
+    assert v[:, 1] == pytest.approx([1.0, 1.0, 0.5, 0.0, 0.0])
+
+
+def trc_text(rows, names=("a", "b"), units="mm", rate=60.0, n_frames=None):
+    head = ["PathFileType\t4\t(X/Y/Z)\ttest.trc",
+            "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+            f"{rate}\t{rate}\t{len(rows) if n_frames is None else n_frames}\t{len(names)}\t{units}\t{rate}\t1\t{len(rows)}",
+            "Frame#\tTime\t" + "\t\t\t".join(names) + "\t\t",
+            "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(len(names)))]
+    return "\n".join(head + [""] + ["\t".join(str(c) for c in r) for r in rows]) + "\n"
+
+
+def test_a_trc_marker_file_is_read_in_metres_with_unseen_markers_as_gaps(tmp_path):
+    p = tmp_path / "trial.trc"
+    p.write_text(trc_text([[1, 0.0, 10, 20, 30, 1, 2, 3], [2, 1 / 60, 11, 21, 31, "", "", ""],
+                           [3, 2 / 60, 12, 22, 32, 4, 5, 6]]))
+    t = osim.read_trc(str(p))
+    assert t.names == ["a", "b"] and t.rate == 60.0 and t.time == pytest.approx([0, 1 / 60, 2 / 60])
+    assert t.points[2, 0] == pytest.approx([0.012, 0.022, 0.032]) and t.points[0, 1] == pytest.approx([1e-3, 2e-3, 3e-3])
+    assert np.isnan(t.points[1, 1]).all()
+    p.write_text(trc_text([[1, 0.0, 1, 2, 3, 1, 2, 3], [2, 0.0, 1, 2, 3, 1, 2, 3]]))
+    with pytest.raises(osim.OsimError, match=r"trial.trc:8: time 0 does not come after"):
+        osim.read_trc(str(p))
+    p.write_text(trc_text([[1, 0.0, 1, 2, 3, 1, 2, 3]], n_frames=0))
+    with pytest.raises(osim.OsimError, match=r"trial.trc:7: more rows than NumFrames \(0\)"):
+        osim.read_trc(str(p))
+    p.write_text(trc_text([[1, 0.0, 1, 2, 3, 1, "", 3]]))
+    with pytest.raises(osim.OsimError, match=r"trial.trc:7: marker 'b' has 2 of its 3 coordinates"):
+        osim.read_trc(str(p))
+    p.write_text(trc_text([[1, 0.0, 1, 2, 3, 1, 2, 3]], units="in"))
+    with pytest.raises(osim.OsimError, match=r"trial.trc:3: Units 'in'"):
+        osim.read_trc(str(p))

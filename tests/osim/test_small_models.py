@@ -73,3 +73,31 @@ def test_wrap_lengths_and_moment_arms_over_a_sweep_that_engages_and_releases(nam
         for coord, arm in r["moment_arms_mm"].items():
             worst_r = max(worst_r, abs(1000 * paths.moment_arms(coord, s["values"])[0] - arm))
     assert worst_l < 0.5 and worst_r < 0.5, (worst_l, worst_r)
+
+
+def test_sine_polynomial_and_step_functions_path_forces_and_markers():
+    """more_functions.osim: a CustomJoint driven by Sine, PolynomialFunction and StepFunction (once read
+    as the identity), a Ligament and a PathActuator (once read as muscles) and three markers (once
+    dropped), against OpenSim's own figures for the file."""
+    p, r, l, model = check("more_functions")
+    assert p < 0.01 and r < 1e-6 and l < 0.5, (p, r, l)
+    ref = json.loads((SMALL / "more_functions.json").read_text())
+    kinds = {f["name"]: f["class"] for f in ref["forces"]}
+    assert kinds == {"muscle": "Thelen2003Muscle", "ligament": "Ligament", "actuator": "PathActuator"}
+    # Only OpenSim's muscles are muscles; the other path forces are listed once, by name and class.
+    assert [m.name for m in model.muscles] == ["muscle"]
+    assert "ligament 'ligament' (Ligament): a path force, not a muscle" in model.unsupported
+    assert "path actuator 'actuator' (PathActuator): a path force, not a muscle" in model.unsupported
+    # The markers, on their bodies, where OpenSim puts them at every sample.
+    assert [(mk.name, mk.body) for mk in model.markers] == [("m_ground", "ground"), ("m_link_a", "link"),
+                                                            ("m_link_b", "link")]
+    worst = 0.0
+    for sample, markers in zip(ref["samples"], ref["markers_mm"]):
+        frames = osim.body_frames(model, osim.resolve(model, sample["values"]))
+        for mk in model.markers:
+            X = frames[mk.body]
+            worst = max(worst, np.abs(1000 * (X[:3, :3] @ mk.location + X[:3, 3]) - markers[mk.name]).max())
+    assert worst < 1e-3, worst
+    # The sweep moves what each function drives (so the figures test them, not their constants).
+    xs = [s["bodies"]["link"]["origin_mm"][0] for s in ref["samples"]]
+    assert max(xs) - min(xs) > 50

@@ -410,6 +410,18 @@ double evaluate(const OsimModel& m, int f, double v) {
     case FunctionKind::Constant: return fn.a;
     case FunctionKind::Linear: return fn.a * v + fn.b;
     case FunctionKind::Multiplier: return fn.a * evaluate(m, fn.inner, v);
+    case FunctionKind::Sine: return fn.a * std::sin(fn.b * v + fn.c) + fn.d;
+    case FunctionKind::Polynomial: {
+      double y = 0.0;
+      for (const double k : fn.x) y = y * v + k;
+      return y;
+    }
+    case FunctionKind::Step: {
+      if (v <= fn.a) return fn.c;
+      if (v >= fn.b) return fn.d;
+      const double t = (v - fn.a) / (fn.b - fn.a);
+      return fn.c + (fn.d - fn.c) * t * t * t * (10.0 + t * (6.0 * t - 15.0));
+    }
     case FunctionKind::PiecewiseConstant: {
       const size_t k = std::upper_bound(fn.x.begin(), fn.x.end(), v) - fn.x.begin();
       return fn.y[std::min(std::max<size_t>(k, 1), fn.y.size()) - 1];
@@ -453,6 +465,13 @@ void OsimModel::validate() const {
     switch (f.kind) {
       case FunctionKind::Constant:
       case FunctionKind::Linear:
+      case FunctionKind::Sine:
+        break;
+      case FunctionKind::Polynomial:
+        if (n < 1) throw ValidationError(who + ": a polynomial needs at least 1 coefficient");
+        break;
+      case FunctionKind::Step:
+        if (!(f.b > f.a)) throw ValidationError(who + ": a step's end must come after its start");
         break;
       case FunctionKind::PiecewiseConstant:
         if (n < 1 || f.y.size() != n) throw ValidationError(who + ": needs as many y as x values, at least 1");

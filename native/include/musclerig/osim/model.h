@@ -17,14 +17,17 @@
 
 namespace musclerig::osim {
 
-enum class FunctionKind { Constant, Linear, Spline, PiecewiseLinear, PiecewiseConstant, Multiplier };
+enum class FunctionKind { Constant, Linear, Spline, PiecewiseLinear, PiecewiseConstant, Multiplier, Sine, Polynomial, Step };
 
 // One function of one coordinate. Spline: y + dx (b + dx (c + dx d)) per knot interval, extended
 // linearly beyond the ends with the end slopes (OpenSim's SimmSpline, coefficients as the reader
-// computed them). Multiplier: scale x functions[inner](v).
+// computed them). Multiplier: scale x functions[inner](v). Sine: a sin(b v + c) + d. Polynomial:
+// x holds the coefficients from the highest power down. Step: c before a, d after b, between them
+// OpenSim's smooth step c + (d - c) t^3 (10 - 15 t + 6 t^2), t = (v - a) / (b - a).
 struct Function {
   FunctionKind kind = FunctionKind::Constant;
   double a = 0.0, b = 0.0;                  // Constant: a; Linear: a v + b; Multiplier: scale a
+  double c = 0.0, d = 0.0;                  // Sine: phase c, offset d; Step: the values c and d
   std::vector<double> x, y, cb, cc, cd;     // [k] knots and (Spline) coefficients
   int inner = -1;                           // Multiplier: the function multiplied
 };
