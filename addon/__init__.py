@@ -24,7 +24,7 @@ MODULES = ("native", "units", "paths", "status", "skeleton.bodyrig", "skeleton.r
            "skin.bind", "skin.library", "io.model_io", "io.osim_import", "io.cache_export", "io.shot", "pipeline", "handlers", "operators.skeleton",
            "operators.mapping", "operators.muscles", "operators.contact", "operators.skin", "operators.model_file", "operators.osim",
            "operators.pipeline", "operators.shape_keys", "operators.shot",
-           "operators", "ui.presets", "ui.panels", "ui.skin_panels", "ui.osim_panels", "ui.overlay")
+           "operators", "ui.presets", "ui.panels", "ui.skin_panels", "ui.preferences", "ui.osim_panels", "ui.overlay")
 
 if "bpy" in locals():  # Reload Scripts: pick up edited modules
     import importlib

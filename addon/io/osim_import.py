@@ -89,6 +89,34 @@ def _material(name: str, color) -> bpy.types.Material:
     return mat
 
 
+MUSCLE_MATERIAL = "OpenSim Muscle"
+ACTIVATION_MATERIAL = "OpenSim Muscle (activation)"
+ACTIVATION_COLORS = ((0.30, 0.16, 0.15), (0.95, 0.08, 0.03))   # at activation 0 and 1
+
+
+def activation_material() -> bpy.types.Material:
+    """The bellies' material once a states file keys their activations: the base colour runs from
+    a pale to a saturated red as the object's own Activation does (an Object attribute node reading
+    `musclerig_muscle.activation`, so renders, EEVEE and Cycles, show each muscle's activation at
+    its frame)."""
+    mat = bpy.data.materials.get(ACTIVATION_MATERIAL)
+    if mat is not None:
+        return mat
+    mat = _material(ACTIVATION_MATERIAL, ACTIVATION_COLORS[1])
+    nt = mat.node_tree
+    bsdf = nt.nodes.get("Principled BSDF")
+    attr = nt.nodes.new("ShaderNodeAttribute")
+    attr.attribute_type = "OBJECT"
+    attr.attribute_name = "musclerig_muscle.activation"
+    ramp = nt.nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].color = (*ACTIVATION_COLORS[0], 1.0)
+    ramp.color_ramp.elements[1].color = (*ACTIVATION_COLORS[1], 1.0)
+    nt.links.new(attr.outputs["Fac"], ramp.inputs["Fac"])
+    if bsdf is not None:
+        nt.links.new(ramp.outputs["Color"], bsdf.inputs["Base Color"])
+    return mat
+
+
 def _mesh(name: str, V: np.ndarray, F: np.ndarray, warnings: list) -> bpy.types.Mesh:
     """A mesh from vertices [n, 3] (scene units) and triangles [m, 3], written in bulk once checked
     (check_mesh: ValueError naming the mesh and the row of a face that names no vertex; triangles
@@ -666,7 +694,7 @@ def _place_point(context, name: str, arm, body: str, world: Vector, coll):
 def _muscles(context, model, arm, frames, q, u, mm, specific_tension, coll_muscles, coll_points, warnings,
              bones: Bones | None = None, contact_thickness: float = CONTACT_THICKNESS_MM, notes=None) -> list:
     notes = [] if notes is None else notes
-    muscle_mat = _material("OpenSim Muscle", (0.62, 0.12, 0.10))
+    muscle_mat = _material(MUSCLE_MATERIAL, (0.62, 0.12, 0.10))
     mw = np.array(arm.matrix_world, dtype=np.float64)
     made = []
     for m in model.muscles:
@@ -952,6 +980,9 @@ def import_motion(context, arm, path: str, start: int | None = None, set_range: 
                 continue
             if state == "activation":
                 obj.musclerig_muscle.activation = float(motion.values[0, col])
+                slots = obj.data.materials
+                if len(slots) and slots[0] is not None and slots[0].name == MUSCLE_MATERIAL:  # the importer's own
+                    slots[0] = activation_material()
                 _key_linear(obj, "musclerig_muscle.activation", frames, motion.values[:, col], "OpenSim States",
                             osim_rig.own_fcurves)
             else:  # fiber_length, metres in the file

@@ -304,9 +304,10 @@ def add_ellipsoid_muscle(context, arm, origin_bone: str, insertion_bone: str, ra
     context.collection.objects.link(obj)
     rot = Vector((0, 0, 1)).rotation_difference((b - a).normalized()).to_matrix().to_4x4()
     obj.matrix_world = Matrix.Translation((a + b) / 2) @ rot
-    context.view_layer.update()
     try:
-        make_muscle(context, obj, arm, origin_bone, insertion_bone, a, b)
+        # The rig was evaluated above and nothing has moved it since: no update per point (each
+        # evaluates the whole scene, so the n-th muscle would cost n).
+        make_muscle(context, obj, arm, origin_bone, insertion_bone, a, b, posed=True)
     except MuscleError:
         bpy.data.objects.remove(obj)
         raise

@@ -676,3 +676,51 @@ def test_meshes_are_found_in_the_geometry_folders_after_the_models_own(addon, tm
                                               geometry_folders=[str(DATA / "Geometry")])
     assert not any("is missing" in w for w in warnings), warnings[:2]
     assert len(bones(arm2)) == len(missing)
+
+
+def test_a_states_files_activations_colour_the_muscles_in_a_render(addon, tmp_path):
+    """With a states file keyed, a belly's colour is its activation at the frame: rendered (Cycles) at
+    activation 0 it is pale, at 1 saturated red."""
+    from addon.io import osim_import
+    small = ROOT / "tests" / "data" / "opensim" / "small"
+    arm, _ = osim_import.import_model(bpy.context, str(small / "more_functions.osim"), meshes=False)
+    sto = tmp_path / "states.sto"
+    sto.write_text("inDegrees=no\nendheader\ntime\t/forceset/muscle/activation\n0\t0.0\n0.5\t1.0\n")
+    keyed, _ = osim_import.import_motion(bpy.context, arm, str(sto))
+    assert keyed == ["muscle/activation"]
+    muscle = osim_import.model_muscle_objects(arm)["muscle"]
+    assert muscle.data.materials[0].name == osim_import.ACTIVATION_MATERIAL
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 4
+    scene.cycles.device = "CPU"
+    scene.render.resolution_x, scene.render.resolution_y = 24, 96
+    scene.render.film_transparent = True
+    world = bpy.data.worlds.new("w")
+    world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
+    scene.world = world
+    for o in scene.objects:  # only the muscle in the picture
+        o.hide_render = o is not muscle
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    cam.data.type = "ORTHO"
+    scene.frame_set(scene.frame_start)
+    V = np.array([muscle.matrix_world @ v.co for v in muscle.data.vertices])
+    c, extent = 0.5 * (V.min(0) + V.max(0)), float((V.max(0) - V.min(0)).max())
+    cam.location = (c[0], c[1] - 3.0 * extent, c[2])
+    cam.rotation_euler = (math.radians(90), 0, 0)
+    cam.data.ortho_scale = 1.1 * extent
+    redness = []
+    for f in (scene.frame_start, scene.frame_end):
+        scene.frame_set(f)
+        scene.render.filepath = str(tmp_path / f"act_{f}.png")
+        bpy.ops.render.render(write_still=True)
+        img = bpy.data.images.load(scene.render.filepath)
+        px = np.array(img.pixels[:], dtype=np.float64).reshape(-1, 4)
+        on = px[px[:, 3] > 0.9]
+        assert len(on) > 10, len(on)  # the muscle is in the picture
+        redness.append(float(np.mean(on[:, 0] - 0.5 * (on[:, 1] + on[:, 2]))))
+    assert muscle.musclerig_muscle.activation == pytest.approx(1.0, abs=1e-6)
+    assert redness[1] > redness[0] + 0.2, redness
