@@ -257,7 +257,10 @@ def time_body_sample(passes: int = 3):
     parts = runtime.muscle_objects(scene)
     counts = (len({o.get("musclerig_model_id") for o in parts}), len(parts),
               sum(len(o.musclerig_muscle.lines) for o in parts), len(skin.data.vertices))
-    return med, imported, counts
+    undo = floor_on(arm, parts, skin)
+    floor = time_frames(scene.frame_start, scene.frame_end, passes=1)
+    floor_off(undo)
+    return med, imported, counts, floor
 
 
 def time_soft_body(muscles, arm, frames: int):
@@ -288,6 +291,111 @@ def time_soft_body(muscles, arm, frames: int):
     return statistics.median(times)
 
 
+FLOOR_RATIO_TARGET = 1.5    # frame_set with MuscleRig / the same meshes deformed by Blender alone
+
+
+def _line_bones(obj):
+    """The bones a muscle's first action line starts and ends on."""
+    pts = obj.musclerig_muscle.lines[0].points
+    return pts[0].target.parent_bone, pts[-1].target.parent_bone, pts[0].target, pts[-1].target
+
+
+def floor_on(arm, muscles, skin=None, character=None) -> list:
+    """Blender's floor for the same scene: every MuscleRig mesh deformed by an Armature modifier
+    alone (same vertex counts): a muscle's vertices weighted between its origin and insertion bones
+    by where they lie along its line, the skin's to their nearest bone, the bound character by its
+    own weights with its binding off. Returns what floor_off needs to put MuscleRig back."""
+    import numpy as np
+    undo = []
+    for obj in muscles:
+        o_bone, i_bone, o_pt, i_pt = _line_bones(obj)
+        a, b = np.array(o_pt.matrix_world.translation), np.array(i_pt.matrix_world.translation)
+        mw = np.array(obj.matrix_world)
+        co = np.empty(3 * len(obj.data.vertices), dtype=np.float32)
+        obj.data.vertices.foreach_get("co", co)
+        world = co.reshape(-1, 3) @ mw[:3, :3].T + mw[:3, 3]
+        t = np.clip((world - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12), 0.0, 1.0)
+        groups = []
+        for bone, w in ((o_bone, 1.0 - t), (i_bone, t)):
+            g = obj.vertex_groups.get(bone)
+            if g is None:
+                g = obj.vertex_groups.new(name=bone)
+                groups.append(g.name)
+            for k in range(len(w)):
+                g.add([k], float(w[k]), "ADD")
+        mod = obj.modifiers.new("Floor Armature", "ARMATURE")
+        mod.object = arm
+        obj.musclerig_muscle.enabled = False
+        undo.append(("muscle", obj, mod, groups))
+    if skin is not None:
+        skin.musclerig_skin.enabled = False
+        bones = [b for b in arm.data.bones if b.length > 0.02]
+        mw = np.array(skin.matrix_world)
+        co = np.empty(3 * len(skin.data.vertices), dtype=np.float32)
+        skin.data.vertices.foreach_get("co", co)
+        world = co.reshape(-1, 3) @ mw[:3, :3].T + mw[:3, 3]
+        heads = np.array([arm.matrix_world @ b.head_local for b in bones])
+        tails = np.array([arm.matrix_world @ b.tail_local for b in bones])
+        best, owner = np.full(len(world), np.inf), np.zeros(len(world), dtype=int)
+        for i in range(len(bones)):
+            d = tails[i] - heads[i]
+            tt = np.clip((world - heads[i]) @ d / (d @ d), 0, 1)
+            dist = np.linalg.norm(world - (heads[i] + tt[:, None] * d), axis=1)
+            closer = dist < best
+            best[closer], owner[closer] = dist[closer], i
+        groups = []
+        for i, b in enumerate(bones):
+            idx = np.flatnonzero(owner == i).tolist()
+            if idx:
+                g = skin.vertex_groups.new(name=b.name)
+                g.add(idx, 1.0, "REPLACE")
+                groups.append(g.name)
+        mod = skin.modifiers.new("Floor Armature", "ARMATURE")
+        mod.object = arm
+        undo.append(("skin", skin, mod, groups))
+    if character is not None:
+        character.musclerig_bound.enabled = False
+        undo.append(("bound", character, None, []))
+    return undo
+
+
+def floor_off(undo) -> None:
+    for kind, obj, mod, groups in undo:
+        if mod is not None:
+            obj.modifiers.remove(mod)
+        for name in groups:
+            obj.vertex_groups.remove(obj.vertex_groups[name])
+        if kind == "muscle":
+            obj.musclerig_muscle.enabled = True
+        elif kind == "skin":
+            obj.musclerig_skin.enabled = True
+        else:
+            obj.musclerig_bound.enabled = True
+
+
+def time_frames(first: int, last: int, passes: int = 3) -> float:
+    """The median over frames first+1..last of each frame's fastest frame_set of `passes` plays."""
+    import bpy
+    scene = bpy.context.scene
+    runs = []
+    for _ in range(passes):
+        scene.frame_set(first)
+        row = []
+        for f in range(first + 1, last + 1):
+            t = time.perf_counter()
+            scene.frame_set(f)
+            row.append(1000 * (time.perf_counter() - t))
+        runs.append(row)
+    return statistics.median(min(per) for per in zip(*runs))
+
+
+def _floor_line(label: str, musclerig_ms: float, floor_ms: float) -> None:
+    ratio = musclerig_ms / max(floor_ms, 1e-9)
+    print(f"  {label}: frame_set {musclerig_ms:.2f} ms with MuscleRig, {floor_ms:.2f} ms deformed by Blender alone "
+          f"(Armature modifiers, same meshes): {ratio:.2f}x; target <= {FLOOR_RATIO_TARGET:g}x: "
+          f"{'met' if ratio <= FLOOR_RATIO_TARGET else 'NOT met'}")
+
+
 def _targets(handler_ms: float, wall_ms: float) -> None:
     print(f"  target: handler <= {HANDLER_TARGET_MS:.0f} ms per frame: "
           f"{'met' if handler_ms <= HANDLER_TARGET_MS else 'NOT met'} ({handler_ms:.2f} ms); "
@@ -310,6 +418,11 @@ def main() -> int:
         print(f"  per frame (median over frames of each frame's best of 3 passes): pose read {read:.2f} ms, solve {solve:.2f} ms, "
               f"mesh write {write:.2f} ms; handler {total:.2f} ms (frame_set wall time {wall:.2f} ms)")
         _targets(total, wall)
+        solve_dynamic = solve
+        undo = floor_on(arm, muscles)
+        floor = time_frames(1, frames)
+        floor_off(undo)
+        _floor_line("the floor, full body (dynamic)", wall, floor)
         for obj in muscles:
             obj.musclerig_muscle.mode = "QUASI_STATIC"
         (read, solve, write, total, wall), count, particles = time_handler(frames)
@@ -317,6 +430,7 @@ def main() -> int:
         print(f"  per frame (median over frames of each frame's best of 3 passes): pose read {read:.2f} ms, solve {solve:.2f} ms, "
               f"mesh write {write:.2f} ms; handler {total:.2f} ms (frame_set wall time {wall:.2f} ms)")
         _targets(total, wall)
+        _floor_line("the floor, full body (quasi-static)", wall, floor)
         for obj in muscles:
             obj.musclerig_muscle.mode = "DYNAMIC"
         skin, character = add_skin_and_character(arm)
@@ -327,17 +441,25 @@ def main() -> int:
               f"(frame_set wall time {wall:.2f} ms, Blender's own evaluation of the three meshes included)")
         print(f"  target: skin <= 10 ms: {'met' if s_ms <= 10 else 'NOT met'} ({s_ms:.2f} ms); "
               f"bound mesh <= 5 ms: {'met' if b_ms <= 5 else 'NOT met'} ({b_ms:.2f} ms)")
+        undo = floor_on(arm, muscles, skin, character)
+        floor = time_frames(1, frames)
+        floor_off(undo)
+        _floor_line("the floor, full body with the skin and the bound character", wall, floor)
+        print(f"  the muscle solve with the skin written: {m_solve:.2f} ms against {solve_dynamic:.2f} ms without "
+              f"({m_solve / max(solve_dynamic, 1e-9):.2f}x; target <= 1.2x: "
+              f"{'met' if m_solve <= 1.2 * solve_dynamic else 'NOT met'})")
         bpy.data.objects.remove(character)
         skin.musclerig_skin.enabled = False
         soft = time_soft_body(muscles, arm, 6)  # Soft Body is slow: a few frames suffice (no best-of)
         print(f"  Blender Soft Body on the same {count} meshes: {soft:.2f} ms per frame (frame_set wall time); "
               f"Soft Body takes {soft / wall:.0f}x as long as MuscleRig's frame")
-        (m_ms, m_read, m_solve, m_write, s_ms, wall), imported, counts = time_body_sample()
+        (m_ms, m_read, m_solve, m_write, s_ms, wall), imported, counts, floor = time_body_sample()
         print(f"Body sample (samples/body: {counts[0]} muscles, {counts[1]} quasi-static parts, {counts[2]} action "
               f"lines), walking, with its skin ({counts[3]} vertices): import {imported:.1f} s; per frame: muscles "
               f"{m_ms:.2f} ms "
               f"(read {m_read:.2f}, solve {m_solve:.2f}, write {m_write:.2f}), skin {s_ms:.2f} ms "
               f"(frame_set wall time {wall:.2f} ms)")
+        _floor_line("the floor, the body sample walking with its skin", wall, floor)
         osim_figures = time_opensim()
         if osim_figures is None:
             print("OpenSim gait2392: skipped (the OpenSim test data is not beside the checkout)")
