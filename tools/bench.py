@@ -23,6 +23,7 @@ RK4_PER_CORE_TARGET = 30e6        # particle-steps per second per core
 FULL_BODY_FRAME_TARGET_MS = 8.0   # 10 RK4 substeps of the whole body
 SKIN_FRAME_TARGET_MS = 10.0       # the full-body skin regenerated at the default resolution
 BOUND_MESH_TARGET_MS = 5.0        # a 50k-vertex character mesh's displacement
+CONTACT_RATIO_TARGET = 2.0        # the full body's muscle stage with contact / without (issue 19)
 
 
 def _muscle(slices: int, points: int, integrator, time_step: float, substeps: int = 0,
@@ -419,6 +420,10 @@ def main() -> int:
     fb = results["full_body_rk4"]["frame_ms"]
     print(f"  target: full-body RK4 frame <= {FULL_BODY_FRAME_TARGET_MS:.0f} ms on {cores} cores: "
           f"{'met' if fb <= FULL_BODY_FRAME_TARGET_MS else 'NOT met'} ({fb:.2f} ms)")
+    w, c = results["contact_full_body"]["without"], results["contact_full_body"]["with"]
+    print(f"  target: full-body muscle stage with muscle-against-muscle contact <= {CONTACT_RATIO_TARGET:.0f}x without "
+          f"(same run): {'met' if c['frame_ms'] <= CONTACT_RATIO_TARGET * w['frame_ms'] else 'NOT met'} "
+          f"({c['frame_ms'] / w['frame_ms']:.1f}x); against the 73 bone meshes: not measured (samples/body has none)")
     for label, key, target in (("skin frame", "skin", SKIN_FRAME_TARGET_MS),
                                ("50k-vertex bound mesh", "bound_mesh", BOUND_MESH_TARGET_MS)):
         ms = results[key]["frame_ms"]

@@ -72,15 +72,50 @@ void ClosestPointTree::build(const double* V, int nv, const int* F, int nf) {
     if (!std::isfinite(v)) throw ValidationError("collider mesh: vertices that are not finite");
   for (int i : faces_)
     if (i < 0 || i >= nv) throw ValidationError("collider mesh: a face index out of range");
-  face_normal_.assign(3 * nf, 0.0);
-  edge_normal_.assign(9 * nf, 0.0);
-  vert_normal_.assign(3 * nv, 0.0);
   // Each edge's pseudonormal is the sum of its faces' normals: the half-edges sorted by edge.
   struct HalfEdge {
     long long key;
     int slot;  // 3 * face + j: edge (t[j], t[j + 1]) of face
   };
   std::vector<HalfEdge> half(3 * static_cast<size_t>(nf));
+  for (int f = 0; f < nf; ++f)
+    for (int j = 0; j < 3; ++j) {
+      const long long u = faces_[3 * f + j], w = faces_[3 * f + (j + 1) % 3];
+      half[3 * f + j] = {std::min(u, w) * nv + std::max(u, w), 3 * f + j};
+    }
+  std::sort(half.begin(), half.end(), [](const HalfEdge& p, const HalfEdge& q) {
+    return p.key < q.key || (p.key == q.key && p.slot < q.slot);
+  });
+  edge_slots_.resize(half.size());
+  edge_start_.clear();
+  for (size_t a = 0; a < half.size(); ++a) {
+    edge_slots_[a] = half[a].slot;
+    if (a == 0 || half[a].key != half[a - 1].key) edge_start_.push_back(static_cast<int>(a));
+  }
+  edge_start_.push_back(static_cast<int>(half.size()));
+  face_normal_.assign(3 * nf, 0.0);
+  edge_normal_.assign(9 * nf, 0.0);
+  vert_normal_.assign(3 * nv, 0.0);
+  compute_normals();
+  std::vector<double> centroids(3 * nf);
+  for (int f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k)
+      centroids[3 * f + k] = (V[3 * faces_[3 * f] + k] + V[3 * faces_[3 * f + 1] + k] + V[3 * faces_[3 * f + 2] + k]) / 3.0;
+  std::vector<int> order(nf);
+  std::iota(order.begin(), order.end(), 0);
+  nodes_.clear();
+  nodes_.reserve(2 * nf / kLeafSize + 2);
+  depth_ = 0;
+  build_node(order, 0, nf, centroids);
+  tri_ = order;
+  lo_ = Vector3d(nodes_[0].lo[0], nodes_[0].lo[1], nodes_[0].lo[2]);
+  hi_ = Vector3d(nodes_[0].hi[0], nodes_[0].hi[1], nodes_[0].hi[2]);
+}
+
+void ClosestPointTree::compute_normals() {
+  const int nf = triangle_count();
+  const double* V = verts_.data();
+  std::fill(vert_normal_.begin(), vert_normal_.end(), 0.0);
   for (int f = 0; f < nf; ++f) {
     const int* t = &faces_[3 * f];
     const Vector3d a = at(V, t[0]), b = at(V, t[1]), c = at(V, t[2]);
@@ -93,32 +128,41 @@ void ClosestPointTree::build(const double* V, int nv, const int* F, int nf) {
       const double den = e1.norm() * e2.norm();
       const double angle = den > 0 ? std::acos(std::clamp(e1.dot(e2) / den, -1.0, 1.0)) : 0.0;
       for (int k = 0; k < 3; ++k) vert_normal_[3 * t[j] + k] += angle * n[k];
-      const long long u = t[j], w = t[(j + 1) % 3];
-      half[3 * f + j] = {std::min(u, w) * nv + std::max(u, w), 3 * f + j};
     }
   }
-  std::sort(half.begin(), half.end(), [](const HalfEdge& p, const HalfEdge& q) {
-    return p.key < q.key || (p.key == q.key && p.slot < q.slot);
-  });
-  for (size_t a = 0; a < half.size();) {
-    size_t b = a;
+  for (size_t e = 0; e + 1 < edge_start_.size(); ++e) {
     Vector3d sum = Vector3d::Zero();
-    for (; b < half.size() && half[b].key == half[a].key; ++b) sum += at(face_normal_.data(), half[b].slot / 3);
-    for (size_t e = a; e < b; ++e)
-      for (int k = 0; k < 3; ++k) edge_normal_[3 * static_cast<size_t>(half[e].slot) + k] = sum[k];
-    a = b;
+    for (int h = edge_start_[e]; h < edge_start_[e + 1]; ++h) sum += at(face_normal_.data(), edge_slots_[h] / 3);
+    for (int h = edge_start_[e]; h < edge_start_[e + 1]; ++h)
+      for (int k = 0; k < 3; ++k) edge_normal_[3 * static_cast<size_t>(edge_slots_[h]) + k] = sum[k];
   }
-  std::vector<double> centroids(3 * nf);
-  for (int f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k)
-      centroids[3 * f + k] = (V[3 * faces_[3 * f] + k] + V[3 * faces_[3 * f + 1] + k] + V[3 * faces_[3 * f + 2] + k]) / 3.0;
-  std::vector<int> order(nf);
-  std::iota(order.begin(), order.end(), 0);
-  nodes_.clear();
-  nodes_.reserve(2 * nf / kLeafSize + 2);
-  depth_ = 0;
-  build_node(order, 0, nf, centroids);
-  tri_ = order;
+}
+
+void ClosestPointTree::refit(const double* V) {
+  if (nodes_.empty()) throw ValidationError("collider mesh: refit before build");
+  const size_t m = verts_.size();
+  for (size_t i = 0; i < m; ++i)
+    if (!std::isfinite(V[i])) throw ValidationError("collider mesh: vertices that are not finite");
+  std::copy(V, V + m, verts_.begin());
+  compute_normals();
+  // Preorder: a node's children follow it, so boxes are made from the last node back.
+  for (int index = static_cast<int>(nodes_.size()) - 1; index >= 0; --index) {
+    Node& node = nodes_[index];
+    for (int k = 0; k < 3; ++k) node.lo[k] = std::numeric_limits<double>::infinity(), node.hi[k] = -node.lo[k];
+    if (node.count > 0) {
+      for (int i = node.a; i < node.a + node.count; ++i)
+        for (int j = 0; j < 3; ++j)
+          for (int k = 0; k < 3; ++k) {
+            const double v = verts_[3 * faces_[3 * tri_[i] + j] + k];
+            node.lo[k] = std::min(node.lo[k], v);
+            node.hi[k] = std::max(node.hi[k], v);
+          }
+      continue;
+    }
+    const Node& l = nodes_[index + 1];
+    const Node& r = nodes_[node.a];
+    for (int k = 0; k < 3; ++k) node.lo[k] = std::min(l.lo[k], r.lo[k]), node.hi[k] = std::max(l.hi[k], r.hi[k]);
+  }
   lo_ = Vector3d(nodes_[0].lo[0], nodes_[0].lo[1], nodes_[0].lo[2]);
   hi_ = Vector3d(nodes_[0].hi[0], nodes_[0].hi[1], nodes_[0].hi[2]);
 }

@@ -344,6 +344,17 @@ void MuscleContact::begin(const Vector3d& origin, const Matrix3d& R, double scal
     m.b = Rc.transpose() * (origin - scale * R * c0 - col.translation());
     m.N = R.transpose() * Rc;
     m.Ainv = m.N / scale;
+    // Distances known for this solve (RigidCollider::set_node_bounds): each node's bound where it
+    // was, in the collider's frame, its allowance counted as detect counts it.
+    if (col.node_bound_count() == n_) {
+      const std::vector<double>& at = col.node_bound_points();
+      const std::vector<double>& lower = col.node_bounds();
+      for (int i = 0; i < n_; ++i) {
+        const size_t k = c * np + i;
+        last_q_[k] = Rc.transpose() * (Vector3d(at[3 * i], at[3 * i + 1], at[3 * i + 2]) - col.translation());
+        last_d_[k] = lower[i] + col.node_offset(i);
+      }
+    }
     m.lo.setConstant(std::numeric_limits<double>::infinity());
     m.hi = -m.lo;
     const mesh::ClosestPointTree& t = col.tree();

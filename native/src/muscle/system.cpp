@@ -41,8 +41,15 @@ struct MuscleSystem::Slot {
   std::vector<int> faces;                  // [m*3] its grid's triangulation, outward (made once)
   std::vector<double> world, world_next;   // [n*3] world mm, this pass and the next
   Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Zero();
-  mesh::ClosestPointTree tree;             // its surface this pass
+  // Its surface this pass: a tree built once on its rest shape (so its layout is a function of the
+  // muscle alone, never of the frames before), refit to each pass's surface.
+  mesh::ClosestPointTree tree;
   bool solved = false;                     // solved again in the last contact pass
+  // The last pass's motion of its nodes (world mm, [n]; 0 where not solved) and the largest.
+  std::vector<double> step;
+  double moved = 0.0;
+  std::vector<const RigidCollider*> rigid, all;  // scratch of a pass's solve
+  std::vector<double> seeds;
   // Overlaps at rest (kept as the rest offset): this muscle's rest surface (its rest frame), built
   // on first use, and per neighbour's handle that neighbour's nodes' depth inside it at rest (>= 0).
   mesh::ClosestPointTree rest_tree;
@@ -54,11 +61,22 @@ struct MuscleSystem::Slot {
     int other = -1;  // index in the call
     std::vector<double> sd, nrm;
     std::vector<int> hint;
+    // Per node of the neighbour: a lower bound of its signed distance to this surface (world mm,
+    // the rest offset not counted) at its place of the last measure. Known at every measure (the
+    // value asked, or the distance to this surface's box), so that later passes of this frame ask
+    // the tree only for nodes that may have come within reach, and a solve of the neighbour asks
+    // only for its nodes that may have come within reach of this surface.
+    std::vector<double> lower;
     const std::vector<double>* rest = nullptr;  // the neighbour's nodes' signed distances to this rest surface
     // depth: beyond the rest overlap; violation: the most a node of a moving neighbour is inside its
     // gap; nearest: the least signed distance (the rest offset counted) of the neighbour's nodes.
     double depth = 0.0, violation = 0.0, nearest = 0.0;
     int nodes = 0;
+    // How far the pair is from holding (the deeper of its penetration and of its nodes' violation
+    // of the gap, world mm) at the last measure; stalled: a pass changed that by less than
+    // kContactStall of it (or than half the tolerance), so more passes would not help.
+    double excess = 0.0;
+    bool stalled = false;
     std::vector<double> yielded, offsets, scratch;  // scratch: the next yielded surface
     int built_for = -1;  // the handle whose yielded surface the obstacle holds
     std::unique_ptr<RigidCollider> obstacle;
@@ -69,6 +87,10 @@ struct MuscleSystem::Slot {
 };
 
 namespace {
+
+// A contact pair whose excess (its depth, or how far its nodes are inside the gap) a pass changed
+// by less than this fraction of it (or half the tolerance) has stalled: it asks for no more passes.
+constexpr double kContactStall = 0.05;
 
 // The rest-frame nodes and world matrix of a flat state (MuscleState's layout).
 void show_flat(const MuscleModel& M, const std::vector<double>& state, std::vector<double>& nodes, double* matrix) {
@@ -566,6 +588,9 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
       l.sd.assign(n, std::numeric_limits<double>::infinity());
       l.nrm.assign(3 * n, 0.0);
       l.hint.assign(n, -1);
+      l.lower.assign(n, -std::numeric_limits<double>::infinity());
+      l.excess = 0.0;
+      l.stalled = false;
       unite(parent, a, b);
     }
   }
@@ -595,8 +620,14 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
     // Trees of this pass's surfaces (an unmoved surface keeps its tree).
     const std::function<void(int)> trees = [&](int i) {
       Slot& s = *slots_[handles[current[i]]];
-      if (pass == 0 || s.solved)
-        s.tree.build(s.world.data(), s.muscle->node_count(), s.faces.data(), static_cast<int>(s.faces.size() / 3));
+      const int n = s.muscle->node_count();
+      if (s.tree.empty() || s.tree.vertex_count() != n)
+        s.tree.build(s.muscle->model().rest_x.data(), n, s.faces.data(), static_cast<int>(s.faces.size() / 3));
+      if (pass == 0 || s.solved) s.tree.refit(s.world.data());
+      if (pass == 0) {
+        s.step.assign(n, 0.0);
+        s.moved = 0.0;
+      }
     };
     pool_->parallel_for(static_cast<int>(current.size()), trees);
     // Measure: each neighbour's nodes against this surface.
@@ -606,8 +637,11 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
       for (int li = 0; li < s.link_count; ++li) {
         Slot::Link& l = s.links[li];
         const Slot& t = *slots_[handles[l.other]];
-        // Neither surface moved in the last pass: its figures stand.
-        if (pass > 0 && !s.solved && !t.solved) continue;
+        // Neither surface moved in the last pass: its figures stand, and no pass changes them.
+        if (pass > 0 && !s.solved && !t.solved) {
+          l.stalled = true;
+          continue;
+        }
         const double gap = margin(a, l.other);
         const double reach = gap * 1.01 + kContactTolerance;
         const int n = t.muscle->node_count();
@@ -616,16 +650,41 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
         l.nearest = std::numeric_limits<double>::infinity();
         l.nodes = 0;
         const double keep = t.resolve ? t.muscle->params().contact_thickness : 0.0;
+        // Since the last measure each node moved by its step, this surface by at most s.moved: a
+        // signed distance then at least `lower` is now at least lower - step - 3 moved (a surface
+        // moved by at most D changes the signed distance of a point more than D from it by at
+        // most D, of a point nearer by at most 3 D).
+        const bool bounded = pass > 0;
+        const double surface = s.solved ? 3.0 * s.moved : 0.0;
         mesh::ClosestPoint cp;
         for (int j = 0; j < n; ++j) {
           const Eigen::Vector3d p(&t.world[3 * j]);
           l.sd[j] = std::numeric_limits<double>::infinity();
-          if ((p.array() < s.lo.array() - reach).any() || (p.array() > s.hi.array() + reach).any()) continue;
+          if ((p.array() < s.lo.array() - reach).any() || (p.array() > s.hi.array() + reach).any()) {
+            // Outside the surface's box: at least as far from the surface as from the box.
+            double d2 = 0.0;
+            for (int r = 0; r < 3; ++r) {
+              const double e = std::max({s.lo[r] - p[r], p[r] - s.hi[r], 0.0});
+              d2 += e * e;
+            }
+            l.lower[j] = std::sqrt(d2);
+            continue;
+          }
+          if (bounded) {
+            // sd below is the distance plus a non-negative allowance: a distance bound beyond the
+            // reach leaves the node out of reach without asking the tree.
+            const double lb = l.lower[j] - (t.solved ? t.step[j] : 0.0) - surface;
+            if (lb > reach) {
+              l.lower[j] = lb;
+              continue;
+            }
+          }
           // Unbounded: a node deep inside is far from the surface too.
           // A node closer than the gap at rest (rd) is at the gap there: the surface counts gap - rd
-          // farther out for it. Unbounded: a node deep inside is far from the surface too.
+          // farther out for it.
           const double rd = l.rest ? std::min((*l.rest)[j], gap) : gap;
           if (!s.tree.closest_within(p, std::numeric_limits<double>::infinity(), cp, l.hint[j])) continue;
+          l.lower[j] = cp.distance;
           const double sd = cp.distance + (gap - rd);
           if (sd > reach) continue;
           l.hint[j] = cp.triangle;
@@ -636,6 +695,10 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
           if (t.resolve) l.violation = std::max(l.violation, keep - sd);
           if (sd <= gap * 1.001 + 1e-9 && !(rd < gap && sd >= gap * 0.999)) ++l.nodes;
         }
+        const double excess = std::max({t.muscle->params().mode == SolveMode::Dynamic ? l.violation : l.depth,
+                                        gap - kContactBand - l.nearest, 0.0});
+        l.stalled = pass > 0 && std::abs(excess - l.excess) < std::max(kContactStall * l.excess, 0.5 * kContactTolerance);
+        l.excess = excess;
       }
     };
     pool_->parallel_for(static_cast<int>(current.size()), measure);
@@ -647,6 +710,7 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
       s.passes = pass;
       for (int li = 0; li < s.link_count; ++li) {
         const Slot::Link& l = s.links[li];
+        if (l.stalled) continue;
         const bool dynamic = slots_[handles[l.other]]->muscle->params().mode == SolveMode::Dynamic;
         worst[group_of[k]] = std::max(worst[group_of[k]], dynamic ? l.violation : l.depth);
       }
@@ -659,7 +723,7 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
       const Slot& s = *slots_[handles[k]];
       for (int li = 0; li < s.link_count; ++li) {
         const Slot::Link& l = s.links[li];
-        if (l.nearest < margin(k, l.other) - kContactBand) near[k] = near[l.other] = 1;
+        if (!l.stalled && l.nearest < margin(k, l.other) - kContactBand) near[k] = near[l.other] = 1;
       }
     }
     std::vector<int> next;
@@ -676,31 +740,52 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
       s.solved = true;
       Muscle& m = *s.muscle;
       const double gap = thickness(a);
-      const std::vector<const RigidCollider*> rigid = m.contact().colliders();
-      std::vector<const RigidCollider*> all = rigid;
+      s.rigid = m.contact().colliders();
+      s.all = s.rigid;
       for (int li = 0; li < s.link_count; ++li) {
         Slot::Link& l = s.links[li];
         const Slot& t = *slots_[handles[l.other]];
         // A neighbour with no node within twice the gap of this one, and this one none within twice
         // the gap of it (the rest offsets counted), can not constrain it: not made a collider.
-        double back = std::numeric_limits<double>::infinity();
+        const Slot::Link* back_link = nullptr;
         for (int ti = 0; ti < t.link_count; ++ti)
-          if (t.links[ti].other == a) back = t.links[ti].nearest;
+          if (t.links[ti].other == a) back_link = &t.links[ti];
+        const double back = back_link ? back_link->nearest : std::numeric_limits<double>::infinity();
         const double within = 2.0 * margin(a, l.other) + kContactTolerance;
         if (l.nearest > within && back > within) continue;
         const double f = t.resolve ? 0.5 : 0.0;  // an obstacle does not move: this muscle takes it all
         l.scratch = t.world;
+        double yield = 0.0;  // the most a node of the neighbour's surface is moved
         for (size_t j = 0; j < l.sd.size(); ++j)
-          if (l.sd[j] < gap)
+          if (l.sd[j] < gap) {
             for (int r = 0; r < 3; ++r) l.scratch[3 * j + r] += f * (gap - l.sd[j]) * l.nrm[3 * j + r];
-        // The same yielded surface as the tree was last built on (neither moved): kept.
-        if (!l.obstacle || l.built_for != handles[l.other] || l.scratch != l.yielded) {
-          l.yielded.swap(l.scratch);
-          if (!l.obstacle || l.built_for != handles[l.other])
-            l.obstacle = std::make_unique<RigidCollider>("muscle '" + t.muscle->name() + "'");
+            yield = std::max(yield, f * (gap - l.sd[j]));
+          }
+        // The tree is built once on the neighbour's rest shape and refit to its yielded surface
+        // (kept when that did not change).
+        const int tn = t.muscle->node_count();
+        if (!l.obstacle || l.built_for != handles[l.other]) {
+          l.obstacle = std::make_unique<RigidCollider>("muscle '" + t.muscle->name() + "'");
+          l.obstacle->rebuild(t.muscle->model().rest_x.data(), tn, t.faces.data(), static_cast<int>(t.faces.size() / 3));
           l.built_for = handles[l.other];
-          l.obstacle->rebuild(l.yielded.data(), t.muscle->node_count(), t.faces.data(),
-                              static_cast<int>(t.faces.size() / 3));
+          l.yielded.clear();
+        }
+        if (l.scratch != l.yielded) {
+          l.yielded.swap(l.scratch);
+          l.obstacle->refit(l.yielded.data());
+        }
+        // This muscle's nodes' distances to the neighbour's surface, measured this pass, bound their
+        // distances to its yielded surface (moved by at most `yield`; see the measure): a solve
+        // asks the tree only for the nodes that may come within reach.
+        if (back_link && static_cast<int>(back_link->lower.size()) == m.node_count()) {
+          s.seeds.resize(back_link->lower.size());
+          for (size_t j = 0; j < s.seeds.size(); ++j) {
+            const double lb = back_link->lower[j];
+            s.seeds[j] = (lb > yield ? lb - yield : std::min(lb - yield, -2.0 * yield)) - 1e-6;
+          }
+          l.obstacle->set_node_bounds(s.world, s.seeds);
+        } else {
+          l.obstacle->clear_node_bounds();
         }
         // This muscle's nodes closer than the gap to the neighbour at rest may stay as close.
         l.offsets.clear();
@@ -710,14 +795,14 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
           for (size_t i = 0; i < l.offsets.size(); ++i) l.offsets[i] = std::max(0.0, gap - rest_in->second[i]);
         }
         l.obstacle->set_node_offsets(l.offsets);
-        all.push_back(l.obstacle.get());
+        s.all.push_back(l.obstacle.get());
       }
       try {
-        m.set_colliders(all);
+        m.set_colliders(s.all);
         m.contact_pass(dt);
-        m.set_colliders(rigid);
+        m.set_colliders(s.rigid);
       } catch (const std::exception& e) {
-        m.set_colliders(rigid);
+        m.set_colliders(s.rigid);
         out[a].error = e.what();
       }
       m.get_state(s.state.data());
@@ -728,6 +813,11 @@ void MuscleSystem::run_contact_passes(double dt, const std::vector<int>& handles
     for (int k : current) {
       Slot& s = *slots_[handles[k]];
       if (!s.solved) continue;
+      s.moved = 0.0;
+      for (size_t j = 0; j < s.step.size(); ++j) {
+        s.step[j] = (Eigen::Vector3d(&s.world_next[3 * j]) - Eigen::Vector3d(&s.world[3 * j])).norm();
+        s.moved = std::max(s.moved, s.step[j]);
+      }
       s.world.swap(s.world_next);
       bounds(s.world, s.lo, s.hi);
     }

@@ -27,6 +27,12 @@ class ClosestPointTree {
  public:
   // Throws ValidationError for empty meshes, bad indices or non-finite vertices. Allocates.
   void build(const double* V, int nv, const int* F, int nf);
+  // The same faces on new vertices V [nv*3] (nv as built): normals and boxes recomputed over the
+  // tree built, which is kept (so the answers do not depend on when it was built, only on the
+  // shape it was built from and V's). Allocates nothing; throws ValidationError for non-finite V.
+  // The queries' answers are those of any tree over that surface (ties aside).
+  void refit(const double* V);
+  int vertex_count() const { return static_cast<int>(verts_.size() / 3); }
   bool empty() const { return nodes_.empty(); }
   int triangle_count() const { return static_cast<int>(faces_.size() / 3); }
   // The closest point of the surface to p, with its sign; false only for an empty tree.
@@ -49,6 +55,7 @@ class ClosestPointTree {
     int count = 0;  // leaf: its triangles; inner: 0
   };
   int build_node(std::vector<int>& order, int first, int count, const std::vector<double>& centroids);
+  void compute_normals();
 
   std::vector<double> verts_;       // [nv*3]
   std::vector<int> faces_;          // [nf*3]
@@ -56,6 +63,7 @@ class ClosestPointTree {
   std::vector<double> face_normal_;  // [nf*3] unit
   std::vector<double> edge_normal_;  // [nf*9] pseudonormals of edges ab, bc, ca (unnormalized sums)
   std::vector<double> vert_normal_;  // [nv*3] angle-weighted
+  std::vector<int> edge_slots_, edge_start_;  // half-edge slots (3 f + j) sorted by edge; each edge's first
   std::vector<Node> nodes_;
   Eigen::Vector3d lo_ = Eigen::Vector3d::Zero(), hi_ = Eigen::Vector3d::Zero();
   int depth_ = 0;

@@ -83,6 +83,21 @@ class RigidCollider {
   double node_offset(int i) const { return i < static_cast<int>(offsets_.size()) ? offsets_[i] : 0.0; }
   // The same faces on new vertices, or a new surface (not validated; allocates like a build).
   void rebuild(const double* V, int nv, const int* F, int nf) { tree_.build(V, nv, F, nf); }
+  // The surface built last on new vertices V (as many): its tree refit, not rebuilt (allocates
+  // nothing; the tree stays the one built, so answers do not depend on when this is called).
+  void refit(const double* V) { tree_.refit(V); }
+  // Optional, per node of the muscle kept out of it (muscle against muscle: known this pass):
+  // node i at world point at[3i..] is at least lower[i] world mm (signed, the node offset not
+  // counted) from the surface, so a solve need not ask the tree for it until it has moved that far
+  // (MuscleContact::begin seeds its distance bounds from them). Empty (the default): none.
+  void set_node_bounds(const std::vector<double>& at, const std::vector<double>& lower) {
+    bound_at_ = at;
+    bound_ = lower;
+  }
+  void clear_node_bounds() { bound_at_.clear(), bound_.clear(); }
+  int node_bound_count() const { return static_cast<int>(bound_.size()); }
+  const std::vector<double>& node_bound_points() const { return bound_at_; }
+  const std::vector<double>& node_bounds() const { return bound_; }
   // Where the collider is this frame: world = R q + t (R a rotation; throws otherwise).
   void set_transform(const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
   const Eigen::Matrix3d& rotation() const { return R_; }
@@ -101,7 +116,7 @@ class RigidCollider {
 
  private:
   std::string name_, warning_;
-  std::vector<double> offsets_;
+  std::vector<double> offsets_, bound_at_, bound_;
   mesh::ClosestPointTree tree_;
   Eigen::Matrix3d R_ = Eigen::Matrix3d::Identity();
   Eigen::Vector3d t_ = Eigen::Vector3d::Zero();
