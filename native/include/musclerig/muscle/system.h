@@ -121,7 +121,8 @@ class MuscleSystem {
   // this frame's own solve or previous pass, a few iterations; dynamic: its nodes projected) against
   // its neighbours' surfaces of the previous pass, each first "yielded": its nodes within the solved
   // muscle's gap moved half the way out (none for an obstacle), so two muscles meet in the middle.
-  // A group stops when no node of a member is more than kContactTolerance mm inside another member.
+  // A group stops when no node of a member is more than kContactTolerance mm inside another member,
+  // or when every pair still beyond it has stalled (a pass changed its excess by less than 5%).
   // Everything is per group and per muscle, so the result is the same for any thread count and any
   // order of handles.
   // Caches: the neighbours of one component (neighbour relation among the handles evaluated) are
