@@ -364,7 +364,7 @@ def build(obj, scene) -> Runtime:
         grid = N.resample(rest_world, faces, p.slices, p.points, spine[0], spine[-1], settings.lines[0].rotation,
                           obj.name)
         muscle = N.Muscle(grid, p, obj.name, spine)
-        binding = N.bind_surface(grid, rest_world)
+        binding = N.bind_surface(grid, rest_world, faces, obj.name)  # faces: colliders' vertices kept out of it
     except drive.DriveError as exc:
         raise MuscleError(str(exc)) from None
     except N.MuscleRigError as exc:

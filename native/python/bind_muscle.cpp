@@ -9,6 +9,7 @@
 #include "bindings.h"
 #include "musclerig/io/mms_io.h"
 #include "musclerig/muscle/binding.h"
+#include "musclerig/muscle/collider_points.h"
 #include "musclerig/muscle/constraints.h"
 #include "musclerig/muscle/grid_kernels.h"
 #include "musclerig/muscle/muscle.h"
@@ -128,10 +129,20 @@ py::array_t<float> forces_of(const Muscle& m, int kind) {
   return xyz_f32(f.data(), m.node_count());
 }
 
-SurfaceBinding bind_arrays(const MuscleGrid& g, const ArrayD& hires) {
+SurfaceBinding bind_arrays(const MuscleGrid& g, const ArrayD& hires, const py::object& faces, const std::string& name) {
   const mesh::Vertices H = to_vertices(hires, "high-resolution vertices");
-  py::gil_scoped_release release;
-  return bind_surface(g, H);
+  SurfaceBinding b;
+  {
+    py::gil_scoped_release release;
+    b = bind_surface(g, H);
+  }
+  if (!faces.is_none()) {  // its triangles too: the colliders' vertices are then kept out of it (collider_points.h)
+    const ArrayI F = faces.cast<ArrayI>();
+    check_faces(F, hires.shape(0), "muscle '" + name + "'");
+    b.surface = make_surface_topology(hires.data(), static_cast<int>(hires.shape(0)), F.data(),
+                                      static_cast<int>(F.shape(0)), name);
+  }
+  return b;
 }
 
 void deform_into(const SurfaceBinding& b, const Muscle& m, const py::object& out_obj) {
@@ -320,13 +331,17 @@ void bind_muscle(py::module_& m) {
 
   py::class_<SurfaceBinding>(m, "SurfaceBinding", "A high-resolution mesh bound to a muscle grid")
       .def_readonly("vertex_count", &SurfaceBinding::vertex_count)
+      .def_property_readonly("has_faces", [](const SurfaceBinding& b) { return b.surface != nullptr; })
       .def("deform_into", &deform_into, py::arg("muscle"), py::arg("out"), "float32 [vertex_count, 3]")
       .def("deformed", &deformed, py::arg("muscle"))
       .def("deform_nodes_into", &deform_nodes_into, py::arg("grid"), py::arg("nodes"), py::arg("out"),
            py::arg("affine") = py::none(),
            "deform from grid node positions float64 [n, 3] into float32 [vertex_count, 3], optionally "
            "mapped by a 3x4 (or 4x4, last row ignored) row-major affine transform");
-  m.def("bind_surface", &bind_arrays, py::arg("grid"), py::arg("vertices"));
+  m.def("bind_surface", &bind_arrays, py::arg("grid"), py::arg("vertices"), py::arg("faces") = py::none(),
+        py::arg("name") = "muscle",
+        "binds vertices [nv, 3] (mm) to the grid; with faces [nf, 3] (the closed mesh's triangles), the "
+        "colliders' own vertices are kept out of the mesh too (contact, the reverse case)");
 
   py::class_<ZonalConstraint>(m, "ZonalConstraint", "A muscle region held to a frame")
       .def_readonly("frame", &ZonalConstraint::frame)

@@ -1,4 +1,5 @@
 #include "musclerig/muscle/system.h"
+#include "musclerig/muscle/collider_points.h"
 #include "musclerig/muscle/surface_contact.h"
 
 #include <cmath>
@@ -390,9 +391,10 @@ void MuscleSystem::finish_one(Slot& s, int frame, const FrameInput& in, FrameOut
         affine[4 * r + c] = v;
       }
     const Muscle& m = *s.muscle;
-    if (m.contact_enabled())  // the mesh's own vertices between the nodes kept out too (surface_contact.h)
-      deform_surface_outside(s.binding, s.shown.data(), in.out, affine, s.matrix, m.contact().colliders(),
-                             m.params().contact_thickness);
+    if (m.contact_enabled())  // the mesh's own vertices between the nodes kept out too (surface_contact.h), and
+                              // the colliders' vertices out of the mesh (collider_points.h)
+      deform_surface_clear(s.binding, s.shown.data(), in.out, affine, s.matrix, m.contact().colliders(),
+                           m.params().contact_thickness);
     else
       deform_surface(s.binding, s.shown.data(), in.out, affine);
   }

@@ -25,12 +25,15 @@
 // frame (N along P_u x P_v, T along P_v) stands in.
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include "musclerig/mesh/trimesh.h"
 #include "musclerig/muscle/resample.h"
 
 namespace musclerig::muscle {
+
+struct SurfaceTopology;  // collider_points.h
 
 struct SurfaceBinding {
   int vertex_count = 0;        // nv, the bound mesh's vertices
@@ -39,6 +42,9 @@ struct SurfaceBinding {
   std::vector<int> corners;    // [nv*4] grid nodes (a, b, c, d) of the vertex's quad (see above)
   std::vector<double> uv;      // [nv*2] bilinear coordinates (u, v) in [0, 1] of the closest point
   std::vector<double> offset;  // [nv*3] mm, the vertex minus its closest point along (T, B, N) at (u, v)
+  // The bound mesh's triangles (collider_points.h), when given: the colliders' own vertices are
+  // then kept out of it too. Null: its vertices only are kept out (surface_contact.h).
+  std::shared_ptr<const SurfaceTopology> surface;
 };
 
 // Binds vertices hires [nv, 3] (mm) to the grid (its rest nodes and dimensions). Throws
