@@ -21,6 +21,9 @@ constexpr int kLeafSize = 4;
 constexpr int kMaxDepth = 64;
 constexpr int kPasses = 8;  // reverse passes; the first kForward after the forward projection of what the last one moved,
 constexpr int kForward = 4;  // the rest alone, so that several collider vertices asking one mesh vertex settle
+// A local correction: a collider vertex deeper than this (world mm) in the mesh is left (the muscle's
+// own shape holds the collider there, which no dent mends), and no mesh vertex moves farther.
+constexpr double kMaxDent = 10.0;
 
 Vector3d at(const double* v, int i) { return {v[3 * i], v[3 * i + 1], v[3 * i + 2]}; }
 
@@ -97,7 +100,7 @@ int build_node(SurfaceTopology& T, int first, int count, const std::vector<doubl
 
 // A thread's buffers, grown to the largest mesh it has handled.
 struct Scratch {
-  std::vector<double> fn, vn, box, move, move2, x;
+  std::vector<double> fn, vn, box, move, move2, x, x0;
   std::vector<unsigned char> moved, last;
 };
 thread_local Scratch tls;
@@ -282,6 +285,8 @@ int push_collider_points_out(const SurfaceTopology& T, double* X, const std::vec
   ensure(S.move2, static_cast<size_t>(nv));
   ensure(S.moved, static_cast<size_t>(nv));
   ensure(S.last, static_cast<size_t>(nv));
+  ensure(S.x0, 3 * static_cast<size_t>(nv));
+  std::copy(X, X + 3 * nv, S.x0.begin());
   std::fill(S.moved.begin(), S.moved.begin() + nv, 0);
   if (stats) *stats = ColliderPointStats();
   if (colliders.empty() || nf == 0) return 0;
@@ -318,6 +323,7 @@ int push_collider_points_out(const SurfaceTopology& T, double* X, const std::vec
         ++asked;
         Hit h;
         if (!closest(T, X, S, p, inside_bound(root, p) + gap, h) || h.distance >= gap) continue;
+        if (h.distance < -kMaxDent) continue;  // not a local case
         ++pushed;
         if (h.distance < 0) deepest = std::max(deepest, -h.distance);
         if (!apply) continue;
@@ -364,6 +370,11 @@ int push_collider_points_out(const SurfaceTopology& T, double* X, const std::vec
       S.last[v] = S.move2[v] > 0;
       if (!S.last[v]) continue;
       for (int e = 0; e < 3; ++e) X[3 * v + e] += S.move[3 * v + e];
+      Vector3d off = at(X, v) - at(S.x0.data(), v);  // at most kMaxDent from where the deform put it
+      if (off.norm() > kMaxDent) {
+        off *= kMaxDent / off.norm();
+        for (int e = 0; e < 3; ++e) X[3 * v + e] = S.x0[3 * v + e] + off[e];
+      }
       if (!S.moved[v]) S.moved[v] = 1, ++moved_total;
     }
   }

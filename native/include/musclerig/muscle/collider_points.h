@@ -12,7 +12,9 @@
 // largest such move asked of it (Jacobi); the first half of the passes follow the forward
 // projection (the mesh's vertices the last pass moved, out of the colliders again) so that the mesh
 // wraps a bone's end from both sides; the rest are reverse passes alone, so that collider vertices
-// asking one mesh vertex for different moves settle, and the last word is theirs. It is a
+// asking one mesh vertex for different moves settle, and the last word is theirs. It is a local
+// correction: a collider vertex more than 10 mm inside the mesh is left alone (the muscle's own shape
+// holds the bone there, which no dent mends) and no mesh vertex moves more than 10 mm. It is a
 // local correction of the shown surface, like surface_contact's, the same on every frame (live,
 // baked, rendered), with no history.
 //
