@@ -378,27 +378,21 @@ def bone_vertices_in_bellies(objs, bones, tolerance_mm=1.0):
     return out
 
 
-# What is reached (measured at every 5th frame of the walk, 1 mm contact; 107 pairs 34 mm deep
-# before, with straight ellipsoids through the bones): the bellies are built clear of the bones at
-# the default pose and at 30 sampled poses (osim_import.POSE_REACH), and none holds a bone vertex
-# more than 0.5 mm deep at rest; over the walk at most 8 belly/bone pairs on a frame (19 over the
-# walk) have a bone vertex more than 1 mm inside, the deepest 6.0 mm (vas_int_r and femur_r, frame
-# 66; then vas_int_l, quad_fem against the femurs, add_brev and iliacus against the pelvis). The
-# contact keeps each belly's nodes and vertices outside the bones, not the bones' vertices outside
-# the bellies: a bone edge between a belly's vertices, or a bone a quasi-static solve (from each
-# frame's goal shape) pushed the nodes past, stays inside. Missing: a contact that keeps the
-# bones' own vertices out of the bellies, and poses that cover the walk's (they are generic, one
-# coordinate at a time). The bounds are the measured figures plus a small margin.
-WALK_PAIRS, WALK_DEPTH = 10, 7.0
+# What is reached (measured at every 5th frame of the walk, 1 mm contact): the bellies are built
+# clear of the bones at the default pose and at 30 sampled poses (osim_import.POSE_REACH); contact
+# keeps each belly's nodes and mesh vertices out of the bones, and (collider_points.h) the bones'
+# own vertices out of each belly's mesh, so a bone's end or crest between a belly's vertices no
+# longer stays inside. Before that: 8 pairs on a frame, 19 over the walk, 6.0 mm deep (vas_int_r and
+# the femur; quad_fem, add_brev, iliacus). Now none: the issue's rule, asserted as it is.
 
 
 def test_bellies_are_built_and_solved_against_the_bones(addon):
     """Issue 19: gait2392 imported with its meshes (bone contact on, 1 mm, muscle against muscle off)
     and played through its walk. At the default pose no bone vertex lies more than 0.5 mm inside any
     belly (rest shapes are built clear of the bones); over the walk, at every 5th frame (17 of its 85
-    frames, to keep the test under a minute: each frame's contact solve takes about 0.2-0.4 s and
-    measuring it about as long), the bone vertices more than 1 mm inside a belly are bounded by what
-    is reached (WALK_PAIRS, WALK_DEPTH above; the issue asks for none)."""
+    frames, to keep the test near a minute; tools/osim_bellies_bones.py --step 1 measures them all),
+    no bone vertex lies more than 1 mm inside any belly (winding number and signed distance of the
+    belly's mesh as Blender shows it)."""
     from addon.io import osim_import
     arm, warnings, _ = import_gait()
     assert warnings == []
@@ -413,7 +407,7 @@ def test_bellies_are_built_and_solved_against_the_bones(addon):
     assert at_rest == {}
     osim_import.import_motion(bpy.context, arm, str(MOTION))
     scene = bpy.context.scene
-    worst, pairs, seen, times = (0.0, None, 0), 0, set(), []
+    worst, pairs, seen, times = (0.0, None, 0), 0, {}, []
     for f in range(scene.frame_start, scene.frame_end + 1, 5):
         t0 = time.perf_counter()
         scene.frame_set(f)
@@ -421,14 +415,14 @@ def test_bellies_are_built_and_solved_against_the_bones(addon):
             times.append(time.perf_counter() - t0)
         bad = bone_vertices_in_bellies(objs, bones)
         pairs = max(pairs, len(bad))
-        seen |= set(bad)
         for k, (depth, n) in bad.items():
+            seen[(k, f)] = (round(depth, 2), n)
             if depth > worst[0]:
                 worst = (depth, k, f)
-    print(f"\nwalk, every 5th frame: at most {pairs} belly/bone pairs on a frame ({len(seen)} over the walk) with a "
-          f"bone vertex more than 1 mm inside; the deepest {worst[0]:.1f} mm ({worst[1]}, frame {worst[2]}); "
-          f"frame_set {1000 * np.median(times):.0f} ms (median, bone contact on)")
-    assert pairs <= WALK_PAIRS and worst[0] <= WALK_DEPTH
+    print(f"\nwalk, every 5th frame: at most {pairs} belly/bone pairs on a frame with a bone vertex more than 1 mm "
+          f"inside; the deepest {worst[0]:.1f} mm ({worst[1]}, frame {worst[2]}); frame_set "
+          f"{1000 * np.median(times):.0f} ms (median, bone contact on)")
+    assert seen == {}  # {((belly, bone), frame): (deepest mm, bone vertices)}
 
 
 # ---- errors ---------------------------------------------------------------------------------------------
