@@ -383,7 +383,8 @@ def bone_vertices_in_bellies(objs, bones, tolerance_mm=1.0):
 # keeps each belly's nodes and mesh vertices out of the bones, and (collider_points.h) the bones'
 # own vertices out of each belly's mesh, so a bone's end or crest between a belly's vertices no
 # longer stays inside. Before that: 8 pairs on a frame, 19 over the walk, 6.0 mm deep (vas_int_r and
-# the femur; quad_fem, add_brev, iliacus). Now none: the issue's rule, asserted as it is.
+# the femur; quad_fem, add_brev, iliacus). Now none at these frames: the issue's rule, asserted as it
+# is (over all 85 frames one pair is left: frame 45, vas_int_l and femur_l, 1.6 mm).
 
 
 def test_bellies_are_built_and_solved_against_the_bones(addon):
