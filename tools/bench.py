@@ -132,10 +132,13 @@ def skin_full_body(frames: int = 24, muscles: int = 105) -> dict:
             "muscle_triangles": muscles * len(F), "rays": int(np.asarray(skin.samples).shape[0])}
 
 
-def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30, mode: int = 0) -> dict:
+def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30, mode: int = 0, fat: float = 0.0,
+               passes: int = 3) -> dict:
     """A character mesh of `vertices` bound to `muscles` muscles (16 x 12 grids side by side, each
-    under a patch of the mesh 8 mm above it): the median time of a frame's displacement. Mode 0 the
-    radial push, 1 Ride (nearest points on the surfaces now, the relax over 4 edges a vertex)."""
+    under a patch of the mesh 8 mm above it): the median time of a frame's displacement, the least
+    disturbed of `passes`. Mode 0 the radial push, 1 Ride (every vertex skinned to 2 of 8 bones
+    that move every frame, nearest points on the surfaces now, the relax over 4 edges a vertex);
+    fat > 0: Ride with the fat layer, every frame stepped from the one before."""
     system = native.MuscleSystem(0)
     handles, nodes = [], []
     for k in range(muscles):
@@ -160,20 +163,33 @@ def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30, mod
     p.mode = mode
     i = np.arange(len(V) - 7)
     edges = np.column_stack([np.r_[i, i], np.r_[i + 1, i + 7]]).astype(np.int32)
-    still = dict(skin_start=np.zeros(len(V) + 1, dtype=np.int32), skin_bone=np.zeros(0, dtype=np.int32),
-                 skin_weight=np.zeros(0), bind_bones=np.zeros((0, 12)))  # no rig: the vertices stay where bound
+    p.fat = fat
+    nb = 8
+    first = (np.arange(len(V)) * 7) % nb
+    rig = dict(skin_start=np.arange(0, 2 * len(V) + 1, 2, dtype=np.int32),
+               skin_bone=np.column_stack([first, (first + 3) % nb]).ravel().astype(np.int32),
+               skin_weight=np.tile([0.7, 0.3], len(V)).astype(np.float64),
+               bind_bones=np.tile(np.eye(4)[:3].ravel(), (nb, 1)))
     b = native.BulgeBinding("bench", V, N, system, handles, nodes, p, V / 1000, N, np.full(len(V), 0.001),
-                            edges=edges, **still)
+                            edges=edges, **rig)
     out = np.empty((len(V), 3), dtype=np.float32)
-    times = []
-    for f in range(frames + 3):
-        s = 1 + 0.1 * np.sin(0.5 * f)
-        local = [X * [s, s, 1] for X in nodes]
-        t = time.perf_counter()
-        b.evaluate_nodes(local)
-        b.write(out)
-        times.append(time.perf_counter() - t)
-    return {"frame_ms": 1000 * statistics.median(times[3:]), "vertices": len(V), "anchored": b.anchored_count}
+    best = None
+    for _ in range(passes):
+        times = []
+        b.clear_fat()
+        for f in range(frames + 3):
+            s = 1 + 0.1 * np.sin(0.5 * f)
+            local = [X * [s, s, 1] for X in nodes]
+            bones = np.tile(np.eye(4)[:3].ravel(), (nb, 1))
+            bones[:, 3] = 2.0 * np.sin(0.3 * f)  # the bones sway 2 mm: the mesh and its fat move
+            t = time.perf_counter()
+            b.evaluate_nodes(local, bones, frame=f + 1 if fat > 0 else None, start=1)
+            b.write(out)
+            times.append(time.perf_counter() - t)
+        ms = 1000 * statistics.median(times[3:])
+        best = ms if best is None else min(best, ms)
+    return {"frame_ms": best, "vertices": len(V), "anchored": b.anchored_count, "fat_vertices": b.fat_vertex_count,
+            "fat_decision": b.fat_decision}
 
 
 def opensim_paths(repeats: int = 200):
@@ -400,8 +416,18 @@ def main() -> int:
           f"{r['frame_ms']:8.2f} ms per frame (displacement and the shape key's buffer)")
     ride = bound_mesh(mode=1)
     results["bound_mesh_ride"] = ride
-    print(f"  bound character mesh, Ride (the same mesh, nearest points on the surfaces now, 4 relax passes): "
-          f"{ride['frame_ms']:8.2f} ms per frame, {ride['frame_ms'] / r['frame_ms']:.1f}x the push")
+    ratio = ride["frame_ms"] / r["frame_ms"]
+    print(f"  bound character mesh, Ride (the same mesh, skinned to 2 of 8 moving bones, nearest points on the "
+          f"surfaces now, 4 relax passes): {ride['frame_ms']:8.2f} ms per frame, {ratio:.1f}x the push "
+          f"(target <= 2x: {'met' if ratio <= 2 else 'NOT met'})")
+    fat = bound_mesh(mode=1, fat=1.0)
+    results["bound_mesh_fat"] = fat
+    extra = fat["frame_ms"] - ride["frame_ms"]
+    qs, dyn = results["full_body_quasi_static"]["frame_ms"], results["full_body_rk4"]["frame_ms"]
+    print(f"  bound character mesh, Ride with the fat layer ({fat['fat_vertices']} fat vertices, each frame "
+          f"stepped from the one before; the last: {fat['fat_decision']}): {fat['frame_ms']:8.2f} ms per frame; the fat layer "
+          f"{extra:.2f} ms, {extra / qs:.2f}x the 105 muscles' quasi-static solve ({qs:.2f} ms), {extra / dyn:.2f}x "
+          f"their RK4 solve ({dyn:.2f} ms) (target <= 1x the solve: {'met' if extra <= min(qs, dyn) else 'NOT met'})")
     r = opensim_paths()
     if r is None:
         print("  OpenSim gait2392: skipped (the OpenSim test data is not beside the checkout)")

@@ -332,6 +332,91 @@ def contact_capsule(out_dir):
     return out
 
 
+def bind_sleeve(out_dir):
+    """docs/skin.md's Bind to Muscles: the artist's own mesh (a sleeve round the upper arm, weighted
+    to its bone, not MuscleRig's skin) over a biceps, the elbow flexed to 130 degrees and the biceps
+    fully activated: unbound (the armature alone) and bound (Ride), side by side, with the muscle
+    seen through the sleeve below each."""
+    import math
+    import bpy
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from addon.skeleton.armature import set_dofs
+    scene = empty_scene()
+    assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+    arm = bpy.context.active_object
+    scene.frame_start, scene.frame_end = 1, 2
+    item = arm.data.musclerig.dofs["r_elbow_flexion"]
+    pb = arm.pose.bones[item.bone]
+    for frame, value in ((1, 0.0), (2, math.radians(130))):
+        set_dofs(arm, {"r_elbow_flexion": value})
+        pb.keyframe_insert("rotation_euler", index=item.channel, frame=frame)
+    scene.frame_set(1)
+    assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone="r_shoulder",
+                                                  insertion_bone="r_elbow", radius=0.03,
+                                                  name="biceps") == {"FINISHED"}
+    biceps = bpy.data.objects["biceps"]
+    s = biceps.musclerig_muscle
+    s.mode = "QUASI_STATIC"
+    s.activation = 0.0
+    s.keyframe_insert("activation", frame=1)
+    s.activation = 1.0
+    s.keyframe_insert("activation", frame=2)
+    scene.frame_set(1)
+    # The sleeve: a tube of 48 rings x 64 round the upper arm, 45 mm from its axis.
+    bones, mw = arm.pose.bones, arm.matrix_world
+    a, b = (np.array(mw @ bones[n].head) for n in ("r_shoulder", "r_elbow"))
+    d = (b - a) / np.linalg.norm(b - a)
+    u = np.cross(d, (0.0, 1.0, 0.0))
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    rings, around = 48, 64
+    verts = [a + (0.04 + 0.9 * i / (rings - 1)) * (b - a) + 0.045 * (math.cos(t) * u + math.sin(t) * v)
+             for i in range(rings) for t in np.linspace(0, 2 * math.pi, around, endpoint=False)]
+    faces = [(around * i + k, around * i + (k + 1) % around, around * (i + 1) + (k + 1) % around,
+              around * (i + 1) + k) for i in range(rings - 1) for k in range(around)]
+    char = mesh_object("Character", verts, faces, SKIN_TONE)
+    char.vertex_groups.new(name="r_shoulder").add(list(range(len(verts))), 1.0, "REPLACE")
+    char.parent = arm
+    char.matrix_parent_inverse = arm.matrix_world.inverted()
+    char.modifiers.new("Armature", "ARMATURE").object = arm
+    scene.frame_set(1)
+    bpy.context.view_layer.objects.active = char
+    assert bpy.ops.musclerig.bind_to_muscles() == {"FINISHED"}, char.musclerig_bound.error
+    scene.frame_set(2)
+    shoulder, elbow = (mw @ bones[n].head for n in ("r_shoulder", "r_elbow"))
+    centre = shoulder + 0.55 * (elbow - shoulder)
+    view = tuple(-np.array(v) * 0.25 + np.array((0.0, -1.0, 0.05)))
+    paths = []
+    for bound in (False, True):
+        key = char.data.shape_keys.key_blocks[char.musclerig_bound.key_name]
+        key.mute = not bound
+        for alpha in (1.0, 0.35):
+            props = Props(scene)
+            props.sticks(arm)
+            props.colour(biceps, MUSCLE_RED)
+            props.colour(char, SKIN_TONE, alpha=alpha)
+            path = os.path.join(out_dir, f".bind_sleeve_{len(paths)}.png")
+            paths.append(props.render(path, centre=centre, size=0.42, view=view, resolution=(640, 480),
+                                      samples=16))
+    fig, axes = plt.subplots(2, 2, figsize=(12.8, 9.9), dpi=100)
+    titles = ("unbound: the armature alone", "bound (Ride): the skin rides on the biceps",
+              "unbound, the sleeve see-through", "bound, the sleeve see-through")
+    for ax, path, title in zip(axes.T.ravel(), paths, titles):
+        ax.imshow(plt.imread(path))
+        ax.set_title(title, fontsize=14)
+        ax.axis("off")
+        os.remove(path)
+    fig.suptitle("An artist's mesh bound to the muscles: elbow flexed 130 degrees, biceps fully activated",
+                 fontsize=15)
+    fig.tight_layout()
+    out = os.path.join(out_dir, "bind_sleeve.png")
+    fig.savefig(out, facecolor="white")
+    plt.close(fig)
+    return out
+
+
 def readme_arm(out_dir):
     """The README's picture: the arm shot (tools/demo_arm.py) at mid flexion."""
     import shutil
@@ -352,7 +437,7 @@ quickstart.writes = tuple(f"quickstart_{i}.png" for i in range(1, 6))
 
 FIGURES = {f.__name__: f for f in (parameters_curvature, parameters_elasticity, parameters_volume,
                                    parameters_activation, quickstart, rigs_rigify, skin_arm, contact_capsule,
-                                   readme_arm)}
+                                   bind_sleeve, readme_arm)}
 
 
 def main(argv=None) -> int:

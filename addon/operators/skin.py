@@ -271,7 +271,57 @@ class MUSCLERIG_OT_unbind_from_muscles(BoundMeshOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
-CLASSES = (MUSCLERIG_OT_bind_to_muscles, MUSCLERIG_OT_unbind_from_muscles, MUSCLERIG_OT_make_skin, MUSCLERIG_OT_rebuild_skin, MUSCLERIG_OT_add_body_primitives,
+class BoundOnlyOperator(BoundMeshOperator):
+    @classmethod
+    def poll(cls, context):
+        if not super().poll(context):
+            return False
+        if not context.active_object.musclerig_bound.enabled:
+            cls.poll_message_set("This mesh is not bound to muscles")
+            return False
+        return True
+
+
+class MUSCLERIG_OT_bake_fat(BoundOnlyOperator, bpy.types.Operator):
+    """Play the scene's range and keep the fat layer's jiggle in this mesh, so that scrubbing,
+    reopening and rendering show exactly the played frames"""
+
+    bl_idname = "musclerig.bake_fat"
+    bl_label = "Bake Fat"
+
+    def execute(self, context):
+        obj = context.active_object
+        wm = context.window_manager
+        total = context.scene.frame_end - context.scene.frame_start + 1
+        if wm is not None:
+            wm.progress_begin(0, total)
+        try:
+            n = bind.bake_fat(obj, context.scene, progress=(lambda i, t: wm.progress_update(i)) if wm else None)
+        except bind.BindError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        finally:
+            if wm is not None:
+                wm.progress_end()
+        self.report({"INFO"}, f"'{obj.name}': the fat's jiggle baked over {n} frames")
+        return {"FINISHED"}
+
+
+class MUSCLERIG_OT_free_fat_bake(BoundOnlyOperator, bpy.types.Operator):
+    """Remove this mesh's fat bake: its jiggle is simulated again from the start frame"""
+
+    bl_idname = "musclerig.free_fat_bake"
+    bl_label = "Free Fat Bake"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        if not bind.free_fat_bake(context.active_object):
+            self.report({"INFO"}, f"'{context.active_object.name}' has no fat bake")
+        return {"FINISHED"}
+
+
+CLASSES = (MUSCLERIG_OT_bind_to_muscles, MUSCLERIG_OT_unbind_from_muscles, MUSCLERIG_OT_bake_fat,
+           MUSCLERIG_OT_free_fat_bake, MUSCLERIG_OT_make_skin, MUSCLERIG_OT_rebuild_skin, MUSCLERIG_OT_add_body_primitives,
            MUSCLERIG_OT_add_primitive, MUSCLERIG_OT_set_primitive_reference, MUSCLERIG_OT_set_primitive_state)
 
 

@@ -165,6 +165,8 @@ def unbind(obj) -> list[str]:
             obj.shape_key_remove(keys.key_blocks[0])
     if DATA in obj:
         del obj[DATA]
+    if bound_stage.FAT_BAKE_ID in obj:
+        del obj[bound_stage.FAT_BAKE_ID]
     s.enabled = False
     s.made_basis = False
     s.error = ""
@@ -189,3 +191,62 @@ def stored(obj):
     V = np.asarray(d["co"], dtype=np.float64).reshape(-1, 3)
     Nm = np.asarray(d["no"], dtype=np.float64).reshape(-1, 3)
     return V, Nm, {k: np.asarray(v, dtype=np.float64).reshape(-1, 3) for k, v in d["muscles"].items()}
+
+
+def bake_fat(obj, scene, frame_start: int | None = None, frame_end: int | None = None, progress=None) -> int:
+    """Bake Fat: plays the scene's range from its start frame (one frame_set per frame, the whole
+    pipeline running as it does live, so the muscles' own bakes or live chains are what the fat
+    sees) and packs the fat states the bound stage kept into the mesh (`musclerig_fat_bake`, npz
+    bytes), so scrubbing, a reopened file and renders show exactly the played frames. Returns the
+    frames baked; raises BindError naming the mesh and what to do."""
+    import io
+    s = obj.musclerig_bound
+    if not s.enabled:
+        raise BindError(f"mesh '{obj.name}' is not bound to muscles; bind it first")
+    if int(s.mode) != 1 or s.fat <= 0:
+        raise BindError(f"bound mesh '{obj.name}': its fat layer is off (Mode Ride and Fat above 0 turn it on); "
+                        "without it every frame is solved alone and there is nothing to bake")
+    start = scene.frame_start if frame_start is None else frame_start
+    end = scene.frame_end if frame_end is None else frame_end
+    if end < start:
+        raise BindError(f"bound mesh '{obj.name}': the fat bake's range {start}..{end} is empty")
+    if start != scene.frame_start:
+        raise BindError(f"bound mesh '{obj.name}': the fat is simulated from the scene's start frame "
+                        f"({scene.frame_start}); bake from there")
+    free_fat_bake(obj)
+    rt = bound_stage.runtime_for(obj, scene)
+    rt.binding.clear_fat()
+    here = scene.frame_current
+    frames, states, keys = [], [], []
+    try:
+        for i, f in enumerate(range(start, end + 1)):
+            scene.frame_set(f)  # the pipeline's handler runs every stage, the bound one last
+            rt = bound_stage.RUNTIME.get(obj.name)
+            got = rt.binding.fat_state(f) if rt is not None else None
+            if got is None:
+                err = s.error or f"frame {f} was not simulated"
+                raise BindError(f"bound mesh '{obj.name}': the fat bake stopped at frame {f}: {err}")
+            frames.append(f)
+            states.append(got[0])
+            keys.append(got[1])
+            if progress:
+                progress(i + 1, end - start + 1)
+    finally:
+        scene.frame_set(here)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, frames=np.asarray(frames, np.int64), states=np.stack(states), keys=np.stack(keys))
+    if bound_stage.FAT_BAKE_ID in obj:  # assigned anew: bytes over bytes keep only up to a zero byte
+        del obj[bound_stage.FAT_BAKE_ID]
+    obj[bound_stage.FAT_BAKE_ID] = buf.getvalue()
+    bound_stage.changed(obj.name)
+    scene.frame_set(here)
+    return len(frames)
+
+
+def free_fat_bake(obj) -> bool:
+    """Removes the mesh's fat bake (the live chain is simulated again from the start frame)."""
+    had = bound_stage.FAT_BAKE_ID in obj
+    if had:
+        del obj[bound_stage.FAT_BAKE_ID]
+        bound_stage.changed(obj.name)
+    return had

@@ -33,6 +33,8 @@ class BoundRuntime:
     bones: list = None   # Ride: the armature's bones whose skinning matrices the binding reads
 
 
+FAT_BAKE_ID = "musclerig_fat_bake"  # the object's ID property holding its fat bake (npz bytes)
+
 RUNTIME: dict = {}
 SAID: dict = {}  # bound mesh name -> the note last printed for it (each note printed once)
 
@@ -75,7 +77,8 @@ def structure(obj, scene) -> tuple:
     metric = tuple(round(float(v), 9) for v in (W.T @ W).ravel())  # the push's unit factors: scale, not turns
     return (s.armature.name if s.armature else "", params.signature(s, which="bulge"),
             tuple(running_muscles(obj, scene).items()), len(obj.data.vertices), s.key_name,
-            units.mm_per_unit(scene), metric)
+            units.mm_per_unit(scene), metric, s.strength_group, s.thickness_group,
+            len(obj.get(FAT_BAKE_ID) or b""))  # a fat bake made, freed or undone
 
 
 def skinning_matrices(arm, mm: float, depsgraph=None, names=None) -> tuple[list, np.ndarray]:
@@ -116,6 +119,50 @@ def _weights(obj, bone_names: list) -> tuple:
         start.append(len(bone))
     return (np.asarray(start, dtype=np.int32), np.asarray(bone, dtype=np.int32),
             np.asarray(weight, dtype=np.float64))
+
+
+def painted_map(obj, group: str, what: str):
+    """float64 [n]: a vertex group's weights (0 where a vertex is not in it), or None for no group.
+    A group that is not on the mesh is refused by name."""
+    if not group:
+        return None
+    vg = obj.vertex_groups.get(group)
+    if vg is None:
+        raise BoundError(f"bound mesh '{obj.name}': its {what} vertex group '{group}' is not on the mesh; "
+                         f"paint a group of that name, or clear the {what} group in the Character Mesh panel")
+    out = np.zeros(len(obj.data.vertices), dtype=np.float64)
+    i = vg.index
+    for v in obj.data.vertices:
+        for g in v.groups:
+            if g.group == i:
+                out[v.index] = g.weight
+                break
+    return out
+
+
+def fat_time(scene) -> dict:
+    """The fat layer's clock: the integer frame, the chain's start (the scene's start frame) and
+    the frame's length in seconds."""
+    fps = scene.render.fps / (scene.render.fps_base or 1.0)
+    return dict(frame=int(scene.frame_current), start=int(scene.frame_start), dt=1.0 / fps)
+
+
+def load_fat_bake(obj, binding) -> None:
+    """The mesh's fat bake (packed in it by Bake Fat), if any, into its binding."""
+    data = obj.get(FAT_BAKE_ID)
+    if not isinstance(data, bytes) or not data:
+        return
+    import io
+    try:
+        with np.load(io.BytesIO(data)) as z:
+            frames, states, keys = z["frames"], z["states"], z["keys"]
+    except (OSError, ValueError, KeyError) as exc:
+        raise BoundError(f"bound mesh '{obj.name}': its fat bake cannot be read ({exc}); press Free Fat Bake, "
+                         "then Bake Fat again") from None
+    try:
+        binding.set_fat_bake([int(f) for f in frames], states, keys)
+    except native.native.MuscleRigError as exc:
+        raise BoundError(str(exc) + " (press Free Fat Bake, then Bake Fat)") from None
 
 
 def _reference(obj):
@@ -179,6 +226,11 @@ def build(obj, scene) -> BoundRuntime:
                                  [nodes[n] for n in names], p, basis, rest_normals, factors, **ride)
     except N.MuscleRigError as exc:
         raise BoundError(str(exc)) from None
+    strength = painted_map(obj, s.strength_group, "strength")
+    thickness = painted_map(obj, s.thickness_group, "fat thickness")
+    if strength is not None or thickness is not None:
+        binding.set_maps(strength, thickness)
+    load_fat_bake(obj, binding)
     return BoundRuntime(binding, structure(obj, scene), np.empty((len(V), 3), dtype=np.float32),
                         np.empty(3 * len(V), dtype=np.float32), missing, regrid, bones)
 
@@ -247,7 +299,7 @@ def evaluate(objects, scene, on_error, write: bool = True, depsgraph=None) -> Ti
         try:
             rt = runtime_for(obj, scene)
             T, B = _ride_inputs(obj, rt, scene, depsgraph)
-            rt.binding.evaluate_scene(muscle_runtime.system(), T, B)
+            rt.binding.evaluate_scene(muscle_runtime.system(), T, B, **(fat_time(scene) if rt.binding.fat_on else {}))
             keys = obj.data.shape_keys
             if keys is None or keys.key_blocks.get(obj.musclerig_bound.key_name) is None:
                 raise BoundError(f"bound mesh '{obj.name}': its shape key '{obj.musclerig_bound.key_name}' was "
@@ -270,6 +322,12 @@ def evaluate(objects, scene, on_error, write: bool = True, depsgraph=None) -> Ti
             notes.append(f"bound mesh '{obj.name}': muscles {', '.join(rt.missing)} are not running "
                          "(deleted, renamed or switched off since binding); it does not follow them: "
                          "bind it again to follow the muscles as they are")
+        if rt.binding.fat_on and rt.binding.fat_decision == "rest":
+            notes.append(f"bound mesh '{obj.name}': no jiggle at frame {scene.frame_current}: its fat layer is "
+                         f"simulated from the start frame ({scene.frame_start}) on; play from there, or press Bake Fat")
+        if rt.binding.fat_stale:
+            notes.append(f"bound mesh '{obj.name}': its fat bake was made with another animation or other settings "
+                         f"at frame {scene.frame_current} (shown as baked); press Bake Fat again")
         if notes:
             say(obj.name, "; ".join(notes))
         else:

@@ -122,6 +122,13 @@ class MuscleRigBound(bpy.types.PropertyGroup):
     key_name: StringProperty(name="Shape Key", default="MuscleRig Bulge",
                              description="The shape key the muscles' bulge is written to every frame")
     made_basis: BoolProperty(name="Made Basis", description="Binding added the Basis key (unbinding removes it)")
+    strength_group: StringProperty(name="Strength Group", update=_bound_changed,
+                                   description="A vertex group painting how much each vertex follows the muscles "
+                                               "(its weight times the whole displacement, fat included; 0: the "
+                                               "vertex does not move; empty: 1 everywhere)")
+    thickness_group: StringProperty(name="Fat Thickness Group", update=_bound_changed,
+                                    description="A vertex group painting the fat's thickness (its weight times the "
+                                                "fat's lag; 0: no jiggle there; empty: 1 everywhere)")
     error: StringProperty(name="Error", update=_skin_error_changed, description="Why the binding stopped (empty: running)")
 
 

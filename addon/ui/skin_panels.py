@@ -179,6 +179,18 @@ class MUSCLERIG_PT_bound(_Sidebar, bpy.types.Panel):
         col = layout.column(align=True)
         for name in params.panel_rows("bulge"):  # every row of the bulge settings table
             col.prop(s, name)
+        col = layout.column(align=True)
+        col.prop_search(s, "strength_group", obj, "vertex_groups")
+        col.prop_search(s, "thickness_group", obj, "vertex_groups")
+        if int(s.mode) == 1 and s.fat > 0:
+            row = layout.row(align=True)
+            baked = bound_stage.FAT_BAKE_ID in obj
+            row.operator("musclerig.bake_fat", icon="REC", text="Bake Fat Again" if baked else "Bake Fat")
+            if baked:
+                row.operator("musclerig.free_fat_bake", icon="TRASH", text="Free")
+            if rt is not None and rt.binding.fat_on:
+                layout.label(text=f"Fat: {rt.binding.fat_vertex_count} vertices, last frame {rt.binding.fat_decision}",
+                             icon="MOD_SOFT")
 
 
 CLASSES = (MUSCLERIG_PT_skin, MUSCLERIG_PT_primitive, MUSCLERIG_PT_skin_part, MUSCLERIG_PT_bound)

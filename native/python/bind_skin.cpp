@@ -9,6 +9,8 @@
 //             "upper", "lower", "shoulder_groups": mask},
 //    "legs": [right, left] each {"hip", "knee", "ankle", "toe_tip": (frame, xyz),
 //             "upper", "lower", "foot": mask}}
+#include <Eigen/Core>
+#include <Eigen/LU>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -190,6 +192,8 @@ struct PyBulge {
   std::vector<double> shift;      // [n] the last frame's displacement, mm
   std::vector<double> shift3;     // [n*3] Ride: the last frame's rest-space displacement, binding mm
   double rest_from_bound[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};  // Ride: object units per binding-space mm
+  std::vector<std::vector<double>> world;  // Ride: each muscle's nodes this frame, binding mm (kept: no allocation per frame)
+  std::vector<const double*> world_ptrs;
   // Ride: `shift` as the displacement's component along each rest normal, mm.
   void along_normals() {
     for (int v = 0; v < binding->vertex_count(); ++v) {
@@ -579,7 +583,7 @@ void bind_skin(py::module_& m) {
            "[bones, 12] each bone's skinning matrix at binding (3x4 row-major, binding space mm), edges [e, 2] the "
            "mesh's edges (the relax), rest_from_bound [3, 3] object units per binding-space mm")
       .def("evaluate_scene", [](PyBulge& b, const muscle::MuscleSystem& sys, const py::object& bound_from_world,
-                                const py::object& bones) {
+                                const py::object& bones, const py::object& frame, const py::object& start, double dt) {
              for (int h : b.handles)
                if (static_cast<int>(sys.shown_nodes(h).size()) != 3 * sys.muscle(h).node_count())
                  throw ValidationError("bound mesh '" + b.name + "': muscle '" + sys.muscle(h).name() +
@@ -599,19 +603,36 @@ void bind_skin(py::module_& m) {
                                          " bones bound but " + std::to_string(bo.size() / 12) + " matrices given");
                }
                const double* bp = bones.is_none() ? nullptr : bo.data();
-               py::gil_scoped_release release;
-               std::vector<std::vector<double>> keep(b.handles.size());
-               std::vector<const double*> ptrs;
-               for (size_t i = 0; i < b.handles.size(); ++i) {
-                 std::vector<double> W;
-                 muscle_world_nodes(sys, b.handles[i], W);
-                 keep[i].resize(W.size());
-                 for (size_t j = 0; j < W.size(); j += 3)
-                   for (int r = 0; r < 3; ++r)
-                     keep[i][j + r] = T[4 * r] * W[j] + T[4 * r + 1] * W[j + 1] + T[4 * r + 2] * W[j + 2] + T[4 * r + 3];
-                 ptrs.push_back(keep[i].data());
+               FatTime ft;
+               const bool timed = !frame.is_none();
+               if (timed) {
+                 ft.frame = frame.cast<int>(), ft.start = start.cast<int>(), ft.dt = dt;
+                 Eigen::Matrix4d Tm;
+                 for (int r = 0; r < 4; ++r)
+                   for (int c = 0; c < 4; ++c) Tm(r, c) = T[4 * r + c];
+                 const Eigen::Matrix4d Wm = Tm.inverse();  // world mm from binding mm
+                 for (int r = 0; r < 3; ++r)
+                   for (int c = 0; c < 4; ++c) ft.world[4 * r + c] = Wm(r, c);
                }
-               b.binding->evaluate_ride(ptrs, bp, b.shift3.data());
+               py::gil_scoped_release release;
+               b.world.resize(b.handles.size());
+               b.world_ptrs.resize(b.handles.size());
+               for (size_t i = 0; i < b.handles.size(); ++i) {
+                 const std::vector<double>& x = sys.shown_nodes(b.handles[i]);
+                 const double* Mw = sys.shown_matrix(b.handles[i]);
+                 double C[12];  // binding mm from the muscle's own frame: T x its world matrix
+                 for (int r = 0; r < 3; ++r)
+                   for (int c = 0; c < 4; ++c)
+                     C[4 * r + c] = T[4 * r] * Mw[c] + T[4 * r + 1] * Mw[4 + c] + T[4 * r + 2] * Mw[8 + c] +
+                                    (c == 3 ? T[4 * r + 3] : 0.0);
+                 std::vector<double>& W = b.world[i];
+                 W.resize(x.size());
+                 for (size_t j = 0; j < x.size(); j += 3)
+                   for (int r = 0; r < 3; ++r)
+                     W[j + r] = C[4 * r] * x[j] + C[4 * r + 1] * x[j + 1] + C[4 * r + 2] * x[j + 2] + C[4 * r + 3];
+                 b.world_ptrs[i] = W.data();
+               }
+               b.binding->evaluate_ride(b.world_ptrs, bp, b.shift3.data(), timed ? &ft : nullptr);
                b.along_normals();
                return;
              }
@@ -620,10 +641,13 @@ void bind_skin(py::module_& m) {
              py::gil_scoped_release release;
              b.binding->evaluate(local, b.shift.data());
            }, py::arg("system"), py::arg("bound_from_world") = py::none(), py::arg("bones") = py::none(),
+           py::arg("frame") = py::none(), py::arg("start") = 1, py::arg("dt") = 1.0 / 24.0,
            "the frame step: every vertex's displacement from the muscles as the muscle stage left them. Ride: "
            "bound_from_world (4x4, binding-space mm from world mm) and bones ([bones, 12], each bone's skinning "
-           "matrix now; None: as bound)")
-      .def("evaluate_nodes", [](PyBulge& b, const py::list& local) {
+           "matrix now; None: as bound); frame (an int), start (the chain's start frame) and dt (seconds per "
+           "frame): the fat layer's time (None: no fat this frame)")
+      .def("evaluate_nodes", [](PyBulge& b, const py::list& local, const py::object& bones, const py::object& frame,
+                                int start, double dt) {
              if (local.size() != b.handles.size())
                throw ValidationError("bound mesh '" + b.name + "': " + std::to_string(b.handles.size()) +
                                      " muscles but " + std::to_string(local.size()) + " node arrays");
@@ -637,15 +661,77 @@ void bind_skin(py::module_& m) {
                                        std::to_string(b.node_counts[i]));
                ptrs.push_back(keep.back().data());
              }
+             ArrayD bo;
+             if (!bones.is_none()) {
+               bo = bones.cast<ArrayD>();
+               if (bo.size() != 12 * b.binding->bone_count())
+                 throw ValidationError("bound mesh '" + b.name + "': " + std::to_string(b.binding->bone_count()) +
+                                       " bones bound but " + std::to_string(bo.size() / 12) + " matrices given");
+             }
+             FatTime ft;
+             const bool timed = !frame.is_none();
+             if (timed) ft.frame = frame.cast<int>(), ft.start = start, ft.dt = dt;
              py::gil_scoped_release release;
              if (b.binding->mode() == 1) {
-               b.binding->evaluate_ride(ptrs, nullptr, b.shift3.data());
+               b.binding->evaluate_ride(ptrs, bones.is_none() ? nullptr : bo.data(), b.shift3.data(),
+                                        timed ? &ft : nullptr);
                b.along_normals();
              } else {
                b.binding->evaluate(ptrs, b.shift.data());
              }
-           }, py::arg("local_nodes"), "the frame step from given nodes: per muscle [nodes, 3] (Push: in its rest frame; "
-              "Ride: in the binding's space, the bones as bound), mm")
+           }, py::arg("local_nodes"), py::arg("bones") = py::none(), py::arg("frame") = py::none(), py::arg("start") = 1,
+           py::arg("dt") = 1.0 / 24.0,
+           "the frame step from given nodes: per muscle [nodes, 3] (Push: in its rest frame; Ride: in the binding's "
+           "space), mm; Ride: bones ([bones, 12] skinning matrices now, None: as bound) and the fat's time as in "
+           "evaluate_scene")
+      .def("set_maps", [](PyBulge& b, const py::object& strength, const py::object& thickness) {
+             const int nv = b.binding->vertex_count();
+             ArrayD S, T;
+             if (!strength.is_none()) S = strength.cast<ArrayD>();
+             if (!thickness.is_none()) T = thickness.cast<ArrayD>();
+             if ((!strength.is_none() && S.size() != nv) || (!thickness.is_none() && T.size() != nv))
+               throw ValidationError("bound mesh '" + b.name + "': a painted map must hold one value per vertex (" +
+                                     std::to_string(nv) + ")");
+             b.binding->set_maps(strength.is_none() ? nullptr : S.data(), thickness.is_none() ? nullptr : T.data());
+           }, py::arg("strength") = py::none(), py::arg("thickness") = py::none(),
+           "painted maps [n] in [0, 1] (None: 1 everywhere): strength scales each vertex's whole displacement, "
+           "thickness the fat's lag; drops the kept fat frames")
+      .def("fat_state", [](const PyBulge& b, int frame) -> py::object {
+             const FatFrame* f = b.binding->fat_frame(frame);
+             if (!f) return py::none();
+             py::array_t<float> st(static_cast<py::ssize_t>(f->state.size()));
+             std::copy(f->state.begin(), f->state.end(), st.mutable_data());
+             py::array_t<double> key(static_cast<py::ssize_t>(f->key.size()));
+             std::copy(f->key.begin(), f->key.end(), key.mutable_data());
+             return py::make_tuple(st, key);
+           }, py::arg("frame"), "(state float32 [9 x fat vertices], key float64) of a kept or baked fat frame, or None")
+      .def_property_readonly("fat_frames", [](const PyBulge& b) {
+             std::vector<int> out;
+             for (const auto& kv : b.binding->fat_frames()) out.push_back(kv.first);
+             return out;
+           }, "the frames the live fat chain keeps")
+      .def("set_fat_bake", [](PyBulge& b, const std::vector<int>& frames, const py::array_t<float, py::array::c_style | py::array::forcecast>& states,
+                              const ArrayD& keys) {
+             const py::ssize_t n = static_cast<py::ssize_t>(frames.size());
+             if (n && (states.ndim() != 2 || keys.ndim() != 2 || states.shape(0) != n || keys.shape(0) != n))
+               throw ValidationError("bound mesh '" + b.name + "': a fat bake needs one state and one key per frame");
+             std::map<int, FatFrame> m;
+             for (py::ssize_t i = 0; i < n; ++i) {
+               FatFrame f;
+               f.state.assign(states.data() + i * states.shape(1), states.data() + (i + 1) * states.shape(1));
+               f.key.assign(keys.data() + i * keys.shape(1), keys.data() + (i + 1) * keys.shape(1));
+               m[frames[i]] = std::move(f);
+             }
+             b.binding->set_fat_bake(std::move(m));
+           }, py::arg("frames"), py::arg("states"), py::arg("keys"),
+           "a fat bake: frames [k], states float32 [k, 9 x fat vertices], keys [k, key size]; shown first")
+      .def("clear_fat", [](PyBulge& b) { b.binding->clear_fat(); }, "drops the live fat chain")
+      .def_property_readonly("fat_decision", [](const PyBulge& b) { return std::string(fat_decision_name(b.binding->fat_decision())); },
+                             "how the fat made the last frame: off, baked, cached, seed, step or rest")
+      .def_property_readonly("fat_stale", [](const PyBulge& b) { return b.binding->fat_stale(); },
+                             "the last frame came from a fat bake made with other inputs")
+      .def_property_readonly("fat_on", [](const PyBulge& b) { return b.binding->fat_on(); })
+      .def_property_readonly("fat_vertex_count", [](const PyBulge& b) { return b.binding->fat_vertex_count(); })
       .def("write", [](const PyBulge& b, py::array out, const py::object& basis) {
              const int nv = b.binding->vertex_count();
              if (!py::isinstance<py::array_t<float>>(out) || !out.writeable() ||

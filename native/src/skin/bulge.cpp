@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "musclerig/core/errors.h"
+#include "musclerig/muscle/rig.h"
 
 namespace musclerig::skin {
 
@@ -377,6 +378,13 @@ BulgeBinding::BulgeBinding(const std::string& who, const double* V, const double
     adj_.insert(adj_.end(), adj[v].begin(), adj[v].end());
     adj_start_.push_back(static_cast<int>(adj_.size()));
   }
+  // The frame's scratch, allocated once.
+  skin_now_.assign(12 * band_.size(), 0.0);
+  relax_a_.assign(3 * static_cast<size_t>(nv_), 0.0);
+  relax_b_.assign(3 * static_cast<size_t>(nv_), 0.0);
+  frame_faces_.resize(muscles_.size());
+  for (size_t m = 0; m < muscles_.size(); ++m) frame_faces_[m].resize(muscles_[m].faces.size() / 3);
+  set_maps(nullptr, nullptr);
 }
 
 BulgeBinding::~BulgeBinding() = default;
@@ -411,6 +419,7 @@ void BulgeBinding::evaluate(const std::vector<const double*>& local, double* out
       out[v] = wsum > 1 ? params_.strength * sum / wsum : params_.strength * sum;
     }
   });
+  apply_strength(out, 1);
 }
 
 namespace {
@@ -421,6 +430,23 @@ double smooth01(double x) {
 }  // namespace
 
 void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const double* bones, double* out) const {
+  ride_core(nodes, bones, out);
+  apply_strength(out, 3);
+}
+
+void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const double* bones, double* out,
+                                 const FatTime* time) {
+  ride_core(nodes, bones, out);
+  if (time && fat_on()) {
+    fat_step(*time, out);
+  } else {
+    fat_decision_ = FatDecision::Off;
+    fat_stale_ = false;
+  }
+  apply_strength(out, 3);
+}
+
+void BulgeBinding::ride_core(const std::vector<const double*>& nodes, const double* bones, double* out) const {
   if (nodes.size() != muscles_.size())
     throw ValidationError(who_ + ": " + std::to_string(muscles_.size()) + " muscles bound but " +
                           std::to_string(nodes.size()) + " given");
@@ -448,6 +474,9 @@ void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const 
         }
         if (ws > 0) M = S;
       }
+      double* keep = &skin_now_[12 * i];
+      for (int r = 0; r < 3; ++r)
+        for (int col = 0; col < 4; ++col) keep[4 * r + col] = M(r, col);
       const Vector3d p = M.leftCols<3>() * Vector3d(&rest_[3 * v]) + M.col(3);
       Vector3d n = (M.leftCols<3>() * Vector3d(&rest_normal_[3 * v]));
       n = n.squaredNorm() > 0 ? Vector3d(n.normalized()) : Vector3d::UnitZ();
@@ -495,8 +524,9 @@ void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const 
   // Relax: Jacobi Laplacian passes on the band (its neighbours outside it hold 0).
   const int iters = static_cast<int>(params_.relax_iterations);
   if (params_.relax <= 0 || iters <= 0 || nb == 0) return;
-  relax_a_.assign(out, out + 3 * nv_);
-  relax_b_ = relax_a_;
+  // Only the band's entries are ever written: the others of both buffers hold 0 from the start.
+  for (int i = 0; i < nb; ++i)
+    for (int k = 0; k < 3; ++k) relax_a_[3 * band_[i] + k] = out[3 * band_[i] + k];
   const double lam = params_.relax;
   for (int it = 0; it < iters; ++it) {
     const double* src = relax_a_.data();
@@ -519,7 +549,211 @@ void BulgeBinding::evaluate_ride(const std::vector<const double*>& nodes, const 
     });
     std::swap(relax_a_, relax_b_);
   }
-  std::copy(relax_a_.begin(), relax_a_.end(), out);
+  for (int i = 0; i < nb; ++i)
+    for (int k = 0; k < 3; ++k) out[3 * band_[i] + k] = relax_a_[3 * band_[i] + k];
+}
+
+// ---- Painted maps and the fat layer ----
+
+const char* fat_decision_name(FatDecision d) {
+  switch (d) {
+    case FatDecision::Off: return "off";
+    case FatDecision::Baked: return "baked";
+    case FatDecision::Cached: return "cached";
+    case FatDecision::Seed: return "seed";
+    case FatDecision::Step: return "step";
+    case FatDecision::Rest: return "rest";
+  }
+  return "?";
+}
+
+void BulgeBinding::set_maps(const double* strength, const double* thickness) {
+  auto take = [&](const double* m, std::vector<double>& into, const char* what) {
+    into.clear();
+    if (!m) return;
+    into.assign(m, m + nv_);
+    for (double& x : into) {
+      if (!std::isfinite(x)) throw ValidationError(who_ + ": its " + what + " map holds a value that is not a number");
+      x = std::clamp(x, 0.0, 1.0);
+    }
+  };
+  take(strength, strength_, "strength");
+  take(thickness, thickness_, "fat thickness");
+  fat_.clear();
+  for (int i = 0; i < static_cast<int>(band_.size()); ++i) {
+    const int v = band_[i];
+    const double s = strength_.empty() ? 1.0 : strength_[v], t = thickness_.empty() ? 1.0 : thickness_[v];
+    if (s > 0 && t > 0) fat_.push_back(i);
+  }
+  fat_target_.assign(3 * fat_.size(), 0.0);
+  fat_next_.state.reserve(9 * fat_.size());
+  fat_live_.clear();
+  fat_baked_.clear();
+}
+
+void BulgeBinding::apply_strength(double* out, int per_vertex) const {
+  if (strength_.empty()) return;
+  for (int v = 0; v < nv_; ++v)
+    if (strength_[v] != 1.0)
+      for (int k = 0; k < per_vertex; ++k) out[per_vertex * v + k] *= strength_[v];
+}
+
+const FatFrame* BulgeBinding::fat_frame(int frame) const {
+  auto it = fat_baked_.find(frame);
+  if (it != fat_baked_.end()) return &it->second;
+  it = fat_live_.find(frame);
+  return it == fat_live_.end() ? nullptr : &it->second;
+}
+
+void BulgeBinding::set_fat_bake(std::map<int, FatFrame> frames) {
+  for (const auto& [f, fr] : frames)
+    if (static_cast<int>(fr.state.size()) != fat_state_size())
+      throw ValidationError(who_ + ": its fat bake's frame " + std::to_string(f) + " holds " +
+                            std::to_string(fr.state.size() / 9) + " fat vertices, the binding " +
+                            std::to_string(fat_.size()) + "; bake the fat again");
+  fat_baked_ = std::move(frames);
+}
+
+void BulgeBinding::seed_fat(int frame, const FatFrame& f) {
+  if (static_cast<int>(f.state.size()) != fat_state_size())
+    throw ValidationError(who_ + ": a fat state of " + std::to_string(f.state.size() / 9) + " vertices, the binding has " +
+                          std::to_string(fat_.size()));
+  fat_live_[frame] = f;
+}
+
+// The fat: per fat vertex a point y pulled toward its target T (where Ride puts the vertex, posed)
+// by a damped spring whose damping acts on the velocity relative to the target's:
+//   e'' + 2 zeta w e' + w^2 e = -T'',  e = y - T.
+// Over a frame T moves linearly (T'' = 0 inside it), so the lag evolves exactly by the 2x2
+// propagator of the free oscillator over dt (computed once per settings), and at each frame the
+// relative velocity jumps by the change of the target's velocity. Exact and unconditionally
+// stable: the lag is bounded by the target's accelerations and decays where they stop. What
+// shows is fat x thickness x e, softly limited to fat_limit (L tanh(|x| / L)).
+void BulgeBinding::fat_step(const FatTime& time, double* out) {
+  const int nf = static_cast<int>(fat_.size());
+  const double dt = time.dt > 0 ? time.dt : 1.0 / 24.0;
+  const double w = 2 * 3.14159265358979323846 * params_.fat_frequency, z = params_.fat_damping;
+  if (phi_for_[0] != dt || phi_for_[1] != w || phi_for_[2] != z) {
+    // The propagator's columns: the free oscillator from (1, 0) and (0, 1), RK4 in 400 steps.
+    for (int c = 0; c < 2; ++c) {
+      double x = c == 0 ? 1 : 0, v = c == 0 ? 0 : 1;
+      const int steps = 400;
+      const double h = dt / steps;
+      auto acc = [&](double X, double V) { return -w * w * X - 2 * z * w * V; };
+      for (int s = 0; s < steps; ++s) {
+        const double k1x = v, k1v = acc(x, v);
+        const double k2x = v + 0.5 * h * k1v, k2v = acc(x + 0.5 * h * k1x, v + 0.5 * h * k1v);
+        const double k3x = v + 0.5 * h * k2v, k3v = acc(x + 0.5 * h * k2x, v + 0.5 * h * k2v);
+        const double k4x = v + h * k3v, k4v = acc(x + h * k3x, v + h * k3v);
+        x += h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x);
+        v += h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v);
+      }
+      phi_[c] = x, phi_[2 + c] = v;  // row-major [[xx, xv], [vx, vv]]
+    }
+    phi_for_[0] = dt, phi_for_[1] = w, phi_for_[2] = z;
+  }
+  // The targets: each fat vertex where Ride puts it, posed (its skinning now of rest + displacement),
+  // in the world.
+  const double* W = time.world;
+  Eigen::Matrix3d Wl;
+  Wl << W[0], W[1], W[2], W[4], W[5], W[6], W[8], W[9], W[10];
+  const Eigen::Matrix3d Wi = std::abs(Wl.determinant()) > 1e-12 ? Eigen::Matrix3d(Wl.inverse()) : Eigen::Matrix3d::Identity();
+  const int chunks = std::max(1, std::min(nf, 8 * pool_->size()));
+  pool_->parallel_for(chunks, [&](int c) {
+    const int lo = static_cast<int>(static_cast<long long>(nf) * c / chunks);
+    const int hi = static_cast<int>(static_cast<long long>(nf) * (c + 1) / chunks);
+    for (int j = lo; j < hi; ++j) {
+      const int i = fat_[j], v = band_[i];
+      const double* M = &skin_now_[12 * i];
+      double b[3];
+      for (int r = 0; r < 3; ++r)
+        b[r] = M[4 * r] * (rest_[3 * v] + out[3 * v]) + M[4 * r + 1] * (rest_[3 * v + 1] + out[3 * v + 1]) +
+               M[4 * r + 2] * (rest_[3 * v + 2] + out[3 * v + 2]) + M[4 * r + 3];
+      for (int r = 0; r < 3; ++r)
+        fat_target_[3 * j + r] = W[4 * r] * b[0] + W[4 * r + 1] * b[1] + W[4 * r + 2] * b[2] + W[4 * r + 3];
+    }
+  });
+  // The key: the settings, the frame's length and a digest of the targets (in order, one thread).
+  double s0 = 0, s1 = 0, s2 = 0;
+  for (int j = 0; j < 3 * nf; ++j) {
+    const double t = fat_target_[j];
+    s0 += t;
+    s1 += t * (1 + (j % 97));
+    s2 += t * (1 + (j % 89)) * ((j & 1) ? -1 : 1);
+  }
+  fat_next_.key.assign({dt, params_.fat, params_.fat_frequency, params_.fat_damping, params_.fat_limit,
+                        static_cast<double>(nf), s0, s1, s2});
+  const FatFrame* use = nullptr;
+  fat_stale_ = false;
+  const int frame = time.frame;
+  if (auto b = fat_baked_.find(frame); b != fat_baked_.end()) {
+    use = &b->second;
+    fat_decision_ = FatDecision::Baked;
+    fat_stale_ = !muscle::same_key(b->second.key, fat_next_.key, 1e-9 * (1 + std::abs(s1)));
+  } else if (auto c = fat_live_.find(frame); c != fat_live_.end() && muscle::same_key(c->second.key, fat_next_.key, 0.0)) {
+    use = &c->second;
+    fat_decision_ = FatDecision::Cached;
+  } else {
+    if (c != fat_live_.end()) fat_live_.clear();  // the inputs changed: the chain is made again
+    const FatFrame* prev = nullptr;
+    if (frame > time.start) {
+      if (auto p = fat_live_.find(frame - 1); p != fat_live_.end()) prev = &p->second;
+      else if (auto q = fat_baked_.find(frame - 1); q != fat_baked_.end()) prev = &q->second;
+    }
+    if (frame == time.start) fat_decision_ = FatDecision::Seed;
+    else if (prev) fat_decision_ = FatDecision::Step;
+    else {
+      fat_decision_ = FatDecision::Rest;  // a jump ahead: no jiggle invented, nothing kept
+      return;
+    }
+    fat_next_.state.resize(9 * static_cast<size_t>(nf));
+    float* S = fat_next_.state.data();
+    const float* P = prev ? prev->state.data() : nullptr;
+    const double p00 = phi_[0], p01 = phi_[1], p10 = phi_[2], p11 = phi_[3];
+    pool_->parallel_for(chunks, [&](int c) {
+      const int lo = static_cast<int>(static_cast<long long>(nf) * c / chunks);
+      const int hi = static_cast<int>(static_cast<long long>(nf) * (c + 1) / chunks);
+      for (int j = lo; j < hi; ++j)
+        for (int r = 0; r < 3; ++r) {
+          const double T = fat_target_[3 * j + r];
+          double e = 0, v = 0;
+          if (P) {
+            const double u = (T - P[9 * j + 6 + r]) / dt;  // the target's velocity over the frame
+            const double ed = P[9 * j + 3 + r] - u, e0 = P[9 * j + r];
+            e = p00 * e0 + p01 * ed;
+            v = u + p10 * e0 + p11 * ed;
+          }
+          S[9 * j + r] = static_cast<float>(e);
+          S[9 * j + 3 + r] = static_cast<float>(v);
+          S[9 * j + 6 + r] = static_cast<float>(T);
+        }
+    });
+    FatFrame& kept = fat_live_[frame];
+    kept.state.assign(fat_next_.state.begin(), fat_next_.state.end());
+    kept.key.assign(fat_next_.key.begin(), fat_next_.key.end());
+    use = &kept;
+  }
+  // What shows: the lag, softly limited, mapped into the rest space through the skinning.
+  const float* S = use->state.data();
+  const double L = params_.fat_limit, amount = params_.fat;
+  pool_->parallel_for(chunks, [&](int c) {
+    const int lo = static_cast<int>(static_cast<long long>(nf) * c / chunks);
+    const int hi = static_cast<int>(static_cast<long long>(nf) * (c + 1) / chunks);
+    for (int j = lo; j < hi; ++j) {
+      const int i = fat_[j], v = band_[i];
+      const double t = thickness_.empty() ? 1.0 : thickness_[v];
+      Vector3d o(S[9 * j], S[9 * j + 1], S[9 * j + 2]);
+      o *= amount * t;
+      const double len = o.norm();
+      if (len > 0) o *= L * std::tanh(len / L) / len;
+      o = Wi * o;  // world -> binding space
+      const double* M = &skin_now_[12 * i];
+      Eigen::Matrix3d A;
+      A << M[0], M[1], M[2], M[4], M[5], M[6], M[8], M[9], M[10];
+      if (std::abs(A.determinant()) > 1e-12) o = A.inverse() * o;
+      for (int k = 0; k < 3; ++k) out[3 * v + k] += o[k];
+    }
+  });
 }
 
 }  // namespace musclerig::skin

@@ -2,7 +2,9 @@
 // move out by its bulge, less farther off and beside it, nothing beyond the reach or behind.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <map>
 #include <vector>
 
 #include "musclerig/core/errors.h"
@@ -250,4 +252,140 @@ TEST(BulgeRide, TheMeshsOwnSkinningIsUndone) {
   b.evaluate_ride({bulged.data()}, turn, out);
   EXPECT_GT(out[0], 2.85);
   EXPECT_NEAR(out[1], 0.0, 1e-9);
+}
+
+namespace {
+// A probe over the belly skinned to one bone that slides along y: moving at 100 mm/s for
+// `moving` frames, then held. Returns each frame's displacement of the probe (rest space, mm).
+struct FatRun {
+  std::vector<std::array<double, 3>> out;
+  std::vector<FatDecision> decisions;
+};
+BulgeSkinning one_bone() {
+  BulgeSkinning sk;
+  sk.start = {0, 1, 2};
+  sk.bone = {0, 0};
+  sk.weight = {1.0, 1.0};
+  sk.bones = 1;
+  sk.bind = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
+  return sk;
+}
+double slide(int frame, int moving) { return 100.0 / 24.0 * std::min(std::max(frame - 1, 0), moving); }
+void frame_inputs(int frame, int moving, std::vector<double>& nodes, double bone[12], bool bulged = false) {
+  const double y = slide(frame, moving);
+  nodes = cylinder(bulged ? bulged_radius : rest_radius);
+  for (size_t i = 0; i < nodes.size(); i += 3) nodes[i + 1] += y;
+  const double b[12] = {1, 0, 0, 0, 0, 1, 0, y, 0, 0, 1, 0};
+  std::copy(b, b + 12, bone);
+}
+}  // namespace
+
+TEST(BulgeFat, TheRigStoppedTheJiggleIsBoundedAndDecays) {
+  ThreadPool pool(2);
+  Probe p;
+  p.add(25, 0, 50, 1, 0, 0);
+  p.add(0, 0, 400, 0, 0, 1);  // far from every muscle: never moves
+  BulgeParams fat = ride_params();
+  fat.fat = 1.0;
+  BulgeBinding b("bound mesh 'probe'", p.V.data(), p.N.data(), 2, {belly()}, fat, pool, one_bone());
+  BulgeBinding r("bound mesh 'probe'", p.V.data(), p.N.data(), 2, {belly()}, ride_params(), pool, one_bone());
+  ASSERT_TRUE(b.fat_on());
+  ASSERT_FALSE(r.fat_on());
+  const int moving = 12, frames = 12 + 48;
+  std::vector<double> nodes, out(6), ride(6);
+  double bone[12];
+  double peak = 0, last_step = 1e9;
+  int settled = -1;
+  std::array<double, 3> prev{};
+  for (int f = 1; f <= frames; ++f) {
+    frame_inputs(f, moving, nodes, bone);
+    FatTime t{f, 1, 1.0 / 24.0};
+    b.evaluate_ride({nodes.data()}, bone, out.data(), &t);
+    EXPECT_EQ(b.fat_decision(), f == 1 ? FatDecision::Seed : FatDecision::Step);
+    r.evaluate_ride({nodes.data()}, bone, ride.data(), &t);
+    for (int k = 3; k < 6; ++k) EXPECT_EQ(out[k], 0.0);  // no muscle within reach: nothing, exactly
+    const double lag = std::hypot(out[0] - ride[0], out[1] - ride[1], out[2] - ride[2]);
+    if (f > moving + 1) {
+      peak = std::max(peak, lag);
+      const double step = std::hypot(out[0] - prev[0], out[1] - prev[1], out[2] - prev[2]);
+      if (step < 0.01 && settled < 0) settled = f;
+      if (step >= 0.01) settled = -1;
+      last_step = step;
+    }
+    prev = {out[0], out[1], out[2]};
+  }
+  // The stop throws the fat forward: a real overshoot, bounded by the limit and by the motion.
+  EXPECT_GT(peak, 0.5);
+  EXPECT_LT(peak, fat.fat_limit);
+  EXPECT_LT(peak, 100.0 / (2 * kPi * fat.fat_frequency) * 1.01);  // at most the speed over the frequency
+  // Settled (below 0.01 mm per frame, for good) within a second (24 frames) of the stop.
+  ASSERT_GT(settled, 0);
+  EXPECT_LE(settled - (moving + 1), 24) << "settled at frame " << settled;
+  EXPECT_LT(last_step, 1e-3);
+}
+
+TEST(BulgeFat, OffItIsRideExactlyAndPaintedZeroDoesNotMove) {
+  ThreadPool pool(2);
+  Probe p;
+  p.add(25, 0, 50, 1, 0, 0);
+  p.add(25, 0, 52, 1, 0, 0);
+  BulgeParams fat = ride_params();
+  fat.fat = 1.0;
+  BulgeBinding b("bound mesh 'probe'", p.V.data(), p.N.data(), 2, {belly()}, fat, pool, one_bone());
+  BulgeBinding off("bound mesh 'probe'", p.V.data(), p.N.data(), 2, {belly()}, ride_params(), pool, one_bone());
+  BulgeBinding r("bound mesh 'probe'", p.V.data(), p.N.data(), 2, {belly()}, ride_params(), pool, one_bone());
+  const double strength[2] = {0.0, 1.0};
+  b.set_maps(strength, nullptr);
+  std::vector<double> nodes, out(6), o2(6), ride(6);
+  double bone[12];
+  for (int f = 1; f <= 20; ++f) {
+    frame_inputs(f, 10, nodes, bone, f > 5);  // bulging too
+    FatTime t{f, 1, 1.0 / 24.0};
+    b.evaluate_ride({nodes.data()}, bone, out.data(), &t);
+    off.evaluate_ride({nodes.data()}, bone, o2.data(), &t);  // fat 0: the clock is ignored
+    r.evaluate_ride({nodes.data()}, bone, ride.data());
+    EXPECT_EQ(off.fat_decision(), FatDecision::Off);
+    for (int k = 0; k < 6; ++k) EXPECT_EQ(o2[k], ride[k]);
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(out[k], 0.0);  // painted 0: not moved at all
+  }
+}
+
+TEST(BulgeFat, AFrameIsAFunctionOfTheFrame) {
+  ThreadPool pool(2);
+  Probe p;
+  p.add(25, 0, 50, 1, 0, 0);
+  BulgeParams fat = ride_params();
+  fat.fat = 1.0;
+  BulgeBinding b("bound mesh 'probe'", p.V.data(), p.N.data(), 1, {belly()}, fat, pool, one_bone());
+  std::vector<double> nodes;
+  double bone[12];
+  std::map<int, std::array<double, 3>> played;
+  double out[3];
+  auto at = [&](BulgeBinding& x, int f) {
+    frame_inputs(f, 10, nodes, bone);
+    FatTime t{f, 1, 1.0 / 24.0};
+    x.evaluate_ride({nodes.data()}, bone, out, &t);
+    return std::array<double, 3>{out[0], out[1], out[2]};
+  };
+  for (int f = 1; f <= 30; ++f) played[f] = at(b, f);
+  // Scrubbing back shows the kept frames, exactly.
+  for (int f : {20, 3, 14, 30}) {
+    EXPECT_EQ(at(b, f), played[f]);
+    EXPECT_EQ(b.fat_decision(), FatDecision::Cached);
+  }
+  // A bake of the kept states, in a fresh binding (a reopened file): the same, in any order.
+  std::map<int, FatFrame> bake;
+  for (int f = 1; f <= 30; ++f) bake[f] = *b.fat_frame(f);
+  BulgeBinding again("bound mesh 'probe'", p.V.data(), p.N.data(), 1, {belly()}, fat, pool, one_bone());
+  EXPECT_NE(at(again, 17), played[17]);  // a jump ahead without the bake: no jiggle invented
+  EXPECT_EQ(again.fat_decision(), FatDecision::Rest);
+  again.set_fat_bake(bake);
+  for (int f : {17, 30, 1, 12}) {
+    EXPECT_EQ(at(again, f), played[f]);
+    EXPECT_EQ(again.fat_decision(), FatDecision::Baked);
+  }
+  EXPECT_FALSE(again.fat_stale());
+  // Replayed from the start in a fresh binding: bit for bit.
+  BulgeBinding replay("bound mesh 'probe'", p.V.data(), p.N.data(), 1, {belly()}, fat, pool, one_bone());
+  for (int f = 1; f <= 30; ++f) EXPECT_EQ(at(replay, f), played[f]);
 }

@@ -32,6 +32,7 @@
 #pragma once
 
 #include <array>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -53,7 +54,16 @@ namespace musclerig::skin {
   B(relax, Real, "Relax", "relax", 0, 1, 1, 0.5, "",                                                       \
     "Ride: how far each relax pass moves a vertex's displacement to its neighbours' mean (0: no relax)")     \
   B(relax_iterations, Int, "Relax Iterations", "relax_iterations", 0, 100, 20, 4, "",                      \
-    "Ride: relax passes over the mesh's edges in the band the muscles move")
+    "Ride: relax passes over the mesh's edges in the band the muscles move")                                 \
+  B(fat, Real, "Fat", "fat", 0, 2, 1, 0, "",                                                               \
+    "Ride: how much of the fat layer's lag behind the moving skin shows (0: no fat layer, every frame "       \
+    "solved alone; above 0 the jiggle is simulated from the start frame, as a dynamic muscle is)")            \
+  B(fat_frequency, Real, "Fat Frequency", "fat_frequency", 0.1, 30, 8, 3, "Hz",                            \
+    "Fat: the stiffness of the spring that pulls the fat back to the skin, as its natural frequency")       \
+  B(fat_damping, Real, "Fat Damping", "fat_damping", 0, 4, 1, 0.4, "",                                     \
+    "Fat: the spring's damping ratio (1: critical, no overshoot; 0.4 settles within about a second at 3 Hz)") \
+  B(fat_limit, Real, "Fat Limit", "fat_limit", 0.1, 1000, 50, 15, "mm",                                    \
+    "Fat: the most the fat lags behind the skin (a cut in the animation cannot throw it further)")
 
 struct BulgeParams {
 #define MUSCLERIG_BULGE_FIELD(field, kind, label, key, lo, hi, soft, def, unit, doc) double field = def;
@@ -98,6 +108,32 @@ struct BulgeSkinning {
 
 struct FaceFrame;  // bulge.cpp: a face of a muscle's surface this frame, ready for projections
 
+// The fat layer's time (Ride with fat > 0): the integer frame, the chain's start frame and the
+// frame's length in seconds.
+struct FatTime {
+  int frame = 1;
+  int start = 1;
+  double dt = 1.0 / 24.0;
+  // World mm from binding-space mm (3x4 row-major): the fat feels the world's motion (a character
+  // that walks and stops jiggles), not only the skinning's.
+  double world[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
+};
+
+// How the fat layer made a frame, as FrameCache decides a dynamic muscle's (muscle/frame_cache.h):
+// baked, kept (a frame shown again with the same inputs), seeded (the start frame, the fat at rest
+// on the skin), stepped from the frame before, or none (a jump ahead of the chain, or no fat: no
+// jiggle is invented, nothing is kept).
+enum class FatDecision { Off, Baked, Cached, Seed, Step, Rest };
+const char* fat_decision_name(FatDecision d);  // "off", "baked", "cached", "seed", "step", "rest"
+
+// A kept fat frame: the state after it (per fat vertex: lag e, velocity v, target T, float32, a
+// plain value) and what it was made with (its key: the settings, the frame's length and a digest of
+// the targets).
+struct FatFrame {
+  std::vector<float> state;
+  std::vector<double> key;
+};
+
 class BulgeBinding {
  public:
   // vertices and normals [nv*3] in the binding's space (mm; normals unit); throws ValidationError
@@ -119,10 +155,32 @@ class BulgeBinding {
   // skinning matrix now ([bones*12], nullptr: as at binding). out[nv*3]: each vertex's
   // displacement in the rest space (the binding space's axes, mm), relaxed.
   void evaluate_ride(const std::vector<const double*>& nodes, const double* bones, double* out) const;
+  // Ride with the fat layer: as above, then (fat > 0 and `time` given) each fat vertex's lag
+  // behind its target (where Ride puts it, posed) added, the frame decided by the time rules.
+  void evaluate_ride(const std::vector<const double*>& nodes, const double* bones, double* out,
+                     const FatTime* time);
   int mode() const { return static_cast<int>(params_.mode); }
   int bone_count() const { return skin_.bones; }
 
+  // Painted maps ([nv] each, in [0, 1]; nullptr: 1 everywhere). strength scales a vertex's whole
+  // displacement (0: it does not move), thickness the fat's lag there. Drops the kept fat frames.
+  void set_maps(const double* strength, const double* thickness);
+  bool fat_on() const { return params_.fat > 0 && params_.mode == 1 && !fat_.empty(); }
+  int fat_vertex_count() const { return static_cast<int>(fat_.size()); }
+  int fat_state_size() const { return 9 * static_cast<int>(fat_.size()); }
+  FatDecision fat_decision() const { return fat_decision_; }
+  bool fat_stale() const { return fat_stale_; }  // the last frame was baked with other inputs
+  const FatFrame* fat_frame(int frame) const;      // kept or baked, else nullptr
+  const std::map<int, FatFrame>& fat_frames() const { return fat_live_; }
+  // A bake: frames shown from it first (stale ones too, reported), the live chain continues after.
+  void set_fat_bake(std::map<int, FatFrame> frames);
+  void seed_fat(int frame, const FatFrame& f);  // a chain continued from a kept state (bake chunks)
+  void clear_fat() { fat_live_.clear(); }
+
  private:
+  void ride_core(const std::vector<const double*>& nodes, const double* bones, double* out) const;
+  void apply_strength(double* out, int per_vertex) const;
+  void fat_step(const FatTime& time, double* out);
   std::string who_;
   int nv_ = 0;
   BulgeParams params_;
@@ -139,7 +197,17 @@ class BulgeBinding {
   std::vector<int> band_, adj_start_, adj_;       // vertices some muscle moves; their neighbours (CSR)
   mutable std::vector<double> relax_a_, relax_b_;
   mutable std::vector<std::vector<FaceFrame>> frame_faces_;  // per muscle: its faces this frame
+  mutable std::vector<double> skin_now_;          // [nb*12] each band vertex's skinning now (3x4)
   ThreadPool* pool_ = nullptr;
+  // Maps and the fat layer
+  std::vector<double> strength_, thickness_;      // [nv] (empty: 1)
+  std::vector<int> fat_;                          // band positions of the fat vertices
+  std::map<int, FatFrame> fat_live_, fat_baked_;
+  FatDecision fat_decision_ = FatDecision::Off;
+  bool fat_stale_ = false;
+  std::vector<double> fat_target_;                // [nf*3] scratch
+  FatFrame fat_next_;                             // scratch: the frame being made
+  double phi_[4] = {1, 0, 0, 1}, phi_for_[3] = {-1, -1, -1};  // the lag's propagator over dt
 };
 
 // Each node's distance from its slice's centre ([n]; the two extremities 0).
