@@ -140,7 +140,7 @@ def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30, mod
     that move every frame, nearest points on the surfaces now, the relax over 4 edges a vertex);
     fat > 0: Ride with the fat layer, every frame stepped from the one before."""
     system = native.MuscleSystem(0)
-    handles, nodes = [], []
+    handles, nodes, centres = [], [], []
     for k in range(muscles):
         m = _muscle(16, 12, native.Integrator.RK4, 1 / 240, substeps=1)
         x0 = 150.0 * (k % 15)
@@ -148,6 +148,7 @@ def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30, mod
         m.set_belly([x0, y0, -55], [x0, y0, 55])
         handles.append(system.add(m))
         nodes.append(np.asarray(m.positions(), dtype=np.float64))
+        centres.append(np.array([x0, y0, 0.0]))
     per = vertices // muscles
     V, N = [], []
     for k in range(muscles):
@@ -179,7 +180,9 @@ def bound_mesh(vertices: int = 50_000, muscles: int = 105, frames: int = 30, mod
         b.clear_fat()
         for f in range(frames + 3):
             s = 1 + 0.1 * np.sin(0.5 * f)
-            local = [X * [s, s, 1] for X in nodes]
+            # each muscle swells about its own axis (scaled about the origin, the bellies far from it
+            # would fly off their skin, which Ride then searches for in vain)
+            local = [(X - c) * [s, s, 1] + c for X, c in zip(nodes, centres)]
             bones = np.tile(np.eye(4)[:3].ravel(), (nb, 1))
             bones[:, 3] = 2.0 * np.sin(0.3 * f)  # the bones sway 2 mm: the mesh and its fat move
             t = time.perf_counter()

@@ -82,6 +82,7 @@ def test_the_bound_mesh_moves_out_by_the_bulge_and_nowhere_else(addon):
     bpy.context.view_layer.objects.active = char
     assert bpy.ops.musclerig.bind_to_muscles() == {"FINISHED"}
     assert char.musclerig_bound.error == ""
+    assert char.musclerig_bound.mode == 1  # Ride, the default: what follows holds for it
     assert np.abs(evaluated(char) - before).max() < 1e-7  # binding alone moves nothing
     m0 = upper_arm_extent(arm, biceps)
     scene.frame_set(30)
@@ -147,6 +148,7 @@ def test_unbinding_restores_the_mesh_exactly(addon):
     posed = evaluated(char)
     bpy.context.view_layer.objects.active = char
     assert bpy.ops.musclerig.bind_to_muscles() == {"FINISHED"}
+    assert char.musclerig_bound.mode == 1  # Ride (the fat layer's Unbind: test_bind_fat_in_blender.py)
     scene.frame_set(30)
     assert np.abs(evaluated(char) - posed).max() > 0.001
     assert bpy.ops.musclerig.unbind_from_muscles() == {"FINISHED"}

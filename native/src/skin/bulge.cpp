@@ -499,7 +499,9 @@ void BulgeBinding::ride_core(const std::vector<const double*>& nodes, const doub
           if (it == 0) g0 = g;
           const double dt = (a.gap - g) / std::max(nf.dot(n), 0.5);
           t += dt;
-          if (std::abs(dt) < 1e-6) break;
+          // Converged: Newton's next correction would be of the order of the surface's curvature
+          // times dt^2 (below 1e-9 mm for dt under 0.1 micron), so the second walk is spared.
+          if (std::abs(dt) < 1e-4) break;
         }
         // The surface must still lie under the vertex: where it now turns away from the vertex's
         // normal (a belly's end that slid off from under it) or lies beyond the reach from where
@@ -513,11 +515,12 @@ void BulgeBinding::ride_core(const std::vector<const double*>& nodes, const doub
         sum += w * std::clamp(t, -reach, reach);
         wsum += a.weight;
       }
-      Vector3d d = (wsum > 1 ? sum / wsum : sum) * params_.strength * n;
-      if (skinned) {
-        const Eigen::Matrix3d L = M.leftCols<3>();
-        if (std::abs(L.determinant()) > 1e-12) d = L.inverse() * d;
-      }
+      // Back through the skinning: n = L rn / |L rn| (rn the rest normal), so L^-1 n = rn / |L rn|,
+      // exactly, with no inverse.
+      const double along = (wsum > 1 ? sum / wsum : sum) * params_.strength;
+      const Vector3d rn(&rest_normal_[3 * v]);
+      const double stretch = (M.leftCols<3>() * rn).norm();
+      const Vector3d d = stretch > 1e-12 ? Vector3d(along / stretch * rn) : Vector3d(along * n);
       for (int k = 0; k < 3; ++k) out[3 * v + k] = d[k];
     }
   });
@@ -586,7 +589,6 @@ void BulgeBinding::set_maps(const double* strength, const double* thickness) {
     if (s > 0 && t > 0) fat_.push_back(i);
   }
   fat_target_.assign(3 * fat_.size(), 0.0);
-  fat_next_.state.reserve(9 * fat_.size());
   fat_live_.clear();
   fat_baked_.clear();
 }
@@ -706,8 +708,10 @@ void BulgeBinding::fat_step(const FatTime& time, double* out) {
       fat_decision_ = FatDecision::Rest;  // a jump ahead: no jiggle invented, nothing kept
       return;
     }
-    fat_next_.state.resize(9 * static_cast<size_t>(nf));
-    float* S = fat_next_.state.data();
+    FatFrame& kept = fat_live_[frame];  // a new frame of the chain: its storage is the one allocation
+    kept.state.resize(9 * static_cast<size_t>(nf));
+    kept.key.assign(fat_next_.key.begin(), fat_next_.key.end());
+    float* S = kept.state.data();
     const float* P = prev ? prev->state.data() : nullptr;
     const double p00 = phi_[0], p01 = phi_[1], p10 = phi_[2], p11 = phi_[3];
     pool_->parallel_for(chunks, [&](int c) {
@@ -728,9 +732,6 @@ void BulgeBinding::fat_step(const FatTime& time, double* out) {
           S[9 * j + 6 + r] = static_cast<float>(T);
         }
     });
-    FatFrame& kept = fat_live_[frame];
-    kept.state.assign(fat_next_.state.begin(), fat_next_.state.end());
-    kept.key.assign(fat_next_.key.begin(), fat_next_.key.end());
     use = &kept;
   }
   // What shows: the lag, softly limited, mapped into the rest space through the skinning.

@@ -261,11 +261,11 @@ struct FatRun {
   std::vector<std::array<double, 3>> out;
   std::vector<FatDecision> decisions;
 };
-BulgeSkinning one_bone() {
+BulgeSkinning one_bone(int nv = 2) {  // every vertex on bone 0
   BulgeSkinning sk;
-  sk.start = {0, 1, 2};
-  sk.bone = {0, 0};
-  sk.weight = {1.0, 1.0};
+  for (int v = 0; v <= nv; ++v) sk.start.push_back(v);
+  sk.bone.assign(nv, 0);
+  sk.weight.assign(nv, 1.0);
   sk.bones = 1;
   sk.bind = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
   return sk;
@@ -356,7 +356,7 @@ TEST(BulgeFat, AFrameIsAFunctionOfTheFrame) {
   p.add(25, 0, 50, 1, 0, 0);
   BulgeParams fat = ride_params();
   fat.fat = 1.0;
-  BulgeBinding b("bound mesh 'probe'", p.V.data(), p.N.data(), 1, {belly()}, fat, pool, one_bone());
+  BulgeBinding b("bound mesh 'probe'", p.V.data(), p.N.data(), 1, {belly()}, fat, pool, one_bone(1));
   std::vector<double> nodes;
   double bone[12];
   std::map<int, std::array<double, 3>> played;
@@ -376,7 +376,7 @@ TEST(BulgeFat, AFrameIsAFunctionOfTheFrame) {
   // A bake of the kept states, in a fresh binding (a reopened file): the same, in any order.
   std::map<int, FatFrame> bake;
   for (int f = 1; f <= 30; ++f) bake[f] = *b.fat_frame(f);
-  BulgeBinding again("bound mesh 'probe'", p.V.data(), p.N.data(), 1, {belly()}, fat, pool, one_bone());
+  BulgeBinding again("bound mesh 'probe'", p.V.data(), p.N.data(), 1, {belly()}, fat, pool, one_bone(1));
   EXPECT_NE(at(again, 17), played[17]);  // a jump ahead without the bake: no jiggle invented
   EXPECT_EQ(again.fat_decision(), FatDecision::Rest);
   again.set_fat_bake(bake);
@@ -386,6 +386,6 @@ TEST(BulgeFat, AFrameIsAFunctionOfTheFrame) {
   }
   EXPECT_FALSE(again.fat_stale());
   // Replayed from the start in a fresh binding: bit for bit.
-  BulgeBinding replay("bound mesh 'probe'", p.V.data(), p.N.data(), 1, {belly()}, fat, pool, one_bone());
+  BulgeBinding replay("bound mesh 'probe'", p.V.data(), p.N.data(), 1, {belly()}, fat, pool, one_bone(1));
   for (int f = 1; f <= 30; ++f) EXPECT_EQ(at(replay, f), played[f]);
 }
