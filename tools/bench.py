@@ -372,10 +372,39 @@ def contact_collider_sizes(sizes=(1_000, 10_000, 100_000), frames: int = 6) -> l
     return rows
 
 
+def bound_lines(results: dict) -> None:
+    """The bound-mesh lines: Push, Ride and Ride with the fat layer in one run, as ratios."""
+    r = bound_mesh()
+    results["bound_mesh"] = r
+    print(f"  bound character mesh ({r['vertices']} vertices, {r['anchored']} within reach of a muscle): "
+          f"{r['frame_ms']:8.2f} ms per frame (displacement and the shape key's buffer)")
+    ride = bound_mesh(mode=1)
+    results["bound_mesh_ride"] = ride
+    ratio = ride["frame_ms"] / r["frame_ms"]
+    print(f"  bound character mesh, Ride (the same mesh, skinned to 2 of 8 moving bones, nearest points on the "
+          f"surfaces now, 4 relax passes): {ride['frame_ms']:8.2f} ms per frame, {ratio:.1f}x the push "
+          f"(target <= 2x: {'met' if ratio <= 2 else 'NOT met'})")
+    fat = bound_mesh(mode=1, fat=1.0)
+    results["bound_mesh_fat"] = fat
+    extra = fat["frame_ms"] - ride["frame_ms"]
+    qs, dyn = results["full_body_quasi_static"]["frame_ms"], results["full_body_rk4"]["frame_ms"]
+    print(f"  bound character mesh, Ride with the fat layer ({fat['fat_vertices']} fat vertices, each frame "
+          f"stepped from the one before; the last: {fat['fat_decision']}): {fat['frame_ms']:8.2f} ms per frame; the fat layer "
+          f"{extra:.2f} ms, {extra / qs:.2f}x the 105 muscles' quasi-static solve ({qs:.2f} ms), {extra / dyn:.2f}x "
+          f"their RK4 solve ({dyn:.2f} ms) (target <= 1x the solve: {'met' if extra <= min(qs, dyn) else 'NOT met'})")
+
+
 def main() -> int:
     cores = os.cpu_count() or 1
     results = {}
     print("MuscleRig native benchmark (one run; compare numbers within it)")
+    if "--bound" in sys.argv:  # only the muscle solves and the bound-mesh lines (tools/bench.py --bound)
+        for key, integ, mode in (("full_body_rk4", native.Integrator.RK4, native.SolveMode.DYNAMIC),
+                                 ("full_body_quasi_static", native.Integrator.IMPLICIT, native.SolveMode.QUASI_STATIC)):
+            results[key] = full_body(integ, 30, 3, mode)
+            print(f"  full body, {key[10:]}: {results[key]['frame_ms']:8.2f} ms per frame")
+        bound_lines(results)
+        return 0
     builds = kernel_builds()
     base = builds["generic"]
     print(f"  RK4 grid kernels in use: {native.simd_kernels()}; 82-particle muscle by build: " +
@@ -413,24 +442,7 @@ def main() -> int:
     results["skin"] = r
     print(f"  skin (BODY, default settings, {r['vertices']} vertices, {r['rays']} contour rays, "
           f"{r['muscle_triangles']} muscle triangles): {r['frame_ms']:8.2f} ms per frame")
-    r = bound_mesh()
-    results["bound_mesh"] = r
-    print(f"  bound character mesh ({r['vertices']} vertices, {r['anchored']} within reach of a muscle): "
-          f"{r['frame_ms']:8.2f} ms per frame (displacement and the shape key's buffer)")
-    ride = bound_mesh(mode=1)
-    results["bound_mesh_ride"] = ride
-    ratio = ride["frame_ms"] / r["frame_ms"]
-    print(f"  bound character mesh, Ride (the same mesh, skinned to 2 of 8 moving bones, nearest points on the "
-          f"surfaces now, 4 relax passes): {ride['frame_ms']:8.2f} ms per frame, {ratio:.1f}x the push "
-          f"(target <= 2x: {'met' if ratio <= 2 else 'NOT met'})")
-    fat = bound_mesh(mode=1, fat=1.0)
-    results["bound_mesh_fat"] = fat
-    extra = fat["frame_ms"] - ride["frame_ms"]
-    qs, dyn = results["full_body_quasi_static"]["frame_ms"], results["full_body_rk4"]["frame_ms"]
-    print(f"  bound character mesh, Ride with the fat layer ({fat['fat_vertices']} fat vertices, each frame "
-          f"stepped from the one before; the last: {fat['fat_decision']}): {fat['frame_ms']:8.2f} ms per frame; the fat layer "
-          f"{extra:.2f} ms, {extra / qs:.2f}x the 105 muscles' quasi-static solve ({qs:.2f} ms), {extra / dyn:.2f}x "
-          f"their RK4 solve ({dyn:.2f} ms) (target <= 1x the solve: {'met' if extra <= min(qs, dyn) else 'NOT met'})")
+    bound_lines(results)
     r = opensim_paths()
     if r is None:
         print("  OpenSim gait2392: skipped (the OpenSim test data is not beside the checkout)")

@@ -394,15 +394,15 @@ def bind_sleeve(out_dir):
         key.mute = not bound
         for alpha in (1.0, 0.35):
             props = Props(scene)
-            props.sticks(arm)
             props.colour(biceps, MUSCLE_RED)
             props.colour(char, SKIN_TONE, alpha=alpha)
             path = os.path.join(out_dir, f".bind_sleeve_{len(paths)}.png")
             paths.append(props.render(path, centre=centre, size=0.42, view=view, resolution=(640, 480),
                                       samples=16))
     fig, axes = plt.subplots(2, 2, figsize=(12.8, 9.9), dpi=100)
-    titles = ("unbound: the armature alone", "bound (Ride): the skin rides on the biceps",
-              "unbound, the sleeve see-through", "bound, the sleeve see-through")
+    # paths: unbound opaque, unbound see-through, bound opaque, bound see-through (columns: unbound, bound)
+    titles = ("unbound (the armature alone): the biceps pokes through", "unbound, the sleeve see-through",
+              "bound (Ride): the sleeve rides over the biceps", "bound, the sleeve see-through")
     for ax, path, title in zip(axes.T.ravel(), paths, titles):
         ax.imshow(plt.imread(path))
         ax.set_title(title, fontsize=14)
