@@ -1,15 +1,30 @@
 # MuscleRig developer commands. `make demo` and `make test` do all set-up themselves.
 SHELL := /bin/bash
+# Two environments, one per Blender the extension supports (docs/install.md):
+#   .venv     CPython 3.11, bpy 4.5 LTS (requirements.txt): demo, bench, docs-images, fuzzing, package
+#   .venv313  CPython 3.13, bpy 5.2     (requirements-bpy5.txt)
+# `make setup` makes both and builds the native module once into each; `make test` runs pytest in both.
 VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
 BIN := $(VENV)/bin
 PYTHON_BASE ?= python3.11
+VENV313 := .venv313
+# pyenv installs python3.13 without putting it on PATH unless it is a global version: look there too.
+PYTHON_BASE_313 ?= $(or $(shell command -v python3.13 >/dev/null 2>&1 && python3.13 -c 'print(1)' >/dev/null 2>&1 && echo python3.13),$(lastword $(sort $(wildcard $(HOME)/.pyenv/versions/3.13.*/bin/python3.13))),python3.13)
+# The venvs `make test-py` runs the whole pytest suite in (one after the other).
+TEST_VENVS ?= $(VENV) $(VENV313)
 
 # Eigen/GoogleTest for the native core, and the X/GL runtime libraries `import bpy` needs.
-APT_PACKAGES := build-essential libeigen3-dev libgtest-dev \
+APT_PACKAGES := build-essential ccache libeigen3-dev libgtest-dev \
   libx11-6 libxext6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 \
   libgl1 libegl1 libglu1-mesa libgomp1
+
+# ccache (in build/ccache) lets the core's objects, the same for every Python, be compiled once for both
+# wheels and the C++ tests: CMake takes the launcher from the environment when it configures a build folder.
+# Expanded per recipe (=, not :=), so that a first run finds the ccache `apt` has just installed.
+export CMAKE_CXX_COMPILER_LAUNCHER = $(shell command -v ccache 2>/dev/null)
+export CCACHE_DIR := $(abspath build/ccache)
 
 NATIVE_SOURCES := $(shell find native python addon -type f \( -name '*.cpp' -o -name '*.h' -o -name '*.py' \) 2>/dev/null) \
   CMakeLists.txt pyproject.toml
@@ -26,22 +41,31 @@ apt_install = missing=""; for p in $(1); do \
 	  $$SUDO apt-get update -q && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q $$missing; \
 	fi
 
-setup: apt $(VENV)/.native.stamp
+setup: apt $(VENV)/.native.stamp $(VENV313)/.native.stamp
 
 apt:
 	@$(call apt_install,$(APT_PACKAGES))
 
-$(VENV)/bin/python:
-	$(PYTHON_BASE) -m venv $(VENV)
+# $(call venv_rules,VENV,PYTHON,REQUIREMENTS,WHEEL_DIR): a venv made by PYTHON with the pinned REQUIREMENTS,
+# and the native module built once for that Python as a wheel in WHEEL_DIR (which `make package` and the
+# tests' extension zip take as they are) and installed into the venv.
+define venv_rules
+$(1)/bin/python:
+	$(2) -m venv $(1)
 
-$(VENV)/.requirements.stamp: requirements.txt | $(VENV)/bin/python
-	$(PIP) install -q --upgrade pip
-	$(PIP) install -q -r requirements.txt
-	touch $@
+$(1)/.requirements.stamp: $(3) | $(1)/bin/python
+	$(1)/bin/pip install -q --upgrade pip
+	$(1)/bin/pip install -q -r $(3)
+	touch $$@
 
-$(VENV)/.native.stamp: $(VENV)/.requirements.stamp $(NATIVE_SOURCES)
-	PATH="$(abspath $(BIN)):$$PATH" $(PIP) install -q --no-build-isolation --no-deps .
-	touch $@
+$(1)/.native.stamp: $(1)/.requirements.stamp $(NATIVE_SOURCES)
+	rm -rf $(4)
+	PATH="$(abspath $(1)/bin):$$$$PATH" $(1)/bin/pip wheel -q --no-build-isolation --no-deps -w $(4) .
+	$(1)/bin/pip install -q --no-deps --force-reinstall $(4)/musclerig-*.whl
+	touch $$@
+endef
+$(eval $(call venv_rules,$(VENV),$(PYTHON_BASE),requirements.txt,build/wheels/cp311))
+$(eval $(call venv_rules,$(VENV313),$(PYTHON_BASE_313),requirements-bpy5.txt,build/wheels/cp313))
 
 native: setup
 
@@ -50,10 +74,18 @@ test-cpp: setup
 	PATH="$(abspath $(BIN)):$$PATH" cmake --build build/cpp -j2
 	PATH="$(abspath $(BIN)):$$PATH" ctest --test-dir build/cpp --output-on-failure -j2
 
+# The whole pytest suite in each of TEST_VENVS (bpy 4.5 on CPython 3.11, then bpy 5.2 on CPython 3.13);
+# both run even when the first fails, and the closing line says how each went.
 test-py: setup
-	$(PY) -m pytest tests -q
+	@rc=0; summary=""; for v in $(TEST_VENVS); do \
+	  bpy=$$($$v/bin/python -c "import importlib.metadata as m, sys; print(f'bpy {m.version(\"bpy\")}, CPython {sys.version_info[0]}.{sys.version_info[1]}')"); \
+	  echo "== pytest in $$v ($$bpy) =="; start=$$(date +%s); \
+	  if $$v/bin/python -m pytest tests -q; then r=passed; else r=FAILED; rc=1; fi; \
+	  summary="$$summary $$v ($$bpy): $$r in $$(( $$(date +%s) - start )) s;"; \
+	done; echo "pytest:$$summary"; exit $$rc
 
-# fuzz-smoke (docs/fuzzing.md) before pytest, so that pytest's summary is the run's closing line.
+# ctest and fuzz-smoke do not depend on Python or bpy (the fuzz-smoke atheris targets run in .venv only);
+# fuzz-smoke comes before pytest, so that pytest's summaries are the run's closing lines.
 test: test-cpp fuzz-smoke test-py
 
 demo: setup
@@ -64,7 +96,7 @@ bench: setup
 	$(PY) tools/bench_blender.py
 
 package: setup
-	$(PY) tools/package.py --out dist
+	$(PY) tools/package.py --out dist --wheels build/wheels/cp311 build/wheels/cp313
 
 # Every picture in docs/images/ and the docs' parameter tables, from the repository (bpy, matplotlib).
 docs-images: setup

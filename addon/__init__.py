@@ -10,7 +10,7 @@ bl_info = {
     "name": "MuscleRig",
     "author": "MuscleRig developers",
     "version": (0, 1, 0),
-    "blender": (4, 2, 0),
+    "blender": (4, 5, 0),
     "location": "View3D > Sidebar > MuscleRig; Add > Armature > BODY Skeleton; File > Import > OpenSim Model",
     "description": "Anatomical BODY skeletons and physically based muscles with a native core",
     "category": "Rigging",

@@ -15,8 +15,9 @@ except Exception as exc:  # any failure: missing wheel, wrong Python, missing sh
 
 REMEDY = (
     f"MuscleRig's native module could not be loaded into Python {sys.version_info.major}."
-    f"{sys.version_info.minor}. Install the MuscleRig extension zip built for this Blender "
-    "(Blender 4.2-5.0 use Python 3.11), or from a source checkout run `make setup`."
+    f"{sys.version_info.minor}. Install the MuscleRig extension zip (it carries the module for "
+    "Python 3.11, Blender 4.5 LTS to 5.0, and Python 3.13, Blender 5.1 and 5.2), or from a source checkout "
+    "run `make setup`."
 )
 
 

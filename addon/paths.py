@@ -18,5 +18,5 @@ def bundled(name: str) -> str:
 
 def relative_path_options() -> set:
     """StringProperty options for a file or folder path that may be relative to the .blend (`//`)."""
-    import bpy
-    return {"PATH_SUPPORTS_BLEND_RELATIVE"} if bpy.app.version >= (4, 5, 0) else set()
+    from .compat import relative_path_options as options  # bpy only when asked
+    return options()

@@ -6,6 +6,7 @@ import bpy
 import numpy as np
 
 from blender_env import enable_rigify
+from addon import compat  # F-Curves of Blender 4.5 and 5.x alike
 
 
 def rigify_biceps(frames=60, flex_end=36, name="biceps", mode="DYNAMIC"):
@@ -75,7 +76,7 @@ def body_arm(keys, frames=120, travel=None, name="biceps", mode="DYNAMIC", radiu
         pb.keyframe_insert("rotation_euler", index=item.channel, frame=frame)
     if travel is not None:
         key_travel(arm, *travel)
-    for fc in arm.animation_data.action.fcurves:
+    for fc in compat.fcurves(arm):
         for k in fc.keyframe_points:
             k.interpolation = "LINEAR"
     scene.frame_set(1)

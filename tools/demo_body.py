@@ -89,6 +89,7 @@ def key_walk(arm, scene) -> dict:
     """Keys the walk on every frame of the shot: the DOFs, and the armature object's place (the
     BODY frame faces the object's -Y, so forward is -Y in the world)."""
     import bpy
+    from addon import compat
     from addon.skeleton.armature import key_dofs
     from musclerig.skeleton import load_skeleton
     s = arm.data.musclerig
@@ -101,7 +102,7 @@ def key_walk(arm, scene) -> dict:
         forward, up = motion[f]
         arm.location = (start.x, start.y - forward / mm, start.z + up / mm)
         arm.keyframe_insert("location", frame=f)
-    for fc in arm.animation_data.action.fcurves:
+    for fc in compat.fcurves(arm):
         for k in fc.keyframe_points:
             k.interpolation = "LINEAR"
     bpy.context.view_layer.update()
@@ -186,6 +187,7 @@ def stage(scene, arm, motion, resolution, samples):
     # The camera and the lights ride with the walker: keyed on every frame at the same offsets from
     # its place on the floor, looking at its middle (keys rather than parents or constraints, so
     # that a render evaluates them as the frame does).
+    from addon import compat
     from mathutils import Vector
     start = arm.location.copy()
     mm = 1000.0 * scene.unit_settings.scale_length
@@ -213,7 +215,7 @@ def stage(scene, arm, motion, resolution, samples):
             obj.keyframe_insert("location", frame=f)
             obj.keyframe_insert("rotation_euler", frame=f)
     for obj, _ in rig:
-        for fc in obj.animation_data.action.fcurves:
+        for fc in compat.fcurves(obj):
             for k in fc.keyframe_points:
                 k.interpolation = "LINEAR"
     world = bpy.data.worlds.new("World")

@@ -1,6 +1,9 @@
 """Builds the Blender extension zip: blender_manifest.toml, the add-on, bundled samples and the
-native core's wheel under wheels/. Installable by drag-and-drop in Blender 4.2+ (and the add-on
-keeps a legacy bl_info)."""
+native core's wheels under wheels/, one per CPython the supported Blenders run (3.11 for Blender 4.5
+LTS, 3.13 for Blender 5.2; Blender installs the one whose tags match its own Python). The wheels are
+those `make setup` built once per Python into build/wheels/cp311 and build/wheels/cp313 (the same
+modules the venvs run); a missing one is an error naming the command that builds it. Installable by
+drag-and-drop in Blender (and the add-on keeps a legacy bl_info)."""
 
 from __future__ import annotations
 
@@ -15,6 +18,8 @@ import zipfile
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ADDON = os.path.join(ROOT, "addon")
 BUNDLED_SAMPLES = ("newton.tpl", "newton.jts")
+# The wheel folders `make setup` fills, one per supported CPython (Makefile: venv_rules).
+WHEEL_DIRS = tuple(os.path.join(ROOT, "build", "wheels", tag) for tag in ("cp311", "cp313"))
 
 
 def build_wheel(out_dir: str) -> str:
@@ -30,9 +35,24 @@ def build_wheel(out_dir: str) -> str:
     return wheels[0]
 
 
-def manifest_text(wheel_name: str) -> str:
+def setup_wheels(dirs=WHEEL_DIRS) -> list[str]:
+    """The native wheel in each of dirs (exactly one each), as `make setup` built them."""
+    wheels = []
+    for d in dirs:
+        found = glob.glob(os.path.join(d, "musclerig-*.whl"))
+        if len(found) != 1:
+            raise SystemExit(f"expected one musclerig wheel in {d}, found {found or 'none'}: run `make setup`, "
+                             "which builds the native module for CPython 3.11 (.venv) and 3.13 (.venv313)")
+        wheels.append(found[0])
+    return wheels
+
+
+def manifest_text(wheel_names) -> str:
+    if isinstance(wheel_names, str):
+        wheel_names = [wheel_names]
     text = open(os.path.join(ADDON, "blender_manifest.toml"), encoding="utf-8").read()
-    return re.sub(r"^wheels = \[\]$", f'wheels = ["./wheels/{wheel_name}"]', text, flags=re.MULTILINE)
+    listed = ", ".join(f'"./wheels/{name}"' for name in wheel_names)
+    return re.sub(r"^wheels = \[\]$", f"wheels = [{listed}]", text, flags=re.MULTILINE)
 
 
 def add_tree(zf: zipfile.ZipFile, src: str, arc: str) -> None:
@@ -45,27 +65,37 @@ def add_tree(zf: zipfile.ZipFile, src: str, arc: str) -> None:
             zf.write(path, os.path.join(arc, os.path.relpath(path, src)))
 
 
-def build_package(out_dir: str, wheel: str | None = None) -> str:
-    wheel = wheel or build_wheel(os.path.join(ROOT, "build", "wheel"))
-    wheel_name = os.path.basename(wheel)
+def build_package(out_dir: str, wheels=None) -> str:
+    """The extension zip in out_dir with the given native wheels (a path or a list; by default the
+    ones `make setup` built, setup_wheels())."""
+    if isinstance(wheels, str):
+        wheels = [wheels]
+    wheels = list(wheels) if wheels else setup_wheels()
+    wheel_names = [os.path.basename(w) for w in wheels]
     version = re.search(r'^version = "([^"]+)"', open(os.path.join(ADDON, "blender_manifest.toml")).read(),
                         re.MULTILINE).group(1)
     os.makedirs(out_dir, exist_ok=True)
     zip_path = os.path.join(out_dir, f"musclerig-{version}-linux-x64.zip")
     with zipfile.ZipFile(zip_path, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr("blender_manifest.toml", manifest_text(wheel_name))
+        zf.writestr("blender_manifest.toml", manifest_text(wheel_names))
         add_tree(zf, ADDON, "")
         for name in BUNDLED_SAMPLES:
             zf.write(os.path.join(ROOT, "samples", name), f"data/{name}")
-        zf.write(wheel, f"wheels/{wheel_name}")
+        for wheel, name in zip(wheels, wheel_names):
+            zf.write(wheel, f"wheels/{name}")
     return zip_path
 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--out", default=os.path.join(ROOT, "dist"))
+    p.add_argument("--wheels", nargs="+", metavar="DIR", default=list(WHEEL_DIRS),
+                   help="folders holding one native wheel each (default: build/wheels/cp311 and cp313)")
+    p.add_argument("--build-wheel", action="store_true",
+                   help="build the wheel for this Python only (sys.executable) instead of taking --wheels")
     args = p.parse_args()
-    path = build_package(args.out)
+    wheels = [build_wheel(os.path.join(ROOT, "build", "wheel"))] if args.build_wheel else setup_wheels(args.wheels)
+    path = build_package(args.out, wheels)
     print(path)
     return 0
 

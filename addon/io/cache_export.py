@@ -26,7 +26,7 @@ import os
 import bpy
 from musclerig import cache_paths
 
-from .. import status
+from .. import compat, status
 from ..muscle import runtime
 from ..muscle import stage as muscle_stage
 from ..muscle.runtime import MuscleError
@@ -295,23 +295,23 @@ def export_cache(scene, objects, filepath: str, fmt: str, frame_start=None, fram
                 if fmt == "ABC":
                     result = bpy.ops.wm.alembic_export(
                         filepath=part, check_existing=False, start=start, end=end, init_scene_frame_range=False,
-                        selected=True, visible_objects_only=False, flatten=False, uvs=True, normals=True,
+                        selected=True, flatten=False, uvs=True, normals=True,
                         vcolors=False, face_sets=False, subdiv_schema=False, apply_subdiv=False,
                         use_instancing=False, global_scale=scale, triangulate=False, export_hair=False,
                         export_particles=False, export_custom_properties=False, as_background_job=False,
-                        evaluation_mode="RENDER")
+                        evaluation_mode="RENDER", **compat.EXPORT_HIDDEN_TOO)
                 else:
                     # USD takes its range from the scene; and Blender's USD exporter counts a Blender
                     # unit as a metre: it scales lengths by 1 / meters_per_unit and records that.
                     _set_range(scene, start, end)
                     result = bpy.ops.wm.usd_export(
                         filepath=part, check_existing=False, selected_objects_only=True,
-                        visible_objects_only=False, export_animation=True, export_hair=False,
+                        export_animation=True, export_hair=False,
                         export_uvmaps=True, export_normals=True, export_materials=False,
                         export_subdivision="BEST_MATCH", export_armatures=False, export_shapekeys=False,
                         use_instancing=False, evaluation_mode="RENDER", export_custom_properties=False,
                         convert_scene_units="CUSTOM", meters_per_unit=1.0 / scale, export_lights=False,
-                        export_cameras=False, merge_parent_xform=False)
+                        export_cameras=False, merge_parent_xform=False, **compat.EXPORT_HIDDEN_TOO)
         except RuntimeError as exc:
             _remove(part)
             raise MuscleError(f"the {_name(fmt)} exporter failed on '{path}': {exc}; a cache already there is "

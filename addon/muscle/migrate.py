@@ -62,13 +62,8 @@ def upgrade_scene(scene) -> list[str]:
 
 
 def _fcurves(obj) -> list:
-    ad = obj.animation_data
-    if ad is None or ad.action is None:
-        return []
-    try:
-        return list(ad.action.fcurves)
-    except AttributeError:  # a layered action without the legacy view
-        return []
+    from .. import compat
+    return compat.fcurves(obj)
 
 
 def keyed_set_up(scene) -> list[str]:

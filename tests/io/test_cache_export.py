@@ -17,6 +17,7 @@ bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of th
 from musclerig import cache_paths  # noqa: E402
 
 from muscle_scenes import body_arm, mesh_coords, sleeve, stage_render, world_vertices  # noqa: E402
+from addon import compat  # noqa: E402  (F-Curves of Blender 4.5 and 5.x alike)
 
 FRAMES = 20
 FLEX = [(1, 0.0), (16, 2.0)]          # the elbow bends 0 -> 2 rad, then holds
@@ -218,7 +219,7 @@ def test_exports_that_would_be_wrong_are_refused_by_name_and_leave_no_file(addon
     refused(r"muscle 'biceps': its bake is stale")
     bake.bake([biceps], scene, 1, FRAMES)
     # The rig's animation changed after the bake: only the frames tell (watched as the exporter plays them).
-    fc = next(fc for fc in arm.animation_data.action.fcurves if fc.data_path == "location" and fc.array_index == 0)
+    fc = next(fc for fc in compat.fcurves(arm) if fc.data_path == "location" and fc.array_index == 0)
     fc.keyframe_points[-1].co.y += 0.5
     fc.update()
     for fmt in ("ABC", "USD"):

@@ -11,6 +11,7 @@ bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of th
 
 from muscle_scenes import (body_arm, in_frame_of, mesh_coords, render_in_subprocess, rigify_biceps,  # noqa: E402
                            stage_render, world_vertices)
+from addon import compat  # noqa: E402  (F-Curves of Blender 4.5 and 5.x alike)
 
 FLEX = [(1, 0.0), (48, 2.0)]          # the elbow 0 -> 2 rad over two seconds, then held
 TRAVEL = (1, 48, 2.0, math.pi / 2)    # meanwhile the whole rig walks 2 m and turns 90 degrees
@@ -434,7 +435,7 @@ def test_a_cut_in_the_animation_swings_a_jiggling_muscle_a_bounded_way(addon):
         arm.location.x, arm.rotation_euler.z = v, math.pi + (math.pi / 2 if v else 0.0)
         arm.keyframe_insert("location", frame=f)
         arm.keyframe_insert("rotation_euler", frame=f)
-    for fc in arm.animation_data.action.fcurves:
+    for fc in compat.fcurves(arm):
         for k in fc.keyframe_points:
             k.interpolation = "CONSTANT"
     rows, _ = _flex_and_hold(obj, last=80)

@@ -11,6 +11,7 @@ bpy = require_bpy()  # bpy is part of the environment: its absence is an error (
 
 from blender_env import reset_scene  # noqa: E402
 from addon.muscle import drive  # noqa: E402
+from addon import compat  # noqa: E402  (F-Curves of Blender 4.5 and 5.x alike)
 from muscle_scenes import body_biceps, mesh_coords, render_in_subprocess, rigify_biceps, stage_render  # noqa: E402
 
 
@@ -78,7 +79,7 @@ def test_changing_parameters_or_rig_drops_the_cache(addon):
     play(obj, range(1, 21))
     obj.musclerig_muscle.damping = 2.0
     assert play(obj, [10])[0][0] == "rest"  # the cache no longer applies
-    fc = arm.animation_data.action.fcurves.find('pose.bones["forearm.R"].rotation_euler', index=0)
+    fc = compat.fcurve(arm, 'pose.bones["forearm.R"].rotation_euler', 0)
     for k in fc.keyframe_points:
         k.interpolation = "LINEAR"
     fc.keyframe_points.insert(10, fc.evaluate(10)).interpolation = "LINEAR"

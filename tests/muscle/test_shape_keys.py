@@ -23,6 +23,7 @@ import pytest
 bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 
 from muscle_scenes import body_arm, mesh_coords, rigify_biceps, sleeve, world_vertices  # noqa: E402
+from addon import compat  # noqa: E402  (F-Curves of Blender 4.5 and 5.x alike)
 
 SAMPLES = np.linspace(0.0, 2.0, 5)
 SAMPLE_FRAMES = (1, 11, 21, 31, 41)
@@ -262,7 +263,7 @@ def test_a_gltf_export_holds_the_morph_targets_with_their_weights_animated(addon
     times = _accessor(doc, tmp_path, sampler["input"])[:, 0]
     weights = _accessor(doc, tmp_path, sampler["output"]).reshape(len(times), len(names))
     fps = scene.render.fps / scene.render.fps_base
-    fc = arm.animation_data.action.fcurves.find('pose.bones["r_elbow"].rotation_euler', index=2)
+    fc = compat.fcurve(arm, 'pose.bones["r_elbow"].rotation_euler', 2)
     assert len(times) == 41
     for t, w in zip(times, weights):
         value = fc.evaluate(t * fps + scene.frame_start - times[0] * fps)
@@ -275,7 +276,7 @@ def test_a_rigify_arm_by_bone_and_axis_along_the_line(addon):
     """A mapped rig's DOF is its bone and axis; the smooth skinning along the line is exact at the
     samples too (and said farther off between them than the fitted one)."""
     arm, muscle = rigify_biceps(frames=37, flex_end=37, mode="QUASI_STATIC")
-    for fc in arm.animation_data.action.fcurves:
+    for fc in compat.fcurves(arm):
         for k in fc.keyframe_points:
             k.interpolation = "LINEAR"
     scene = bpy.context.scene

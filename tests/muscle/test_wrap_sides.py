@@ -16,6 +16,7 @@ bpy = require_bpy()
 
 from blender_env import enable_rigify  # noqa: E402
 from muscle_scenes import mesh_coords  # noqa: E402
+from addon import compat  # noqa: E402  (F-Curves of Blender 4.5 and 5.x alike)
 
 STEP_DEG = 0.1
 RANGE_DEG = 140.0
@@ -42,7 +43,7 @@ def triceps_on_metarig(side: str = "REST"):
     pb.keyframe_insert("rotation_euler", frame=1)
     pb.rotation_euler = (math.radians(RANGE_DEG), 0, 0)
     pb.keyframe_insert("rotation_euler", frame=frames)
-    for fc in arm.animation_data.action.fcurves:
+    for fc in compat.fcurves(arm):
         for k in fc.keyframe_points:
             k.interpolation = "LINEAR"
     scene.frame_set(1)

@@ -21,6 +21,7 @@ bpy = require_bpy()  # bpy is part of the environment: its absence is an error (
 from musclerig import osim  # noqa: E402
 
 from conftest import ROOT, SHARED  # noqa: E402
+from addon import compat  # noqa: E402  (F-Curves of Blender 4.5 and 5.x alike)
 
 DATA = SHARED / "data" / "opensim"
 MODEL = DATA / "gait2392_millard2012muscle.osim"
@@ -157,7 +158,7 @@ def test_the_operator_imports_and_reports(addon):
     assert any(o.get("musclerig_osim_body") == "femur_r" for o in bpy.data.objects)
     # The motion operator keys the active OpenSim armature.
     assert bpy.ops.musclerig.import_osim_motion(filepath=str(MOTION)) == {"FINISHED"}
-    assert len(arm.animation_data.action.fcurves) == 23
+    assert len(compat.fcurves(arm)) == 23
 
 
 # ---- posing ------------------------------------------------------------------------------------------
@@ -204,7 +205,7 @@ def test_the_stage_evaluates_the_coordinates_fcurves_at_the_new_frame(addon):
     scene = bpy.context.scene
     for frame in (6, 11, 3):
         scene.frame_set(frame)
-        fc = arm.animation_data.action.fcurves[0]
+        fc = compat.fcurves(arm)[0]
         want = {"knee_angle_r": fc.evaluate(frame)}
         assert s.coordinates["knee_angle_r"].value == pytest.approx(want["knee_angle_r"], abs=1e-6)
         p, r = bone_errors(arm, want, model)
@@ -241,7 +242,7 @@ def test_a_motion_keys_every_coordinate_and_frames_match_the_kinematics(addon):
     keyed, warnings = osim_import.import_motion(bpy.context, arm, str(MOTION))
     motion = osim.read_motion(str(MOTION), model)
     assert sorted(keyed) == sorted(motion.columns) and len(keyed) == 23
-    curves = {fc.data_path: fc for fc in arm.animation_data.action.fcurves}
+    curves = {fc.data_path: fc for fc in compat.fcurves(arm)}
     for name in motion.columns:
         k = arm.musclerig_osim.coordinates.find(name)
         fc = curves[f"musclerig_osim.coordinates[{k}].value"]

@@ -11,6 +11,7 @@ import pytest
 bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of the dev environment; see make setup")
 
 from muscle_scenes import body_arm, sleeve, upper_arm_cells, upper_arm_extent  # noqa: E402
+from addon import compat  # noqa: E402  (F-Curves of Blender 4.5 and 5.x alike)
 
 
 def evaluated(obj):
@@ -159,7 +160,7 @@ def test_a_belly_that_slides_along_its_bone_carries_the_skin_bump(addon):
             e.matrix_world.translation = Vector(np.array(e["home"]) + slid * 0.02 * axis)
             e.keyframe_insert("location", frame=frame)
     for ob in [biceps] + [p.target for p in s.lines[0].points]:
-        for fc in ob.animation_data.action.fcurves:
+        for fc in compat.fcurves(ob):
             for k in fc.keyframe_points:
                 k.interpolation = "CONSTANT"
     scene.frame_set(1)

@@ -12,6 +12,7 @@ bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of th
 import musclerig_native as N  # noqa: E402
 
 from muscle_scenes import mesh_coords, upper_arm_cells, upper_arm_extent, world_vertices  # noqa: E402
+from addon import compat  # noqa: E402  (F-Curves of Blender 4.5 and 5.x alike)
 
 
 def body_with_skin(frames=48):
@@ -82,7 +83,7 @@ def test_the_skin_is_closed_and_clean_as_the_body_walks_turns_and_bends(addon):
     scene.frame_set(40)
     moving = world_vertices(skin) @ np.array(arm.matrix_world)[:3, :3] - \
         np.array(arm.matrix_world)[:3, 3] @ np.array(arm.matrix_world)[:3, :3]
-    for fc in arm.animation_data.action.fcurves:
+    for fc in compat.fcurves(arm):
         if fc.data_path in ("location", "rotation_euler"):
             for k in fc.keyframe_points:
                 k.co.y = fc.keyframe_points[0].co.y

@@ -31,15 +31,23 @@ def test_zip_layout_and_manifest(package):
         assert key in manifest, key
     assert manifest["type"] == "add-on" and len(manifest["tagline"]) <= 64
     assert not manifest["tagline"].endswith(".")
-    (wheel,) = manifest["wheels"]
-    assert wheel.startswith("./wheels/musclerig-") and "cp311" in wheel and wheel[2:] in names
+    # One wheel per CPython of the supported Blenders: 3.11 (Blender 4.5 LTS) and 3.13 (Blender 5.2).
+    wheels = manifest["wheels"]
+    assert len(wheels) == 2, wheels
+    assert [("cp311" in w, "cp313" in w) for w in wheels] == [(True, False), (False, True)], wheels
+    assert all(w.startswith("./wheels/musclerig-") and w[2:] in names for w in wheels), (wheels, names)
+    # The range is what the suite runs on (bpy 4.5 and 5.2); blender_version_max is exclusive.
+    assert manifest["blender_version_min"] == "4.5.0" and manifest["blender_version_max"] == "5.3.0"
     assert "bl_info" in init  # the legacy install path too
-    # The wheel carries the native module, and no other shared library (the mesh readers are MuscleRig's own).
+    # Each wheel carries the native module for its Python, and no other shared library (the mesh readers
+    # are MuscleRig's own).
     import io
-    with zipfile.ZipFile(package) as zf, zipfile.ZipFile(io.BytesIO(zf.read(wheel[2:]))) as whl:
-        inner = whl.namelist()
-    libs = [n for n in inner if ".so" in n]
-    assert len(libs) == 1 and libs[0].startswith("musclerig_native") and libs[0].endswith(".so"), libs
+    for wheel, tag in zip(wheels, ("cpython-311", "cpython-313")):
+        with zipfile.ZipFile(package) as zf, zipfile.ZipFile(io.BytesIO(zf.read(wheel[2:]))) as whl:
+            inner = whl.namelist()
+        libs = [n for n in inner if ".so" in n]
+        assert len(libs) == 1 and libs[0].startswith("musclerig_native") and libs[0].endswith(".so"), libs
+        assert tag in libs[0], (tag, libs)
     assert not any("__pycache__" in n for n in names)
 
 
@@ -50,9 +58,13 @@ def test_zip_installs_and_enables_in_blender(package, tmp_path):
         res = bpy.ops.extensions.package_install_files(filepath={package!r}, repo="user_default",
                                                        enable_on_install=True)
         ok = res == {{"FINISHED"}} and "bl_ext.user_default.musclerig" in bpy.context.preferences.addons
-        # The wheel was unpacked into the extension's own site-packages and its module works there.
+        # The wheel of this Python (and only that one) was unpacked into the extension's own site-packages
+        # and its module works there.
         (so,) = glob.glob(os.path.join({str(tmp_path)!r}, "**", "musclerig_native*.so"), recursive=True,
                          include_hidden=True)
+        tag = f"cpython-{{sys.version_info[0]}}{{sys.version_info[1]}}"
+        ok = ok and tag in os.path.basename(so)
+        print("NATIVE", so)
         spec = importlib.util.spec_from_file_location("musclerig_native", so)
         mod = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(mod)

@@ -18,7 +18,7 @@ def test_addon_registers_and_explains_without_the_native_module():
         addon.register()
         ok = not addon.native.available()
         msg = addon.native.problem()
-        ok = ok and "musclerig_native" in msg and "make setup" in msg and "Python 3.11" in msg
+        ok = ok and "musclerig_native" in msg and "make setup" in msg and f"Python {{sys.version_info[0]}}.{{sys.version_info[1]}}" in msg
         try:
             bpy.ops.musclerig.add_body_skeleton()
             ok = False
