@@ -12,6 +12,8 @@ What changed between them, as MuscleRig meets it:
   (`EEVEE`).
 - The Alembic and USD exporters lost their `visible_objects_only` option in 5.x (they write the
   selected objects): `EXPORT_HIDDEN_TOO` is the option where it exists.
+- USD prim names: 4.5's exporter writes ASCII identifiers (each byte of 'é' becomes '_'), 5.2's
+  keeps Unicode letters (`USD_UNICODE_NAMES`, for musclerig.cache_paths).
 - String properties take `PATH_SUPPORTS_BLEND_RELATIVE` from 4.5 (`relative_path_options`).
 """
 
@@ -27,6 +29,10 @@ EEVEE = "BLENDER_EEVEE_NEXT" if (4, 2, 0) <= VERSION < (5, 0, 0) else "BLENDER_E
 
 # Keyword arguments of bpy.ops.wm.alembic_export and usd_export that export hidden objects as well.
 EXPORT_HIDDEN_TOO = {"visible_objects_only": False} if VERSION < (5, 0, 0) else {}
+
+# Whether the USD exporter keeps Unicode letters in prim names (5.2 does, 4.5 does not; the versions
+# between are not tested).
+USD_UNICODE_NAMES = VERSION >= (5, 0, 0)
 
 
 def relative_path_options() -> set:

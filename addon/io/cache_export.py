@@ -400,7 +400,7 @@ def swap_to_cache(scene, filepath_blend_copy: str, fmt: str = "ABC") -> str:
         bpy.context.evaluated_depsgraph_get().update()  # opens the file: its paths are listed
         paths = [p.path for p in cache_file.object_paths]
         for obj, mod in mods:
-            path = cache_paths.mesh_path(paths, obj.name, obj.data.name, fmt)
+            path = cache_paths.mesh_path(paths, obj.name, obj.data.name, fmt, compat.USD_UNICODE_NAMES)
             if path is None:
                 raise MuscleError(f"'{obj.name}' (mesh '{obj.data.name}') is not found in '{cache}' (paths: "
                                   f"{', '.join(paths[:6])}); give it a name no other cached object shares")

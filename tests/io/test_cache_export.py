@@ -96,12 +96,13 @@ def test_an_objects_mesh_is_found_under_the_names_each_exporter_writes(tmp_path)
         bpy.context.evaluated_depsgraph_get().update()
         paths = [p.path for p in mod.cache_file.object_paths]
         for obj_name, mesh_name in names:
-            found = cache_paths.mesh_path(paths, obj_name, mesh_name, fmt)
+            found = cache_paths.mesh_path(paths, obj_name, mesh_name, fmt, compat.USD_UNICODE_NAMES)
             assert found is not None and found in paths, (fmt, obj_name, paths)
         assert cache_paths.mesh_path(paths, "nothing", "here", fmt) is None
         holder.modifiers.remove(mod)
     assert cache_paths.safe_name("2 é", "USD") == "_2" + "_" + "__"   # a leading digit, a space, two UTF-8 bytes
     assert cache_paths.safe_name("a b.c:d-é", "ABC") == "a_b_c_d-é"
+    assert cache_paths.safe_name("2 é.x", "USD", unicode_usd=True) == "_2_é_x"  # Blender 5.2's USD keeps 'é'
 
 
 def test_the_bake_box_and_the_export_menu_offer_them(addon):
