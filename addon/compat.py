@@ -14,6 +14,8 @@ What changed between them, as MuscleRig meets it:
   selected objects): `EXPORT_HIDDEN_TOO` is the option where it exists.
 - USD prim names: 4.5's exporter writes ASCII identifiers (each byte of 'é' becomes '_'), 5.2's
   keeps Unicode letters (`USD_UNICODE_NAMES`, for musclerig.cache_paths).
+- Properties that add-ons define (bpy.props) are no longer read as `id["name"]` in 5.x; without the
+  add-on they are in `id.bl_system_properties_get()` (`stored_properties`).
 - String properties take `PATH_SUPPORTS_BLEND_RELATIVE` from 4.5 (`relative_path_options`).
 """
 
@@ -105,3 +107,12 @@ def fcurve_ensure(id_data, data_path: str, index: int = 0, group: str = ""):
             fc.group = bag.groups.get(group) or bag.groups.new(group)
         return fc
     return action.fcurves.new(data_path, index=index, action_group=group)
+
+
+def stored_properties(id_data):
+    """What add-ons' bpy.props store in `id_data`, as ID properties readable without the add-on
+    registered (e.g. `stored_properties(obj)["musclerig_muscle"]["enabled"]`): the ID itself in 4.5,
+    its system properties from 5.0 ({} when it has none)."""
+    if hasattr(id_data, "bl_system_properties_get"):
+        return id_data.bl_system_properties_get() or {}
+    return id_data

@@ -246,9 +246,13 @@ def test_exports_that_would_be_wrong_are_refused_by_name_and_leave_no_file(addon
 # ---- swap to cache, rendered without MuscleRig --------------------------------------------------------------
 
 RENDER_WITHOUT_MUSCLERIG = r'''
-import os, sys
+import importlib.util, os, sys
 def main():
     import bpy, numpy as np
+    # addon/compat.py alone (not the add-on package, which must stay unimported), by its path
+    spec = importlib.util.spec_from_file_location("musclerig_compat", os.environ["MUSCLERIG_COMPAT"])
+    compat = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compat)
     out, names, blends = sys.argv[1], sys.argv[2].split(","), sys.argv[3:]
     saved = {}
     for k, blend in enumerate(blends):
@@ -275,9 +279,10 @@ def main():
                 saved[f"{k}/{n}/{f}"] = co
         saved[f"{k}/rendered"] = np.array(sorted(set(rendered)))
         saved[f"{k}/images"] = np.array(sum(os.path.exists(f"{scene.render.filepath}{f:04d}.png") for f in rendered))
-        saved[f"{k}/stages"] = np.array([int(bpy.data.objects[n][g]["enabled"]) for n in names
-                                         for g in ("musclerig_muscle", "musclerig_bound") if g in bpy.data.objects[n]
-                                         and "enabled" in bpy.data.objects[n][g]])
+        props = {n: compat.stored_properties(bpy.data.objects[n]) for n in names}
+        saved[f"{k}/stages"] = np.array([int(props[n][g]["enabled"]) for n in names
+                                         for g in ("musclerig_muscle", "musclerig_bound") if g in props[n]
+                                         and "enabled" in props[n][g]])
         saved[f"{k}/cache_paths"] = np.array([c.filepath for c in bpy.data.cache_files])
         saved[f"{k}/modifiers"] = np.array([f"{n}:{m.type}:{int(m.show_render)}" for n in names
                                             for m in bpy.data.objects[n].modifiers])
@@ -323,7 +328,7 @@ def test_a_swapped_shot_renders_without_musclerig_as_baked(addon, tmp_path):
     script.write_text(RENDER_WITHOUT_MUSCLERIG)
     blends = [str(moved / os.path.basename(c)) for c in copies]
     proc = subprocess.run([sys.executable, str(script), str(out), "biceps,Sleeve"] + blends, capture_output=True,
-                          text=True, timeout=600)
+                          text=True, timeout=600, env=dict(os.environ, MUSCLERIG_COMPAT=compat.__file__))
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     data = np.load(out)
     tol = {"Sleeve": 1e-5 * size(live[1][1])}
