@@ -17,6 +17,7 @@ bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of th
 from musclerig import cache_paths  # noqa: E402
 
 from muscle_scenes import body_arm, mesh_coords, sleeve, stage_render, world_vertices  # noqa: E402
+from addon import compat  # noqa: E402  (F-Curves of Blender 4.5 and 5.x alike)
 
 FRAMES = 20
 FLEX = [(1, 0.0), (16, 2.0)]          # the elbow bends 0 -> 2 rad, then holds
@@ -95,12 +96,13 @@ def test_an_objects_mesh_is_found_under_the_names_each_exporter_writes(tmp_path)
         bpy.context.evaluated_depsgraph_get().update()
         paths = [p.path for p in mod.cache_file.object_paths]
         for obj_name, mesh_name in names:
-            found = cache_paths.mesh_path(paths, obj_name, mesh_name, fmt)
+            found = cache_paths.mesh_path(paths, obj_name, mesh_name, fmt, compat.USD_UNICODE_NAMES)
             assert found is not None and found in paths, (fmt, obj_name, paths)
         assert cache_paths.mesh_path(paths, "nothing", "here", fmt) is None
         holder.modifiers.remove(mod)
     assert cache_paths.safe_name("2 é", "USD") == "_2" + "_" + "__"   # a leading digit, a space, two UTF-8 bytes
     assert cache_paths.safe_name("a b.c:d-é", "ABC") == "a_b_c_d-é"
+    assert cache_paths.safe_name("2 é.x", "USD", unicode_usd=True) == "_2_é_x"  # Blender 5.2's USD keeps 'é'
 
 
 def test_the_bake_box_and_the_export_menu_offer_them(addon):
@@ -218,7 +220,7 @@ def test_exports_that_would_be_wrong_are_refused_by_name_and_leave_no_file(addon
     refused(r"muscle 'biceps': its bake is stale")
     bake.bake([biceps], scene, 1, FRAMES)
     # The rig's animation changed after the bake: only the frames tell (watched as the exporter plays them).
-    fc = next(fc for fc in arm.animation_data.action.fcurves if fc.data_path == "location" and fc.array_index == 0)
+    fc = next(fc for fc in compat.fcurves(arm) if fc.data_path == "location" and fc.array_index == 0)
     fc.keyframe_points[-1].co.y += 0.5
     fc.update()
     for fmt in ("ABC", "USD"):
@@ -244,9 +246,13 @@ def test_exports_that_would_be_wrong_are_refused_by_name_and_leave_no_file(addon
 # ---- swap to cache, rendered without MuscleRig --------------------------------------------------------------
 
 RENDER_WITHOUT_MUSCLERIG = r'''
-import os, sys
+import importlib.util, os, sys
 def main():
     import bpy, numpy as np
+    # addon/compat.py alone (not the add-on package, which must stay unimported), by its path
+    spec = importlib.util.spec_from_file_location("musclerig_compat", os.environ["MUSCLERIG_COMPAT"])
+    compat = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compat)
     out, names, blends = sys.argv[1], sys.argv[2].split(","), sys.argv[3:]
     saved = {}
     for k, blend in enumerate(blends):
@@ -273,9 +279,10 @@ def main():
                 saved[f"{k}/{n}/{f}"] = co
         saved[f"{k}/rendered"] = np.array(sorted(set(rendered)))
         saved[f"{k}/images"] = np.array(sum(os.path.exists(f"{scene.render.filepath}{f:04d}.png") for f in rendered))
-        saved[f"{k}/stages"] = np.array([int(bpy.data.objects[n][g]["enabled"]) for n in names
-                                         for g in ("musclerig_muscle", "musclerig_bound") if g in bpy.data.objects[n]
-                                         and "enabled" in bpy.data.objects[n][g]])
+        props = {n: compat.stored_properties(bpy.data.objects[n]) for n in names}
+        saved[f"{k}/stages"] = np.array([int(props[n][g]["enabled"]) for n in names
+                                         for g in ("musclerig_muscle", "musclerig_bound") if g in props[n]
+                                         and "enabled" in props[n][g]])
         saved[f"{k}/cache_paths"] = np.array([c.filepath for c in bpy.data.cache_files])
         saved[f"{k}/modifiers"] = np.array([f"{n}:{m.type}:{int(m.show_render)}" for n in names
                                             for m in bpy.data.objects[n].modifiers])
@@ -321,7 +328,7 @@ def test_a_swapped_shot_renders_without_musclerig_as_baked(addon, tmp_path):
     script.write_text(RENDER_WITHOUT_MUSCLERIG)
     blends = [str(moved / os.path.basename(c)) for c in copies]
     proc = subprocess.run([sys.executable, str(script), str(out), "biceps,Sleeve"] + blends, capture_output=True,
-                          text=True, timeout=600)
+                          text=True, timeout=600, env=dict(os.environ, MUSCLERIG_COMPAT=compat.__file__))
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     data = np.load(out)
     tol = {"Sleeve": 1e-5 * size(live[1][1])}
