@@ -220,23 +220,9 @@ def _parse(data_path: str):
 
 
 def own_fcurves(obj) -> list:
-    """The F-Curves of the object's action, of its own slot where actions have slots."""
-    ad = obj.animation_data
-    if ad is None or ad.action is None:
-        return []
-    act = ad.action
-    curves = None
-    slot = getattr(ad, "action_slot", None)
-    if slot is not None and getattr(act, "layers", None) is not None and len(act.layers):
-        curves = []
-        for layer in act.layers:
-            for strip in layer.strips:
-                bag = strip.channelbag(slot) if hasattr(strip, "channelbag") else None
-                if bag is not None:
-                    curves.extend(bag.fcurves)
-    if curves is None:
-        curves = list(getattr(act, "fcurves", ()))
-    return curves
+    """The F-Curves of the object's action, of its own slot (compat.fcurves: 4.5 and 5.x)."""
+    from .. import compat
+    return compat.fcurves(obj)
 
 
 def coordinate_fcurves(arm) -> list:
