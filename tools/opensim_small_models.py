@@ -131,6 +131,82 @@ WRAP_CASES = [
 ]
 
 
+# ---------------------------------------------------------------------------- several wraps on one path
+# A pin joint as in the single-wrap cases, a muscle from ground to link over two or three wrap objects
+# (on ground and on the link), listed in its PathWrapSet in the order given. OpenSim treats a path with
+# more than one wrap differently (GeometryPath::applyWrapObjects: up to 8 rounds, each wrap seeing the
+# tangent points the others left; a cylinder's tangent points slid until the spiral is tangent within
+# 0.1 degree), and its computeMomentArm is not -dL/dq there, so each sample also holds -dL/dq by central
+# differences of getLength (MULTI_DIFF_STEP) under `minus_dl_dq_mm`, and the wrap objects the current
+# path passes over, in path order, under `over`.
+MULTI_DIFF_STEP = 1e-5     # rad
+MULTI_N_SAMPLES = 41
+CYL_LINK = ("cyl_link", "cylinder", "link", "+x", {"radius": 0.02, "length": 0.2, "translation": (0.045, -0.12, 0.0)})
+MULTI_POINTS = [("origin", "ground", (0.04, 0.2, 0.01)), ("insertion", "link", (0.03, -0.3, -0.01))]
+MULTI_WRAP_CASES = [
+    # name, [(wrap name, kind, body, quadrant, geometry)] in PathWrapSet order, path points
+    ("wrap_two_cylinders", [("cyl_pin", "cylinder", "ground", "+x", {"radius": 0.03, "length": 0.2}), CYL_LINK],
+     MULTI_POINTS),
+    ("wrap_sphere_cylinder", [("sphere", "sphere", "ground", "+x", {"radius": 0.03}), CYL_LINK], MULTI_POINTS),
+    ("wrap_cylinder_sphere", [CYL_LINK, ("sphere", "sphere", "ground", "+x", {"radius": 0.03})], MULTI_POINTS),
+    ("wrap_ellipsoid_cylinder",
+     [("ellipsoid", "ellipsoid", "ground", "+x",
+       {"dimensions": (0.035, 0.025, 0.03), "xyz_body_rotation": (0.2, 0.1, 0.3), "translation": (0.005, 0.0, 0.0)}),
+      CYL_LINK], MULTI_POINTS),
+    ("wrap_three", [("sphere", "sphere", "ground", "+x", {"radius": 0.012, "translation": (0.035, 0.11, 0.0)}),
+                    ("cyl_pin", "cylinder", "ground", "+x", {"radius": 0.03, "length": 0.2}), CYL_LINK],
+     MULTI_POINTS),
+]
+
+
+def multi_wrap_model(name, wraps, points, theta_range=(-1.2, 1.2)):
+    m = osim.Model()
+    m.setName(name)
+    link = body("link")
+    m.addBody(link)
+    j = osim.PinJoint("pin", m.getGround(), V(0, 0, 0), V(0, 0, 0), link, V(0, 0, 0), V(0, 0, 0))
+    c = j.updCoordinate()
+    c.setName("theta")
+    c.setRangeMin(theta_range[0])
+    c.setRangeMax(theta_range[1])
+    m.addJoint(j)
+    frames = {"ground": m.updGround(), "link": link}
+    objects = []
+    for wname, kind, frame, quadrant, geom in wraps:
+        w = {"cylinder": osim.WrapCylinder, "sphere": osim.WrapSphere, "ellipsoid": osim.WrapEllipsoid,
+             "torus": osim.WrapTorus}[kind]()
+        w.setName(wname)
+        for k, v in geom.items():
+            getattr(w, "set_" + k)(V(*v) if isinstance(v, tuple) else v)
+        w.set_quadrant(quadrant)
+        frames[frame].addWrapObject(w)
+        objects.append(w)
+    mu = muscle("muscle")
+    for pname, frame, loc in points:
+        mu.addNewPathPoint(pname, frames[frame], V(*loc))
+    m.addForce(mu)
+    gp = mu.updGeometryPath()
+    for w in objects:
+        gp.addPathWrap(w)
+    for i in range(gp.getWrapSet().getSize()):  # unique names (OpenSim would rename the duplicates itself)
+        gp.updWrapSet().get(i).setName("pathwrap_" + objects[i].getName())
+    return m
+
+
+def _over(gp, s):
+    """The wrap objects the current path passes over, in path order (each wrap's two tangent points
+    are next to each other in the current path)."""
+    cp = gp.getCurrentPath(s)
+    out, prev = [], None
+    for k in range(cp.getSize()):
+        wp = osim.PathWrapPoint.safeDownCast(cp.get(k))
+        name = wp.getWrapObject().getName() if wp is not None else None
+        if name is not None and prev != name:
+            out.append(name)
+        prev = None if (name is not None and prev == name) else name
+    return out
+
+
 # --------------------------------------------------------------------------------------- joints case
 COUPLER_X = [-1.0, -0.3, 0.4, 1.0]
 COUPLER_Y = [-0.4, 0.05, 0.2, 0.6]
@@ -391,7 +467,7 @@ def _wrapped(gp, s):
     return gp.getCurrentPath(s).getSize() > n_active
 
 
-def scan_events(path, coord, lo, hi, step=EVENT_STEP):
+def scan_events(path, coord, lo, hi, step=EVENT_STEP, over=False):
     """Where, over a fine sweep of one coordinate, a path wraps/unwraps, switches sides (moment arm jump)
     or its length jumps: [{coordinate value (mid-step), kind, muscle}]."""
     m = osim.Model(path)
@@ -403,11 +479,14 @@ def scan_events(path, coord, lo, hi, step=EVENT_STEP):
     for q in np.arange(lo, hi + step / 2, step):
         c.setValue(s, float(q), False)
         m.realizePosition(s)
-        cur = [(mu.getLength(s), mu.computeMomentArm(s, c), _wrapped(mu.getGeometryPath(), s)) for mu in muscles]
+        cur = [(mu.getLength(s), mu.computeMomentArm(s, c), _wrapped(mu.getGeometryPath(), s),
+                _over(mu.getGeometryPath(), s) if over else None) for mu in muscles]
         if prev is not None:
-            for mu, (l0, r0, w0), (l1, r1, w1) in zip(muscles, prev, cur):
+            for mu, (l0, r0, w0, o0), (l1, r1, w1, o1) in zip(muscles, prev, cur):
                 mid = r9(q - step / 2)
-                if w0 != w1:
+                if over and o0 != o1:  # a wrap engages or releases while another holds the path
+                    events.append({coord: mid, "kind": "over " + " ".join(o1 or ["nothing"]), "muscle": mu.getName()})
+                elif w0 != w1:
                     events.append({coord: mid, "kind": "wraps" if w1 else "unwraps", "muscle": mu.getName()})
                 elif abs(l1 - l0) > EVENT_JUMP_M:
                     events.append({coord: mid, "kind": "length_jump", "muscle": mu.getName()})
@@ -428,7 +507,7 @@ def avoid(values, events, coord, margin=EVENT_MARGIN):
     return out
 
 
-def figures(path, sweep_values, moment_arm_coord=None):
+def figures(path, sweep_values, moment_arm_coord=None, diff_step=None):
     m = osim.Model(path)
     s = m.initSystem()
     cs = m.getCoordinateSet()
@@ -451,7 +530,18 @@ def figures(path, sweep_values, moment_arm_coord=None):
             if moment_arm_coord:
                 r = mu.computeMomentArm(s, cs.get(moment_arm_coord))
                 entry["moment_arms_mm"] = {moment_arm_coord: r6(1000.0 * r)}
+            if diff_step:
+                entry["over"] = _over(gp, s)
             sample["muscles"][mu.getName()] = entry
+        if diff_step:  # -dL/dq by central differences of OpenSim's own lengths
+            ends = []
+            for sgn in (1, -1):
+                _set(m, s, coords, couplers, {**vals, moment_arm_coord: vals[moment_arm_coord] + sgn * diff_step})
+                ends.append([mu.getLength(s) for mu in muscles])
+            for mu, up, down in zip(muscles, *ends):
+                d = -(up - down) / (2 * diff_step)
+                sample["muscles"][mu.getName()]["minus_dl_dq_mm"] = {moment_arm_coord: r6(1000.0 * d)}
+            _set(m, s, coords, couplers, vals)
         samples.append(sample)
     coord_info = [{"name": c.getName(), "default": c.getDefaultValue(), "range": [c.getRangeMin(), c.getRangeMax()],
                    "unit": "m" if int(c.getMotionType()) == 2 else "rad", "joint": c.getJoint().getName(),
@@ -462,7 +552,7 @@ def figures(path, sweep_values, moment_arm_coord=None):
 
 
 def write_case(out_dir, name, model, sweep, description, moment_arm_coord=None, natural_spline_axis=None,
-               scan=None, events=None):
+               scan=None, events=None, diff_step=None):
     """scan: (coordinate, lo, hi) for a one-coordinate sweep: events are located and samples kept away.
     events: known events [{coordinate: value, kind}] to keep samples away from."""
     path = os.path.join(out_dir, name + ".osim")
@@ -474,10 +564,10 @@ def write_case(out_dir, name, model, sweep, description, moment_arm_coord=None, 
         sweep = [{**v, coord: q} for v, q in zip(sweep, moved)]
     if scan:
         coord, lo, hi = scan
-        events = scan_events(path, coord, lo, hi)
+        events = scan_events(path, coord, lo, hi, over=bool(diff_step))
         moved = avoid([v[coord] for v in sweep], events, coord)
         sweep = [{**v, coord: q} for v, q in zip(sweep, moved)]
-    coords, couplers, samples = figures(path, sweep, moment_arm_coord)
+    coords, couplers, samples = figures(path, sweep, moment_arm_coord, diff_step)
     doc = {
         "generator": "tools/opensim_small_models.py", "opensim_version": osim.GetVersion(),
         "model": name + ".osim", "description": description,
@@ -489,6 +579,11 @@ def write_case(out_dir, name, model, sweep, description, moment_arm_coord=None, 
                   "path points."],
         "coordinates": coords, "couplers": couplers, "events": events, "samples": samples,
     }
+    if diff_step:
+        doc["notes"].append(f"minus_dl_dq_mm: -dL/dq by central differences of getLength, step {diff_step} "
+                            "rad (computeMomentArm, under moment_arms_mm, differs from it on paths with "
+                            "several wraps). over: the wrap objects the current path passes over, in order.")
+        doc["difference_step"] = diff_step
     jpath = os.path.join(out_dir, name + ".json")
     with open(jpath, "w", encoding="utf-8") as f:
         f.write(compact_json(doc, width=200) + "\n")
@@ -512,6 +607,15 @@ def main(argv=None):
                 f"; theta swept over [{lo}, {hi}] in {N_SAMPLES} steps.")
         write_case(args.out, name, wrap_model(name, kind, quad, geom, points, wrange, (lo, hi)), sweep, desc,
                    moment_arm_coord="theta", scan=("theta", lo, hi))
+
+    for name, wraps, points in MULTI_WRAP_CASES:
+        lo, hi = -1.2, 1.2
+        sweep = [{"theta": v} for v in np.linspace(lo, hi, MULTI_N_SAMPLES)]
+        desc = ("Pin joint (theta about z) ground->link; one muscle over " +
+                ", ".join(f"a Wrap{k.capitalize()} '{w}' on {b} (quadrant '{q}')" for w, k, b, q, _ in wraps) +
+                f", in that PathWrapSet order; theta swept over [{lo}, {hi}] in {MULTI_N_SAMPLES} steps.")
+        write_case(args.out, name, multi_wrap_model(name, wraps, points, (lo, hi)), sweep, desc,
+                   moment_arm_coord="theta", scan=("theta", lo, hi), diff_step=MULTI_DIFF_STEP)
 
     rng = np.random.default_rng(7)
     jm = joints_model()
