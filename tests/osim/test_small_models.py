@@ -101,3 +101,40 @@ def test_sine_polynomial_and_step_functions_path_forces_and_markers():
     # The sweep moves what each function drives (so the figures test them, not their constants).
     xs = [s["bodies"]["link"]["origin_mm"][0] for s in ref["samples"]]
     assert max(xs) - min(xs) > 50
+
+
+# Two and three wraps on one path (tools/opensim_small_models.py, MULTI_WRAP_CASES): the wrap objects
+# of each, in PathWrapSet order.
+MULTI_WRAPS = {
+    "wrap_two_cylinders": ["cyl_pin", "cyl_link"],
+    "wrap_sphere_cylinder": ["sphere", "cyl_link"],
+    "wrap_cylinder_sphere": ["cyl_link", "sphere"],
+    "wrap_ellipsoid_cylinder": ["ellipsoid", "cyl_link"],
+    "wrap_three": ["sphere", "cyl_pin", "cyl_link"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(MULTI_WRAPS))
+def test_several_wraps_on_one_path_as_opensim_evaluates_them(name):
+    """OpenSim's GeometryPath::applyWrapObjects over two and three wraps (each wrap seeing the
+    tangent points the others left, up to 8 rounds stopped by OpenSim's own 0.5 mm rule, a cylinder's
+    tangent points slid to the spiral): lengths within 0.01 mm of OpenSim's over a sweep that engages
+    and releases each wrap, and -dL/dq within 0.01 mm of OpenSim's own -dL/dq (central differences
+    of getLength with the same step; OpenSim's computeMomentArm is not -dL/dq on these paths)."""
+    ref = json.loads((SMALL / f"{name}.json").read_text())
+    model = osim.read_model(str(SMALL / f"{name}.osim"))
+    assert model.unsupported == []
+    assert [pw.object for pw in model.muscles[0].wraps] == MULTI_WRAPS[name]
+    overs = [next(iter(s["muscles"].values()))["over"] for s in ref["samples"]]
+    for w in MULTI_WRAPS[name]:  # each wrap engages and releases over the sweep
+        assert any(w in o for o in overs) and any(w not in o for o in overs), w
+    assert any(len(o) >= 2 for o in overs)  # and at some poses two of them hold the path at once
+    paths = osim.Paths(model)
+    step = ref["difference_step"]
+    worst_l = worst_r = 0.0
+    for s in ref["samples"]:
+        r = next(iter(s["muscles"].values()))
+        worst_l = max(worst_l, abs(1000 * paths.lengths(s["values"])[0] - r["length_mm"]))
+        for coord, arm in r["minus_dl_dq_mm"].items():
+            worst_r = max(worst_r, abs(1000 * paths.moment_arms(coord, s["values"], step=step)[0] - arm))
+    assert worst_l < 0.01 and worst_r < 0.01, (worst_l, worst_r)

@@ -147,24 +147,43 @@ Wrap sphere_wrap(const Vector3d& p1, const Vector3d& p2, const WrapObject& w, in
   return r;
 }
 
-// n points along the helix from r1 to r2 round a cylinder on z (the way whose length is wl).
-void helix(const Vector3d& r1, const Vector3d& r2, double R, double wl, int n, std::vector<Vector3d>& out) {
-  const Vector3d a1(0, 0, r1.z()), a2(0, 0, r2.z());
-  const Vector3d uu = (r1 - a1) / R, vv = (r2 - a2) / R;
-  double theta = std::acos(std::clamp(uu.dot(vv) / (uu.norm() * vv.norm()), -1.0, 1.0));
-  const double axial = r2.z() - r1.z();
-  double sense = 1.0;
-  if (std::abs(std::hypot(R * (2 * kPi - theta), axial) - wl) < std::abs(std::hypot(R * theta, axial) - wl))
-    theta = 2 * kPi - theta, sense = -1.0;
-  Vector3d ax = unit(uu.cross(vv));
-  if (ax.isZero()) ax = Vector3d::UnitZ();
-  for (int k = 1; k <= n; ++k) {
-    const double t = k / (n + 1.0);
-    out.push_back(a1 + R * (rot(ax, sense * t * theta) * uu) + t * (a2 - a1));
-  }
+// OpenSim's spiral on a cylinder about z (WrapCylinder::_make_spiral_path): r1 turned by sense t theta
+// about z and moved t axial along it, t from 0 to 1.
+Vector3d spiral(const Vector3d& r1, double sense, double theta, double axial, double t) {
+  return rot(Vector3d::UnitZ(), sense * t * theta) * r1 + Vector3d(0, 0, t * axial);
 }
 
-Wrap cylinder_wrap(const Vector3d& p1, const Vector3d& p2, double R, double L, int axis, int sign, int arc) {
+// The spiral's turn from r1 to r2 about z, signed as OpenSim's (atan2 of the turn's sine and
+// cosine), the long way (2 pi - theta) for a long wrap.
+double spiral_theta(const Vector3d& r1, const Vector3d& r2, bool long_wrap) {
+  const Vector3d uu(r1.x(), r1.y(), 0.0), vv(r2.x(), r2.y(), 0.0);
+  const double theta = std::atan2(uu.cross(vv).z(), uu.dot(vv));
+  return long_wrap ? 2.0 * kPi - theta : theta;
+}
+
+// OpenSim's _adjust_tangent_point: where the line from the path point pt to the tangent point r
+// and the spiral's first step from r (toward w) leave the axis at angles more than 0.1 degree apart,
+// r slides along the cylinder 1.5 times the way to where the line pt-w meets r's line along z.
+bool adjust_tangent_point(const Vector3d& pt, Vector3d& r, const Vector3d& w) {
+  const Vector3d dn = Vector3d::UnitZ();
+  const Vector3d pr = unit(r - pt), rw = unit(w - r);
+  const double alpha = std::acos(pr.dot(dn)), omega = std::acos(rw.dot(dn));  // NaN (no slide) as OpenSim's
+  if (!(std::abs(alpha - omega) > 0.1 * kPi / 180.0)) return false;
+  double t;
+  const Vector3d pa = closest_on_line(pt, r, dn, t), wa = closest_on_line(w, r, dn, t);
+  Vector3d n12, n34;
+  double t12, t34;
+  if (!intersect_lines(pt, w, pa, wa, n12, t12, n34, t34)) return false;
+  r += 1.5 * (n34 - r);
+  return true;
+}
+
+// `single`: the path has one wrap (OpenSim's singleWrap). With more than one, OpenSim samples the
+// spiral in 2 mm steps and slides each tangent point along the cylinder until the straight part
+// meets the spiral within 0.1 degree (at most 100 times), which changes the tangent points and the
+// length; with one (and no visualizer) it takes the tangent points as they are.
+Wrap cylinder_wrap(const Vector3d& p1, const Vector3d& p2, double R, double L, int axis, int sign, int arc,
+                   bool single) {
   Wrap r;
   const Vector3d dn = Vector3d::UnitZ();
   for (const Vector3d* p : {&p1, &p2})
@@ -258,15 +277,28 @@ Wrap cylinder_wrap(const Vector3d& p1, const Vector3d& p2, double R, double L, i
   t2 = slide(t2, p22, p11);
   const double half = 0.5 * L;
   if ((t1.z() < -half || t1.z() > half) && (t2.z() < -half || t2.z() > half)) return r;
-  const Vector3d a1(0, 0, t1.z()), a2(0, 0, t2.z());
-  const Vector3d uu = (t1 - a1) / R, vv = (t2 - a2) / R;
-  double theta = std::acos(std::clamp(uu.dot(vv) / (uu.norm() * vv.norm()), -1.0, 1.0));
-  if (long_wrap) theta = 2 * kPi - theta;
+  const double sense = long_wrap ? -1.0 : 1.0;
+  double theta = spiral_theta(t1, t2, long_wrap), axial = t2.z() - t1.z();
+  double length = std::hypot(R * theta, axial);
+  if (!single) {
+    for (int iterations = 0; iterations < 100;) {
+      const int n = std::max(static_cast<int>(length / 0.002), 1);
+      if (n < 2) break;  // OpenSim adjusts at the spiral's second sample only
+      const double t = 1.0 / n;
+      const bool a1 = adjust_tangent_point(p1, t1, spiral(t1, sense, theta, axial, t));
+      const bool a2 = adjust_tangent_point(p2, t2, spiral(t1, sense, theta, axial, 1.0 - t));
+      if (!a1 && !a2) break;
+      ++iterations;
+      theta = spiral_theta(t1, t2, long_wrap);
+      axial = t2.z() - t1.z();
+      length = std::hypot(R * theta, axial);
+    }
+  }
   r.code = code;
   r.r1 = t1;
   r.r2 = t2;
-  r.length = std::hypot(R * theta, std::abs(t2.z() - t1.z()));
-  if (arc) helix(t1, t2, R, r.length, arc, r.arc);
+  r.length = length;
+  for (int k = 1; k <= arc; ++k) r.arc.push_back(spiral(t1, sense, theta, axial, k / (arc + 1.0)));
   return r;
 }
 
@@ -303,7 +335,7 @@ Vector3d circle_closest(double R, const Vector3d& a, const Vector3d& b, double& 
   return a + u * d;
 }
 
-Wrap torus_wrap(const Vector3d& p1, const Vector3d& p2, const WrapObject& w, int arc) {
+Wrap torus_wrap(const Vector3d& p1, const Vector3d& p2, const WrapObject& w, int arc, bool single) {
   Wrap r;
   const double R = w.outer;
   double d1, d2;
@@ -323,7 +355,7 @@ Wrap torus_wrap(const Vector3d& p1, const Vector3d& p2, const WrapObject& w, int
   Rm.row(0) = x_axis;
   Rm.row(1) = y_axis;
   Rm.row(2) = x_axis.cross(y_axis);
-  Wrap cw = cylinder_wrap(Rm * (p1 - c), Rm * (p2 - c), w.inner, 10000.0, 0, 1, arc);
+  Wrap cw = cylinder_wrap(Rm * (p1 - c), Rm * (p2 - c), w.inner, 10000.0, 0, 1, arc, single);
   if (cw.code != WrapCode::Wrapped && cw.code != WrapCode::Mandatory) return r;
   r.code = WrapCode::Wrapped;
   r.r1 = Rm.transpose() * cw.r1 + c;
@@ -358,11 +390,12 @@ Wrap ellipsoid(const Vector3d& p1, const Vector3d& p2, const WrapObject& w, Wrap
   return r;
 }
 
-Wrap wrap_segment(const Vector3d& p1, const Vector3d& p2, const WrapObject& w, WrapMethod method, int arc) {
+Wrap wrap_segment(const Vector3d& p1, const Vector3d& p2, const WrapObject& w, WrapMethod method, int arc,
+                  bool single) {
   switch (w.kind) {
     case WrapKind::Sphere: return sphere_wrap(p1, p2, w, arc);
-    case WrapKind::Cylinder: return cylinder_wrap(p1, p2, w.radius, w.length, w.axis, w.sign, arc);
-    case WrapKind::Torus: return torus_wrap(p1, p2, w, arc);
+    case WrapKind::Cylinder: return cylinder_wrap(p1, p2, w.radius, w.length, w.axis, w.sign, arc, single);
+    case WrapKind::Torus: return torus_wrap(p1, p2, w, arc, single);
     case WrapKind::Ellipsoid: return ellipsoid(p1, p2, w, method, arc);
   }
   return {};
@@ -574,6 +607,8 @@ double path_length(const OsimModel& m, int mi, const std::vector<Matrix4d>& X, c
     Vector3d pos;
     int index;       // in the path point set, -1 for wrap points
     int wrap = -1;   // the wrap object of a wrap point
+    int pathwrap = -1;  // the muscle's PathWrap that placed a wrap point
+    int slot = -1;      // a wrap point's slot in `seen` (2 per PathWrap)
     double length = 0.0;
     std::vector<Vector3d> arc;
   };
@@ -592,33 +627,71 @@ double path_length(const OsimModel& m, int mi, const std::vector<Matrix4d>& X, c
     pts.push_back({place(X[p.body], local), static_cast<int>(i)});
     active[i] = 1;
   }
+  // Where OpenSim's lengths see a wrap point: Point::getLocationInGround caches a point's place in
+  // ground the first time it is asked for in a realization, and setting a wrap point's location again
+  // (a later round placing that wrap's tangent points anew) does not clear it. So the straight parts
+  // of the length (calcLengthAfterPathComputation, calcPathLengthChange) see each wrap point where it
+  // was when first measured, while the wraps themselves (wrapPathSegment, which reads the point's
+  // location in its body) see where it is now. A path with one wrap measures its points once.
+  std::vector<Vector3d> seen(2 * mu.wraps.size());
+  std::vector<char> was_seen(2 * mu.wraps.size(), 0);
+  const auto ground = [&](const Entry& e) -> Vector3d {
+    if (e.slot < 0) return e.pos;
+    if (!was_seen[e.slot]) seen[e.slot] = e.pos, was_seen[e.slot] = 1;
+    return seen[e.slot];
+  };
   const auto total = [&]() {
     double out = 0.0;
     for (size_t k = 1; k < pts.size(); ++k) {
       const Entry &a = pts[k - 1], &b = pts[k];
-      out += (a.wrap >= 0 && a.wrap == b.wrap) ? b.length : (a.pos - b.pos).norm();
+      out += (a.wrap >= 0 && a.wrap == b.wrap) ? b.length : (ground(a) - ground(b)).norm();
     }
     return out;
   };
+  // OpenSim's GeometryPath::applyWrapObjects. Each PathWrap in turn (the PathWrapSet's order, but
+  // for the swap below) takes its own tangent points out of the current path, which still holds the
+  // other wraps' tangent points as path points, and tries every segment between the first and the
+  // last active path point of its range (but one between two tangent points of one wrap object): the
+  // first mandatory wrap, else the wrap that lengthens its segment least; its two tangent points go
+  // into the path. With two wraps or more this is repeated (at most 8 times) until the path's length
+  // changes by less than 0.5 mm from one round to the next: OpenSim's own stopping rule, so where
+  // it stops before the wraps settle, so does this.
   const int n_points = static_cast<int>(mu.points.size());
-  const int passes = mu.wraps.size() < 2 ? 1 : 8;
+  const int n_wraps = static_cast<int>(mu.wraps.size());
+  const bool single = n_wraps == 1;
+  const int passes = n_wraps < 2 ? 1 : 8;
+  std::vector<int> order(n_wraps);
+  for (int i = 0; i < n_wraps; ++i) order[i] = i;
+  std::vector<WrapCode> result(n_wraps, WrapCode::NoWrap);
+  const auto remove_wrap = [&](int pw_index) {
+    pts.erase(std::remove_if(pts.begin(), pts.end(), [&](const Entry& e) { return e.pathwrap == pw_index; }), pts.end());
+  };
   double last = std::numeric_limits<double>::infinity();
-  for (int pass = 0; pass < passes && !mu.wraps.empty(); ++pass) {
-    for (const PathWrap& pw : mu.wraps) {
+  bool stop = false;
+  for (int pass = 0; pass < passes && n_wraps > 0 && !stop; ++pass) {
+    for (int i = 0; i < n_wraps && !stop; ++i) {
+      result[i] = WrapCode::NoWrap;
+      const int pwi = order[i];
+      const PathWrap& pw = mu.wraps[pwi];
       const WrapObject& w = m.wraps[pw.object];
-      pts.erase(std::remove_if(pts.begin(), pts.end(), [&](const Entry& e) { return e.wrap == pw.object; }), pts.end());
+      remove_wrap(pwi);
       if (!w.active) continue;
       const int lo = pw.start < 1 ? 0 : pw.start - 1, hi = pw.end < 1 ? n_points - 1 : pw.end - 1;
       int first = -1, last_pt = -1;
-      for (int i = lo; i <= hi && i < n_points; ++i)
-        if (active[i]) { first = i; break; }
-      for (int i = std::min(hi, n_points - 1); i >= lo; --i)
-        if (active[i]) { last_pt = i; break; }
-      if (first < 0 || last_pt < 0) continue;
+      for (int k = lo; k <= hi && k < n_points; ++k)
+        if (active[k]) { first = k; break; }
+      for (int k = std::min(hi, n_points - 1); k >= lo; --k)
+        if (active[k]) { last_pt = k; break; }
       int start = -1, end = -1;
       for (size_t k = 0; k < pts.size(); ++k) {
-        if (pts[k].index == first) start = static_cast<int>(k);
-        if (pts[k].index == last_pt) end = static_cast<int>(k);
+        if (first >= 0 && pts[k].index == first) start = static_cast<int>(k);
+        if (last_pt >= 0 && pts[k].index == last_pt) end = static_cast<int>(k);
+      }
+      // OpenSim returns from the whole wrapping here (no active point in the range): the wraps
+      // after this one, and the later rounds, are not applied.
+      if (start < 0 || end < 0) {
+        stop = true;
+        break;
       }
       const Matrix4d Xw = X[w.body] * w.X;
       const Matrix3d Rw = Xw.topLeftCorner<3, 3>();
@@ -629,7 +702,8 @@ double path_length(const OsimModel& m, int mi, const std::vector<Matrix4d>& X, c
       for (int k = start; k < end; ++k) {
         const Entry &a = pts[k], &b = pts[k + 1];
         if (a.wrap >= 0 && a.wrap == b.wrap) continue;
-        Wrap r = wrap_segment(Rw.transpose() * (a.pos - tw), Rw.transpose() * (b.pos - tw), w, pw.method, arc);
+        Wrap r = wrap_segment(Rw.transpose() * (a.pos - tw), Rw.transpose() * (b.pos - tw), w, pw.method, arc, single);
+        result[i] = r.code;  // OpenSim keeps the last segment's answer
         if (r.code == WrapCode::Mandatory) {
           best = std::move(r);
           best_k = k;
@@ -637,7 +711,8 @@ double path_length(const OsimModel& m, int mi, const std::vector<Matrix4d>& X, c
         }
         if (r.code == WrapCode::Wrapped) {
           const Vector3d g1 = Rw * r.r1 + tw, g2 = Rw * r.r2 + tw;
-          const double change = (a.pos - g1).norm() + r.length + (g2 - b.pos).norm() - (a.pos - b.pos).norm();
+          const Vector3d ga = ground(a), gb = ground(b);
+          const double change = (ga - g1).norm() + r.length + (g2 - gb).norm() - (ga - gb).norm();
           if (change < best_change) {
             best_change = change;
             best = std::move(r);
@@ -646,28 +721,38 @@ double path_length(const OsimModel& m, int mi, const std::vector<Matrix4d>& X, c
         }
       }
       if (best_k >= 0) {
-        Entry e1{Rw * best.r1 + tw, -1, pw.object, 0.0, {}};
-        Entry e2{Rw * best.r2 + tw, -1, pw.object, best.length, {}};
+        Entry e1{Rw * best.r1 + tw, -1, pw.object, pwi, 2 * pwi, 0.0, {}};
+        Entry e2{Rw * best.r2 + tw, -1, pw.object, pwi, 2 * pwi + 1, best.length, {}};
         for (const Vector3d& p : best.arc) e2.arc.push_back(Rw * p + tw);
         pts.insert(pts.begin() + best_k + 1, {std::move(e1), std::move(e2)});
       }
     }
+    if (stop) break;
     const double length = total();
     if (std::abs(length - last) < 0.0005) break;
     last = length;
+    // After the first round of two wraps or more: if the first wrapped nothing and a point of the
+    // path lay inside the second, OpenSim takes the second before the first from then on (and
+    // takes the first's tangent points out of the path).
+    if (pass == 0 && n_wraps > 1 && result[0] == WrapCode::NoWrap && result[1] == WrapCode::Inside) {
+      order[0] = 1;
+      order[1] = 0;
+      remove_wrap(0);
+    }
   }
-  if (polyline) {
+  const double length = total();
+  if (polyline) {  // the points where the length sees them (so the polyline is as long as the path)
     polyline->clear();
     for (size_t k = 0; k < pts.size(); ++k) {
       if (k > 0 && pts[k].wrap >= 0 && pts[k - 1].wrap == pts[k].wrap && !pts[k].arc.empty()) {
         std::vector<Vector3d> inner = pts[k].arc;
-        fit_length(pts[k - 1].pos, pts[k].pos, inner, pts[k].length);
+        fit_length(ground(pts[k - 1]), ground(pts[k]), inner, pts[k].length);
         polyline->insert(polyline->end(), inner.begin(), inner.end());
       }
-      polyline->push_back(pts[k].pos);
+      polyline->push_back(ground(pts[k]));
     }
   }
-  return total();
+  return length;
 }
 
 void shown_points(const OsimModel& m, int mi, const std::vector<Matrix4d>& X, const double* q,
