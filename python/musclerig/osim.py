@@ -917,8 +917,8 @@ def length(model: OsimModel, muscle: Muscle, values: dict | None = None, frames=
 def wrapped_length(model: OsimModel, muscle: Muscle, frames: dict, q: dict) -> float:
     """A muscle's path length with its wrap objects (OpenSim's GeometryPath: each wrap takes the
     segment its surface must take (the straight line crosses it), else the one it lengthens least;
-    with several wraps, up to 8 passes until the length settles within 0.5 mm). `frames` is not
-    needed (the native evaluation makes its own); kept for callers that have it."""
+    with several wraps, OpenSim's up to 8 rounds and its 0.5 mm stopping rule; docs/opensim.md).
+    `frames` is not needed (the native evaluation makes its own); kept for callers that have it."""
     return float(native_model(model).lengths(values_vector(model, q))[model.muscles.index(muscle)])
 
 

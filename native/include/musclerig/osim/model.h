@@ -122,7 +122,8 @@ void shown_points(const OsimModel& m, int muscle, const std::vector<Eigen::Matri
 
 // Every muscle's moment arm about a coordinate, r = -dL/dq (metres per unit), by central
 // differences of `step` with the couplers followed; q [coordinates] as given (not resolved), out
-// [muscles]. OpenSim's definition for paths without ellipsoid wraps (see docs/opensim.md).
+// [muscles]. This is OpenSim's own -dL/dq; its computeMomentArm differs from it over an ellipsoid
+// and on paths with several wraps (see docs/opensim.md).
 void moment_arms(const OsimModel& m, const double* q, int coordinate, double step, double* out);
 
 }  // namespace musclerig::osim
