@@ -35,9 +35,8 @@ class ClosestPointTree {
   int vertex_count() const { return static_cast<int>(verts_.size() / 3); }
   bool empty() const { return nodes_.empty(); }
   int triangle_count() const { return static_cast<int>(faces_.size() / 3); }
-  // The mesh's vertices [vertex_count*3] as built (its own frame, mm).
+  // The mesh's vertices [vertex_count*3] as built or last refit (its own frame, mm).
   const double* vertices() const { return verts_.data(); }
-  int vertex_count() const { return static_cast<int>(verts_.size() / 3); }
   // The closest point of the surface to p, with its sign; false only for an empty tree.
   bool closest(const Eigen::Vector3d& p, ClosestPoint& out) const;
   // As closest, but only if the surface is within max_distance of p (boxes farther are skipped).
