@@ -17,7 +17,7 @@ bl_info = {
 }
 
 # Every module of the add-on, in dependency order: Reload Scripts reloads them all, in this order.
-MODULES = ("native", "units", "paths", "status", "skeleton.bodyrig", "skeleton.rigmap", "skeleton.properties",
+MODULES = ("compat", "native", "units", "paths", "status", "skeleton.bodyrig", "skeleton.rigmap", "skeleton.properties",
            "skeleton.armature", "skeleton.osim_rig", "muscle.params", "muscle.drive", "muscle.runtime",
            "muscle.properties", "muscle.migrate", "muscle.contact", "muscle.stage", "muscle.bake", "muscle.binding", "muscle.mirror", "muscle.shape_keys", "skin.params",
            "skin.properties", "skin.rig", "skin.sources", "skin.runtime", "skin.stage", "skin.bound_stage",

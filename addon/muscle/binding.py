@@ -233,8 +233,9 @@ def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin
     """Binds `obj`'s mesh as a muscle on the line origin -> insertion (world units; default: the
     mesh's principal axis end to end, its origin the end nearest the origin bone), its ends fixed
     to the two bones. The rig's current pose is the rest. `posed`: the caller updated the view
-    layer since the rig was last posed (an importer making many muscles), so no update is needed
-    here (each would evaluate the whole scene: n muscles would cost n^2)."""
+    layer since the rig was last posed (an importer making many muscles), so the points are placed
+    without an update each (each evaluates the whole scene); a mesh parented to the rig here is
+    still evaluated once."""
     for bone in (origin_bone, insertion_bone):
         check_bone(arm, bone)
     if obj.data.shape_keys is not None:
@@ -257,8 +258,10 @@ def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin
         mw = obj.matrix_world.copy()
         obj.parent = arm
         obj.matrix_world = mw
-        if not posed:
-            context.view_layer.update()
+        # Always evaluated once here, posed or not: without it the points placed next are read
+        # against a muscle object whose new parenting is not yet evaluated (seen as OpenSim
+        # bellies built on wrong lines, the pelvis inside shank muscles).
+        context.view_layer.update()
     _keep_rest_shape(obj, co)
     settings.armature = arm
     settings.lines.clear()
