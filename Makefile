@@ -74,14 +74,19 @@ test-cpp: setup
 	PATH="$(abspath $(BIN)):$$PATH" cmake --build build/cpp -j2
 	PATH="$(abspath $(BIN)):$$PATH" ctest --test-dir build/cpp --output-on-failure -j2
 
-# The whole pytest suite in each of TEST_VENVS (bpy 4.5 on CPython 3.11, then bpy 5.2 on CPython 3.13);
-# both run even when the first fails, and the closing line says how each went.
+# The whole pytest suite in each of TEST_VENVS (bpy 4.5 on CPython 3.11 and bpy 5.2 on CPython 3.13), the
+# two at once (each is mostly one busy core: together they take about as long as one alone on 2 cores);
+# each one's output is printed when both are done, and the closing line says how each went.
 test-py: setup
-	@rc=0; summary=""; for v in $(TEST_VENVS); do \
-	  bpy=$$($$v/bin/python -c "import importlib.metadata as m, sys; print(f'bpy {m.version(\"bpy\")}, CPython {sys.version_info[0]}.{sys.version_info[1]}')"); \
-	  echo "== pytest in $$v ($$bpy) =="; start=$$(date +%s); \
-	  if $$v/bin/python -m pytest tests -q; then r=passed; else r=FAILED; rc=1; fi; \
-	  summary="$$summary $$v ($$bpy): $$r in $$(( $$(date +%s) - start )) s;"; \
+	@mkdir -p build/pytest; for v in $(TEST_VENVS); do \
+	  ( bpy=$$($$v/bin/python -c "import importlib.metadata as m, sys; print(f'bpy {m.version(\"bpy\")}, CPython {sys.version_info[0]}.{sys.version_info[1]}')"); \
+	    start=$$(date +%s); log=build/pytest/$$(basename $$v).log; \
+	    if $$v/bin/python -m pytest tests -q > $$log 2>&1; then r=passed; else r=FAILED; fi; \
+	    echo "$$v ($$bpy): $$r in $$(( $$(date +%s) - start )) s;" > build/pytest/$$(basename $$v).result ) & \
+	done; wait; rc=0; summary=""; for v in $(TEST_VENVS); do \
+	  echo "== pytest in $$v =="; cat build/pytest/$$(basename $$v).log; \
+	  res=$$(cat build/pytest/$$(basename $$v).result); summary="$$summary $$res"; \
+	  case "$$res" in *FAILED*) rc=1;; esac; \
 	done; echo "pytest:$$summary"; exit $$rc
 
 # ctest and fuzz-smoke do not depend on Python or bpy (the fuzz-smoke atheris targets run in .venv only);
