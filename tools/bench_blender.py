@@ -90,6 +90,33 @@ def time_handler(frames: int, passes: int = 3):
     return med, best[-1][5], sum(rt.muscle.node_count for rt in runtime.RUNTIME.values())
 
 
+def nearest_bone_groups(obj, arm) -> list:
+    """Weights each vertex of `obj` fully to its nearest bone of `arm` (bones longer than 2 cm),
+    in new vertex groups named after the bones: the names of the groups made."""
+    import numpy as np
+    mw = np.array(obj.matrix_world)
+    co = np.empty(3 * len(obj.data.vertices), dtype=np.float32)
+    obj.data.vertices.foreach_get("co", co)
+    world = co.reshape(-1, 3) @ mw[:3, :3].T + mw[:3, 3]
+    bones = [b for b in arm.data.bones if b.length > 0.02]
+    heads = np.array([arm.matrix_world @ b.head_local for b in bones])
+    tails = np.array([arm.matrix_world @ b.tail_local for b in bones])
+    best, owner = np.full(len(world), np.inf), np.zeros(len(world), dtype=int)
+    for i in range(len(bones)):
+        d = tails[i] - heads[i]
+        t = np.clip((world - heads[i]) @ d / (d @ d), 0, 1)
+        dist = np.linalg.norm(world - (heads[i] + t[:, None] * d), axis=1)
+        closer = dist < best
+        best[closer], owner[closer] = dist[closer], i
+    made = []
+    for i, b in enumerate(bones):
+        idx = np.flatnonzero(owner == i).tolist()
+        if idx:
+            obj.vertex_groups.new(name=b.name).add(idx, 1.0, "REPLACE")
+            made.append(b.name)
+    return made
+
+
 def add_skin_and_character(arm, vertices: int = 50_000):
     """The default body's primitives and a skin over the 105 muscles, and a character mesh of at
     least `vertices` vertices (the skin at rest, subdivided; each vertex weighted to its nearest
@@ -118,25 +145,7 @@ def add_skin_and_character(arm, vertices: int = 50_000):
     obj = bpy.data.objects.new("Character", me)
     context.scene.collection.objects.link(obj)
     obj.matrix_world = skin.matrix_world
-    n = len(me.vertices)
-    co = np.empty(3 * n, dtype=np.float32)
-    me.vertices.foreach_get("co", co)
-    world = co.reshape(-1, 3) @ np.array(obj.matrix_world)[:3, :3].T + np.array(obj.matrix_world)[:3, 3]
-    bones = [b for b in arm.data.bones if b.length > 0.02]
-    heads = np.array([arm.matrix_world @ b.head_local for b in bones])
-    tails = np.array([arm.matrix_world @ b.tail_local for b in bones])
-    d = tails - heads
-    best = np.full(n, np.inf)
-    owner = np.zeros(n, dtype=int)
-    for i in range(len(bones)):
-        t = np.clip((world - heads[i]) @ d[i] / (d[i] @ d[i]), 0, 1)
-        dist = np.linalg.norm(world - (heads[i] + t[:, None] * d[i]), axis=1)
-        closer = dist < best
-        best[closer], owner[closer] = dist[closer], i
-    for i, b in enumerate(bones):
-        idx = np.flatnonzero(owner == i).tolist()
-        if idx:
-            obj.vertex_groups.new(name=b.name).add(idx, 1.0, "REPLACE")
+    nearest_bone_groups(obj, arm)
     obj.parent = arm
     obj.matrix_parent_inverse = arm.matrix_world.inverted()
     obj.modifiers.new("Armature", "ARMATURE").object = arm
@@ -329,27 +338,7 @@ def floor_on(arm, muscles, skin=None, character=None) -> list:
         undo.append(("muscle", obj, mod, groups))
     if skin is not None:
         skin.musclerig_skin.enabled = False
-        bones = [b for b in arm.data.bones if b.length > 0.02]
-        mw = np.array(skin.matrix_world)
-        co = np.empty(3 * len(skin.data.vertices), dtype=np.float32)
-        skin.data.vertices.foreach_get("co", co)
-        world = co.reshape(-1, 3) @ mw[:3, :3].T + mw[:3, 3]
-        heads = np.array([arm.matrix_world @ b.head_local for b in bones])
-        tails = np.array([arm.matrix_world @ b.tail_local for b in bones])
-        best, owner = np.full(len(world), np.inf), np.zeros(len(world), dtype=int)
-        for i in range(len(bones)):
-            d = tails[i] - heads[i]
-            tt = np.clip((world - heads[i]) @ d / (d @ d), 0, 1)
-            dist = np.linalg.norm(world - (heads[i] + tt[:, None] * d), axis=1)
-            closer = dist < best
-            best[closer], owner[closer] = dist[closer], i
-        groups = []
-        for i, b in enumerate(bones):
-            idx = np.flatnonzero(owner == i).tolist()
-            if idx:
-                g = skin.vertex_groups.new(name=b.name)
-                g.add(idx, 1.0, "REPLACE")
-                groups.append(g.name)
+        groups = nearest_bone_groups(skin, arm)
         mod = skin.modifiers.new("Floor Armature", "ARMATURE")
         mod.object = arm
         undo.append(("skin", skin, mod, groups))

@@ -884,12 +884,10 @@ def motion_frame_range(time_s: np.ndarray, fps: float, start: int) -> tuple[int,
     return int(start), int(start + math.floor((time_s[-1] - time_s[0]) * fps + 1e-6))
 
 
-def _key_linear(obj, data_path: str, frames: np.ndarray, values: np.ndarray, group: str, curves) -> None:
-    """One F-Curve of `obj` set to LINEAR keys (frames, values), replacing the keys it had."""
-    fc = next((f for f in curves(obj) if f.data_path == data_path), None)
-    if fc is None:
-        obj.keyframe_insert(data_path, frame=float(frames[0]), group=group)
-        fc = next(f for f in curves(obj) if f.data_path == data_path)
+def _key_linear(obj, data_path: str, frames: np.ndarray, values: np.ndarray, group: str, index: int = 0) -> None:
+    """One F-Curve of `obj` (data_path[index]) set to LINEAR keys (frames, values), replacing the keys it had."""
+    from .. import compat
+    fc = compat.fcurve_ensure(obj, data_path, index, group)
     fc.keyframe_points.clear()
     fc.keyframe_points.add(len(frames))
     co = np.empty(2 * len(frames), dtype=np.float32)
@@ -971,7 +969,7 @@ def import_motion(context, arm, path: str, start: int | None = None, set_range: 
         for cname, col in columns.coordinates.items():
             k = s.coordinates.find(cname)
             _key_linear(arm, f"musclerig_osim.coordinates[{k}].value", frames, motion.values[:, col],
-                        "OpenSim Coordinates", osim_rig.own_fcurves)
+                        "OpenSim Coordinates")
             s.coordinates[k].value = float(motion.values[0, col])
             keyed.append(cname)
         for (muscle, state), col in columns.muscle_states.items():
@@ -983,12 +981,11 @@ def import_motion(context, arm, path: str, start: int | None = None, set_range: 
                 slots = obj.data.materials
                 if len(slots) and slots[0] is not None and slots[0].name == MUSCLE_MATERIAL:  # the importer's own
                     slots[0] = activation_material()
-                _key_linear(obj, "musclerig_muscle.activation", frames, motion.values[:, col], "OpenSim States",
-                            osim_rig.own_fcurves)
+                _key_linear(obj, "musclerig_muscle.activation", frames, motion.values[:, col], "OpenSim States")
             else:  # fiber_length, metres in the file
                 obj[FIBER_LENGTH_PROP] = float(motion.values[0, col]) * 1000.0
                 _key_linear(obj, f'["{FIBER_LENGTH_PROP}"]', frames, motion.values[:, col] * 1000.0,
-                            "OpenSim States", osim_rig.own_fcurves)
+                            "OpenSim States")
             keyed.append(f"{muscle}/{state}")
     if new_action and ad.action is not None:  # an action the artist made keeps its name
         ad.action.name = f"{arm.name} {os.path.splitext(name)[0]}"
@@ -1044,8 +1041,7 @@ def import_markers(context, arm, path: str, start: int | None = None):
         P = trc.points[seen, m] * u
         obj.location = P[0].tolist()
         for axis in range(3):
-            _key_linear(obj, "location", frames[seen], P[:, axis], "Markers",
-                        lambda o, axis=axis: [f for f in osim_rig.own_fcurves(o) if f.array_index == axis])
+            _key_linear(obj, "location", frames[seen], P[:, axis], "Markers", axis)
     warnings = []
     if gaps:
         warnings.append(f"{name}: {len(gaps)} marker(s) not seen in some rows, their keys bridge them: "

@@ -73,7 +73,18 @@ class MUSCLERIG_OT_import_osim(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
-class MUSCLERIG_OT_import_osim_motion(bpy.types.Operator, ImportHelper):
+class OntoOsimArmature:
+    """An import onto the active OpenSim armature (a file keyed or shown on it)."""
+
+    @classmethod
+    def poll(cls, context):
+        if osim_import.osim_armature_of(context.active_object) is None:
+            cls.poll_message_set("make an OpenSim armature (File > Import > OpenSim Model) the active object")
+            return False
+        return context.mode in ("OBJECT", "POSE")
+
+
+class MUSCLERIG_OT_import_osim_motion(OntoOsimArmature, bpy.types.Operator, ImportHelper):
     """Key the active OpenSim armature's coordinates from an OpenSim motion (.mot or .sto)"""
 
     bl_idname = "musclerig.import_osim_motion"
@@ -86,12 +97,6 @@ class MUSCLERIG_OT_import_osim_motion(bpy.types.Operator, ImportHelper):
     set_frame_range: BoolProperty(name="Set Frame Range", default=True,
                                   description="Make the scene's frame range the motion's frames")
 
-    @classmethod
-    def poll(cls, context):
-        if osim_import.osim_armature_of(context.active_object) is None:
-            cls.poll_message_set("make an OpenSim armature (File > Import > OpenSim Model) the active object")
-            return False
-        return context.mode in ("OBJECT", "POSE")
 
     def invoke(self, context, event):
         self.start_frame = context.scene.frame_start
@@ -113,7 +118,7 @@ class MUSCLERIG_OT_import_osim_motion(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
-class MUSCLERIG_OT_import_osim_markers(bpy.types.Operator, ImportHelper):
+class MUSCLERIG_OT_import_osim_markers(OntoOsimArmature, bpy.types.Operator, ImportHelper):
     """Show an experimental marker file (.trc) as animated empties beside the active OpenSim model, on the clock
     of the motion keyed on it"""
 
@@ -123,12 +128,6 @@ class MUSCLERIG_OT_import_osim_markers(bpy.types.Operator, ImportHelper):
 
     filter_glob: StringProperty(default="*.trc", options={"HIDDEN"})
 
-    @classmethod
-    def poll(cls, context):
-        if osim_import.osim_armature_of(context.active_object) is None:
-            cls.poll_message_set("make an OpenSim armature (File > Import > OpenSim Model) the active object")
-            return False
-        return context.mode in ("OBJECT", "POSE")
 
     def execute(self, context):
         arm = osim_import.osim_armature_of(context.active_object)

@@ -219,15 +219,10 @@ def _parse(data_path: str):
     return hit[0]
 
 
-def own_fcurves(obj) -> list:
-    """The F-Curves of the object's action, of its own slot (compat.fcurves: 4.5 and 5.x)."""
-    from .. import compat
-    return compat.fcurves(obj)
-
-
 def coordinate_fcurves(arm) -> list:
     """The F-Curves of the armature's action (its own slot) that animate coordinate values."""
-    return [fc for fc in own_fcurves(arm) if fc.data_path.startswith("musclerig_osim.coordinates[")]
+    from .. import compat
+    return [fc for fc in compat.fcurves(arm) if fc.data_path.startswith("musclerig_osim.coordinates[")]
 
 
 def coordinate_values(arm, frame: float | None = None) -> dict:
