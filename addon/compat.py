@@ -116,3 +116,10 @@ def stored_properties(id_data):
     if hasattr(id_data, "bl_system_properties_get"):
         return id_data.bl_system_properties_get() or {}
     return id_data
+
+
+def use_nodes(id_data) -> None:
+    """Gives a material or world its node tree: Blender 4.x makes one on use_nodes = True; 5.x always
+    has one (use_nodes is deprecated there, to be removed in 6.0)."""
+    if VERSION < (5, 0, 0):
+        id_data.use_nodes = True

@@ -24,7 +24,7 @@ import contextlib
 import os
 
 import bpy
-from musclerig import cache_paths
+from musclerig import blend_files, cache_paths
 
 from .. import compat, status
 from ..muscle import runtime
@@ -409,10 +409,15 @@ def swap_to_cache(scene, filepath_blend_copy: str, fmt: str = "ABC") -> str:
             undo.extend(_stage_back(g) for g in _stage_off(obj))
         for arm in osim_rig.osim_armatures(scene):
             _key_poses(scene, arm, undo)
+        compress = blend_files.compressed(bpy.data.filepath)
+
+        def write(tmp):  # beside the copy, so its paths are made relative to the copy's folder
+            bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, relative_remap=True, check_existing=False,
+                                        compress=compress)
         try:
-            bpy.ops.wm.save_as_mainfile(filepath=copy, copy=True, relative_remap=True, check_existing=False)
-        except RuntimeError as exc:
-            raise MuscleError(f"the copy '{copy}' could not be saved: {exc}") from None
+            blend_files.save_atomic(copy, write, bpy.context.preferences.filepaths.save_version)
+        except blend_files.BlendSaveError as exc:
+            raise MuscleError(f"the copy of the shot could not be saved: {exc}") from None
     finally:
         failed = []
         for step in reversed(undo):  # every step, whatever one of them raises

@@ -36,7 +36,7 @@ from mathutils import Matrix, Vector
 
 from musclerig import file_refs, osim, vtp
 
-from .. import native, units
+from .. import compat, native, units
 from ..muscle import binding, runtime
 from ..muscle.runtime import MuscleError
 from ..skeleton import osim_rig
@@ -81,7 +81,7 @@ def _material(name: str, color) -> bpy.types.Material:
     if mat is None:
         mat = bpy.data.materials.new(name)
         mat.diffuse_color = (*color, 1.0)
-        mat.use_nodes = True
+        compat.use_nodes(mat)
         bsdf = mat.node_tree.nodes.get("Principled BSDF")
         if bsdf is not None:
             bsdf.inputs["Base Color"].default_value = (*color, 1.0)

@@ -19,6 +19,8 @@ import importlib
 import os
 import sys
 
+from . import blend_files
+
 
 class AddonMissing(RuntimeError):
     """The MuscleRig add-on is not registered (and, for load_addon, could not be loaded)."""
@@ -137,11 +139,10 @@ def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_di
         # files hold, and save, while no one else writes them
         with bake.files_locked(muscles):
             bake.record_files(muscles)
-            bpy.ops.wm.save_mainfile()
+            save_blend(blend)
         log(f"musclerig bake: saved {blend}")
-    except RuntimeError as exc:
-        code = fail(f"{blend}: not saved ({str(exc).strip()}); the bake files written are kept, and the .blend "
-                    f"on disk is as it was. Free some disk space and bake again", 1)
+    except blend_files.BlendSaveError as exc:
+        code = fail(f"{exc}; the bake files written are kept. Free some disk space and bake again", 1)
     for name, message in report.failed.items():
         error(f"musclerig bake: error: {message}")
     if report.failed:
@@ -149,6 +150,19 @@ def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_di
               f"the other {len(report.baked)} are baked")
         return 1
     return code
+
+
+def save_blend(blend: str) -> None:
+    """Saves the open file over `blend` with blend_files.save_atomic: written aside (compressed if
+    the file on disk is), checked whole, the previous file kept as `blend`1 (Blender's Save Versions), renamed over. Raises BlendSaveError
+    (the file on disk as it was)."""
+    import bpy
+
+    compress = blend_files.compressed(blend)
+
+    def write(tmp):
+        bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, check_existing=False, compress=compress)
+    blend_files.save_atomic(blend, write, bpy.context.preferences.filepaths.save_version)
 
 
 def _open_shot(blend: str, out_dir: str):

@@ -280,9 +280,6 @@ def test_command_line_bake_on_an_unwritable_out_ends_with_2(addon, tmp_path):
     assert "--out" in proc.stderr and "give a folder you can write to" in proc.stderr
 
 
-@pytest.mark.xfail(tuple(bpy.app.version) >= (5, 0, 0), strict=False,
-                   reason="Blender 5.2: in most runs, after a bake that fails on a full disk the shot's .blend is "
-                          "not as it was (how 5.x saves under RLIMIT_FSIZE is not yet understood; issue 23, open)")
 def test_command_line_bake_on_a_full_disk_ends_with_1_and_keeps_the_bakes(addon, tmp_path):
     shot = tmp_path / "shot.blend"
     build_shot(shot)
@@ -302,6 +299,9 @@ def test_command_line_bake_on_a_full_disk_ends_with_1_and_keeps_the_bakes(addon,
     assert "the previous bake is kept" in proc.stderr and "muscle 'biceps'" in proc.stderr
     assert {f: (cache / f).read_bytes() for f in os.listdir(cache)} == before
     assert shot.read_bytes() == blend_before  # the .blend could not be saved: it is as it was
+    # Blender 5.2 reported its save of a cut-short file as done: the copy checked whole before it is renamed
+    assert "not saved" in proc.stderr and "as it was" in proc.stderr
+    assert sorted(os.listdir(tmp_path)) == ["musclerig_cache", "shot.blend", "shot.blend1"]
 
 
 def test_command_line_bake_ends_on_an_unexpected_error(addon, tmp_path):

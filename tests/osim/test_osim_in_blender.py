@@ -693,7 +693,7 @@ def test_a_states_files_activations_colour_the_muscles_in_a_render(addon, tmp_pa
     scene.render.resolution_x, scene.render.resolution_y = 24, 96
     scene.render.film_transparent = True
     world = bpy.data.worlds.new("w")
-    world.use_nodes = True
+    compat.use_nodes(world)
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
     scene.world = world
     for o in scene.objects:  # only the muscle in the picture
