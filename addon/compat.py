@@ -123,3 +123,15 @@ def use_nodes(id_data) -> None:
     has one (use_nodes is deprecated there, to be removed in 6.0)."""
     if VERSION < (5, 0, 0):
         id_data.use_nodes = True
+
+
+def driver_curve(id_data, data_path: str):
+    """A new driver on `data_path` whose F-Curve is empty, ready for the caller's keyframes: Blender
+    4.x gives a new driver a Generator modifier, 5.x two keyframes (0, 0) and (1, 1) instead (left
+    there, they survive beside the caller's keys at the same x and win over them)."""
+    id_data.driver_remove(data_path)
+    fc = id_data.driver_add(data_path)
+    for mod in list(fc.modifiers):
+        fc.modifiers.remove(mod)
+    fc.keyframe_points.clear()
+    return fc

@@ -42,7 +42,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Quaternion
 
-from .. import native, status, units
+from .. import compat, native, status, units
 from . import contact, drive, params, runtime
 
 SHAPES_TAG = "musclerig_shapes_of"        # on a shapes object: the muscle it was baked from
@@ -752,8 +752,7 @@ def _shapes_object(context, arm, muscle, basis_local, centre):
 def _drive(keys, key, arm, d: DofSamples, k: int) -> None:
     """Key k's value: the bone's local rotation through the tent F-Curve of sample k."""
     path = f'key_blocks["{bpy.utils.escape_identifier(key.name)}"].value'
-    keys.driver_remove(path)
-    fc = keys.driver_add(path)
+    fc = compat.driver_curve(keys, path)
     drv = fc.driver
     drv.type = "AVERAGE"
     var = drv.variables.new()
@@ -765,8 +764,6 @@ def _drive(keys, key, arm, d: DofSamples, k: int) -> None:
     t.transform_type = f"ROT_{d.dof.axis}"
     t.transform_space = "LOCAL_SPACE"
     t.rotation_mode = "AUTO"
-    for mod in list(fc.modifiers):
-        fc.modifiers.remove(mod)
     pts = sorted((d.dof.sign * x, y) for x, y in tent_points(d.values, k))
     fc.keyframe_points.add(len(pts))
     for kp, (x, y) in zip(fc.keyframe_points, pts):

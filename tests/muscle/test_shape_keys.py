@@ -25,12 +25,6 @@ bpy = pytest.importorskip("bpy", reason="bpy (Blender as a module) is part of th
 from muscle_scenes import body_arm, mesh_coords, rigify_biceps, sleeve, world_vertices  # noqa: E402
 from addon import compat  # noqa: E402  (F-Curves of Blender 4.5 and 5.x alike)
 
-# Open (issue 23): on Blender 5.2 the baked keys' driven weights differ from the muscle's (a driver
-# of a TRANSFORMS variable through a keyed tent F-Curve reads other values there: 0.028 for 0.1 in the
-# glTF test, 0.0137 at the base pose). Strict: the mark fails as soon as 5.x gives the right weights.
-ON_BLENDER_5 = pytest.mark.xfail(compat.VERSION >= (5, 0, 0), strict=True,
-                                 reason="Blender 5.x: shape-key bake drivers give other weights (issue 23, open)")
-
 SAMPLES = np.linspace(0.0, 2.0, 5)
 SAMPLE_FRAMES = (1, 11, 21, 31, 41)
 FLEX = [(1, 0.0), (41, 2.0)]            # 0.05 rad a frame
@@ -76,7 +70,6 @@ def scrub(arm, muscle, shapes, frames):
     return out
 
 
-@ON_BLENDER_5
 def test_shape_keys_replay_the_quasi_static_muscle_on_a_walking_rig(addon, tmp_path):
     from addon.muscle import shape_keys
     arm, muscle = body_arm(FLEX, frames=41, travel=TRAVEL, mode="DYNAMIC")
@@ -233,7 +226,6 @@ def _accessor(doc, folder, index):
     return np.frombuffer(data, dtype=np.float32, count=acc["count"] * width, offset=start).reshape(acc["count"], width)
 
 
-@ON_BLENDER_5
 def test_a_gltf_export_holds_the_morph_targets_with_their_weights_animated(addon, tmp_path):
     import addon_utils
     from addon.muscle import shape_keys
@@ -335,7 +327,6 @@ def test_what_cannot_be_baked_is_said_by_name(addon):
     assert elbow(arm) == 0.0  # a refused bake left the pose alone
 
 
-@ON_BLENDER_5
 def test_two_dofs_of_one_joint_are_exact_one_at_a_time(addon):
     """Keys of several DOFs add up: exact whenever one DOF at a time leaves its first sample."""
     from addon.muscle import shape_keys
