@@ -227,6 +227,60 @@ def time_osim_scale(muscles: int = 100, points: int = 10) -> tuple[float, dict]:
         return time.perf_counter() - t, timings
 
 
+def time_muscles_one_by_one(count: int = 500, window: int = 20) -> dict:
+    """`count` ellipsoid muscles added one by one to a BODY rig, three ways, each in a fresh scene:
+    the library call (`binding.add_ellipsoid_muscle(..., posed=True)` after one view-layer update,
+    as a script adding many muscles would), the operator through bpy.ops (which evaluates the scene
+    after every call: a relations rebuild of the whole scene once objects were added), and Blender's
+    own floor for that: three objects added (a muscle adds its mesh and two point empties), one of
+    them by `bpy.ops.object.empty_add` (so with the same evaluations after the call). Medians of the first and last `window` adds
+    (ms) and the totals (s)."""
+    import bpy
+    from addon.muscle import binding
+
+    def rig():
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        assert bpy.ops.musclerig.add_body_skeleton() == {"FINISHED"}
+        arm = bpy.context.active_object
+        bones = [b for b in arm.data.bones if b.parent is not None and b.name != "skeleton_root"]
+        pairs = [(b.parent.name, b.name) for b in bones if (b.head_local - b.parent.head_local).length > 0.05]
+        return arm, pairs
+
+    def place(k, pairs):
+        origin, insertion = pairs[k % len(pairs)]
+        ring = k // len(pairs)
+        return dict(origin_bone=origin, insertion_bone=insertion, radius=0.012, origin_along=0.2 + 0.05 * (ring % 10),
+                    insertion_along=0.1 + 0.02 * (ring % 10), offset=0.01 * (ring % 5 - 1), name=f"m{k:03d}")
+
+    def library(k, arm, pairs):
+        kw = place(k, pairs)
+        binding.add_ellipsoid_muscle(bpy.context, arm, kw.pop("origin_bone"), kw.pop("insertion_bone"),
+                                     kw.pop("radius"), posed=True, **kw)
+
+    def operator(k, arm, pairs):
+        assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, **place(k, pairs)) == {"FINISHED"}
+        bpy.context.view_layer.objects.active = arm
+
+    def floor(k, arm, pairs):
+        for j in range(2):
+            bpy.context.collection.objects.link(bpy.data.objects.new(f"e{k}.{j}", None))
+        bpy.ops.object.empty_add()
+
+    out = {}
+    for label, add in (("library", library), ("operator", operator), ("blender_floor", floor)):
+        arm, pairs = rig()
+        bpy.context.view_layer.update()
+        times = []
+        for k in range(count):
+            t = time.perf_counter()
+            add(k, arm, pairs)
+            times.append(1000.0 * (time.perf_counter() - t))
+        out[label] = {"first_ms": statistics.median(times[:window]), "last_ms": statistics.median(times[-window:]),
+                      "total_s": sum(times) / 1000.0}
+    out["count"] = count
+    return out
+
+
 BODY_SAMPLE = os.path.join(ROOT, "samples", "body", "body.M")
 
 
@@ -467,6 +521,18 @@ def main() -> int:
         print(f"OpenSim import that scales: a model of 100 muscles x 10 path points (1,000 points, "
               f"tools/osim_scale_model.py) without meshes: {scale_s:.1f} s (its muscles {scale_t['muscles']:.1f} s); "
               f"target <= 10 s: {'met' if scale_s <= 10 else 'NOT met'}")
+        r = time_muscles_one_by_one()
+        lib, op, fl = r["library"], r["operator"], r["blender_floor"]
+        print(f"Muscles added one by one ({r['count']} ellipsoid muscles on a BODY rig, each a mesh and two point "
+              f"empties): the library call (add_ellipsoid_muscle, posed) first {lib['first_ms']:.1f} ms, "
+              f"{r['count']}th {lib['last_ms']:.1f} ms, all {lib['total_s']:.1f} s; target: the last as fast as the "
+              f"first (within 2x): {'met' if lib['last_ms'] <= 2 * lib['first_ms'] else 'NOT met'}, all <= 10 s: "
+              f"{'met' if lib['total_s'] <= 10 else 'NOT met'}")
+        print(f"  through bpy.ops (Blender evaluates the scene after each call): first {op['first_ms']:.1f} ms, "
+              f"{r['count']}th {op['last_ms']:.1f} ms, all {op['total_s']:.1f} s; Blender's floor (three "
+              f"objects per call, one by object.empty_add) first {fl['first_ms']:.1f} ms, {r['count']}th {fl['last_ms']:.1f} ms: "
+              f"the operator's growth is {(op['last_ms'] - op['first_ms']) / max(fl['last_ms'] - fl['first_ms'], 1e-9):.1f}x "
+              f"Blender's own")
     finally:
         sys.stdout.flush()
         os._exit(0)

@@ -146,31 +146,6 @@ def _bone_tail(bone_length: float) -> np.ndarray:
     return X
 
 
-def find_mesh(model_dir: str, file: str, folders=()) -> str:
-    """Where OpenSim finds a geometry file: as given (absolute), beside the model, in the model's
-    Geometry folder, then in each of `folders` (the add-on preferences' geometry folders, in order);
-    "" when it is nowhere. Only places the model may read from count (musclerig.file_refs: its
-    folder, or one the user allowed, `folders` included): a mesh named elsewhere is refused
-    (OutsideModelFolder) when it is found nowhere allowed."""
-    folders = [os.path.abspath(f) for f in folders]
-    candidates = [file] if os.path.isabs(file) else []
-    candidates += [os.path.join(model_dir, file), os.path.join(model_dir, "Geometry", file),
-                   os.path.join(model_dir, "Geometry", os.path.basename(file))]
-    candidates += [os.path.join(f, os.path.basename(file)) for f in folders]
-    refused = None
-    for c in candidates:
-        try:
-            c = file_refs.referenced(model_dir, c, "mesh file", roots=folders)
-        except file_refs.OutsideModelFolder as exc:
-            refused = refused or exc
-            continue
-        if os.path.isfile(c):
-            return c
-    if refused is not None and not os.path.isfile(os.path.join(model_dir, "Geometry", os.path.basename(file))):
-        raise refused
-    return ""
-
-
 def read_mesh(path: str) -> tuple[np.ndarray, np.ndarray]:
     """A bone mesh (metres): .vtp by musclerig.vtp, the other formats by the native readers."""
     if path.lower().endswith(".vtp"):
@@ -273,7 +248,7 @@ def _bone_meshes(model: osim.OsimModel, path: str, arm, frames: dict, u: float, 
             file, scale = item[0], np.asarray(item[1], dtype=np.float64)
             X_BG = np.asarray(item[2], dtype=np.float64) if len(item) > 2 else np.eye(4)
             try:
-                found = find_mesh(model_dir, file, folders)
+                found = osim.find_geometry(model_dir, file, folders)
             except file_refs.OutsideModelFolder as exc:
                 warnings.append(f"{path}: body '{body}': {exc}; the body is imported without it")
                 continue
@@ -850,6 +825,9 @@ def import_model(context, path: str, specific_tension: float = SPECIFIC_TENSION_
         other.select_set(False)
     arm.select_set(True)
     context.view_layer.objects.active = arm
+    # Once for the whole import (none per muscle or point, binding.make_muscle): the objects made
+    # here are returned evaluated, their world matrices current for the caller.
+    context.view_layer.update()
     if timings is not None:
         timings.update(read=t1 - t0, armature=t2 - t1, meshes=t3 - t2, muscles=t4 - t3,
                        total=time.perf_counter() - t0)

@@ -258,10 +258,13 @@ def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin
         mw = obj.matrix_world.copy()
         obj.parent = arm
         obj.matrix_world = mw
-        # Always evaluated once here, posed or not: without it the points placed next are read
-        # against a muscle object whose new parenting is not yet evaluated (seen as OpenSim
-        # bellies built on wrong lines, the pelvis inside shank muscles).
-        context.view_layer.update()
+        # Setting matrix_world with a parent applies it through the parent's current matrix: the
+        # object's own matrices are right at once. `posed` (the scene evaluated, the rig unmoved
+        # since): nothing more is evaluated here, as each update rebuilds the relations of the whole
+        # scene once objects were added (n muscles would cost n^2); gait2392 imported with its meshes
+        # gives the same bellies, lines and rest frames either way (to float32 rounding, 1.2e-7).
+        if not posed:
+            context.view_layer.update()
     _keep_rest_shape(obj, co)
     settings.armature = arm
     settings.lines.clear()
@@ -285,11 +288,16 @@ def make_muscle(context, obj, arm, origin_bone: str, insertion_bone: str, origin
 
 def add_ellipsoid_muscle(context, arm, origin_bone: str, insertion_bone: str, radius: float,
                          origin_along: float = 0.15, insertion_along: float = 0.2, offset: float = 0.0,
-                         name: str = "Muscle") -> bpy.types.Object:
-    """An ellipsoid muscle (thesis 4.4.2) between points along two bones (lengths in scene units)."""
+                         name: str = "Muscle", posed: bool = False) -> bpy.types.Object:
+    """An ellipsoid muscle (thesis 4.4.2) between points along two bones (lengths in scene units).
+    `posed`: the scene is evaluated since the rig was last posed (an operator's execute, after
+    bpy.ops or the window manager evaluated it; a script adding many muscles after one
+    view_layer.update()), so no view-layer update is made: each one evaluates the whole scene and
+    rebuilds its relations when objects were added, so n muscles would cost n^2."""
     for bone in (origin_bone, insertion_bone):
         check_bone(arm, bone)
-    context.view_layer.update()
+    if not posed:
+        context.view_layer.update()
     pose, mw = arm.pose.bones, arm.matrix_world
     ob, ib = pose[origin_bone], pose[insertion_bone]
     side = (mw.to_3x3() @ (ob.matrix.to_3x3() @ Vector((0, 0, 1)))).normalized() * offset

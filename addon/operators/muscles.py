@@ -163,7 +163,7 @@ class MUSCLERIG_OT_add_ellipsoid_muscle(bpy.types.Operator):
         if ok:
             obj, ok = _run(self, binding.add_ellipsoid_muscle, context, arm, self.origin_bone, self.insertion_bone,
                            _scene_length(self, "radius", context, 0.025), self.origin_along, self.insertion_along,
-                           self.offset, self.name)
+                           self.offset, self.name, posed=True)  # evaluated before execute (bpy.ops, the UI)
         if not ok:
             return {"CANCELLED"}
         for o in context.selected_objects:

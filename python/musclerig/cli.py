@@ -242,6 +242,11 @@ def _cmd_osim(args) -> int:
            "muscles": muscles, "unsupported": model.unsupported,
            "markers": [{"name": mk.name, "body": mk.body, "location_mm": [1000.0 * float(x) for x in mk.location]}
                        for mk in model.markers]}
+    for folder in args.geometry:
+        if not os.path.isdir(folder):
+            raise OsimError(f"--geometry {folder}: no such folder; give a folder that holds the model's mesh files")
+    geometry = osim.geometry_files(model, args.geometry)
+    out["geometry"] = geometry
     if args.json:
         json.dump(out, sys.stdout, indent=1)
         print()
@@ -254,6 +259,11 @@ def _cmd_osim(args) -> int:
             print(f"  {e['name']:20s} {e['length']:8.2f}{arms}")
         for u in model.unsupported:
             print(f"  not supported: {u}")
+        missing = [g for g in geometry if not g["found"]]
+        if geometry:
+            print(f"  bone meshes: {len(geometry) - len(missing)} of {len(geometry)} found")
+        for g in missing:
+            print(f"  mesh of body '{g['body']}': {g['file']}: {g['problem']}")
     return 0
 
 
@@ -383,6 +393,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a coordinate's value in the model's units (radians, metres); repeat for more")
     os_.add_argument("--moment-arms", nargs="*", default=[], metavar="COORD", help="coordinates to take moment "
                      "arms about")
+    os_.add_argument("--geometry", action="append", default=[], metavar="DIR",
+                     help="a folder to look in for the bodies' mesh files after the model's folder and its Geometry "
+                          "folder (OpenSim's geometry search path); repeat for more. Reports each mesh found or missing")
     os_.add_argument("--json", action="store_true", help="print JSON")
     os_.set_defaults(func=_cmd_osim)
 

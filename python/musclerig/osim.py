@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import file_refs
+
 
 class OsimError(ValueError):
     """A model or motion file MuscleRig cannot use; the message names the file, line and element."""
@@ -314,6 +316,54 @@ class OsimModel:
     def default_values(self) -> dict:
         return {c.name: c.default for c in self.coordinates.values()}
 
+
+# ---- geometry search path ---------------------------------------------------------------------------
+
+def find_geometry(model_dir: str, file: str, folders=()) -> str:
+    """Where OpenSim finds a geometry file: as given (absolute), beside the model, in the model's
+    Geometry folder, then in each of `folders` (the add-on preferences' geometry folders, or
+    `musclerig osim --geometry`, in order);
+    "" when it is nowhere. Only places the model may read from count (musclerig.file_refs: its
+    folder, or one the user allowed, `folders` included): a mesh named elsewhere is refused
+    (OutsideModelFolder) when it is found nowhere allowed."""
+    folders = [os.path.abspath(f) for f in folders]
+    candidates = [file] if os.path.isabs(file) else []
+    candidates += [os.path.join(model_dir, file), os.path.join(model_dir, "Geometry", file),
+                   os.path.join(model_dir, "Geometry", os.path.basename(file))]
+    candidates += [os.path.join(f, os.path.basename(file)) for f in folders]
+    refused = None
+    for c in candidates:
+        try:
+            c = file_refs.referenced(model_dir, c, "mesh file", roots=folders)
+        except file_refs.OutsideModelFolder as exc:
+            refused = refused or exc
+            continue
+        if os.path.isfile(c):
+            return c
+    if refused is not None and not os.path.isfile(os.path.join(model_dir, "Geometry", os.path.basename(file))):
+        raise refused
+    return ""
+
+
+
+def geometry_files(model: "OsimModel", folders=()) -> list[dict]:
+    """Each mesh file the model's bodies name, where the search path (find_geometry) finds it:
+    [{"body", "file", "found": path or "", "problem": why not, or ""}], in the model's order."""
+    model_dir = os.path.dirname(os.path.abspath(model.file))
+    out = []
+    for body, items in model.meshes.items():
+        for item in items:
+            file = item[0]
+            try:
+                found, problem = find_geometry(model_dir, file, folders), ""
+            except file_refs.OutsideModelFolder as exc:
+                found, problem = "", str(exc)
+            if not found and not problem:
+                problem = ("missing: looked beside the model, in its Geometry folder" +
+                           (" and in " + ", ".join(os.path.abspath(f) for f in folders) if folders else
+                            " (no --geometry folder given)"))
+            out.append({"body": body, "file": file, "found": found, "problem": problem})
+    return out
 
 # ---- XML helpers ----------------------------------------------------------------------------------------
 

@@ -79,18 +79,18 @@ def test_import_in_blender_refuses_a_file_outside_the_model(addon, tmp_path):
 
 
 def test_osim_mesh_outside_the_model_is_refused(addon, tmp_path):
-    from addon.io import osim_import
+    from musclerig import osim
     folder = tmp_path / "model"
     (folder / "Geometry").mkdir(parents=True)
     (folder / "Geometry" / "femur.vtp").write_text("<VTKFile/>")
     (tmp_path / "femur.vtp").write_text("<VTKFile/>")
-    assert osim_import.find_mesh(str(folder), "femur.vtp") == str(folder / "Geometry" / "femur.vtp")
+    assert osim.find_geometry(str(folder), "femur.vtp") == str(folder / "Geometry" / "femur.vtp")
     # named outside, but a copy in the model's Geometry folder: that copy (as OpenSim looks there too)
-    assert osim_import.find_mesh(str(folder), "../femur.vtp") == str(folder / "Geometry" / "femur.vtp")
+    assert osim.find_geometry(str(folder), "../femur.vtp") == str(folder / "Geometry" / "femur.vtp")
     (tmp_path / "private.vtp").write_text("<VTKFile/>")
     for ref in ("../private.vtp", str(tmp_path / "private.vtp")):
         with pytest.raises(file_refs.OutsideModelFolder, match="outside the model's folder"):
-            osim_import.find_mesh(str(folder), ref)
+            osim.find_geometry(str(folder), ref)
 
 
 def test_export_gives_each_object_its_own_file(addon, tmp_path):

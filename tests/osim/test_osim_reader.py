@@ -315,3 +315,25 @@ def test_a_trc_marker_file_is_read_in_metres_with_unseen_markers_as_gaps(tmp_pat
     p.write_text(trc_text([[1, 0.0, 1, 2, 3, 1, 2, 3]], units="in"))
     with pytest.raises(osim.OsimError, match=r"trial.trc:3: Units 'in'"):
         osim.read_trc(str(p))
+
+
+@pytest.mark.skipif(not GAIT.exists(), reason="the OpenSim test data is not beside this checkout")
+def test_the_command_line_finds_bone_meshes_on_the_geometry_search_path(tmp_path):
+    """gait2392 copied alone into a folder: its 19 meshes are missing (named, with where it looked);
+    with --geometry pointing at its Geometry folder all are found there; a folder that does not
+    exist is refused by name."""
+    model = tmp_path / "gait.osim"
+    model.write_bytes(GAIT.read_bytes())
+    geometry = GAIT.parent / "Geometry"
+    cmd = [sys.executable, "-m", "musclerig.cli", "osim", str(model)]
+    alone = json.loads(subprocess.run(cmd + ["--json"], capture_output=True, text=True, check=True).stdout)
+    assert len(alone["geometry"]) == 19 and not any(g["found"] for g in alone["geometry"])
+    assert all("missing" in g["problem"] and "no --geometry folder" in g["problem"] for g in alone["geometry"])
+    text = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    assert "bone meshes: 0 of 19 found" in text and "mesh of body 'femur_r': femur_r.vtp: missing" in text
+    found = json.loads(subprocess.run(cmd + ["--geometry", str(geometry), "--json"], capture_output=True, text=True,
+                                      check=True).stdout)
+    assert [g["found"] for g in found["geometry"]] == [str(geometry / g["file"]) for g in found["geometry"]]
+    assert all(g["problem"] == "" for g in found["geometry"])
+    bad = subprocess.run(cmd + ["--geometry", str(tmp_path / "nowhere")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--geometry" in bad.stderr and "no such folder" in bad.stderr
