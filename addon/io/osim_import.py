@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from dataclasses import dataclass
 
 import bpy
 import numpy as np
@@ -93,28 +94,93 @@ MUSCLE_MATERIAL = "OpenSim Muscle"
 ACTIVATION_MATERIAL = "OpenSim Muscle (activation)"
 ACTIVATION_COLORS = ((0.30, 0.16, 0.15), (0.95, 0.08, 0.03))   # at activation 0 and 1
 
+# A muscle's fibre length (mm) and force (N) from a states or analysis file, keyed on its object and
+# shown in the OpenSim panel, and each as a fraction (of the optimal fibre length, of the maximum
+# isometric force) that the bellies' colour can show.
+FIBER_LENGTH_PROP = "musclerig_osim_fiber_length_mm"
+FIBER_FRACTION_PROP = "musclerig_osim_fiber_length_fraction"
+FORCE_PROP = "musclerig_osim_force_n"
+FORCE_FRACTION_PROP = "musclerig_osim_force_fraction"
 
-def activation_material() -> bpy.types.Material:
-    """The bellies' material once a states file keys their activations: the base colour runs from
-    a pale to a saturated red as the object's own Activation does (an Object attribute node reading
-    `musclerig_muscle.activation`, so renders, EEVEE and Cycles, show each muscle's activation at
-    its frame)."""
-    mat = bpy.data.materials.get(ACTIVATION_MATERIAL)
+
+@dataclass(frozen=True)
+class ShownState:
+    """How the bellies show one of a muscle's states (osim.MUSCLE_STATES) as their colour."""
+    label: str
+    material: str           # the importer's material for it
+    attribute: str          # the Object attribute its colour reads
+    low: float              # the attribute's value at the ramp's first colour ...
+    high: float             # ... and at its last
+    colors: tuple           # the ramp's colours, low to high (linear RGB)
+
+
+# The one table the colour choice (osim_rig's colour_by), the materials and the panel iterate.
+SHOWN_STATES = {
+    "activation": ShownState("Activation", ACTIVATION_MATERIAL, "musclerig_muscle.activation", 0.0, 1.0,
+                             ACTIVATION_COLORS),
+    "fiber_length": ShownState("Fibre Length", "OpenSim Muscle (fibre length)", f'["{FIBER_FRACTION_PROP}"]',
+                               0.5, 1.5, ((0.05, 0.20, 0.85), (0.85, 0.80, 0.75), (0.95, 0.35, 0.02))),
+    "force": ShownState("Force", "OpenSim Muscle (force)", f'["{FORCE_FRACTION_PROP}"]', 0.0, 1.0,
+                        ((0.30, 0.28, 0.25), (0.55, 0.02, 0.45))),
+}
+
+
+def state_material(state: str) -> bpy.types.Material:
+    """The bellies' material showing a state (SHOWN_STATES): an Object attribute node reads the
+    object's own value (`attribute`), mapped from low-high onto a colour ramp, so renders (EEVEE
+    and Cycles) show each muscle's value at its frame. Made once per file."""
+    shown = SHOWN_STATES[state]
+    mat = bpy.data.materials.get(shown.material)
     if mat is not None:
         return mat
-    mat = _material(ACTIVATION_MATERIAL, ACTIVATION_COLORS[1])
+    mat = _material(shown.material, shown.colors[-1])
     nt = mat.node_tree
     bsdf = nt.nodes.get("Principled BSDF")
     attr = nt.nodes.new("ShaderNodeAttribute")
     attr.attribute_type = "OBJECT"
-    attr.attribute_name = "musclerig_muscle.activation"
+    attr.attribute_name = shown.attribute
+    fit = nt.nodes.new("ShaderNodeMapRange")
+    fit.clamp = True
+    fit.inputs["From Min"].default_value = shown.low
+    fit.inputs["From Max"].default_value = shown.high
     ramp = nt.nodes.new("ShaderNodeValToRGB")
-    ramp.color_ramp.elements[0].color = (*ACTIVATION_COLORS[0], 1.0)
-    ramp.color_ramp.elements[1].color = (*ACTIVATION_COLORS[1], 1.0)
-    nt.links.new(attr.outputs["Fac"], ramp.inputs["Fac"])
+    elements = ramp.color_ramp.elements
+    while len(elements) < len(shown.colors):
+        elements.new(0.5)
+    for k, (e, color) in enumerate(zip(elements, shown.colors)):
+        e.position = k / (len(shown.colors) - 1)
+        e.color = (*color, 1.0)
+    nt.links.new(attr.outputs["Fac"], fit.inputs["Value"])
+    nt.links.new(fit.outputs["Result"], ramp.inputs["Fac"])
     if bsdf is not None:
         nt.links.new(ramp.outputs["Color"], bsdf.inputs["Base Color"])
     return mat
+
+
+def activation_material() -> bpy.types.Material:
+    """The bellies' material once a states file keys their activations (state_material)."""
+    return state_material("activation")
+
+
+def has_state(obj, state: str) -> bool:
+    """Whether a file keyed `state` on the muscle object (osim.MUSCLE_STATES)."""
+    if state == "activation":
+        return compat.fcurve(obj, "musclerig_muscle.activation") is not None
+    return (FIBER_FRACTION_PROP if state == "fiber_length" else FORCE_FRACTION_PROP) in obj
+
+
+def show_state(arm, state: str) -> int:
+    """Colours the model's bellies by `state` (SHOWN_STATES), on those whose first material is one
+    of the importer's own (an artist's material is left as it is). Returns how many."""
+    ours = {MUSCLE_MATERIAL} | {s.material for s in SHOWN_STATES.values()}
+    mat = state_material(state)
+    count = 0
+    for obj in model_muscle_objects(arm).values():
+        slots = obj.data.materials
+        if len(slots) and slots[0] is not None and slots[0].name in ours:
+            slots[0] = mat
+            count += 1
+    return count
 
 
 def _mesh(name: str, V: np.ndarray, F: np.ndarray, warnings: list) -> bpy.types.Mesh:
@@ -881,10 +947,6 @@ def _key_linear(obj, data_path: str, frames: np.ndarray, values: np.ndarray, gro
 MOTION_T0_PROP = "musclerig_osim_motion_t0"
 MOTION_START_PROP = "musclerig_osim_motion_start"
 
-# A muscle's fibre length from a states file, keyed on its object (mm), shown in the OpenSim panel.
-FIBER_LENGTH_PROP = "musclerig_osim_fiber_length_mm"
-
-
 def model_muscle_objects(arm) -> dict:
     """OpenSim muscle name -> its muscle object on this armature."""
     return {o["musclerig_osim_muscle"]: o for o in bpy.data.objects
@@ -940,6 +1002,7 @@ def import_motion(context, arm, path: str, start: int | None = None, set_range: 
         if without:
             warnings.append(f"{name}: {len(without)} muscle(s) have no activation in the file and keep theirs: "
                             f"{', '.join(without)}")
+    design = {m.name: m for m in model.muscles}
     keyed = []
     ad = arm.animation_data_create()
     new_action = ad.action is None
@@ -954,17 +1017,26 @@ def import_motion(context, arm, path: str, start: int | None = None, set_range: 
             obj = objects.get(muscle)
             if obj is None:
                 continue
+            values = motion.values[:, col]
             if state == "activation":
-                obj.musclerig_muscle.activation = float(motion.values[0, col])
-                slots = obj.data.materials
-                if len(slots) and slots[0] is not None and slots[0].name == MUSCLE_MATERIAL:  # the importer's own
-                    slots[0] = activation_material()
-                _key_linear(obj, "musclerig_muscle.activation", frames, motion.values[:, col], "OpenSim States")
-            else:  # fiber_length, metres in the file
-                obj[FIBER_LENGTH_PROP] = float(motion.values[0, col]) * 1000.0
-                _key_linear(obj, f'["{FIBER_LENGTH_PROP}"]', frames, motion.values[:, col] * 1000.0,
-                            "OpenSim States")
+                obj.musclerig_muscle.activation = float(values[0])
+                _key_linear(obj, "musclerig_muscle.activation", frames, values, "OpenSim States")
+            else:  # fiber_length (metres in the file) or force (N): the value and its fraction
+                m = design[muscle]
+                prop, fraction_prop, value, whole = (
+                    (FIBER_LENGTH_PROP, FIBER_FRACTION_PROP, values * 1000.0, m.optimal_fiber_length)
+                    if state == "fiber_length" else (FORCE_PROP, FORCE_FRACTION_PROP, values, m.max_isometric_force))
+                fraction = values / whole if whole > 0 else np.zeros_like(values)
+                for key, series in ((prop, value), (fraction_prop, fraction)):
+                    obj[key] = float(series[0])
+                    _key_linear(obj, f'["{key}"]', frames, series, "OpenSim States")
             keyed.append(f"{muscle}/{state}")
+    shown = {state for _, state in columns.muscle_states}
+    chosen = s.colour_by.lower()
+    if shown and not (chosen in shown or any(has_state(o, chosen) for o in objects.values())):
+        s.colour_by = next(k for k in SHOWN_STATES if k in shown).upper()  # what this file brings (update: shown)
+    elif shown:
+        show_state(arm, chosen)
     if new_action and ad.action is not None:  # an action the artist made keeps its name
         ad.action.name = f"{arm.name} {os.path.splitext(name)[0]}"
     # Marker files of the same trial key their times from this one (.trc and .mot share a clock).

@@ -110,6 +110,28 @@ class MuscleRigOsimNote(bpy.types.PropertyGroup):
 _RELATIVE_PATH = paths.relative_path_options()
 
 
+_COLOUR_ITEMS: list = []  # kept alive for Blender (dynamic enum items)
+
+
+def _colour_items(_self, _context):
+    """The states the bellies' colour can show: osim_import.SHOWN_STATES, in its order."""
+    if not _COLOUR_ITEMS:
+        from ..io.osim_import import SHOWN_STATES
+        _COLOUR_ITEMS.extend((k.upper(), v.label, f"The bellies' colour shows each muscle's {v.label.lower()} from the "
+                              f"states or analysis file keyed on them ({v.low:g} to {v.high:g}"
+                              f"{' of the optimal fibre length' if k == 'fiber_length' else ''}"
+                              f"{' of the maximum isometric force' if k == 'force' else ''})", i)
+                             for i, (k, v) in enumerate(SHOWN_STATES.items()))
+    return _COLOUR_ITEMS
+
+
+def _colour_changed(self, _context):
+    from ..io import osim_import
+    arm = self.id_data
+    if isinstance(arm, bpy.types.Object) and self.is_model:
+        osim_import.show_state(arm, self.colour_by.lower())
+
+
 class MuscleRigOsim(bpy.types.PropertyGroup):
     """An armature imported from an OpenSim model: its source, coordinates and moving path points."""
     is_model: BoolProperty(name="OpenSim Model", description="Posed from an OpenSim model's coordinates")
@@ -125,6 +147,8 @@ class MuscleRigOsim(bpy.types.PropertyGroup):
                                      description="Path points moved by the coordinates (moving and conditional)")
     unsupported: CollectionProperty(type=MuscleRigOsimNote,
                                     description="What the model has that MuscleRig does not import")
+    colour_by: EnumProperty(name="Colour By", items=_colour_items, default=0, update=_colour_changed,
+                            description="What the bellies' colour shows (on bellies with the importer's materials)")
     error: StringProperty(name="Error", update=_error_changed,
                           description="Why the armature stopped following its coordinates (empty: running)")
 

@@ -66,12 +66,17 @@ class MUSCLERIG_PT_osim(_Sidebar, bpy.types.Panel):
         row.operator("musclerig.import_osim_motion", text="Import Motion", icon="ANIM")
         muscle = context.active_object
         if muscle is not None and muscle.get("musclerig_osim_muscle"):
-            from ..io.osim_import import FIBER_LENGTH_PROP
+            from ..io import osim_import as oi
             box = layout.box()
             box.label(text=f"Muscle {muscle['musclerig_osim_muscle']}", icon="MOD_PHYSICS")
             box.prop(muscle.musclerig_muscle, "activation")
-            if FIBER_LENGTH_PROP in muscle:
-                box.label(text=f"Fibre length (states file): {muscle[FIBER_LENGTH_PROP]:.2f} mm")
+            if oi.FIBER_LENGTH_PROP in muscle:
+                box.label(text=f"Fibre length: {muscle[oi.FIBER_LENGTH_PROP]:.2f} mm "
+                               f"({muscle.get(oi.FIBER_FRACTION_PROP, 0.0):.2f} of optimal)")
+            if oi.FORCE_PROP in muscle:
+                box.label(text=f"Force: {muscle[oi.FORCE_PROP]:.1f} N "
+                               f"({muscle.get(oi.FORCE_FRACTION_PROP, 0.0):.2f} of maximum isometric)")
+        layout.prop(s, "colour_by")
         t = osim_rig.LAST_TIMING
         if t.armatures:
             layout.label(text=f"Kinematics: {t.total:.2f} ms per frame", icon="TIME")

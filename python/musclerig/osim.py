@@ -1175,6 +1175,7 @@ class Motion:
     values: np.ndarray        # [rows, columns], model units (degrees converted)
     in_degrees: bool
     lines: list = field(default_factory=list)  # each row's line in the file (from 1)
+    title: str = ""           # the header's first line when it is not a key=value (OpenSim's table name)
 
 
 def _first_non_finite(line: str) -> tuple[int, str]:
@@ -1205,6 +1206,7 @@ def read_motion(path: str, model: OsimModel | None = None) -> Motion:
             k, v = line.split("=", 1)
             header[k.strip().lower()] = v.strip().lower()
     in_degrees = header.get("indegrees", "no") == "yes"
+    title = lines[0].strip() if end > 0 and "=" not in lines[0] else ""
     columns = lines[end + 1].split() if end + 1 < len(lines) else []
     if not columns or columns[0].lower() != "time":
         raise OsimError(f"{path}:{end + 2}: the first column must be 'time', found '{columns[0] if columns else ''}'")
@@ -1238,7 +1240,7 @@ def read_motion(path: str, model: OsimModel | None = None) -> Motion:
             elif c is None or c.motion == "translational":
                 continue
             values[:, i] = np.radians(values[:, i])
-    return Motion(path, data[:, 0], names, values, in_degrees, row_lines)
+    return Motion(path, data[:, 0], names, values, in_degrees, row_lines, title)
 
 
 def sample_motion(motion: Motion, times) -> np.ndarray:
@@ -1251,8 +1253,24 @@ def sample_motion(motion: Motion, times) -> np.ndarray:
     return out
 
 
-# The muscle states a states file may hold, as OpenSim names them (/forceset/MUSCLE/STATE).
-MUSCLE_STATES = ("activation", "fiber_length")
+# What a muscle's column may hold: the states a states file names (/forceset/MUSCLE/STATE), and its
+# force (N), from an analysis's table of forces.
+MUSCLE_STATES = ("activation", "fiber_length", "force")
+# Names of outputs read as a muscle's force (a TableReporter's MUSCLE|OUTPUT columns).
+FORCE_OUTPUTS = ("tendon_force", "actuation", "fiber_force")
+
+
+def bare_column_state(motion: "Motion") -> str:
+    """What a column named by a muscle alone holds, from the table's title or file name: its force
+    (a ForceReporter's forces, a MuscleAnalysis' TendonForce, an Actuation_force file), its fibre
+    length (a MuscleAnalysis' FiberLength, metres), else its activation (a static optimization's
+    activations)."""
+    name = (motion.title + " " + os.path.basename(motion.file)).lower().replace("_", "")
+    if "fiberlength" in name or "fibrelength" in name:
+        return "fiber_length"
+    if "force" in name:
+        return "force"
+    return "activation"
 
 
 @dataclass
@@ -1266,34 +1284,43 @@ class MotionColumns:
 
 def motion_columns(motion: Motion, model: OsimModel) -> MotionColumns:
     """Sorts a motion's columns: coordinates (a .mot, or /value in a states .sto), muscle states
-    (/forceset/M/activation or fiber_length; M.activation as OpenSim 3 wrote them; a bare muscle
-    name is its activation, as in a static optimization's activations file) and speeds. An
-    activation outside 0-1 is refused by file:line and column (a bare-named force file is not read
-    as activations)."""
+    (/forceset/M/activation or fiber_length; M.activation as OpenSim 3 wrote them; M|tendon_force,
+    actuation or fiber_force as a force; a bare muscle name is what bare_column_state says the table
+    holds: a force, a fibre length or an activation) and speeds. An activation outside 0-1 is
+    refused by file:line and column (a force file not named as one is not read as activations); a
+    negative fibre length too."""
     muscles = {m.name for m in model.muscles}
     out = MotionColumns({}, {}, [], [])
+    bare = bare_column_state(motion)
     for c, name in enumerate(motion.columns):
-        parts = [p for p in name.replace(".", "/").split("/") if p]
+        parts = [p for p in name.replace(".", "/").replace("|", "/").split("/") if p]
         if name in model.coordinates:
             out.coordinates.setdefault(name, c)
         elif len(parts) >= 2 and parts[-1] in MUSCLE_STATES and parts[-2] in muscles:
             out.muscle_states.setdefault((parts[-2], parts[-1]), c)
+        elif len(parts) >= 2 and parts[-1] in FORCE_OUTPUTS and parts[-2] in muscles:
+            out.muscle_states.setdefault((parts[-2], "force"), c)
         elif name in muscles:
-            out.muscle_states.setdefault((name, "activation"), c)
+            out.muscle_states.setdefault((name, bare), c)
         elif len(parts) >= 2 and parts[-1] == "speed" and parts[-2] in model.coordinates:
             out.speeds.append(name)
         else:
             out.unknown.append(name)
     for (muscle, state), c in out.muscle_states.items():
-        if state != "activation":
+        if state == "activation":
+            bad = np.nonzero((motion.values[:, c] < 0.0) | (motion.values[:, c] > 1.0))[0]
+            why = ("is outside 0-1 (a file of forces or other values under bare muscle names is read as activations "
+                   "unless its title or name says Force or FiberLength)")
+        elif state == "fiber_length":
+            bad = np.nonzero(motion.values[:, c] <= 0.0)[0]
+            why = "is not a length (a fibre length is positive, in metres)"
+        else:
             continue
-        bad = np.nonzero((motion.values[:, c] < 0.0) | (motion.values[:, c] > 1.0))[0]
         if len(bad):
             r = int(bad[0])
             line = motion.lines[r] if r < len(motion.lines) else "?"
             raise OsimError(f"{motion.file}:{line}: column {c + 2} ('{motion.columns[c]}'): muscle '{muscle}'s "
-                            f"activation {motion.values[r, c]:g} is outside 0-1 (a file of forces or other values "
-                            "under bare muscle names is not read as activations)")
+                            f"{state.replace('_', ' ')} {motion.values[r, c]:g} {why}")
     return out
 
 

@@ -674,18 +674,30 @@ def test_meshes_are_found_in_the_geometry_folders_after_the_models_own(addon, tm
     assert len(bones(arm2)) == len(missing)
 
 
-def test_a_states_files_activations_colour_the_muscles_in_a_render(addon, tmp_path):
-    """With a states file keyed, a belly's colour is its activation at the frame: rendered (Cycles) at
-    activation 0 it is pale, at 1 saturated red."""
+@pytest.mark.parametrize("state,title,column,values", [
+    ("activation", "", "/forceset/muscle/activation", (0.0, 1.0)),      # a states file
+    ("force", "ForceReporter", "muscle", (0.0, 1.0)),                   # forces, x max isometric force
+    ("fiber_length", "MuscleAnalysis_FiberLength", "muscle", (0.5, 1.5)),  # x optimal fibre length
+])
+def test_a_files_muscle_states_colour_the_muscles_in_a_render(addon, tmp_path, state, title, column, values):
+    """With a states or analysis file keyed, a belly's colour is its activation, force (of its
+    maximum isometric force) or fibre length (of its optimal one) at the frame, as the Colour By
+    choice says (set to what the file brings): rendered (Cycles), the first frame shows the ramp's
+    low end and the last its high end; the keyed values are the file's."""
     from addon.io import osim_import
     small = ROOT / "tests" / "data" / "opensim" / "small"
     arm, _ = osim_import.import_model(bpy.context, str(small / "more_functions.osim"), meshes=False)
+    design = next(m for m in osim.read_model(str(small / "more_functions.osim")).muscles if m.name == "muscle")
+    scale = {"activation": 1.0, "force": design.max_isometric_force, "fiber_length": design.optimal_fiber_length}[state]
     sto = tmp_path / "states.sto"
-    sto.write_text("inDegrees=no\nendheader\ntime\t/forceset/muscle/activation\n0\t0.0\n0.5\t1.0\n")
+    sto.write_text((f"{title}\n" if title else "") + f"inDegrees=no\nendheader\ntime\t{column}\n"
+                   f"0\t{values[0] * scale!r}\n0.5\t{values[1] * scale!r}\n")
     keyed, _ = osim_import.import_motion(bpy.context, arm, str(sto))
-    assert keyed == ["muscle/activation"]
+    assert keyed == [f"muscle/{state}"]
+    assert arm.musclerig_osim.colour_by == state.upper()
     muscle = osim_import.model_muscle_objects(arm)["muscle"]
-    assert muscle.data.materials[0].name == osim_import.ACTIVATION_MATERIAL
+    shown = osim_import.SHOWN_STATES[state]
+    assert muscle.data.materials[0].name == shown.material
     scene = bpy.context.scene
     scene.render.engine = "CYCLES"
     scene.cycles.samples = 4
@@ -708,7 +720,9 @@ def test_a_states_files_activations_colour_the_muscles_in_a_render(addon, tmp_pa
     cam.location = (c[0], c[1] - 3.0 * extent, c[2])
     cam.rotation_euler = (math.radians(90), 0, 0)
     cam.data.ortho_scale = 1.1 * extent
-    redness = []
+    direction = np.subtract(shown.colors[-1], shown.colors[0])
+    direction /= np.linalg.norm(direction)
+    toward = []
     for f in (scene.frame_start, scene.frame_end):
         scene.frame_set(f)
         scene.render.filepath = str(tmp_path / f"act_{f}.png")
@@ -717,6 +731,13 @@ def test_a_states_files_activations_colour_the_muscles_in_a_render(addon, tmp_pa
         px = np.array(img.pixels[:], dtype=np.float64).reshape(-1, 4)
         on = px[px[:, 3] > 0.9]
         assert len(on) > 10, len(on)  # the muscle is in the picture
-        redness.append(float(np.mean(on[:, 0] - 0.5 * (on[:, 1] + on[:, 2]))))
-    assert muscle.musclerig_muscle.activation == pytest.approx(1.0, abs=1e-6)
-    assert redness[1] > redness[0] + 0.2, redness
+        toward.append(float(np.mean(on[:, :3], axis=0) @ direction))
+    if state == "activation":
+        assert muscle.musclerig_muscle.activation == pytest.approx(1.0, abs=1e-6)
+    else:
+        fraction = osim_import.FORCE_FRACTION_PROP if state == "force" else osim_import.FIBER_FRACTION_PROP
+        value = osim_import.FORCE_PROP if state == "force" else osim_import.FIBER_LENGTH_PROP
+        assert muscle[fraction] == pytest.approx(values[1], abs=1e-6)
+        assert muscle[value] == pytest.approx(values[1] * scale * (1.0 if state == "force" else 1000.0), rel=1e-6)
+    # Along the ramp's low -> high colours (in the picture: display-transformed, so a margin)
+    assert toward[1] > toward[0] + 0.1, toward

@@ -337,3 +337,26 @@ def test_the_command_line_finds_bone_meshes_on_the_geometry_search_path(tmp_path
     assert all(g["problem"] == "" for g in found["geometry"])
     bad = subprocess.run(cmd + ["--geometry", str(tmp_path / "nowhere")], capture_output=True, text=True)
     assert bad.returncode == 2 and "--geometry" in bad.stderr and "no such folder" in bad.stderr
+
+
+def test_bare_muscle_columns_are_what_the_table_says_it_holds(tmp_path):
+    """A column named by a muscle alone: its force when the table's title or file name says Force,
+    its fibre length for FiberLength, else its activation; MUSCLE|tendon_force is a force. Values a
+    state cannot take are refused by file:line and column."""
+    model = osim.read_model(write(tmp_path, model_text()))
+    name = model.muscles[0].name
+
+    def columns(text, file="t.sto"):
+        return osim.motion_columns(osim.read_motion(write(tmp_path, text, file), model), model).muscle_states
+
+    rows = f"inDegrees=no\nendheader\ntime\t{name}\n0\t0.25\n1\t0.75\n"
+    assert columns(rows) == {(name, "activation"): 0}
+    assert columns("ForceReporter\n" + rows) == {(name, "force"): 0}
+    assert columns(rows, "trial_MuscleAnalysis_TendonForce.sto") == {(name, "force"): 0}
+    assert columns("FiberLength\n" + rows) == {(name, "fiber_length"): 0}
+    assert columns(f"inDegrees=no\nendheader\ntime\t{name}|tendon_force\n0\t10\n") == {(name, "force"): 0}
+    assert columns("ForceReporter\n" + rows.replace("0.75", "250.0")) == {(name, "force"): 0}  # N: no 0-1 check
+    with pytest.raises(osim.OsimError, match=r"t\.sto:5: column 2 .* activation 250 is outside 0-1"):
+        columns(rows.replace("0.75", "250.0"))
+    with pytest.raises(osim.OsimError, match=r"t\.sto:6: column 2 .* fiber length -0.1 is not a length"):
+        columns("FiberLength\n" + rows.replace("0.75", "-0.1"))
