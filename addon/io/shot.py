@@ -31,6 +31,8 @@ class ShotReport:
     export: str = ""                                         # the cache written, if any
     exported: list[str] = field(default_factory=list)       # the objects in it
     skipped: dict[str, str] = field(default_factory=dict)   # object -> why it was left out of the cache
+    fat: dict[str, int] = field(default_factory=dict)       # bound mesh -> frames of its fat baked (packed in it)
+    fat_skipped: dict[str, str] = field(default_factory=dict)  # bound mesh with fat on -> why its fat was not baked
 
     @property
     def ok(self) -> bool:
@@ -118,9 +120,52 @@ def bake_shot(scene, objects=None, frames=None, export: str = "", out_dir: str =
             if obj.name not in failed:
                 bake.pack(obj)
                 report.packed.append(obj.name)
+    bake_fat_layers(scene, report, whole=objects is None or {o.name for o in muscles} >= {o.name for o in shot_muscles(scene)})
     if fmt:
         _export(scene, report, muscles, fmt, out_dir)
     return report
+
+
+def fat_meshes(scene) -> list:
+    """The scene's bound meshes whose fat layer is on (Mode Ride and Fat above 0): each frame of
+    their jiggle follows from the one before, so a shot bakes it with its muscles."""
+    from ..skin import bound_stage
+    return [o for o in bound_stage.bound_objects(scene) if int(o.musclerig_bound.mode) == 1 and
+            o.musclerig_bound.fat > 0]
+
+
+def bake_fat_layers(scene, report: ShotReport, whole: bool = True) -> None:
+    """After the muscles: every fat layer baked over the scene's range, played through the muscles'
+    new bakes (skin/bind.bake_fat, packed in the mesh: saved with the .blend), so renders in any
+    order and on any machine show the played jiggle. Not baked, and said in `fat_skipped`: when a
+    muscle failed (the fat would ride on its old shapes), when not all the shot's muscles were baked
+    (`whole` False: a farm's per-muscle task), or when the frames baked are not the scene's range
+    (the fat is simulated from its start; bake the whole range, or Bake Fat)."""
+    from ..skin import bind
+    meshes = fat_meshes(scene)
+    if not meshes:
+        return
+    why = ""
+    if not whole:
+        why = ("only some of the shot's muscles were baked (--objects): the fat rides on all of them; bake it with "
+               "all (musclerig bake without --objects, or Bake Fat)")
+    elif report.failed:
+        why = "a muscle's bake failed (" + ", ".join(sorted(report.failed)) + "): its jiggle would ride on old shapes"
+    elif report.frame_start != scene.frame_start or report.frame_end < scene.frame_end:
+        why = (f"the frames baked ({report.frame_start}-{report.frame_end}) are not the scene's range "
+               f"({scene.frame_start}-{scene.frame_end}), which the fat is simulated over from its start")
+    current = scene.frame_current
+    try:
+        for obj in meshes:
+            if why:
+                report.fat_skipped[obj.name] = why + "; its earlier fat bake, if any, is kept"
+                continue
+            try:
+                report.fat[obj.name] = bind.bake_fat(obj, scene)
+            except bind.BindError as exc:
+                report.fat_skipped[obj.name] = str(exc)
+    finally:
+        scene.frame_set(current)
 
 
 def _export(scene, report: ShotReport, muscles, fmt: str, out_dir: str) -> None:

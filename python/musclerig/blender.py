@@ -132,6 +132,10 @@ def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_di
         log(f"musclerig bake: wrote {report.export} ({len(report.exported)} objects)")
     for name, why in report.skipped.items():
         log(f"musclerig bake: not exported: '{name}': {why}")
+    for name, n in report.fat.items():
+        log(f"musclerig bake: baked the fat of '{name}' over {n} frames (packed in the .blend)")
+    for name, why in report.fat_skipped.items():
+        error(f"musclerig bake: warning: the fat of '{name}' is not baked: {why}")
     code = 0
     bake = import_module(mr.__name__ + ".muscle.bake")
     try:

@@ -131,3 +131,35 @@ def test_the_fat_jiggles_when_the_rig_stops_and_settles_within_a_second(addon, t
     assert bpy.ops.musclerig.unbind_from_muscles() == {"FINISHED"}
     assert char.data.shape_keys is None and "musclerig_fat_bake" not in char
     assert np.array_equal(np.array([v.co[:] for v in char.data.vertices]), rest_co)
+
+
+def test_the_command_line_bake_bakes_the_fat_with_the_muscles(addon, tmp_path):
+    """`musclerig bake SHOT.blend` (a farm's or CI's single bake): the fat layer of a bound mesh is
+    baked after the muscles, packed in the saved .blend, and the reopened shot shows the played
+    frames in any order; a bake of only some frames says why the fat is not baked."""
+    import subprocess
+    import sys
+    arm, biceps, char, far = walking_arm_and_sleeve()
+    scene = bpy.context.scene
+    scene.frame_end = 30
+    bind(char)
+    char.musclerig_bound.fat = 1.0
+    played = play([char], range(1, 31))["Character"]
+    blend = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    cmd = [sys.executable, "-m", "musclerig.cli", "bake", str(blend)]
+    part = subprocess.run(cmd + ["--frames", "1-10"], capture_output=True, text=True, timeout=600)
+    assert part.returncode == 0, part.stdout + part.stderr
+    assert "the fat of 'Character' is not baked" in part.stderr and "not the scene's range" in part.stderr
+    whole = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert whole.returncode == 0 and "is not baked" not in whole.stderr, whole.stdout + whole.stderr
+    assert "baked the fat of 'Character' over 30 frames" in whole.stdout, whole.stdout + whole.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    scene = bpy.context.scene
+    char = bpy.data.objects["Character"]
+    assert "musclerig_fat_bake" in char
+    from addon.skin import bound_stage
+    for f in (25, 14, 3, 30, 1):
+        scene.frame_set(f)
+        assert np.abs(key_of(char) - played[f]).max() < 1e-9, f
+    assert bound_stage.RUNTIME[char.name].binding.fat_decision == "baked"
