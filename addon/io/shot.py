@@ -147,3 +147,62 @@ def _export(scene, report: ShotReport, muscles, fmt: str, out_dir: str) -> None:
     os.makedirs(folder, exist_ok=True)
     report.export = cache_export.export_cache(scene, objects, path, fmt, report.frame_start, report.frame_end)
     report.exported = [o.name for o in objects]
+
+
+# ---- farms (musclerig render --bakes) -----------------------------------------------------------------------
+
+def use_bakes(scene, folder: str, frames: tuple[int, int]) -> list[tuple[str, str]]:
+    """What a farm's render task does first (`musclerig render --bakes DIR`): each muscle uses the
+    bake in `folder` that a bake task wrote (`musclerig bake --objects NAME --out DIR --no-save`: the
+    .blend does not record it, the file is the record), under the name its bake has
+    (`<shot>.<object>.npz`). The shot is not saved. Returns [(muscle, bake file)].
+
+    Refused by name (MuscleError), before anything renders: a folder that is not there, a dynamic
+    muscle with no bake there (nor one its .blend records) or whose bake does not cover `frames` or
+    was made with another set-up (the shot changed after its bake task ran), a bake that is not a
+    bake. A quasi-static muscle without a usable bake there is solved at each frame, as always."""
+    from musclerig import bake_files
+    folder = os.path.abspath(folder)
+    if not os.path.isdir(folder):
+        raise MuscleError(f"--bakes {folder}: no such folder; give the folder the bake tasks wrote to (their --out)")
+    first, last = frames
+    used, problems = [], []
+    for obj in shot_muscles(scene):
+        s = obj.musclerig_muscle
+        dynamic = s.mode != "QUASI_STATIC"
+        recorded = (s.bake_directory, s.bake_file, s.baked, s.bake_start, s.bake_end)
+        set_bake_folder([obj], folder)
+        path = bake.bake_path(obj, new=True)
+        found = None
+        if os.path.lexists(path):
+            try:
+                found = bake_files.read(path, f"the bake of '{obj.name}' ({path})")
+            except bake_files.BakeFileError as exc:
+                problems.append(f"{exc}; bake it again")
+                continue
+            if found.signature != runtime.signature(obj):
+                if dynamic:
+                    problems.append(f"the bake of '{obj.name}' ({path}) was made with another set-up (the shot changed "
+                                    f"after its bake task ran); bake it again")
+                    continue
+                found = None
+            elif dynamic and (found.span[0] > first or found.span[1] < last):
+                problems.append(f"the bake of '{obj.name}' ({path}) holds frames {found.span[0]}-{found.span[1]}, not "
+                                f"every frame of {first}-{last}; bake frames {first}-{last} (from the scene's start)")
+                continue
+        if found is None:
+            s.bake_directory, s.bake_file, s.baked, s.bake_start, s.bake_end = recorded  # as the .blend has it
+            if dynamic and not (s.baked and s.bake_start <= first and s.bake_end >= last):
+                problems.append(f"muscle '{obj.name}' is dynamic and has no bake in {folder} ({os.path.basename(path)}); "
+                                f"run its bake task (musclerig bake SHOT --objects NAME --out {folder} --no-save) first")
+            continue
+        s.baked, s.bake_file = True, os.path.basename(path)
+        s.bake_start, s.bake_end = found.span
+        if bake.is_packed(obj):  # the packed copy would be read first: this file is the newer bake
+            del obj[bake.PACKED]
+        runtime.STALE_BAKES.discard(obj.name)
+        runtime.drop(obj.name)
+        used.append((obj.name, path))
+    if problems:
+        raise MuscleError("; ".join(problems))
+    return used

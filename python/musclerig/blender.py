@@ -88,17 +88,20 @@ def addon_folder() -> str:
 
 
 def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_dir: str = "", pack: bool = False,
-              log=print, error=None) -> int:
+              log=print, error=None, save: bool = True) -> int:
     """`musclerig bake`: opens SHOT.blend in the bpy module, bakes its muscles, saves it (Blender keeps
     the previous version as SHOT.blend1) and optionally exports a cache. Returns the exit code: 0 all
     baked, 1 some muscle failed (named; the others are baked and saved) or the .blend could not be
-    saved, 2 bad input. Errors go to `error` (default: `log`)."""
+    saved, 2 bad input. Errors go to `error` (default: `log`). With save=False (`--no-save`, farm bake
+    tasks) the .blend is left as it is: see _end_unsaved."""
     error = error or log
 
     def fail(message: str, code: int) -> int:
         error(f"musclerig bake: error: {message}")
         return code
 
+    if pack and not save:
+        return fail("--pack keeps the bakes in the .blend, which --no-save leaves unsaved: give one of them", 2)
     blend = os.path.abspath(blend)
     mr, problem = _open_shot(blend, out_dir)
     if problem:
@@ -130,6 +133,8 @@ def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_di
         log(f"musclerig bake: wrote {report.export} ({len(report.exported)} objects)")
     for name, why in report.skipped.items():
         log(f"musclerig bake: not exported: '{name}': {why}")
+    if not save:  # --no-save (farm bake tasks): nothing below runs; the bake files are the record
+        return _end_unsaved(blend, report, log, error)
     code = 0
     bake = import_module(mr.__name__ + ".muscle.bake")
     try:
@@ -186,13 +191,15 @@ def _unwritable(folder: str) -> str:
     return ""
 
 
-def render_file(blend: str, frames: str = "", out_dir: str = "", log=print, error=None) -> int:
+def render_file(blend: str, frames: str = "", out_dir: str = "", log=print, error=None, bakes: str = "") -> int:
     """`musclerig render`: opens SHOT.blend in the bpy module with MuscleRig loaded and renders its
     frames as `blender -b SHOT.blend -a` does (the scene's engine and settings; baked muscles read
     their bake, quasi-static ones are solved on each frame). Writes the scene's output path, or
     DIR/<shot>_NNNN.<ext> with `out_dir`. Does not save the .blend. Returns the exit code: 0 every
     frame written, 1 a frame not written or a muscle, skin or bound mesh stopped by an error
-    (named), 2 bad input. Errors go to `error` (default: `log`)."""
+    (named), 2 bad input. Errors go to `error` (default: `log`). With `bakes` (`--bakes DIR`, farm
+    render tasks) the muscles use the bake files in that folder, which `musclerig bake --no-save`
+    wrote without recording them in the .blend (add-on io/shot.py, use_bakes)."""
     error = error or log
 
     def fail(message: str, code: int) -> int:
@@ -216,6 +223,12 @@ def render_file(blend: str, frames: str = "", out_dir: str = "", log=print, erro
         first, last = shot.parse_frames(frames) if frames else (scene.frame_start, scene.frame_end)
     except MuscleError as exc:
         return fail(str(exc), 2)
+    if bakes:
+        try:
+            for name, path in shot.use_bakes(scene, bakes, (first, last)):
+                log(f"musclerig render: '{name}' reads its bake {_shown(path)}")
+        except MuscleError as exc:
+            return fail(str(exc), 2)
     if out_dir:
         scene.render.filepath = os.path.join(out_dir, os.path.splitext(os.path.basename(blend))[0] + "_")
     log(f"musclerig render: {os.path.basename(blend)}: frames {first}-{last}, {scene.render.engine}, "
@@ -247,3 +260,20 @@ def _shown(path: str) -> str:
     """A path as said to the user: relative to the current folder when it is inside it."""
     rel = os.path.relpath(path)
     return path if rel.startswith("..") else rel
+
+
+# ---- `musclerig bake --no-save` (farm bake tasks) -------------------------------------------------------------
+
+def _end_unsaved(blend: str, report, log, error) -> int:
+    """How `musclerig bake --no-save` ends: the .blend is neither saved nor recorded in, so bake tasks of
+    one shot run at once never overwrite each other's record of what they baked (each writes only its
+    own muscles' bake files, atomically and under the bake folder's lock); renders find the bakes from
+    the files (`musclerig render --bakes DIR`). The exit code as bake_file's."""
+    log(f"musclerig bake: {blend} not saved (--no-save): the bake files are the record (musclerig render --bakes)")
+    for name, message in report.failed.items():
+        error(f"musclerig bake: error: {message}")
+    if report.failed:
+        error(f"musclerig bake: {len(report.failed)} muscle(s) failed: {', '.join(sorted(report.failed))}; "
+              f"the other {len(report.baked)} are baked")
+        return 1
+    return 0

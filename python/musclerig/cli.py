@@ -265,7 +265,7 @@ def _cmd_bake(args) -> int:
         from . import blender
         code = blender.bake_file(args.blend, args.frames, args.objects, args.export or "", args.out, args.pack,
                                  log=lambda line: print(line, flush=True),
-                                 error=lambda line: print(line, file=sys.stderr, flush=True))
+                                 error=lambda line: print(line, file=sys.stderr, flush=True), save=not args.no_save)
     except BaseException:  # noqa: BLE001 - the job must end: say what went wrong, exit 1
         import traceback
         print("musclerig bake: error: unexpected failure (please report it):", file=sys.stderr)
@@ -286,7 +286,7 @@ def _cmd_render(args) -> int:
     try:
         from . import blender
         return blender.render_file(args.blend, args.frames, args.out, log=lambda line: print(line, flush=True),
-                                   error=lambda line: print(line, file=sys.stderr, flush=True))
+                                   error=lambda line: print(line, file=sys.stderr, flush=True), bakes=args.bakes)
     except Exception:  # noqa: BLE001 - say what went wrong, exit 1
         import traceback
         print("musclerig render: error: unexpected failure (please report it):", file=sys.stderr)
@@ -395,11 +395,15 @@ def build_parser() -> argparse.ArgumentParser:
                     "that failed (nothing is written for it; the others are baked), 2 on bad input.")
     bk.add_argument("blend", metavar="SHOT.blend")
     bk.add_argument("--frames", default="", metavar="A-B", help="the frame range (default: the scene's)")
-    bk.add_argument("--objects", nargs="+", default=[], metavar="NAME", help="the muscles to bake (default: all)")
+    bk.add_argument("--objects", nargs="+", action="extend", default=[], metavar="NAME",
+                    help="the muscles to bake (default: all); repeat the flag or list several: they accumulate "
+                         "(--objects=NAME for a name that starts with '-')")
     bk.add_argument("--export", choices=("abc", "usd"), help="also write SHOT.abc or SHOT.usd")
     bk.add_argument("--out", default="", metavar="DIR", help="write the bake files and the cache here "
                     "(the .blend records the folder, relative to itself)")
     bk.add_argument("--pack", action="store_true", help="pack the bakes into the .blend (a one-file shot)")
+    bk.add_argument("--no-save", action="store_true", help="leave the .blend as it is (farm bake tasks: each writes "
+                    "only its muscles' bake files; `musclerig render --bakes DIR` finds them)")
     bk.set_defaults(func=_cmd_bake)
 
     rn = sub.add_parser(
@@ -415,7 +419,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "scene's range)")
     rn.add_argument("--out", default="", metavar="DIR", help="write the frames here as SHOT_NNNN.<ext> (default: "
                     "the scene's output path)")
+    rn.add_argument("--bakes", default="", metavar="DIR", help="the muscles' bakes are the files in DIR (what "
+                    "`musclerig bake --out DIR --no-save` wrote; farm render tasks)")
     rn.set_defaults(func=_cmd_render)
+
 
     cv = sub.add_parser("convert", help="read a .tpl, .jts or .mms and write it in canonical form")
     cv.add_argument("input")
