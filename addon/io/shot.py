@@ -149,7 +149,16 @@ def _export(scene, report: ShotReport, muscles, fmt: str, out_dir: str) -> None:
     report.exported = [o.name for o in objects]
 
 
-# ---- farms (musclerig render --bakes) -----------------------------------------------------------------------
+# ---- farms (musclerig farm, musclerig render --bakes) --------------------------------------------------------
+
+def farm_muscles(scene) -> list[tuple[str, bool, tuple[str, ...]]]:
+    """The scene's muscles as a farm job needs them: [(name, dynamic, names of the muscles it can
+    touch)] (contact: muscle/contact.py's rule, whatever the colliders), in the scene's order."""
+    from ..muscle import contact
+    muscles = shot_muscles(scene)
+    touches = contact.wanted_in_scene(scene, [(o, None, None) for o in muscles])
+    return [(o.name, o.musclerig_muscle.mode != "QUASI_STATIC", tuple(touches[o.name][1])) for o in muscles]
+
 
 def use_bakes(scene, folder: str, frames: tuple[int, int]) -> list[tuple[str, str]]:
     """What a farm's render task does first (`musclerig render --bakes DIR`): each muscle uses the

@@ -236,10 +236,12 @@ def _fsync_folder(folder: str) -> None:
             os.close(fd)
 
 
-def write_atomic(path: str, data: bytes, what: str) -> None:
+def write_atomic(path: str, data: bytes, what: str, kind: str = "bake",
+                 advice: str = "Free some disk space or choose another bake folder, then bake again") -> None:
     """Writes `data` to `path` without ever leaving a part-written file there: a temporary file
     beside it, flushed to disk, renamed over it. On any failure (disk full, a killed process) the
-    previous file is untouched and the temporary one removed; raises BakeFileError saying so."""
+    previous file is untouched and the temporary one removed; raises BakeFileError saying so
+    (`kind`: what the file is, `advice`: what to do, in that message)."""
     folder = os.path.dirname(path)
     try:
         os.makedirs(folder, exist_ok=True)
@@ -256,9 +258,8 @@ def write_atomic(path: str, data: bytes, what: str) -> None:
     except OSError as exc:
         with contextlib.suppress(OSError):
             os.remove(tmp)
-        kept = "the previous bake is kept" if os.path.exists(path) else "nothing was written"
-        raise BakeFileError(f"{what}: writing {path} failed ({exc.strerror or exc}); {kept}. Free some disk space "
-                            f"or choose another bake folder, then bake again") from None
+        kept = f"the previous {kind} is kept" if os.path.exists(path) else "nothing was written"
+        raise BakeFileError(f"{what}: writing {path} failed ({exc.strerror or exc}); {kept}. {advice}") from None
     _fsync_folder(folder)
 
 

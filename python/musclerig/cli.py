@@ -294,6 +294,21 @@ def _cmd_render(args) -> int:
         return 1
 
 
+def _cmd_farm(args) -> int:
+    """Writes a shot's farm job; 0, 1 or 2 (farm_blend.farm_file), an unexpected error printed on
+    stderr with exit 1."""
+    try:
+        from . import farm_blend
+        return farm_blend.farm_file(args.blend, args.engine, args.chunk, args.out, args.root, args.frames, args.bakes,
+                                    args.renders, log=lambda line: print(line, flush=True),
+                                    error=lambda line: print(line, file=sys.stderr, flush=True))
+    except Exception:  # noqa: BLE001 - say what went wrong, exit 1
+        import traceback
+        print("musclerig farm: error: unexpected failure (please report it):", file=sys.stderr)
+        traceback.print_exc()
+        return 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="musclerig", description="MuscleRig native core tools")
     p.add_argument("--version", action="version", version=f"musclerig {__version__}")
@@ -423,6 +438,28 @@ def build_parser() -> argparse.ArgumentParser:
                     "`musclerig bake --out DIR --no-save` wrote; farm render tasks)")
     rn.set_defaults(func=_cmd_render)
 
+    fm = sub.add_parser(
+        "farm", help="write a farm job for a .blend shot: Open Job Description (Deadline Cloud) or Flamenco",
+        description="Opens SHOT.blend with the bpy module and writes a job for it into --out: one bake task per "
+                    "dynamic muscle (muscles in contact together), in parallel, none for quasi-static ones; render "
+                    "tasks of --chunk frames, each depending on the bakes. Paths in the job are relative to the "
+                    "shot root (--root, default the .blend's folder), which the farm maps. openjd: a job template "
+                    "in a Deadline Cloud job bundle (template.json, parameter_values.json, asset_references.json); "
+                    "flamenco: the job type musclerig_shot.js for the Manager's scripts/ folder and job.json to "
+                    "submit. Exits 2 on bad input.")
+    fm.add_argument("blend", metavar="SHOT.blend")
+    fm.add_argument("--engine", required=True, choices=("openjd", "flamenco"), help="the job's format")
+    fm.add_argument("--chunk", type=int, default=10, metavar="N", help="frames per render task (default 10)")
+    fm.add_argument("--out", default="", metavar="DIR", help="write the job's files here, and nowhere else "
+                    "(default: SHOT_ENGINE beside the .blend)")
+    fm.add_argument("--root", default="", metavar="DIR", help="the shot root the job's paths are relative to "
+                    "(default: the .blend's folder)")
+    fm.add_argument("--frames", default="", metavar="A-B", help="the frames to render (default: the scene's)")
+    fm.add_argument("--bakes", default="", metavar="REL", help="the bake folder, relative to the root (default: "
+                    "musclerig_cache beside the .blend)")
+    fm.add_argument("--renders", default="", metavar="REL", help="the folder the frames go to, relative to the "
+                    "root (default: frames beside the .blend)")
+    fm.set_defaults(func=_cmd_farm)
 
     cv = sub.add_parser("convert", help="read a .tpl, .jts or .mms and write it in canonical form")
     cv.add_argument("input")
