@@ -15,10 +15,11 @@ PYTHON_BASE_313 ?= $(or $(shell command -v python3.13 >/dev/null 2>&1 && python3
 # The venvs `make test-py` runs the whole pytest suite in (one after the other).
 TEST_VENVS ?= $(VENV) $(VENV313)
 
-# Eigen/GoogleTest for the native core, and the X/GL runtime libraries `import bpy` needs.
+# Eigen/GoogleTest for the native core, the X/GL runtime libraries `import bpy` needs, and Node.js, which
+# runs the Flamenco job type `musclerig farm` writes against a stand-in of the Manager's API (tests/io/test_farm.py).
 APT_PACKAGES := build-essential ccache libeigen3-dev libgtest-dev \
   libx11-6 libxext6 libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6 \
-  libgl1 libegl1 libglu1-mesa libgomp1
+  libgl1 libegl1 libglu1-mesa libgomp1 nodejs
 
 # ccache (in build/ccache) lets the core's objects, the same for every Python, be compiled once for both
 # wheels and the C++ tests: CMake takes the launcher from the environment when it configures a build folder.
@@ -26,7 +27,7 @@ APT_PACKAGES := build-essential ccache libeigen3-dev libgtest-dev \
 export CMAKE_CXX_COMPILER_LAUNCHER = $(shell command -v ccache 2>/dev/null)
 export CCACHE_DIR := $(abspath build/ccache)
 
-NATIVE_SOURCES := $(shell find native python addon -type f \( -name '*.cpp' -o -name '*.h' -o -name '*.py' \) 2>/dev/null) \
+NATIVE_SOURCES := $(shell find native python addon -type f \( -name '*.cpp' -o -name '*.h' -o -name '*.py' -o -name '*.js' \) 2>/dev/null) \
   CMakeLists.txt pyproject.toml
 
 .PHONY: setup apt venv native test test-cpp test-py demo bench package docs-images fuzz fuzz-apt fuzz-build fuzz-smoke clean

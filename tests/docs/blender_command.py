@@ -1,7 +1,8 @@
 """The docs test's stand-in for Blender's executable `blender` (which CI does not have; the docs say
 so in install.md, "The `blender` command"): the bpy module with the MuscleRig add-on enabled, taking
 the command-line options the docs use (`-b`, a .blend, `--python-expr`, `--python`, `-o`, `-f N`,
-`-s`/`-e`, `-a`), applied in order as Blender applies them."""
+`-s`/`-e`, `-a`), applied in order as Blender applies them; and those a Flamenco Worker's Blender is
+given (`-y`, `--python-exit-code N`, `--`: the rest is for the scripts, in sys.argv; tests/io/test_farm.py)."""
 
 import os
 import sys
@@ -15,7 +16,12 @@ def main(argv):
     scene = lambda: bpy.context.scene  # noqa: E731
     while args:
         a = args.pop(0)
-        if a in ("-b", "--background"):
+        if a in ("-b", "--background", "-y", "--enable-autoexec"):
+            continue
+        if a == "--":  # Blender reads nothing after it
+            break
+        if a == "--python-exit-code":  # a script that raises ends this process with 1 anyway
+            args.pop(0)
             continue
         if a.endswith(".blend") and not a.startswith("-"):
             bpy.ops.wm.open_mainfile(filepath=os.path.abspath(a))
