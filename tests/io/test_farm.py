@@ -235,6 +235,35 @@ def test_the_flamenco_job_type_compiles_to_the_same_graph(tmp_path):
 
 # ---- a real shot: bpy, openjd run, the Flamenco job's commands ---------------------------------------------------
 
+def test_a_shot_s_muscles_in_contact_bake_in_one_task(addon):
+    """What `musclerig farm` reads of a .blend (the add-on's io/shot.farm_muscles): a dynamic biceps and
+    a quasi-static brachialis with contact on in one collision group touch, so they bake in one task;
+    a dynamic forearm muscle in another group, and a quasi-static one excluded by the biceps, alone."""
+    import bpy
+    from addon.io import shot
+    from muscle_scenes import body_arm
+    arm, _ = body_arm([(1, 0.0), (4, 1.0)], frames=4, name="biceps", mode="DYNAMIC")
+    for name, bones, mode in (("brachialis", ("r_shoulder", "r_elbow"), "QUASI_STATIC"),
+                              ("forearm", ("r_elbow", "r_wrist"), "DYNAMIC"),
+                              ("coracobrachialis", ("r_shoulder", "r_elbow"), "QUASI_STATIC")):
+        assert bpy.ops.musclerig.add_ellipsoid_muscle(armature=arm.name, origin_bone=bones[0], insertion_bone=bones[1],
+                                                      radius=0.01, name=name) == {"FINISHED"}
+        bpy.data.objects[name].musclerig_muscle.mode = mode
+    for obj in bpy.data.objects:
+        if obj.type == "MESH" and obj.musclerig_muscle.enabled:
+            obj.musclerig_muscle.contact_thickness = 0.001
+    bpy.data.objects["forearm"].musclerig_muscle.collision_groups = (False, True) + (False,) * (
+        len(bpy.data.objects["forearm"].musclerig_muscle.collision_groups) - 2)
+    from addon.muscle import contact
+    contact.exclude(bpy.data.objects["biceps"], [bpy.data.objects["coracobrachialis"]])
+    read = {n: (dyn, set(t)) for n, dyn, t in shot.farm_muscles(bpy.context.scene)}
+    assert read == {"biceps": (True, {"brachialis"}), "brachialis": (False, {"biceps", "coracobrachialis"}),
+                    "forearm": (True, set()), "coracobrachialis": (False, {"brachialis"})}
+    p = farm.plan(farm.Shot("shot.blend", 1, 4, tuple(farm.Muscle(n, d, tuple(t)) for n, (d, t) in read.items())), 2)
+    # the chain biceps - brachialis - coracobrachialis is one set: its muscles interact, so they bake together
+    assert sorted(t.muscles for t in p.bakes) == [("biceps", "brachialis", "coracobrachialis"), ("forearm",)]
+
+
 def build_shot(path: Path) -> None:
     """The BODY rig bending its right elbow over 8 frames with two dynamic muscles on the upper arm
     (one named DYNAMIC[1]) and a quasi-static one on the forearm, seen from the side by an orthographic
