@@ -85,12 +85,13 @@ def set_bake_folder(objects, folder: str) -> str:
 
 
 def bake_shot(scene, objects=None, frames=None, export: str = "", out_dir: str = "", pack: bool = False,
-              progress=None) -> ShotReport:
+              progress=None, fat: bool = True) -> ShotReport:
     """Bakes the shot's muscles (all, or `objects`) over `frames` (default: the scene's range).
 
     out_dir: the bake files and the cache go there (default: each muscle's bake folder, next to
     the .blend, and the cache beside the .blend). export: "", "abc" or "usd". progress(i, n) per
-    frame. Muscles that fail are reported in `failed` with nothing written for them; a cache then
+    frame. fat: also bake the fat layers (bake_fat_layers; False for a caller that will not save the
+    .blend, where a fat bake lives). Muscles that fail are reported in `failed` with nothing written for them; a cache then
     holds only the muscles that baked (skins and bound meshes, which read every muscle, are left
     out and listed in `skipped`)."""
     if not bpy.data.filepath:
@@ -120,7 +121,13 @@ def bake_shot(scene, objects=None, frames=None, export: str = "", out_dir: str =
             if obj.name not in failed:
                 bake.pack(obj)
                 report.packed.append(obj.name)
-    bake_fat_layers(scene, report, whole=objects is None or {o.name for o in muscles} >= {o.name for o in shot_muscles(scene)})
+    if fat:
+        bake_fat_layers(scene, report,
+                        whole=objects is None or {o.name for o in muscles} >= {o.name for o in shot_muscles(scene)})
+    else:
+        for obj in fat_meshes(scene):
+            report.fat_skipped[obj.name] = ("a fat bake lives in the .blend, which is not saved here (--no-save); bake "
+                                            "it where the .blend is saved")
     if fmt:
         _export(scene, report, muscles, fmt, out_dir)
     return report
@@ -192,3 +199,71 @@ def _export(scene, report: ShotReport, muscles, fmt: str, out_dir: str) -> None:
     os.makedirs(folder, exist_ok=True)
     report.export = cache_export.export_cache(scene, objects, path, fmt, report.frame_start, report.frame_end)
     report.exported = [o.name for o in objects]
+
+
+# ---- farms (musclerig farm, musclerig render --bakes) --------------------------------------------------------
+
+def farm_muscles(scene) -> list[tuple[str, bool, tuple[str, ...]]]:
+    """The scene's muscles as a farm job needs them: [(name, dynamic, names of the muscles it can
+    touch)] (contact: muscle/contact.py's rule, whatever the colliders), in the scene's order."""
+    from ..muscle import contact
+    muscles = shot_muscles(scene)
+    touches = contact.wanted_in_scene(scene, [(o, None, None) for o in muscles])
+    return [(o.name, o.musclerig_muscle.mode != "QUASI_STATIC", tuple(touches[o.name][1])) for o in muscles]
+
+
+def use_bakes(scene, folder: str, frames: tuple[int, int]) -> list[tuple[str, str]]:
+    """What a farm's render task does first (`musclerig render --bakes DIR`): each muscle uses the
+    bake in `folder` that a bake task wrote (`musclerig bake --objects NAME --out DIR --no-save`: the
+    .blend does not record it, the file is the record), under the name its bake has
+    (`<shot>.<object>.npz`). The shot is not saved. Returns [(muscle, bake file)].
+
+    Refused by name (MuscleError), before anything renders: a folder that is not there, a dynamic
+    muscle with no bake there (nor one its .blend records) or whose bake does not cover `frames` or
+    was made with another set-up (the shot changed after its bake task ran), a bake that is not a
+    bake. A quasi-static muscle without a usable bake there is solved at each frame, as always."""
+    from musclerig import bake_files
+    folder = os.path.abspath(folder)
+    if not os.path.isdir(folder):
+        raise MuscleError(f"--bakes {folder}: no such folder; give the folder the bake tasks wrote to (their --out)")
+    first, last = frames
+    used, problems = [], []
+    for obj in shot_muscles(scene):
+        s = obj.musclerig_muscle
+        dynamic = s.mode != "QUASI_STATIC"
+        recorded = (s.bake_directory, s.bake_file, s.baked, s.bake_start, s.bake_end)
+        set_bake_folder([obj], folder)
+        path = bake.bake_path(obj, new=True)
+        found = None
+        if os.path.lexists(path):
+            try:
+                found = bake_files.read(path, f"the bake of '{obj.name}' ({path})")
+            except bake_files.BakeFileError as exc:
+                problems.append(f"{exc}; bake it again")
+                continue
+            if found.signature != runtime.signature(obj):
+                if dynamic:
+                    problems.append(f"the bake of '{obj.name}' ({path}) was made with another set-up (the shot changed "
+                                    f"after its bake task ran); bake it again")
+                    continue
+                found = None
+            elif dynamic and (found.span[0] > first or found.span[1] < last):
+                problems.append(f"the bake of '{obj.name}' ({path}) holds frames {found.span[0]}-{found.span[1]}, not "
+                                f"every frame of {first}-{last}; bake frames {first}-{last} (from the scene's start)")
+                continue
+        if found is None:
+            s.bake_directory, s.bake_file, s.baked, s.bake_start, s.bake_end = recorded  # as the .blend has it
+            if dynamic and not (s.baked and s.bake_start <= first and s.bake_end >= last):
+                problems.append(f"muscle '{obj.name}' is dynamic and has no bake in {folder} ({os.path.basename(path)}); "
+                                f"run its bake task (musclerig bake SHOT --objects NAME --out {folder} --no-save) first")
+            continue
+        s.baked, s.bake_file = True, os.path.basename(path)
+        s.bake_start, s.bake_end = found.span
+        if bake.is_packed(obj):  # the packed copy would be read first: this file is the newer bake
+            del obj[bake.PACKED]
+        runtime.STALE_BAKES.discard(obj.name)
+        runtime.drop(obj.name)
+        used.append((obj.name, path))
+    if problems:
+        raise MuscleError("; ".join(problems))
+    return used

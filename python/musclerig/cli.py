@@ -275,7 +275,7 @@ def _cmd_bake(args) -> int:
         from . import blender
         code = blender.bake_file(args.blend, args.frames, args.objects, args.export or "", args.out, args.pack,
                                  log=lambda line: print(line, flush=True),
-                                 error=lambda line: print(line, file=sys.stderr, flush=True))
+                                 error=lambda line: print(line, file=sys.stderr, flush=True), save=not args.no_save)
     except BaseException:  # noqa: BLE001 - the job must end: say what went wrong, exit 1
         import traceback
         print("musclerig bake: error: unexpected failure (please report it):", file=sys.stderr)
@@ -296,10 +296,25 @@ def _cmd_render(args) -> int:
     try:
         from . import blender
         return blender.render_file(args.blend, args.frames, args.out, log=lambda line: print(line, flush=True),
-                                   error=lambda line: print(line, file=sys.stderr, flush=True))
+                                   error=lambda line: print(line, file=sys.stderr, flush=True), bakes=args.bakes)
     except Exception:  # noqa: BLE001 - say what went wrong, exit 1
         import traceback
         print("musclerig render: error: unexpected failure (please report it):", file=sys.stderr)
+        traceback.print_exc()
+        return 1
+
+
+def _cmd_farm(args) -> int:
+    """Writes a shot's farm job; 0, 1 or 2 (farm_blend.farm_file), an unexpected error printed on
+    stderr with exit 1."""
+    try:
+        from . import farm_blend
+        return farm_blend.farm_file(args.blend, args.engine, args.chunk, args.out, args.root, args.frames, args.bakes,
+                                    args.renders, log=lambda line: print(line, flush=True),
+                                    error=lambda line: print(line, file=sys.stderr, flush=True))
+    except Exception:  # noqa: BLE001 - say what went wrong, exit 1
+        import traceback
+        print("musclerig farm: error: unexpected failure (please report it):", file=sys.stderr)
         traceback.print_exc()
         return 1
 
@@ -408,11 +423,15 @@ def build_parser() -> argparse.ArgumentParser:
                     "that failed (nothing is written for it; the others are baked), 2 on bad input.")
     bk.add_argument("blend", metavar="SHOT.blend")
     bk.add_argument("--frames", default="", metavar="A-B", help="the frame range (default: the scene's)")
-    bk.add_argument("--objects", nargs="+", default=[], metavar="NAME", help="the muscles to bake (default: all)")
+    bk.add_argument("--objects", nargs="+", action="extend", default=[], metavar="NAME",
+                    help="the muscles to bake (default: all); repeat the flag or list several: they accumulate "
+                         "(--objects=NAME for a name that starts with '-')")
     bk.add_argument("--export", choices=("abc", "usd"), help="also write SHOT.abc or SHOT.usd")
     bk.add_argument("--out", default="", metavar="DIR", help="write the bake files and the cache here "
                     "(the .blend records the folder, relative to itself)")
     bk.add_argument("--pack", action="store_true", help="pack the bakes into the .blend (a one-file shot)")
+    bk.add_argument("--no-save", action="store_true", help="leave the .blend as it is (farm bake tasks: each writes "
+                    "only its muscles' bake files; `musclerig render --bakes DIR` finds them)")
     bk.set_defaults(func=_cmd_bake)
 
     rn = sub.add_parser(
@@ -428,7 +447,32 @@ def build_parser() -> argparse.ArgumentParser:
                     "scene's range)")
     rn.add_argument("--out", default="", metavar="DIR", help="write the frames here as SHOT_NNNN.<ext> (default: "
                     "the scene's output path)")
+    rn.add_argument("--bakes", default="", metavar="DIR", help="the muscles' bakes are the files in DIR (what "
+                    "`musclerig bake --out DIR --no-save` wrote; farm render tasks)")
     rn.set_defaults(func=_cmd_render)
+
+    fm = sub.add_parser(
+        "farm", help="write a farm job for a .blend shot: Open Job Description (Deadline Cloud) or Flamenco",
+        description="Opens SHOT.blend with the bpy module and writes a job for it into --out: one bake task per "
+                    "dynamic muscle (muscles in contact together), in parallel, none for quasi-static ones; render "
+                    "tasks of --chunk frames, each depending on the bakes. Paths in the job are relative to the "
+                    "shot root (--root, default the .blend's folder), which the farm maps. openjd: a job template "
+                    "in a Deadline Cloud job bundle (template.json, parameter_values.json, asset_references.json); "
+                    "flamenco: the job type musclerig_shot.js for the Manager's scripts/ folder and job.json to "
+                    "submit. Exits 2 on bad input.")
+    fm.add_argument("blend", metavar="SHOT.blend")
+    fm.add_argument("--engine", required=True, choices=("openjd", "flamenco"), help="the job's format")
+    fm.add_argument("--chunk", type=int, default=10, metavar="N", help="frames per render task (default 10)")
+    fm.add_argument("--out", default="", metavar="DIR", help="write the job's files here, and nowhere else "
+                    "(default: SHOT_ENGINE beside the .blend)")
+    fm.add_argument("--root", default="", metavar="DIR", help="the shot root the job's paths are relative to "
+                    "(default: the .blend's folder)")
+    fm.add_argument("--frames", default="", metavar="A-B", help="the frames to render (default: the scene's)")
+    fm.add_argument("--bakes", default="", metavar="REL", help="the bake folder, relative to the root (default: "
+                    "musclerig_cache beside the .blend)")
+    fm.add_argument("--renders", default="", metavar="REL", help="the folder the frames go to, relative to the "
+                    "root (default: frames beside the .blend)")
+    fm.set_defaults(func=_cmd_farm)
 
     cv = sub.add_parser("convert", help="read a .tpl, .jts or .mms and write it in canonical form")
     cv.add_argument("input")
