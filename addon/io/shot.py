@@ -141,6 +141,12 @@ def fat_meshes(scene) -> list:
             o.musclerig_bound.fat > 0]
 
 
+def unbaked_fat(scene) -> list[str]:
+    """The fat_meshes with no fat bake packed in them."""
+    from ..skin import bound_stage
+    return [o.name for o in fat_meshes(scene) if bound_stage.FAT_BAKE_ID not in o]
+
+
 def bake_fat_layers(scene, report: ShotReport, whole: bool = True) -> None:
     """After the muscles: every fat layer baked over the scene's range, played through the muscles'
     new bakes (skin/bind.bake_fat, packed in the mesh: saved with the .blend), so renders in any

@@ -36,6 +36,13 @@ def shot_of(blend: str, root: str, frames: str = "", bakes: str = "", renders: s
         renders_rel = farm.check_relative(renders or (here + "/frames" if here else "frames"), "--renders")
     except farm.FarmError as exc:
         return None, str(exc)
+    # A fat layer's jiggle follows from frame to frame and its bake lives in the .blend, which farm
+    # tasks do not save: render chunks can show it only from a fat bake made before the job.
+    unbaked = shot.unbaked_fat(scene)
+    if unbaked:
+        return None, (f"{name}: the fat layer of {', '.join(repr(n) for n in unbaked)} has no bake, and render "
+                      f"chunks cannot simulate it from the start frame: bake it first (`musclerig bake {name}` on one "
+                      f"machine bakes the muscles and the fat and saves the .blend; or Bake Fat), or set its Fat to 0")
     muscles = tuple(farm.Muscle(n, dyn, touches) for n, dyn, touches in shot.farm_muscles(scene))
     # a dynamic muscle is simulated from the scene's start frame: its bake starts there (or earlier)
     return farm.Shot(blend_rel, first, last, muscles, bake_start=min(first, scene.frame_start), bakes=bakes_rel,

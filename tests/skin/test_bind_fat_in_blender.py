@@ -136,7 +136,8 @@ def test_the_fat_jiggles_when_the_rig_stops_and_settles_within_a_second(addon, t
 def test_the_command_line_bake_bakes_the_fat_with_the_muscles(addon, tmp_path):
     """`musclerig bake SHOT.blend` (a farm's or CI's single bake): the fat layer of a bound mesh is
     baked after the muscles, packed in the saved .blend, and the reopened shot shows the played
-    frames in any order; a bake of only some frames says why the fat is not baked."""
+    frames in any order; a bake of only some frames says why the fat is not baked, and a farm job
+    of the shot is refused until the fat is baked."""
     import subprocess
     import sys
     arm, biceps, char, far = walking_arm_and_sleeve()
@@ -145,15 +146,25 @@ def test_the_command_line_bake_bakes_the_fat_with_the_muscles(addon, tmp_path):
     bind(char)
     char.musclerig_bound.fat = 1.0
     played = play([char], range(1, 31))["Character"]
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam  # a farm job renders from it
     blend = tmp_path / "shot.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     cmd = [sys.executable, "-m", "musclerig.cli", "bake", str(blend)]
     part = subprocess.run(cmd + ["--frames", "1-10"], capture_output=True, text=True, timeout=600)
     assert part.returncode == 0, part.stdout + part.stderr
     assert "the fat of 'Character' is not baked" in part.stderr and "not the scene's range" in part.stderr
+    # A farm job of the shot is refused while its fat has no bake (render chunks cannot simulate it).
+    farm = [sys.executable, "-m", "musclerig.cli", "farm", str(blend), "--engine", "openjd", "--out", str(tmp_path / "job")]
+    refused = subprocess.run(farm, capture_output=True, text=True, timeout=600)
+    assert refused.returncode == 2 and "the fat layer of 'Character' has no bake" in refused.stderr, refused.stderr
+    assert not (tmp_path / "job").exists()
     whole = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert whole.returncode == 0 and "is not baked" not in whole.stderr, whole.stdout + whole.stderr
     assert "baked the fat of 'Character' over 30 frames" in whole.stdout, whole.stdout + whole.stderr
+    made = subprocess.run(farm, capture_output=True, text=True, timeout=600)  # baked: the job is written
+    assert made.returncode == 0 and (tmp_path / "job").is_dir(), made.stdout + made.stderr
     bpy.ops.wm.open_mainfile(filepath=str(blend))
     scene = bpy.context.scene
     char = bpy.data.objects["Character"]
