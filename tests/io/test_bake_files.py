@@ -139,7 +139,9 @@ def _write_forever(path, ready):
 def test_a_bake_killed_while_written_keeps_the_previous_one(tmp_path):
     path = str(tmp_path / "shot.biceps.npz")
     bake_files.write_atomic(path, bake_files.to_bytes(a_bake(range(1, 11))), "m")
-    ctx = multiprocessing.get_context("fork")
+    # spawn, not fork: the test process may hold bpy's and the native pool's threads, and a child
+    # forked from it can deadlock on a lock one of them held (seen under load: never ready)
+    ctx = multiprocessing.get_context("spawn")
     ready = ctx.Event()
     proc = ctx.Process(target=_write_forever, args=(path, ready))
     proc.start()
@@ -221,7 +223,7 @@ def _bake_chunk(path, frames):
 
 def test_concurrent_chunks_both_land(tmp_path):
     path = str(tmp_path / "shot.biceps.npz")
-    ctx = multiprocessing.get_context("fork")
+    ctx = multiprocessing.get_context("spawn")  # as above: no fork of a threaded process
     chunks = [range(1 + 25 * k, 26 + 25 * k) for k in range(4)]
     procs = [ctx.Process(target=_bake_chunk, args=(path, c)) for c in chunks]
     for p in procs:
