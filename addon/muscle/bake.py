@@ -318,10 +318,29 @@ def files_locked(objects):
     return stack
 
 
-def record_files(objects) -> None:
+def record_files(objects, others=()) -> None:
     """Records in each baked muscle what its bake file holds now (its frames, and a packed copy
     replaced by the file's bytes): another process baking a chunk of the same shot may have merged
-    frames into it since this one wrote. Call it under files_locked, just before saving."""
+    frames into it since this one wrote. `others`: the shot's muscles this process did not bake; one
+    not recorded as baked whose new bake file (`<shot>.<object>.npz` in its bake folder) holds a
+    bake of its set-up as it is now is recorded as baked with it (another process baking other
+    muscles of the shot at once, `musclerig bake --objects`, wrote it: whichever saves last records
+    both). Call it under files_locked (of both), just before saving."""
+    for obj in others:
+        s = obj.musclerig_muscle
+        if s.baked:
+            continue
+        try:
+            path = writable_path(obj, new=True)
+            if not os.path.isfile(path):
+                continue
+            found = bake_files.read(_read(path), f"the bake of '{obj.name}' ({path})")
+        except (runtime.MuscleError, BakeFileError, OSError):
+            continue
+        if found.signature == runtime.signature(obj):
+            s.baked, s.bake_file = True, os.path.basename(path)
+            s.bake_start, s.bake_end = found.span
+            runtime.drop(obj.name)
     for obj in objects:
         s = obj.musclerig_muscle
         if not s.baked:

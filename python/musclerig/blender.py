@@ -146,8 +146,10 @@ def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_di
     try:
         # another process baking a chunk of this shot may have merged frames since: record what the
         # files hold, and save, while no one else writes them
-        with bake.files_locked(muscles):
-            bake.record_files(muscles)
+        everyone = shot.shot_muscles(scene)
+        others = [o for o in everyone if o not in muscles]
+        with bake.files_locked(everyone):
+            bake.record_files(muscles, others)
             save_blend(blend)
         log(f"musclerig bake: saved {blend}")
     except blend_files.BlendSaveError as exc:

@@ -351,6 +351,27 @@ def test_concurrent_chunks_of_a_quasi_static_shot_merge(addon, tmp_path):
         assert (s.bake_start, s.bake_end) == (1, FRAMES)
 
 
+def test_concurrent_saving_bakes_of_different_muscles_record_both(addon, tmp_path):
+    """Two `musclerig bake --objects` of one shot at once, each baking one dynamic muscle and saving
+    the .blend: whichever saves last records both muscles' bakes (the other's file, of the set-up as
+    it is, found under the bake folders' lock), so the reopened shot plays both from their bakes."""
+    shot = tmp_path / "shot.blend"
+    live = build_shot(shot)
+    cmd = [musclerig_command(), "bake", str(shot), "--frames", f"1-{FRAMES}", "--objects"]
+    procs = [subprocess.Popen(cmd + [name], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for name in MUSCLES]
+    outs = [p.communicate(timeout=600)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    bpy.ops.wm.open_mainfile(filepath=str(shot))
+    for name in MUSCLES:
+        s = bpy.data.objects[name].musclerig_muscle
+        assert s.baked and (s.bake_start, s.bake_end) == (1, FRAMES), name
+    baked, _ = played(shot)
+    from addon.muscle import runtime
+    assert {runtime.RUNTIME[n].last_decision for n in MUSCLES} == {"baked"}
+    assert_same(baked, live)
+
+
 def test_concurrent_packed_chunks_pack_every_frame(addon, tmp_path):
     shot, live = _chunks(tmp_path, "QUASI_STATIC")
     half = FRAMES // 2
