@@ -23,6 +23,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
+from tools.render_kit import use_nodes  # noqa: E402  (the checkout on sys.path first)
 
 SAMPLE = os.path.join(ROOT, "samples", "arm", "arm.M")
 
@@ -152,7 +153,7 @@ def measure(vertices, triangles, line_points) -> dict:
 def _material(name, colour, roughness=0.5, sheen=0.0, coat=0.0):
     import bpy
     mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
+    use_nodes(mat)
     mat.diffuse_color = (*colour, 1.0)
     bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = (*colour, 1.0)
@@ -342,7 +343,7 @@ def stage(scene, arm, resolution=(960, 540), samples=24):
     light("Fill", "AREA", 25.0, (0.80, 0.88, 1.0), target + turn @ Vector((1.8, -1.0, -0.2)), 1.4)
     light("Rim", "AREA", 140.0, (1.0, 1.0, 1.0), target + turn @ Vector((-1.2, -0.9, 0.9)), 0.6)
     world = bpy.data.worlds.new("World")
-    world.use_nodes = True
+    use_nodes(world)
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.012, 0.014, 0.018, 1.0)
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
     scene.world = world

@@ -25,6 +25,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+from tools.render_kit import use_nodes  # noqa: E402  (the checkout on sys.path first)
 
 SAMPLE = os.path.join(ROOT, "samples", "body", "body.M")
 CYCLE = 32              # frames per walk cycle (two steps) at 24 fps
@@ -112,7 +113,7 @@ def key_walk(arm, scene) -> dict:
 def _material(name, color, roughness=0.5, **inputs):
     import bpy
     mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
+    use_nodes(mat)
     bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = (*color, 1.0)
     bsdf.inputs["Roughness"].default_value = roughness
@@ -219,7 +220,7 @@ def stage(scene, arm, motion, resolution, samples):
             for k in fc.keyframe_points:
                 k.interpolation = "LINEAR"
     world = bpy.data.worlds.new("World")
-    world.use_nodes = True
+    use_nodes(world)
     bg = world.node_tree.nodes["Background"]
     bg.inputs["Color"].default_value = (0.16, 0.17, 0.19, 1)
     bg.inputs["Strength"].default_value = 0.35

@@ -9,6 +9,14 @@ import math
 import sys
 
 
+def use_nodes(id_data) -> None:
+    """A material's or world's node tree on: Blender 4.x makes one on use_nodes; 5.x always has one (use_nodes
+    deprecated there)."""
+    import bpy
+    if bpy.app.version < (5, 0, 0):
+        id_data.use_nodes = True
+
+
 def stick_mesh(obj, radius=0.018):
     """A renderable stick figure: a tapered octahedron per bone and a small diamond per joint,
     skinned rigidly to the armature."""
@@ -44,7 +52,7 @@ def stick_mesh(obj, radius=0.018):
     mod.object = obj
     mat = bpy.data.materials.new("bone")
     mat.diffuse_color = (0.9, 0.85, 0.75, 1.0)
-    mat.use_nodes = True
+    use_nodes(mat)
     mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.9, 0.85, 0.75, 1.0)
     mesh.materials.append(mat)
     return sticks
@@ -60,7 +68,7 @@ def material(name, color, roughness=0.45):
     import bpy
     mat = bpy.data.materials.new(name)
     mat.diffuse_color = color
-    mat.use_nodes = True
+    use_nodes(mat)
     bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = color
     bsdf.inputs["Roughness"].default_value = roughness
@@ -107,7 +115,7 @@ def studio(scene, centre, size, resolution=(1280, 480), view=(0.0, -1.0, 0.25), 
         light.rotation_euler = (-Vector(direction)).to_track_quat("-Z", "Y").to_euler()
         scene.collection.objects.link(light)
     world = bpy.data.worlds.new("World")
-    world.use_nodes = True
+    use_nodes(world)
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.55, 0.57, 0.6, 1)
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.6
     scene.world = world
