@@ -227,7 +227,9 @@ def to_bytes(bake: Bake) -> bytes:
     return buf.getvalue()
 
 
-def _fsync_folder(folder: str) -> None:
+def fsync_path(folder: str) -> None:
+    """Flushes a file or folder to disk (a folder: the names in it, after a rename); nothing where
+    the system cannot (Windows folders)."""
     with contextlib.suppress(OSError, AttributeError):
         fd = os.open(folder, os.O_RDONLY)
         try:
@@ -260,7 +262,7 @@ def write_atomic(path: str, data: bytes, what: str, kind: str = "bake",
             os.remove(tmp)
         kept = f"the previous {kind} is kept" if os.path.exists(path) else "nothing was written"
         raise BakeFileError(f"{what}: writing {path} failed ({exc.strerror or exc}); {kept}. {advice}") from None
-    _fsync_folder(folder)
+    fsync_path(folder)
 
 
 def own_bake(path: str) -> bool:

@@ -26,6 +26,8 @@ import os
 import struct
 import tempfile
 
+from .bake_files import fsync_path
+
 ZSTD_MAGIC = b"\x28\xb5\x2f\xfd"
 SEEKABLE_MAGIC = 0x8F92EAB1
 SKIPPABLE_SEEK_TABLE = 0x184D2A5E
@@ -111,15 +113,6 @@ def _zstd_incomplete(path: str, size: int, tail: bytes) -> str:
     return ""
 
 
-def _fsync(path: str) -> None:
-    with contextlib.suppress(OSError, AttributeError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
 def _keep_versions(path: str, versions: int) -> None:
     """SHOT.blend1 .. SHOT.blendN as Blender keeps them: each one up, the current file becoming
     SHOT.blend1 by a hard link (a copy where links are refused), so that SHOT.blend itself stays in
@@ -164,7 +157,7 @@ def save_atomic(path: str, write, versions: int = 1) -> None:
         if why:
             raise BlendSaveError(f"{path}: not saved: the new file was not written whole ({why}; is the disk "
                                  f"full?); the .blend on disk is as it was")
-        _fsync(tmp)
+        fsync_path(tmp)
         try:
             _keep_versions(path, versions)
             os.replace(tmp, path)
@@ -175,4 +168,4 @@ def save_atomic(path: str, write, versions: int = 1) -> None:
         for left in (tmp, tmp + "@"):  # ours, and Blender's own temporary file if a write stopped half-way
             with contextlib.suppress(OSError):
                 os.remove(left)
-    _fsync(folder)
+    fsync_path(folder)

@@ -154,13 +154,7 @@ def bake_file(blend: str, frames: str = "", objects=(), export: str = "", out_di
         log(f"musclerig bake: saved {blend}")
     except blend_files.BlendSaveError as exc:
         code = fail(f"{exc}; the bake files written are kept. Free some disk space and bake again", 1)
-    for name, message in report.failed.items():
-        error(f"musclerig bake: error: {message}")
-    if report.failed:
-        error(f"musclerig bake: {len(report.failed)} muscle(s) failed: {', '.join(sorted(report.failed))}; "
-              f"the other {len(report.baked)} are baked")
-        return 1
-    return code
+    return 1 if _said_failures(report, error) else code
 
 
 def save_blend(blend: str) -> None:
@@ -290,10 +284,14 @@ def _end_unsaved(blend: str, report, log, error) -> int:
     own muscles' bake files, atomically and under the bake folder's lock); renders find the bakes from
     the files (`musclerig render --bakes DIR`). The exit code as bake_file's."""
     log(f"musclerig bake: {blend} not saved (--no-save): the bake files are the record (musclerig render --bakes)")
+    return 1 if _said_failures(report, error) else 0
+
+
+def _said_failures(report, error) -> bool:
+    """Names each muscle whose bake failed, then how many; whether any did."""
     for name, message in report.failed.items():
         error(f"musclerig bake: error: {message}")
     if report.failed:
         error(f"musclerig bake: {len(report.failed)} muscle(s) failed: {', '.join(sorted(report.failed))}; "
               f"the other {len(report.baked)} are baked")
-        return 1
-    return 0
+    return bool(report.failed)

@@ -373,16 +373,23 @@ def assert_bakes_equal_reference(bakes: Path, shot) -> None:
         assert (got.states == ref.states).all() and (got.keys == ref.keys).all(), n
 
 
+def openjd_job(shot, label):
+    """A copy of the shot (its own root) and its Open Job Description job written by `musclerig farm`:
+    (root, the .blend's digest before anything ran, the job's folder, the farm command's result)."""
+    root = copy_shot(shot, label)
+    blend_digest = digest(root / "shot.blend")
+    out = shot["base"] / f"{label}_job"
+    proc = run([tool("musclerig"), "farm", root / "shot.blend", "--engine", "openjd", "--chunk", CHUNK, "--out", out],
+               env=shot["env"])
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return root, blend_digest, out, proc
+
+
 def test_openjd_run_of_the_job_renders_the_single_machine_frames(shot):
     """`musclerig farm --engine openjd`, `openjd check`, then `openjd run` of the whole job: the bake
     tasks, then the four render chunks; the frames equal the single-machine bake and render pixel for
     pixel, the .blend is as it was, and nothing reads a name as shell code."""
-    root = copy_shot(shot, "openjd")
-    blend_digest = digest(root / "shot.blend")
-    out = shot["base"] / "openjd_job"
-    proc = run([tool("musclerig"), "farm", root / "shot.blend", "--engine", "openjd", "--chunk", CHUNK, "--out", out],
-               env=shot["env"])
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    root, blend_digest, out, proc = openjd_job(shot, "openjd")
     assert "2 bake task(s), 4 render task(s) of frames 1-8" in proc.stdout
     assert f"no bake task (quasi-static, solved where the frames render): {STATIC}" in proc.stdout
     assert sorted(os.listdir(out)) == sorted(farm.OPENJD_FILES) and os.listdir(root) == ["shot.blend"]
@@ -407,12 +414,7 @@ def test_openjd_run_of_the_job_renders_the_single_machine_frames(shot):
 def test_two_bake_tasks_of_one_shot_at_once_leave_both_bakes_whole(shot):
     """The template's two bake tasks started together (as two farm workers would); before them, a render
     that finds no bakes is refused by name and writes nothing."""
-    root = copy_shot(shot, "together")
-    blend_digest = digest(root / "shot.blend")
-    out = shot["base"] / "together_job"
-    proc = run([tool("musclerig"), "farm", root / "shot.blend", "--engine", "openjd", "--chunk", CHUNK, "--out", out],
-               env=shot["env"])
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    root, blend_digest, out, proc = openjd_job(shot, "together")
     (root / "musclerig_cache").mkdir()
     proc = run([tool("musclerig"), "render", root / "shot.blend", "--frames", "1-2", "--bakes", root / "musclerig_cache",
                 "--out", root / "frames"], env=shot["env"])
