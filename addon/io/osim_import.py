@@ -112,6 +112,7 @@ class ShownState:
     low: float              # the attribute's value at the ramp's first colour ...
     high: float             # ... and at its last
     colors: tuple           # the ramp's colours, low to high (linear RGB)
+    of: str = ""            # what low and high are fractions of (the Colour By choice's description)
 
 
 # The one table the colour choice (osim_rig's colour_by), the materials and the panel iterate.
@@ -119,9 +120,10 @@ SHOWN_STATES = {
     "activation": ShownState("Activation", ACTIVATION_MATERIAL, "musclerig_muscle.activation", 0.0, 1.0,
                              ACTIVATION_COLORS),
     "fiber_length": ShownState("Fibre Length", "OpenSim Muscle (fibre length)", f'["{FIBER_FRACTION_PROP}"]',
-                               0.5, 1.5, ((0.05, 0.20, 0.85), (0.85, 0.80, 0.75), (0.95, 0.35, 0.02))),
+                               0.5, 1.5, ((0.05, 0.20, 0.85), (0.85, 0.80, 0.75), (0.95, 0.35, 0.02)),
+                               "the optimal fibre length"),
     "force": ShownState("Force", "OpenSim Muscle (force)", f'["{FORCE_FRACTION_PROP}"]', 0.0, 1.0,
-                        ((0.30, 0.28, 0.25), (0.55, 0.02, 0.45))),
+                        ((0.30, 0.28, 0.25), (0.55, 0.02, 0.45)), "the maximum isometric force"),
 }
 
 
@@ -155,11 +157,6 @@ def state_material(state: str) -> bpy.types.Material:
     if bsdf is not None:
         nt.links.new(ramp.outputs["Color"], bsdf.inputs["Base Color"])
     return mat
-
-
-def activation_material() -> bpy.types.Material:
-    """The bellies' material once a states file keys their activations (state_material)."""
-    return state_material("activation")
 
 
 def has_state(obj, state: str) -> bool:

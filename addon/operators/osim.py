@@ -73,15 +73,27 @@ class MUSCLERIG_OT_import_osim(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
-class OntoOsimArmature:
-    """An import onto the active OpenSim armature (a file keyed or shown on it)."""
+
+
+class OsimOperator:
+    """An operator on the active OpenSim armature (or an object on it)."""
+    missing = "the active object is not (on) an OpenSim armature"  # the poll's message without one
 
     @classmethod
     def poll(cls, context):
         if osim_import.osim_armature_of(context.active_object) is None:
-            cls.poll_message_set("make an OpenSim armature (File > Import > OpenSim Model) the active object")
+            cls.poll_message_set(cls.missing)
             return False
-        return context.mode in ("OBJECT", "POSE")
+        return True
+
+
+class OntoOsimArmature(OsimOperator):
+    """An import onto the active OpenSim armature (a file keyed or shown on it), in Object or Pose Mode."""
+    missing = "make an OpenSim armature (File > Import > OpenSim Model) the active object"
+
+    @classmethod
+    def poll(cls, context):
+        return super().poll(context) and context.mode in ("OBJECT", "POSE")
 
 
 class MUSCLERIG_OT_import_osim_motion(OntoOsimArmature, bpy.types.Operator, ImportHelper):
@@ -141,13 +153,6 @@ class MUSCLERIG_OT_import_osim_markers(OntoOsimArmature, bpy.types.Operator, Imp
         return {"FINISHED"}
 
 
-class OsimOperator:
-    @classmethod
-    def poll(cls, context):
-        if osim_import.osim_armature_of(context.active_object) is None:
-            cls.poll_message_set("the active object is not (on) an OpenSim armature")
-            return False
-        return True
 
 
 class MUSCLERIG_OT_osim_default_pose(OsimOperator, bpy.types.Operator):

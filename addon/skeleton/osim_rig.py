@@ -119,8 +119,7 @@ def _colour_items(_self, _context):
         from ..io.osim_import import SHOWN_STATES
         _COLOUR_ITEMS.extend((k.upper(), v.label, f"The bellies' colour shows each muscle's {v.label.lower()} from the "
                               f"states or analysis file keyed on them ({v.low:g} to {v.high:g}"
-                              f"{' of the optimal fibre length' if k == 'fiber_length' else ''}"
-                              f"{' of the maximum isometric force' if k == 'force' else ''})", i)
+                              f"{' of ' + v.of if v.of else ''})", i)
                              for i, (k, v) in enumerate(SHOWN_STATES.items()))
     return _COLOUR_ITEMS
 
