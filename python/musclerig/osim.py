@@ -1368,6 +1368,9 @@ def read_trc(path: str) -> MarkerTrajectories:
     rows = [(k, line) for k, line in enumerate(lines[5:], start=6) if line.strip()]
     if len(rows) > n_frames:
         raise OsimError(f"{path}:{rows[n_frames][0]}: more rows than NumFrames ({n_frames})")
+    if len(rows) < n_frames:
+        raise OsimError(f"{path}:3: NumFrames is {n_frames} but the file has {len(rows)} rows: it was cut short "
+                        "(copy it again), or its header is wrong (set NumFrames to the rows it has)")
     scale = _TRC_UNITS[units]
     time_s = np.empty(len(rows))
     points = np.full((len(rows), n_markers, 3), np.nan)

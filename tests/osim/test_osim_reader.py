@@ -360,3 +360,12 @@ def test_bare_muscle_columns_are_what_the_table_says_it_holds(tmp_path):
         columns(rows.replace("0.75", "250.0"))
     with pytest.raises(osim.OsimError, match=r"t\.sto:6: column 2 .* fiber length -0.1 is not a length"):
         columns("FiberLength\n" + rows.replace("0.75", "-0.1"))
+
+
+def test_a_trc_with_fewer_rows_than_its_header_says_is_refused(tmp_path):
+    """A .trc cut short (NumFrames 50, one row): refused by file and line, not read as a shorter trial."""
+    p = tmp_path / "cut.trc"
+    p.write_text("PathFileType\t4\t(X/Y/Z)\tcut.trc\nDataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\n"
+                 "100\t100\t50\t1\tmm\nFrame#\tTime\tA\n\t\tX1\tY1\tZ1\n1\t0\t1\t2\t3\n")
+    with pytest.raises(osim.OsimError, match=r"cut\.trc:3: NumFrames is 50 but the file has 1 rows"):
+        osim.read_trc(str(p))
